@@ -1,0 +1,378 @@
+//! The visco-elasto-plastic compaction law of one soil element (PHYSICS.md §3).
+//!
+//! State per element: bulk density ρ, plastic density ρ_p (labels the rebound line the element
+//! is on; its preconsolidation stress σ_pc follows from it, which is the stress memory),
+//! thickness h, the driver stress of the last tick and the accumulated deformation energy.
+//! One call advances one element by one tick; it is pure and allocation-free so the CPU and GPU
+//! backends can run it per element in parallel.
+
+use crate::params::SoilModel;
+use crate::stress::Stress;
+
+/// Which stress drives compaction (PHYSICS.md §3.2, a project choice; default σ_z).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DriverStress {
+    /// The vertical stress σ_z (the paper's vertical model).
+    #[default]
+    SigmaZ,
+    /// The mean normal stress p = tr σ / 3 (SoilFlex style).
+    MeanP,
+}
+
+/// The stress state an element sees this tick, reduced to what the law needs.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Drive {
+    /// Driver stress, Pa, compressive positive; negative (tension) is clamped to 0.
+    pub sigma_pa: f64,
+    /// Shear ratio η = τ_oct / σ_oct for shear-induced compaction (0 when σ_oct ≤ 0).
+    pub shear_ratio: f64,
+}
+
+impl Drive {
+    /// The drive of a wheel-induced stress tensor plus an optional geostatic overburden `extra_pa`
+    /// (added to the driver and, isotropically, to σ_oct).
+    #[inline]
+    pub fn from_stress(s: &Stress, driver: DriverStress, extra_pa: f64) -> Drive {
+        let mean = s.mean() + extra_pa;
+        let sigma = match driver {
+            DriverStress::SigmaZ => s.zz + extra_pa,
+            DriverStress::MeanP => mean,
+        };
+        let shear_ratio = if mean > 0.0 { s.octahedral_shear() / mean } else { 0.0 };
+        Drive { sigma_pa: sigma.max(0.0), shear_ratio }
+    }
+}
+
+/// The state of one element (f32 as stored in the terrain and on the GPU).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ElementState {
+    /// Bulk density ρ, kg/m³.
+    pub rho_kg_m3: f32,
+    /// Plastic density ρ_p = ρ_s / (1 + e_p), kg/m³: density of the rebound line at σ_ref.
+    pub rho_plastic_kg_m3: f32,
+    /// Thickness h, m; h = dry mass per area / ρ.
+    pub thickness_m: f32,
+    /// Driver stress of the last tick, Pa.
+    pub sigma_last_pa: f32,
+    /// Accumulated deformation energy, J (negative increments are elastic recovery).
+    pub energy_j: f32,
+}
+
+impl ElementState {
+    /// The undisturbed element of thickness `thickness_m`, unloaded.
+    pub fn undisturbed(model: &SoilModel, thickness_m: f64) -> ElementState {
+        let rho0 = model.density(model.initial_void_ratio()) as f32;
+        ElementState {
+            rho_kg_m3: rho0,
+            rho_plastic_kg_m3: rho0,
+            thickness_m: thickness_m as f32,
+            sigma_last_pa: 0.0,
+            energy_j: 0.0,
+        }
+    }
+
+    /// The undisturbed element settled elastically under a geostatic stress `sigma_geo_pa`
+    /// (used when the overburden option is on): same dry mass, on its initial rebound line.
+    pub fn settled(model: &SoilModel, thickness_m: f64, sigma_geo_pa: f64) -> ElementState {
+        let e0 = model.initial_void_ratio();
+        let mass = thickness_m * model.density(e0);
+        let rho = model.density(model.line().elastic_void_ratio(e0, sigma_geo_pa));
+        ElementState {
+            rho_kg_m3: rho as f32,
+            rho_plastic_kg_m3: model.density(e0) as f32,
+            thickness_m: (mass / rho) as f32,
+            sigma_last_pa: sigma_geo_pa as f32,
+            energy_j: 0.0,
+        }
+    }
+}
+
+/// What one tick did to an element.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ElementStep {
+    /// The new state.
+    pub state: ElementState,
+    /// Energy of this tick, J (σ̄ A Δh with σ̄ the mid-tick driver stress).
+    pub energy_j: f64,
+}
+
+/// Fraction of the gap a first-order lag of time constant τ closes in `dt` (exact integration).
+#[inline]
+pub fn lag_fraction(dt_s: f64, tau_s: f64) -> f64 {
+    if tau_s <= 0.0 {
+        1.0
+    } else {
+        -(-dt_s / tau_s).exp_m1()
+    }
+}
+
+/// Advances one element by one tick of `dt_s` under `drive`.
+///
+/// `mass_kg_m2` is the element's dry mass per unit area (its thickness times density, fixed for
+/// life), `area_m2` the column's horizontal area (for the energy). The law:
+/// - elastic: e = e_p − κ ln(σ/σ_ref), recovers on unloading;
+/// - virgin: when σ exceeds the preconsolidation stress of the current rebound line, the plastic
+///   state relaxes (lag τ_c) toward the virgin point at σ, made denser by the Bailey–Johnson
+///   shear strain D·η while the element yields;
+/// - thickness from mass conservation, h = m/ρ.
+#[inline]
+pub fn advance(model: &SoilModel, s: ElementState, mass_kg_m2: f32, drive: Drive, dt_s: f64, area_m2: f64) -> ElementStep {
+    let line = model.line();
+    let p = model.params();
+    let rho_s = p.particle_density_kg_m3;
+    let sigma = drive.sigma_pa.max(0.0);
+    debug_assert!(sigma.is_finite(), "driver stress must be finite");
+    let mut rho_p = s.rho_plastic_kg_m3 as f64;
+    let e_p = rho_s / rho_p - 1.0;
+    let e_virgin_p = line.virgin_plastic_void_ratio(sigma);
+    if e_virgin_p < e_p {
+        // Yielding: the static target is the virgin point, compacted further by shear.
+        let e_target = e_virgin_p - p.shear_compaction_d * drive.shear_ratio.max(0.0) * (1.0 + e_virgin_p);
+        let rho_target = rho_s / (1.0 + e_target);
+        rho_p += (rho_target - rho_p) * lag_fraction(dt_s, p.viscous_time_s);
+    }
+    let rho_p32 = rho_p as f32;
+    let e = line.elastic_void_ratio(rho_s / rho_p32 as f64 - 1.0, sigma);
+    let rho = (rho_s / (1.0 + e)) as f32;
+    let h_new = mass_kg_m2 / rho;
+    let sigma_mid = 0.5 * (s.sigma_last_pa as f64 + sigma);
+    let energy = sigma_mid * area_m2 * (s.thickness_m as f64 - h_new as f64);
+    ElementStep {
+        state: ElementState {
+            rho_kg_m3: rho,
+            rho_plastic_kg_m3: rho_p32,
+            thickness_m: h_new,
+            sigma_last_pa: sigma as f32,
+            energy_j: (s.energy_j as f64 + energy) as f32,
+        },
+        energy_j: energy,
+    }
+}
+
+/// Preconsolidation stress (stress memory) of an element, Pa.
+#[inline]
+pub fn preconsolidation_pa(model: &SoilModel, s: &ElementState) -> f64 {
+    model.line().preconsolidation_pa(model.void_ratio(s.rho_plastic_kg_m3 as f64))
+}
+
+/// Constrained tangent modulus M = dσ/dε of an element for the next load increment, Pa
+/// (PHYSICS.md §5): (1+e) σ ln10 / C_c on the virgin branch, / C_s on the elastic branch,
+/// σ floored at σ_ref. The element is on the virgin branch when its last stress reached its
+/// preconsolidation stress.
+#[inline]
+pub fn tangent_modulus_pa(model: &SoilModel, s: &ElementState) -> f64 {
+    let line = model.line();
+    let sigma = (s.sigma_last_pa as f64).max(line.sigma_ref_pa);
+    let e = model.void_ratio(s.rho_kg_m3 as f64);
+    let virgin = s.sigma_last_pa as f64 >= preconsolidation_pa(model, s) * (1.0 - 1e-3);
+    let slope = if virgin { line.lambda } else { line.kappa };
+    // λ = C_c / ln 10, so (1+e) σ ln10 / C_c = (1+e) σ / λ.
+    (1.0 + e) * sigma / slope
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::{CompressionLaw, SoilParams};
+    use approx::assert_relative_eq;
+    use std::f64::consts::LN_10;
+
+    const INCH: f64 = 0.0254;
+
+    /// A soil whose undisturbed state is on the Casagrande line through e_pc = 1.16 at σ_pc.
+    fn epc_116_soil(tau: f64, d: f64) -> SoilModel {
+        let (c_c, c_s, spc) = (0.27, 0.027, 71_402.1);
+        let e0 = 1.16 + c_s * (spc / 1000.0f64).log10();
+        SoilModel::new(&SoilParams {
+            bulk_density_kg_m3: 2700.0 / (1.0 + e0),
+            compression: CompressionLaw::Casagrande { c_c, c_s, sigma_pc_pa: spc },
+            viscous_time_s: tau,
+            shear_compaction_d: d,
+            ..SoilParams::paper_cl()
+        })
+        .unwrap()
+    }
+
+    fn load(m: &SoilModel, s: ElementState, sigma: f64, dt: f64) -> ElementStep {
+        let mass = s.thickness_m * s.rho_kg_m3;
+        advance(m, s, mass, Drive { sigma_pa: sigma, shear_ratio: 0.0 }, dt, INCH * INCH)
+    }
+
+    #[test]
+    fn virgin_branch_examples_of_physics_3_2() {
+        let m = epc_116_soil(0.0, 0.0);
+        assert_relative_eq!(m.line().virgin_void_ratio(71_402.1), 1.16, max_relative = 1e-12);
+        for (sigma, e, rho) in [(100e3, 1.120502, 1273.283), (150e3, 1.072958, 1302.487), (300e3, 0.991679, 1355.640)] {
+            assert_relative_eq!(m.line().virgin_void_ratio(sigma), e, max_relative = 1e-6);
+            let s = load(&m, ElementState::undisturbed(&m, INCH), sigma, 0.05).state;
+            assert_relative_eq!(s.rho_kg_m3 as f64, rho, max_relative = 2e-6);
+        }
+    }
+
+    #[test]
+    fn no_plastic_change_below_preconsolidation() {
+        let m = epc_116_soil(0.0, 0.3);
+        let s0 = ElementState::undisturbed(&m, INCH);
+        for sigma in [0.0, 500.0, 10e3, 50e3, 71_000.0] {
+            let s = load(&m, s0, sigma, 0.05).state;
+            assert_eq!(s.rho_plastic_kg_m3, s0.rho_plastic_kg_m3, "σ = {sigma}");
+            // Elastic: unloading recovers the initial density exactly.
+            let back = load(&m, s, 0.0, 0.05).state;
+            assert_relative_eq!(back.rho_kg_m3, s0.rho_kg_m3, max_relative = 1e-6);
+        }
+    }
+
+    #[test]
+    fn reloading_below_past_maximum_is_elastic_and_memory_holds() {
+        let m = epc_116_soil(0.0, 0.0);
+        let s = ElementState::undisturbed(&m, INCH);
+        let peak = load(&m, s, 200e3, 0.05).state;
+        assert_relative_eq!(preconsolidation_pa(&m, &peak), 200e3, max_relative = 1e-5);
+        let unloaded = load(&m, peak, 0.0, 0.05).state;
+        assert!(unloaded.rho_kg_m3 < peak.rho_kg_m3, "rebound on unloading");
+        assert!(unloaded.rho_kg_m3 > s.rho_kg_m3, "plastic part stays");
+        let reloaded = load(&m, unloaded, 150e3, 0.05).state;
+        assert_eq!(reloaded.rho_plastic_kg_m3, peak.rho_plastic_kg_m3);
+        // Back at 200 kPa it is exactly where virgin loading left it.
+        let again = load(&m, reloaded, 200e3, 0.05).state;
+        assert_relative_eq!(again.rho_kg_m3, peak.rho_kg_m3, max_relative = 1e-6);
+        // Beyond the past maximum it follows the virgin line again.
+        let beyond = load(&m, again, 300e3, 0.05).state;
+        assert_relative_eq!(beyond.rho_kg_m3 as f64, 1355.640, max_relative = 2e-6);
+    }
+
+    #[test]
+    fn viscous_lag_closes_the_exact_fraction_per_tick() {
+        let tau = 0.05;
+        let m = epc_116_soil(tau, 0.0);
+        let m0 = epc_116_soil(0.0, 0.0);
+        let s0 = ElementState::undisturbed(&m, INCH);
+        let target = load(&m0, s0, 150e3, 0.05).state.rho_plastic_kg_m3 as f64;
+        let rho_p0 = s0.rho_plastic_kg_m3 as f64;
+        let one = load(&m, s0, 150e3, 0.05).state;
+        let expect = rho_p0 + (target - rho_p0) * (1.0 - (-1.0f64).exp());
+        assert_relative_eq!(one.rho_plastic_kg_m3 as f64, expect, max_relative = 1e-6);
+        // Held: converges to the static target; two half ticks equal one full tick.
+        let mut s = s0;
+        for _ in 0..40 {
+            s = load(&m, s, 150e3, 0.025).state;
+        }
+        assert_relative_eq!(s.rho_plastic_kg_m3 as f64, target, max_relative = 1e-6);
+        let half = load(&m, load(&m, s0, 150e3, 0.025).state, 150e3, 0.025).state;
+        assert_relative_eq!(half.rho_plastic_kg_m3, one.rho_plastic_kg_m3, max_relative = 1e-6);
+    }
+
+    #[test]
+    fn shear_increases_compaction_only_while_yielding() {
+        let m = epc_116_soil(0.0, 0.1);
+        let s0 = ElementState::undisturbed(&m, INCH);
+        let mass = s0.thickness_m * s0.rho_kg_m3;
+        let at = |sigma: f64, eta: f64| advance(&m, s0, mass, Drive { sigma_pa: sigma, shear_ratio: eta }, 0.05, 1.0).state;
+        assert!(at(150e3, 1.0).rho_kg_m3 > at(150e3, 0.0).rho_kg_m3);
+        assert!(at(150e3, 1.2).rho_kg_m3 > at(150e3, 1.0).rho_kg_m3);
+        assert_eq!(at(50e3, 1.4).rho_plastic_kg_m3, s0.rho_plastic_kg_m3);
+    }
+
+    #[test]
+    fn energy_matches_casagrande_closed_form_of_physics_3_5() {
+        let m = epc_116_soil(0.0, 0.0);
+        let volume = INCH * INCH * INCH;
+        // Start on the virgin line at σ_pc.
+        let mut s = load(&m, ElementState::undisturbed(&m, INCH), 71_402.1, 0.05).state;
+        // Scale to unit initial height on the virgin line (e = 1.16 there): the closed form is per
+        // unit volume at σ1, so measure the element's volume at σ_pc.
+        let v1 = s.thickness_m as f64 * INCH * INCH;
+        let n = 4000;
+        let mut energy = 0.0;
+        for i in 1..=n {
+            let sigma = 71_402.1 + (150e3 - 71_402.1) * i as f64 / n as f64;
+            let st = load(&m, s, sigma, 0.05);
+            energy += st.energy_j;
+            s = st.state;
+        }
+        let w = energy / v1;
+        assert_relative_eq!(w, 4266.829, max_relative = 2e-4);
+        assert_relative_eq!(w * volume, 0.0699208, max_relative = 2e-4);
+    }
+
+    #[test]
+    fn critical_state_energy_closed_form() {
+        // Virgin line in v–ln p: w = λ (p2 − p1) / v0 per unit initial volume.
+        let (n_, lambda, kappa) = (2.4, 0.12, 0.012);
+        let p = SoilParams {
+            compression: CompressionLaw::CriticalState { n: n_, lambda, kappa },
+            viscous_time_s: 0.0,
+            shear_compaction_d: 0.0,
+            ..SoilParams::paper_cl()
+        };
+        let m = SoilModel::new(&p).unwrap();
+        let p1 = m.initial_preconsolidation_pa();
+        let p2 = 3.0 * p1;
+        let mut s = load(&m, ElementState::undisturbed(&m, 1.0), p1, 0.05).state;
+        let v0 = 1.0 + m.void_ratio(s.rho_kg_m3 as f64);
+        let h1 = s.thickness_m as f64;
+        let mut energy = 0.0;
+        for i in 1..=4000 {
+            let st = advance(
+                &m,
+                s,
+                s.thickness_m * s.rho_kg_m3,
+                Drive { sigma_pa: p1 + (p2 - p1) * i as f64 / 4000.0, shear_ratio: 0.0 },
+                0.05,
+                1.0,
+            );
+            energy += st.energy_j;
+            s = st.state;
+        }
+        assert_relative_eq!(energy / h1, lambda * (p2 - p1) / v0, max_relative = 5e-4);
+    }
+
+    #[test]
+    fn mass_is_conserved_through_load_unload_reload() {
+        let m = epc_116_soil(0.05, 0.05);
+        let s0 = ElementState::undisturbed(&m, INCH);
+        let mass = s0.thickness_m * s0.rho_kg_m3;
+        let mut s = s0;
+        for sigma in [0.0, 50e3, 120e3, 250e3, 80e3, 0.0, 260e3, 300e3, 10e3, 0.0] {
+            s = advance(&m, s, mass, Drive { sigma_pa: sigma, shear_ratio: 0.8 }, 0.05, 1.0).state;
+            assert_relative_eq!(s.thickness_m * s.rho_kg_m3, mass, max_relative = 1e-6);
+        }
+    }
+
+    #[test]
+    fn tangent_modulus_branches() {
+        let m = epc_116_soil(0.0, 0.0);
+        let s0 = ElementState::undisturbed(&m, INCH);
+        let e0 = m.void_ratio(s0.rho_kg_m3 as f64);
+        // Unloaded: elastic at σ_ref.
+        assert_relative_eq!(tangent_modulus_pa(&m, &s0), (1.0 + e0) * 1000.0 * LN_10 / 0.027, max_relative = 1e-5);
+        let yielded = load(&m, s0, 150e3, 0.05).state;
+        let e = m.void_ratio(yielded.rho_kg_m3 as f64);
+        assert_relative_eq!(tangent_modulus_pa(&m, &yielded), (1.0 + e) * 150e3 * LN_10 / 0.27, max_relative = 1e-5);
+        let unloaded = load(&m, yielded, 100e3, 0.05).state;
+        let e = m.void_ratio(unloaded.rho_kg_m3 as f64);
+        assert_relative_eq!(tangent_modulus_pa(&m, &unloaded), (1.0 + e) * 100e3 * LN_10 / 0.027, max_relative = 1e-5);
+    }
+
+    #[test]
+    fn overburden_settled_state_keeps_mass_and_is_elastic() {
+        let m = epc_116_soil(0.0, 0.0);
+        let s = ElementState::settled(&m, INCH, 5e3);
+        let u = ElementState::undisturbed(&m, INCH);
+        assert_relative_eq!(s.thickness_m * s.rho_kg_m3, u.thickness_m * u.rho_kg_m3, max_relative = 1e-6);
+        assert!(s.rho_kg_m3 > u.rho_kg_m3);
+        assert_eq!(s.rho_plastic_kg_m3, u.rho_plastic_kg_m3);
+    }
+
+    #[test]
+    fn drive_from_stress_clamps_tension() {
+        let t = Stress { zz: -5e3, ..Default::default() };
+        assert_eq!(Drive::from_stress(&t, DriverStress::SigmaZ, 0.0).sigma_pa, 0.0);
+        let s = Stress::uniaxial(9e3, [0.0, 0.0, 1.0]);
+        let d = Drive::from_stress(&s, DriverStress::MeanP, 0.0);
+        assert_relative_eq!(d.sigma_pa, 3e3);
+        // Uniaxial: τ_oct/σ_oct = √2.
+        assert_relative_eq!(d.shear_ratio, std::f64::consts::SQRT_2, max_relative = 1e-12);
+    }
+}

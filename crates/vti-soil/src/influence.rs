@@ -1,0 +1,330 @@
+//! Stress under uniformly loaded areas: exact cell integration of the point kernels
+//! (PHYSICS.md §2.4) and the closed forms of a uniform circular load (§2.3).
+//!
+//! A cell's load treated as a point load at its centre is badly wrong near the surface (3.2×
+//! at half a cell deep), so the terrain integrates each kernel over the loaded cell. The
+//! integral over a rectangle is the signed sum of four corner rectangles, each integrated in
+//! polar coordinates about the field point with the substitution ρ = z tan θ, which turns the
+//! sharply peaked kernel into a smooth integrand in (θ, φ).
+
+use crate::quadrature::GaussLegendre;
+use crate::stress::{frohlich_normal, frohlich_tangential_x, transpose_xy, Stress};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// The three unit-traction load kinds a surface cell carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoadKind {
+    /// Normal pressure into the soil (Fröhlich).
+    Normal,
+    /// Tangential traction along +x (Fröhlich-type Cerruti).
+    TangentialX,
+    /// Tangential traction along +y.
+    TangentialY,
+}
+
+/// Cell integration of the Fröhlich kernels for one concentration factor ν.
+#[derive(Debug, Clone)]
+pub struct CellIntegrator {
+    nu: f64,
+    gl: GaussLegendre,
+}
+
+/// Stress per unit traction (Pa per Pa) for each [`LoadKind`], in the order normal, x, y.
+pub type Influence = [Stress; 3];
+
+impl CellIntegrator {
+    /// Points per direction of each (θ, φ) sub-rule; 20 gives ≲1e-10 relative error for the
+    /// cell sizes and depths of a terrain grid (checked against a 48-point rule in tests).
+    pub const DEFAULT_ORDER: usize = 20;
+
+    /// An integrator for concentration factor `nu` (≥ 2; validated by the caller).
+    pub fn new(nu: f64) -> Self {
+        Self::with_order(nu, Self::DEFAULT_ORDER)
+    }
+
+    /// As [`CellIntegrator::new`] with a chosen quadrature order.
+    pub fn with_order(nu: f64, order: usize) -> Self {
+        CellIntegrator { nu, gl: GaussLegendre::new(order) }
+    }
+
+    /// Concentration factor this integrator was made for.
+    pub fn nu(&self) -> f64 {
+        self.nu
+    }
+
+    /// Stress at depth `z` under the field point from a uniform unit traction (1 Pa) over the
+    /// rectangle of load positions `[u0, u1] × [v0, v1]`, given relative to the field point's
+    /// horizontal position (so the field point is at u = v = 0).
+    pub fn rectangle(&self, u0: f64, u1: f64, v0: f64, v1: f64, z: f64) -> Influence {
+        debug_assert!(u1 >= u0 && v1 >= v0 && z > 0.0);
+        // Horizontal distance from the field point to the rectangle.
+        let du = u0.max(-u1).max(0.0);
+        let dv = v0.max(-v1).max(0.0);
+        if du.hypot(dv) >= (u1 - u0).max(v1 - v0) {
+            // Far from the peak: a tensor-product rule on the rectangle is accurate, and avoids
+            // the cancellation of four large corner integrals.
+            return self.cartesian(u0, u1, v0, v1, z);
+        }
+        let g = |u: f64, v: f64| self.corner(u, v, z);
+        let (a, b, c, d) = (g(u1, v1), g(u0, v1), g(u1, v0), g(u0, v0));
+        let mut out = [Stress::default(); 3];
+        for k in 0..3 {
+            out[k] = a[k].add_scaled(-1.0, b[k]).add_scaled(-1.0, c[k]).add_scaled(1.0, d[k]);
+        }
+        out
+    }
+
+    /// A square cell of side `size` whose centre is at horizontal offset (`cu`, `cv`) from the
+    /// field point.
+    pub fn square(&self, cu: f64, cv: f64, size: f64, z: f64) -> Influence {
+        let h = 0.5 * size;
+        self.rectangle(cu - h, cu + h, cv - h, cv + h, z)
+    }
+
+    fn cartesian(&self, u0: f64, u1: f64, v0: f64, v1: f64, z: f64) -> Influence {
+        // The tangential kernels change sign (with a kink for ν ≠ 3) on u = 0 and v = 0: split
+        // the rectangle there so each piece is smooth.
+        let split = |a: f64, b: f64| {
+            if a < 0.0 && b > 0.0 {
+                vec![(a, 0.0), (0.0, b)]
+            } else {
+                vec![(a, b)]
+            }
+        };
+        let mut acc = [[0.0f64; 6]; 3];
+        for (a, b) in split(u0, u1) {
+            for (c, d) in split(v0, v1) {
+                self.cartesian_piece(a, b, c, d, z, &mut acc);
+            }
+        }
+        acc.map(Stress::from_array)
+    }
+
+    fn cartesian_piece(&self, u0: f64, u1: f64, v0: f64, v1: f64, z: f64, acc: &mut [[f64; 6]; 3]) {
+        let nu = self.nu;
+        for (u, wu) in self.gl.points(u0, u1) {
+            for (v, wv) in self.gl.points(v0, v1) {
+                let w = wu * wv;
+                let (dx, dy) = (-u, -v);
+                let kn = frohlich_normal(nu, 1.0, dx, dy, z).to_array();
+                let kx = frohlich_tangential_x(nu, 1.0, dx, dy, z).to_array();
+                let ky = transpose_xy(frohlich_tangential_x(nu, 1.0, dy, dx, z)).to_array();
+                for c in 0..6 {
+                    acc[0][c] += kn[c] * w;
+                    acc[1][c] += kx[c] * w;
+                    acc[2][c] += ky[c] * w;
+                }
+            }
+        }
+    }
+
+    /// Oriented integral over [0, a] × [0, b] (load coordinates), all three load kinds.
+    fn corner(&self, a: f64, b: f64, z: f64) -> Influence {
+        let mut out = [Stress::default(); 3];
+        if a == 0.0 || b == 0.0 {
+            return out;
+        }
+        let (sa, sb) = (a.signum(), b.signum());
+        let (aa, bb) = (a.abs(), b.abs());
+        let phi_split = bb.atan2(aa);
+        let nu = self.nu;
+        let mut acc = [[0.0f64; 6]; 3];
+        for (p0, p1, upper) in [(0.0, phi_split, false), (phi_split, FRAC_PI_2, true)] {
+            for (phi, wphi) in self.gl.points(p0, p1) {
+                let (sp, cp) = phi.sin_cos();
+                let rho_max = if upper { bb / sp } else { aa / cp };
+                let theta_max = (rho_max / z).atan();
+                for (theta, wt) in self.gl.points(0.0, theta_max) {
+                    let (st, ct) = theta.sin_cos();
+                    let rho = z * st / ct;
+                    let jac = z * z * st / (ct * ct * ct) * wt * wphi;
+                    // The load sits at (u, v); the field point is offset by (−u, −v) from it.
+                    let (dx, dy) = (-sa * rho * cp, -sb * rho * sp);
+                    let kn = frohlich_normal(nu, 1.0, dx, dy, z).to_array();
+                    let kx = frohlich_tangential_x(nu, 1.0, dx, dy, z).to_array();
+                    let ky = transpose_xy(frohlich_tangential_x(nu, 1.0, dy, dx, z)).to_array();
+                    for c in 0..6 {
+                        acc[0][c] += kn[c] * jac;
+                        acc[1][c] += kx[c] * jac;
+                        acc[2][c] += ky[c] * jac;
+                    }
+                }
+            }
+        }
+        let sign = sa * sb;
+        for k in 0..3 {
+            out[k] = Stress::from_array(acc[k].map(|v| v * sign));
+        }
+        out
+    }
+}
+
+/// σ_z at depth `z` under the field point from a unit normal traction over the rectangle
+/// `[u0, u1] × [v0, v1]` (relative to the field point), by the closed-form radial integral
+/// σ_z = (1/2π) ∫ (1 − c(φ)^ν) dφ, c = z/√(ρ_max(φ)² + z²). An independent check of
+/// [`CellIntegrator`] and the reference for PHYSICS.md §2.4's influence table.
+pub fn sigma_z_rectangle(nu: f64, u0: f64, u1: f64, v0: f64, v1: f64, z: f64) -> f64 {
+    let gl = GaussLegendre::new(48);
+    let corner = |a: f64, b: f64| -> f64 {
+        if a == 0.0 || b == 0.0 {
+            return 0.0;
+        }
+        let (aa, bb) = (a.abs(), b.abs());
+        let split = bb.atan2(aa);
+        let f = |phi: f64, upper: bool| {
+            let rho = if upper { bb / phi.sin() } else { aa / phi.cos() };
+            let c = z / (rho * rho + z * z).sqrt();
+            1.0 - c.powf(nu)
+        };
+        let s = gl.integrate(0.0, split, |p| f(p, false)) + gl.integrate(split, FRAC_PI_2, |p| f(p, true));
+        a.signum() * b.signum() * s / (2.0 * PI)
+    };
+    corner(u1, v1) - corner(u0, v1) - corner(u1, v0) + corner(u0, v0)
+}
+
+/// Closed forms on the axis of a uniform circular load q (Pa) of radius `a` (m) at depth `z`,
+/// for concentration factor ν (PHYSICS.md §2.3): returns (σ_z, σ_x = σ_y) in Pa.
+pub fn circular_load_axis(nu: f64, q: f64, a: f64, z: f64) -> (f64, f64) {
+    let c = z / (a * a + z * z).sqrt();
+    let sz = q * (1.0 - c.powf(nu));
+    let horizontal = if (nu - 2.0).abs() < 1e-12 { -c.ln() } else { (1.0 - c.powf(nu - 2.0)) / (nu - 2.0) };
+    let sx = 0.5 * nu * q * (horizontal - (1.0 - c.powf(nu)) / nu);
+    (sz, sx)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::quadrature::GaussLegendre;
+    use approx::{assert_abs_diff_eq, assert_relative_eq};
+
+    const INCH: f64 = 0.0254;
+
+    #[test]
+    fn influence_table_of_physics_2_4() {
+        // I = σ_z/q under the centre of a uniformly loaded 1-in square, ν = 4.
+        #[allow(clippy::approx_constant, reason = "0.63661977 is the table's point-load value, not 2/π by intent")]
+        let table = [
+            (0.5, 0.79876133, 2.54647909),
+            (1.0, 0.42012169, 0.63661977),
+            (2.0, 0.14134265, 0.15915494),
+            (6.0, 0.01744142, 0.01768388),
+        ];
+        let ci = CellIntegrator::new(4.0);
+        for (depth_in, exact, point) in table {
+            let z = depth_in * INCH;
+            let h = 0.5 * INCH;
+            // The table gives 8 decimals.
+            assert_abs_diff_eq!(sigma_z_rectangle(4.0, -h, h, -h, h, z), exact, epsilon = 5e-9);
+            assert_abs_diff_eq!(ci.square(0.0, 0.0, INCH, z)[0].zz, exact, epsilon = 5e-9);
+            // The point-load value the table contrasts it with: P = q·A at the centre.
+            let p = crate::stress::frohlich_sigma_z(4.0, INCH * INCH, 0.0, 0.0, z);
+            assert_abs_diff_eq!(p, point, epsilon = 5e-9);
+        }
+    }
+
+    #[test]
+    fn off_centre_cells_agree_with_closed_radial_integral() {
+        let ci = CellIntegrator::new(4.5);
+        for &(cu, cv, z) in &[(0.3, 0.0, 0.5), (1.0, 1.0, 0.5), (-2.0, 0.5, 1.5), (0.4, -0.45, 0.2), (5.0, -3.0, 0.5)] {
+            let got = ci.square(cu, cv, 1.0, z)[0].zz;
+            let exact = sigma_z_rectangle(4.5, cu - 0.5, cu + 0.5, cv - 0.5, cv + 0.5, z);
+            assert_relative_eq!(got, exact, max_relative = 1e-9);
+        }
+    }
+
+    #[test]
+    fn default_order_is_converged() {
+        let lo = CellIntegrator::new(4.0);
+        let hi = CellIntegrator::with_order(4.0, 48);
+        for &(cu, cv, z) in &[
+            (0.0, 0.0, 0.5),
+            (1.0, 0.0, 0.5),
+            (1.5, 0.0, 0.5),
+            (1.5, 1.5, 0.5),
+            (2.0, 3.0, 0.5),
+            (0.0, 0.0, 3.0),
+            (7.0, 1.0, 0.5),
+        ] {
+            let (a, b) = (lo.square(cu, cv, 1.0, z), hi.square(cu, cv, 1.0, z));
+            for k in 0..3 {
+                let scale = b[k].to_array().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                for (x, y) in a[k].to_array().iter().zip(b[k].to_array()) {
+                    assert!((x - y).abs() <= 1e-8 * scale.max(1e-12), "kind {k} at ({cu},{cv},{z}): {x} vs {y}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn far_cells_equal_a_direct_cartesian_quadrature_and_tend_to_point_loads() {
+        let ci = CellIntegrator::new(4.0);
+        let cell = ci.square(6.0, 2.0, 1.0, 4.0);
+        // Far from the singularity a plain tensor-product rule over the cell is accurate.
+        let gl = GaussLegendre::new(16);
+        let direct = |f: &dyn Fn(f64, f64) -> f64| gl.integrate_2d(5.5, 6.5, 1.5, 2.5, |u, v| f(-u, -v));
+        let dn = direct(&|dx, dy| frohlich_normal(4.0, 1.0, dx, dy, 4.0).zz);
+        let dxz = direct(&|dx, dy| frohlich_normal(4.0, 1.0, dx, dy, 4.0).xz);
+        let dt = direct(&|dx, dy| frohlich_tangential_x(4.0, 1.0, dx, dy, 4.0).zz);
+        assert_relative_eq!(cell[0].zz, dn, max_relative = 1e-9);
+        assert_relative_eq!(cell[0].xz, dxz, max_relative = 1e-9);
+        assert_relative_eq!(cell[1].zz, dt, max_relative = 1e-9);
+        // And the midpoint (point-load) value is within a few per cent at 7.5 cells.
+        let pn = frohlich_normal(4.0, 1.0, -6.0, -2.0, 4.0);
+        assert_relative_eq!(cell[0].zz, pn.zz, max_relative = 3e-2);
+    }
+
+    #[test]
+    fn mirror_symmetries_of_cell_influence() {
+        let ci = CellIntegrator::new(4.0);
+        let a = ci.square(1.0, 2.0, 1.0, 0.7);
+        let mx = ci.square(-1.0, 2.0, 1.0, 0.7);
+        // Normal load: mirroring x flips xy and xz.
+        assert_relative_eq!(mx[0].zz, a[0].zz, max_relative = 1e-12);
+        assert_relative_eq!(mx[0].xz, -a[0].xz, max_relative = 1e-12);
+        assert_relative_eq!(mx[0].xy, -a[0].xy, max_relative = 1e-12);
+        // Tangential x load: mirroring x flips the sign of σ_R.
+        assert_relative_eq!(mx[1].zz, -a[1].zz, max_relative = 1e-12);
+        assert_relative_eq!(mx[1].xz, a[1].xz, max_relative = 1e-12);
+        // Tangential y is tangential x with the axes exchanged.
+        let t = ci.square(2.0, 1.0, 1.0, 0.7);
+        assert_relative_eq!(t[2].zz, a[1].zz, max_relative = 1e-12);
+        assert_relative_eq!(t[2].yz, a[1].xz, max_relative = 1e-12);
+    }
+
+    #[test]
+    fn circular_load_table_of_physics_2_3() {
+        let table = [(0.05, 96.0, 32.0), (0.10, 75.0, 12.5), (0.20, 36.0, 2.0), (0.30, 19.0, 0.5)];
+        for (z, sz, sx) in table {
+            let (a, b) = circular_load_axis(4.0, 100e3, 0.1, z);
+            assert_relative_eq!(a / 1e3, sz, max_relative = 1e-12);
+            assert_relative_eq!(b / 1e3, sx, max_relative = 1e-12);
+        }
+    }
+
+    #[test]
+    fn refining_a_disc_of_cells_converges_to_the_circular_closed_form() {
+        // A disc of radius 0.1 m built from square cells of decreasing size.
+        let (q, a, z) = (1.0, 0.1, 0.1);
+        let (exact_z, exact_x) = circular_load_axis(4.0, q, a, z);
+        let ci = CellIntegrator::with_order(4.0, 8);
+        let mut errors = Vec::new();
+        for n in [4, 8, 16] {
+            let s = a / n as f64;
+            let (mut sz, mut sx) = (0.0, 0.0);
+            for i in -n..n {
+                for j in -n..n {
+                    let (cu, cv) = ((i as f64 + 0.5) * s, (j as f64 + 0.5) * s);
+                    if cu * cu + cv * cv <= a * a {
+                        let inf = ci.square(cu, cv, s, z)[0];
+                        sz += inf.zz;
+                        sx += inf.xx;
+                    }
+                }
+            }
+            errors.push(((sz - exact_z) / exact_z).abs().max(((sx - exact_x) / exact_x).abs()));
+        }
+        assert!(errors[2] < errors[0], "no convergence: {errors:?}");
+        assert!(errors[2] < 0.02, "16 cells per radius still off by {:.3}", errors[2]);
+    }
+}
