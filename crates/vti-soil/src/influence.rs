@@ -27,13 +27,15 @@ pub enum LoadKind {
 pub struct CellIntegrator {
     nu: f64,
     gl: GaussLegendre,
+    /// Lower-order rules for cells far from the field point: (minimum distance / cell size, rule).
+    far: [(f64, GaussLegendre); 3],
 }
 
 /// Stress per unit traction (Pa per Pa) for each [`LoadKind`], in the order normal, x, y.
 pub type Influence = [Stress; 3];
 
 impl CellIntegrator {
-    /// Points per direction of each (θ, φ) sub-rule; 20 gives ≲1e-10 relative error for the
+    /// Points per direction of each (θ, φ) sub-rule; 20 gives ≲1e-8 relative error for the
     /// cell sizes and depths of a terrain grid (checked against a 48-point rule in tests).
     pub const DEFAULT_ORDER: usize = 20;
 
@@ -44,7 +46,13 @@ impl CellIntegrator {
 
     /// As [`CellIntegrator::new`] with a chosen quadrature order.
     pub fn with_order(nu: f64, order: usize) -> Self {
-        CellIntegrator { nu, gl: GaussLegendre::new(order) }
+        CellIntegrator {
+            nu,
+            gl: GaussLegendre::new(order),
+            // The nearest singularity of the kernel is at least the distance away; with the
+            // orders below keep the error under 1e-8 of the cell value (tested against 48 points).
+            far: [(6.0, GaussLegendre::new(6)), (3.0, GaussLegendre::new(8)), (1.0, GaussLegendre::new(12))],
+        }
     }
 
     /// Concentration factor this integrator was made for.
@@ -60,10 +68,11 @@ impl CellIntegrator {
         // Horizontal distance from the field point to the rectangle.
         let du = u0.max(-u1).max(0.0);
         let dv = v0.max(-v1).max(0.0);
-        if du.hypot(dv) >= (u1 - u0).max(v1 - v0) {
+        let ratio = du.hypot(dv) / (u1 - u0).max(v1 - v0);
+        if let Some((_, rule)) = self.far.iter().find(|(min, _)| ratio >= *min) {
             // Far from the peak: a tensor-product rule on the rectangle is accurate, and avoids
             // the cancellation of four large corner integrals.
-            return self.cartesian(u0, u1, v0, v1, z);
+            return self.cartesian(rule, u0, u1, v0, v1, z);
         }
         let g = |u: f64, v: f64| self.corner(u, v, z);
         let (a, b, c, d) = (g(u1, v1), g(u0, v1), g(u1, v0), g(u0, v0));
@@ -81,7 +90,7 @@ impl CellIntegrator {
         self.rectangle(cu - h, cu + h, cv - h, cv + h, z)
     }
 
-    fn cartesian(&self, u0: f64, u1: f64, v0: f64, v1: f64, z: f64) -> Influence {
+    fn cartesian(&self, rule: &GaussLegendre, u0: f64, u1: f64, v0: f64, v1: f64, z: f64) -> Influence {
         // The tangential kernels change sign (with a kink for ν ≠ 3) on u = 0 and v = 0: split
         // the rectangle there so each piece is smooth.
         let split = |a: f64, b: f64| {
@@ -94,16 +103,16 @@ impl CellIntegrator {
         let mut acc = [[0.0f64; 6]; 3];
         for (a, b) in split(u0, u1) {
             for (c, d) in split(v0, v1) {
-                self.cartesian_piece(a, b, c, d, z, &mut acc);
+                self.cartesian_piece(rule, a, b, c, d, z, &mut acc);
             }
         }
         acc.map(Stress::from_array)
     }
 
-    fn cartesian_piece(&self, u0: f64, u1: f64, v0: f64, v1: f64, z: f64, acc: &mut [[f64; 6]; 3]) {
+    fn cartesian_piece(&self, rule: &GaussLegendre, u0: f64, u1: f64, v0: f64, v1: f64, z: f64, acc: &mut [[f64; 6]; 3]) {
         let nu = self.nu;
-        for (u, wu) in self.gl.points(u0, u1) {
-            for (v, wv) in self.gl.points(v0, v1) {
+        for (u, wu) in rule.points(u0, u1) {
+            for (v, wv) in rule.points(v0, v1) {
                 let w = wu * wv;
                 let (dx, dy) = (-u, -v);
                 let kn = frohlich_normal(nu, 1.0, dx, dy, z).to_array();
@@ -229,7 +238,8 @@ mod tests {
         for &(cu, cv, z) in &[(0.3, 0.0, 0.5), (1.0, 1.0, 0.5), (-2.0, 0.5, 1.5), (0.4, -0.45, 0.2), (5.0, -3.0, 0.5)] {
             let got = ci.square(cu, cv, 1.0, z)[0].zz;
             let exact = sigma_z_rectangle(4.5, cu - 0.5, cu + 0.5, cv - 0.5, cv + 0.5, z);
-            assert_relative_eq!(got, exact, max_relative = 1e-9);
+            // The reference sums four O(0.1) corner integrals: ~1e-15 absolute.
+            assert_relative_eq!(got, exact, max_relative = 1e-9, epsilon = 1e-14);
         }
     }
 
@@ -237,7 +247,18 @@ mod tests {
     fn default_order_is_converged() {
         let lo = CellIntegrator::new(4.0);
         let hi = CellIntegrator::with_order(4.0, 48);
+        // The reference uses 48-point rules everywhere, also for the far cells.
+        let hi = CellIntegrator {
+            far: [(1.0, GaussLegendre::new(48)), (1.0, GaussLegendre::new(48)), (1.0, GaussLegendre::new(48))],
+            ..hi
+        };
         for &(cu, cv, z) in &[
+            (2.5, 0.0, 0.5),
+            (3.0, 3.0, 0.5),
+            (4.5, 0.0, 0.5),
+            (9.0, -4.0, 0.5),
+            (20.0, 1.0, 0.5),
+            (3.0, 0.0, 10.0),
             (0.0, 0.0, 0.5),
             (1.0, 0.0, 0.5),
             (1.5, 0.0, 0.5),

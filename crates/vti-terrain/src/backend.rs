@@ -1,0 +1,43 @@
+//! The soil-step interface every backend (CPU here, GPU in vti-gpu) implements, and its report.
+
+use crate::loads::{ContactForce, StepError};
+use crate::patch::{Patch, PatchError, PatchRequest};
+use crate::terrain::Terrain;
+use std::time::Duration;
+
+/// What one soil step did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepReport {
+    /// Tick number after this step (1 for the first).
+    pub tick: u64,
+    /// Contacts received.
+    pub contacts: usize,
+    /// Surface cells that carried load.
+    pub loaded_cells: usize,
+    /// Deformation energy of this step, J (negative when elastic recovery dominates).
+    pub energy_step_j: f64,
+    /// Total deformation energy since the terrain was created, J.
+    pub energy_total_j: f64,
+    /// Power of this step, W.
+    pub power_w: f64,
+    /// Largest column sinkage among the columns this step updated, m.
+    pub peak_sinkage_m: f64,
+    /// Elements whose state this step advanced.
+    pub elements_touched: usize,
+    /// Wall time of the step.
+    pub elapsed: Duration,
+}
+
+/// A soil step implementation. The contract (tested for each implementation): given the same
+/// terrain and inputs, `step` leaves the same state — bitwise for the CPU across thread
+/// counts, within the documented tolerance across backends; an `Err` leaves the state as it was.
+pub trait SoilBackend {
+    /// A short name for logs and benchmarks ("cpu (2 threads)", "gpu: <adapter>").
+    fn name(&self) -> String;
+    /// Applies `contacts` for `dt_s` seconds.
+    fn step(&mut self, contacts: &[ContactForce], dt_s: f64) -> Result<StepReport, StepError>;
+    /// Cuts a heightmap patch from the current state.
+    fn patch(&mut self, request: &PatchRequest) -> Result<Patch, PatchError>;
+    /// The current state (a GPU backend reads it back first).
+    fn terrain(&mut self) -> &Terrain;
+}

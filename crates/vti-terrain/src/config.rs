@@ -1,0 +1,135 @@
+//! Terrain configuration: grid, layers, undisturbed surface, soil and stress options.
+
+use serde::{Deserialize, Serialize};
+use vti_soil::{DriverStress, SoilParams};
+
+/// The undisturbed surface height z(x, y), m (world z up). File-based heightmaps come later;
+/// these analytic forms cover flat test beds and simple slopes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Surface {
+    /// z = `height_m` everywhere.
+    Flat { height_m: f64 },
+    /// z = `height_m` + `slope_x`·x + `slope_y`·y (slopes dimensionless, dz/dx and dz/dy).
+    Plane { height_m: f64, slope_x: f64, slope_y: f64 },
+    /// z = `height_m` + `amplitude_m`·sin(2πx/λ)·cos(2πy/λ), λ = `wavelength_m`.
+    Waves { height_m: f64, amplitude_m: f64, wavelength_m: f64 },
+}
+
+impl Default for Surface {
+    fn default() -> Self {
+        Surface::Flat { height_m: 0.0 }
+    }
+}
+
+impl Surface {
+    /// Undisturbed height at world (x, y).
+    pub fn height(&self, x: f64, y: f64) -> f64 {
+        match *self {
+            Surface::Flat { height_m } => height_m,
+            Surface::Plane { height_m, slope_x, slope_y } => height_m + slope_x * x + slope_y * y,
+            Surface::Waves { height_m, amplitude_m, wavelength_m } => {
+                let k = std::f64::consts::TAU / wavelength_m;
+                height_m + amplitude_m * (k * x).sin() * (k * y).cos()
+            }
+        }
+    }
+}
+
+/// Everything that defines a terrain. Defaults are the paper's 1-inch case (BENCHMARKS.md W1):
+/// 40 × 40 columns of 0.0254 m, 35 layers of 0.0254 m, CL lean clay, ν = 4.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TerrainConfig {
+    /// World (x, y) of the grid's lower-left corner, m.
+    pub origin_m: [f64; 2],
+    /// Number of columns along x and y.
+    pub columns: [usize; 2],
+    /// Column width (grid spacing), m.
+    pub spacing_m: f64,
+    /// Soil elements per column.
+    pub layers: usize,
+    /// Initial thickness of each element, m.
+    pub layer_thickness_m: f64,
+    /// Undisturbed surface.
+    pub surface: Surface,
+    /// The soil of every element.
+    pub soil: SoilParams,
+    /// Fröhlich concentration factor ν (3 elastic/rigid, 4 firm — the paper's, 5 medium, 6 soft).
+    pub concentration_nu: f64,
+    /// Stress that drives compaction: σ_z (the paper's vertical model) or the mean stress p.
+    pub driver: DriverStress,
+    /// Add the geostatic overburden γz to the driver stress (PHYSICS.md §3.2 option; off).
+    pub overburden: bool,
+    /// Horizontal reach of a surface load, m: stresses from loads farther away than this are
+    /// truncated (the "stated relative cut-off" of the fast paths). Limited to the grid size.
+    pub influence_radius_m: f64,
+}
+
+impl Default for TerrainConfig {
+    fn default() -> Self {
+        TerrainConfig {
+            origin_m: [0.0, 0.0],
+            columns: [40, 40],
+            spacing_m: 0.0254,
+            layers: 35,
+            layer_thickness_m: 0.0254,
+            surface: Surface::default(),
+            soil: SoilParams::paper_cl(),
+            concentration_nu: 4.0,
+            driver: DriverStress::SigmaZ,
+            overburden: false,
+            influence_radius_m: 1.0,
+        }
+    }
+}
+
+/// A bad terrain configuration: names the field, the value and what is allowed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// A number out of its allowed range.
+    #[error("terrain `{field}` = {value} is out of range: allowed {allowed}")]
+    OutOfRange { field: &'static str, value: f64, allowed: &'static str },
+    /// A bad soil.
+    #[error("terrain `soil`: {0}")]
+    Soil(#[from] vti_soil::ParamError),
+}
+
+/// Most layers a column may have (the CPU step keeps one column's stresses on the stack).
+pub const MAX_LAYERS: usize = 256;
+
+impl TerrainConfig {
+    /// Checks every field; returns the first problem found.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let range = |field: &'static str, value: f64, ok: bool, allowed: &'static str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(ConfigError::OutOfRange { field, value, allowed })
+            }
+        };
+        let s = self.spacing_m;
+        range("spacing_m", s, s.is_finite() && (1e-3..=10.0).contains(&s), "0.001 ≤ spacing_m ≤ 10")?;
+        let h = self.layer_thickness_m;
+        range("layer_thickness_m", h, h.is_finite() && (1e-3..=1.0).contains(&h), "0.001 ≤ layer_thickness_m ≤ 1")?;
+        let [nx, ny] = self.columns;
+        range("columns[0]", nx as f64, (2..=20_000).contains(&nx), "2 ≤ columns ≤ 20000")?;
+        range("columns[1]", ny as f64, (2..=20_000).contains(&ny), "2 ≤ columns ≤ 20000")?;
+        range("columns", (nx * ny) as f64, nx * ny <= 50_000_000, "columns[0]·columns[1] ≤ 5e7 (tiled terrains come later)")?;
+        range("layers", self.layers as f64, (1..=MAX_LAYERS).contains(&self.layers), "1 ≤ layers ≤ 256")?;
+        let nu = self.concentration_nu;
+        range("concentration_nu", nu, vti_soil::check_concentration_factor(nu).is_ok(), "2 ≤ concentration_nu ≤ 10")?;
+        let r = self.influence_radius_m;
+        range("influence_radius_m", r, r.is_finite() && r > 0.0, "influence_radius_m > 0")?;
+        for (field, v) in [("origin_m[0]", self.origin_m[0]), ("origin_m[1]", self.origin_m[1])] {
+            range(field, v, v.is_finite(), "a finite number")?;
+        }
+        let z = self.surface.height(self.origin_m[0], self.origin_m[1]);
+        range("surface", z, z.is_finite(), "a finite height")?;
+        if let Surface::Waves { wavelength_m, .. } = self.surface {
+            range("surface.wavelength_m", wavelength_m, wavelength_m.is_finite() && wavelength_m > 0.0, "wavelength_m > 0")?;
+        }
+        vti_soil::SoilModel::new(&self.soil)?;
+        Ok(())
+    }
+}

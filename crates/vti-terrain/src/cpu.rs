@@ -1,0 +1,313 @@
+//! The CPU backend: rayon over rows of columns, deterministic.
+//!
+//! Determinism contract: every element's new state depends only on the terrain state and the
+//! inputs, each element's stress is summed over the loaded cells in a fixed order, and the
+//! per-row energies are reduced sequentially in row order. So results are bitwise identical
+//! for any number of threads.
+
+use crate::backend::{SoilBackend, StepReport};
+use crate::config::MAX_LAYERS;
+use crate::loads::{validate, ContactForce, LoadGrid, LoadedCell, StepError};
+use crate::patch::{extract, Patch, PatchError, PatchRequest};
+use crate::tables::{signs, InfluenceTables, ENTRY};
+use crate::terrain::{Terrain, GRAVITY_M_S2};
+use rayon::prelude::*;
+use std::time::Instant;
+use vti_soil::{advance, Drive, DriverStress, ElementState, SoilModel, Stress};
+
+/// An inclusive rectangle of columns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Region {
+    pub i0: usize,
+    pub i1: usize,
+    pub j0: usize,
+    pub j1: usize,
+}
+
+impl Region {
+    fn union(self, o: Region) -> Region {
+        Region { i0: self.i0.min(o.i0), i1: self.i1.max(o.i1), j0: self.j0.min(o.j0), j1: self.j1.max(o.j1) }
+    }
+    fn contains(&self, i: usize, j: usize) -> bool {
+        (self.i0..=self.i1).contains(&i) && (self.j0..=self.j1).contains(&j)
+    }
+}
+
+/// The columns within `reach` of any loaded cell.
+pub fn reach_region(cells: &[LoadedCell], reach: usize, size: [usize; 2]) -> Option<Region> {
+    let first = cells.first()?;
+    let mut r = Region { i0: first.i as usize, i1: first.i as usize, j0: first.j as usize, j1: first.j as usize };
+    for c in cells {
+        r = r.union(Region { i0: c.i as usize, i1: c.i as usize, j0: c.j as usize, j1: c.j as usize });
+    }
+    Some(Region {
+        i0: r.i0.saturating_sub(reach),
+        i1: (r.i1 + reach).min(size[0] - 1),
+        j0: r.j0.saturating_sub(reach),
+        j1: (r.j1 + reach).min(size[1] - 1),
+    })
+}
+
+/// Wheel-induced stress at every layer of column (i, j) from the loaded cells, summed in the
+/// cells' order (f64 accumulation of the f32 tables).
+#[inline]
+pub fn column_stress(tables: &InfluenceTables, cells: &[LoadedCell], i: usize, j: usize, out: &mut [[f64; 6]]) {
+    let nz = out.len();
+    let reach = tables.reach() as i64;
+    for s in out.iter_mut() {
+        *s = [0.0; 6];
+    }
+    for cell in cells {
+        let (di, dj) = (i as i64 - cell.i as i64, j as i64 - cell.j as i64);
+        if di.abs() > reach || dj.abs() > reach {
+            continue;
+        }
+        let sg = signs(di, dj);
+        let block = tables.block(di.unsigned_abs() as usize, dj.unsigned_abs() as usize);
+        let (tn, tx, ty) = (cell.normal_pa as f64, cell.shear_x_pa as f64, cell.shear_y_pa as f64);
+        for (k, acc) in out.iter_mut().enumerate().take(nz) {
+            let e = &block[k * ENTRY..(k + 1) * ENTRY];
+            for c in 0..6 {
+                acc[c] += tn * (sg[c] * e[c]) as f64 + tx * (sg[6 + c] * e[6 + c]) as f64;
+            }
+        }
+        if ty != 0.0 {
+            // The y kernel is the x kernel with the axes exchanged: T_y(di, dj) = Tᵀ_x(dj, di).
+            let sg = signs(dj, di);
+            let block = tables.block(dj.unsigned_abs() as usize, di.unsigned_abs() as usize);
+            const SWAP: [usize; 6] = [1, 0, 2, 3, 5, 4];
+            for (k, acc) in out.iter_mut().enumerate().take(nz) {
+                let e = &block[k * ENTRY + 6..(k + 1) * ENTRY];
+                for c in 0..6 {
+                    let src = SWAP[c];
+                    acc[c] += ty * (sg[6 + src] * e[src]) as f64;
+                }
+            }
+        }
+    }
+}
+
+/// Mutable views of one row of columns.
+struct Row<'a> {
+    rho: &'a mut [f32],
+    rho_p: &'a mut [f32],
+    h: &'a mut [f32],
+    sigma: &'a mut [f32],
+    energy: &'a mut [f32],
+    mass: &'a [f32],
+    soil: &'a [u16],
+    height: &'a mut [f64],
+    col_energy: &'a mut [f64],
+    power: &'a mut [f64],
+    undisturbed: &'a [f64],
+    thickness0: &'a [f64],
+}
+
+/// Settings of one step shared by all rows.
+struct StepCtx<'a> {
+    tables: &'a InfluenceTables,
+    soils: &'a [SoilModel],
+    cells: &'a [LoadedCell],
+    driver: DriverStress,
+    overburden: bool,
+    area_m2: f64,
+    dt_s: f64,
+    nz: usize,
+}
+
+/// Per-row outcome: (energy J, peak sinkage m, elements advanced).
+type RowOut = (f64, f64, usize);
+
+fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> RowOut {
+    let nz = ctx.nz;
+    let mut stress = [[0.0f64; 6]; MAX_LAYERS];
+    let (mut energy, mut peak, mut touched) = (0.0, 0.0f64, 0usize);
+    for i in i0..=i1 {
+        let acc = &mut stress[..nz];
+        column_stress(ctx.tables, ctx.cells, i, j, acc);
+        let base = i * nz;
+        let mut col_energy = 0.0;
+        let mut column_h = 0.0;
+        let mut above = 0.0;
+        for (k, s) in acc.iter().enumerate() {
+            let e = base + k;
+            let mass = row.mass[e];
+            let extra = if ctx.overburden {
+                let m = mass as f64;
+                let g = GRAVITY_M_S2 * (above + 0.5 * m);
+                above += m;
+                g
+            } else {
+                0.0
+            };
+            let drive = Drive::from_stress(&Stress::from_array(*s), ctx.driver, extra);
+            if drive.sigma_pa == 0.0 && row.sigma[e] == 0.0 {
+                // Unloaded and unloaded before: nothing can change.
+                column_h += row.h[e] as f64;
+                continue;
+            }
+            let state = ElementState {
+                rho_kg_m3: row.rho[e],
+                rho_plastic_kg_m3: row.rho_p[e],
+                thickness_m: row.h[e],
+                sigma_last_pa: row.sigma[e],
+                energy_j: row.energy[e],
+            };
+            let st = advance(&ctx.soils[row.soil[e] as usize], state, mass, drive, ctx.dt_s, ctx.area_m2);
+            row.rho[e] = st.state.rho_kg_m3;
+            row.rho_p[e] = st.state.rho_plastic_kg_m3;
+            row.h[e] = st.state.thickness_m;
+            row.sigma[e] = st.state.sigma_last_pa;
+            row.energy[e] = st.state.energy_j;
+            col_energy += st.energy_j;
+            column_h += st.state.thickness_m as f64;
+            touched += 1;
+        }
+        let sinkage = row.thickness0[i] - column_h;
+        row.height[i] = row.undisturbed[i] - sinkage;
+        row.col_energy[i] += col_energy;
+        row.power[i] = col_energy / ctx.dt_s;
+        energy += col_energy;
+        peak = peak.max(sinkage);
+    }
+    (energy, peak, touched)
+}
+
+/// Advances every column of `region` by one step under `cells`. Returns (energy, peak
+/// sinkage, elements advanced), reduced in row order.
+pub fn step_region(terrain: &mut Terrain, cells: &[LoadedCell], region: Region, dt_s: f64, rows_out: &mut Vec<RowOut>) -> RowOut {
+    let Terrain { config, soils, tables, elements: el, columns: col, .. } = terrain;
+    let [nx, _] = config.columns;
+    let nz = config.layers;
+    let ctx = StepCtx {
+        tables,
+        soils,
+        cells,
+        driver: config.driver,
+        overburden: config.overburden,
+        area_m2: config.spacing_m * config.spacing_m,
+        dt_s,
+        nz,
+    };
+    let nxz = nx * nz;
+    (
+        el.rho_kg_m3.par_chunks_mut(nxz),
+        el.rho_plastic_kg_m3.par_chunks_mut(nxz),
+        el.thickness_m.par_chunks_mut(nxz),
+        el.sigma_last_pa.par_chunks_mut(nxz),
+        el.energy_j.par_chunks_mut(nxz),
+        el.mass_kg_m2.par_chunks(nxz),
+        el.soil.par_chunks(nxz),
+        col.height_m.par_chunks_mut(nx),
+        col.energy_j.par_chunks_mut(nx),
+        col.power_w.par_chunks_mut(nx),
+        col.undisturbed_m.par_chunks(nx),
+        col.thickness0_m.par_chunks(nx),
+    )
+        .into_par_iter()
+        .enumerate()
+        .skip(region.j0)
+        .take(region.j1 - region.j0 + 1)
+        .with_max_len(1)
+        .map(|(j, (rho, rho_p, h, sigma, energy, mass, soil, height, col_energy, power, undisturbed, thickness0))| {
+            let row = Row { rho, rho_p, h, sigma, energy, mass, soil, height, col_energy, power, undisturbed, thickness0 };
+            step_row(&ctx, j, region.i0, region.i1, row)
+        })
+        .collect_into_vec(rows_out);
+    rows_out.iter().fold((0.0, 0.0f64, 0), |(e, p, t), r| (e + r.0, p.max(r.1), t + r.2))
+}
+
+/// The CPU soil step over a rayon pool of a chosen size.
+#[derive(Debug)]
+pub struct CpuBackend {
+    terrain: Terrain,
+    pool: rayon::ThreadPool,
+    threads: usize,
+    loads: LoadGrid,
+    /// Columns within reach of last tick's loads (they must be updated once more on unloading).
+    active: Option<Region>,
+    /// Columns updated last tick (their power is cleared when they drop out).
+    updated: Option<Region>,
+    rows: Vec<RowOut>,
+}
+
+impl CpuBackend {
+    /// A backend over `terrain` with `threads` worker threads (`None`: one per core).
+    pub fn new(terrain: Terrain, threads: Option<usize>) -> Result<CpuBackend, rayon::ThreadPoolBuildError> {
+        let mut b = rayon::ThreadPoolBuilder::new();
+        if let Some(n) = threads {
+            b = b.num_threads(n.max(1));
+        }
+        let pool = b.thread_name(|i| format!("vti-cpu-{i}")).build()?;
+        let threads = pool.current_num_threads();
+        Ok(CpuBackend { terrain, pool, threads, loads: LoadGrid::default(), active: None, updated: None, rows: Vec::new() })
+    }
+
+    /// Gives the terrain back.
+    pub fn into_terrain(self) -> Terrain {
+        self.terrain
+    }
+
+    /// The loads of the last step, per surface cell.
+    pub fn loaded_cells(&self) -> &[LoadedCell] {
+        &self.loads.cells
+    }
+}
+
+impl SoilBackend for CpuBackend {
+    fn name(&self) -> String {
+        format!("cpu ({} thread{})", self.threads, if self.threads == 1 { "" } else { "s" })
+    }
+
+    fn step(&mut self, contacts: &[ContactForce], dt_s: f64) -> Result<StepReport, StepError> {
+        let t0 = Instant::now();
+        validate(&self.terrain, contacts, dt_s)?;
+        self.loads.distribute(&self.terrain, contacts);
+        let current = reach_region(&self.loads.cells, self.terrain.tables().reach(), self.terrain.size());
+        let region = match (current, self.active) {
+            (Some(a), Some(b)) => Some(a.union(b)),
+            (a, b) => a.or(b),
+        };
+        self.active = current;
+        // Columns updated last tick but not now had their last (recovery) power: clear it.
+        if let Some(prev) = self.updated {
+            let nx = self.terrain.size()[0];
+            for j in prev.j0..=prev.j1 {
+                for i in prev.i0..=prev.i1 {
+                    if !region.is_some_and(|r| r.contains(i, j)) {
+                        self.terrain.columns.power_w[j * nx + i] = 0.0;
+                    }
+                }
+            }
+        }
+        self.updated = region;
+        let (energy, peak, touched) = match region {
+            Some(r) => {
+                let (terrain, cells, rows) = (&mut self.terrain, &self.loads.cells, &mut self.rows);
+                self.pool.install(|| step_region(terrain, cells, r, dt_s, rows))
+            }
+            None => (0.0, 0.0, 0),
+        };
+        self.terrain.tick += 1;
+        self.terrain.energy_total_j += energy;
+        Ok(StepReport {
+            tick: self.terrain.tick,
+            contacts: contacts.len(),
+            loaded_cells: self.loads.cells.len(),
+            energy_step_j: energy,
+            energy_total_j: self.terrain.energy_total_j,
+            power_w: energy / dt_s,
+            peak_sinkage_m: peak,
+            elements_touched: touched,
+            elapsed: t0.elapsed(),
+        })
+    }
+
+    fn patch(&mut self, request: &PatchRequest) -> Result<Patch, PatchError> {
+        extract(&self.terrain, request)
+    }
+
+    fn terrain(&mut self) -> &Terrain {
+        &self.terrain
+    }
+}

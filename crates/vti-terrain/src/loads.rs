@@ -1,0 +1,198 @@
+//! Contact forces and their distribution onto the surface grid.
+//!
+//! Each contact force is spread onto the four nearest column centres with bilinear
+//! (cloud-in-cell) weights. The weights sum to one and reproduce the contact's position, so the
+//! total force and its moment about any vertical axis are conserved exactly; within the outer
+//! half cell the weights are clamped onto the edge columns.
+
+use crate::terrain::Terrain;
+
+/// A force the tire puts on the soil at a world position (world frame: x forward, y left,
+/// z up). A tire pressing down gives `force_n[2] < 0`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ContactForce {
+    /// World position of the contact point, m (only x and y place the load).
+    pub position_m: [f64; 3],
+    /// Force on the soil, N.
+    pub force_n: [f64; 3],
+}
+
+/// The load on one surface cell, as tractions (Pa) over the cell.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoadedCell {
+    /// Column indices.
+    pub i: u32,
+    pub j: u32,
+    /// Normal traction into the soil, Pa (−F_z / A).
+    pub normal_pa: f32,
+    /// Tangential tractions along +x and +y, Pa.
+    pub shear_x_pa: f32,
+    pub shear_y_pa: f32,
+}
+
+/// Why a step refused its input. The terrain is untouched when a step returns an error.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    /// A NaN or infinite position or force.
+    #[error("contact {index}: non-finite {what} {value:?}")]
+    NonFinite { index: usize, what: &'static str, value: [f64; 3] },
+    /// A contact outside the terrain's extent.
+    #[error("contact {index} at ({x:.4}, {y:.4}) m is outside the terrain [{x0:.4}, {x1:.4}] × [{y0:.4}, {y1:.4}] m")]
+    Outside { index: usize, x: f64, y: f64, x0: f64, x1: f64, y0: f64, y1: f64 },
+    /// A bad time step.
+    #[error("time step dt_s = {0} must be finite and > 0")]
+    BadTimeStep(f64),
+}
+
+/// Checks contacts and the time step; on success returns nothing and changes nothing.
+pub fn validate(terrain: &Terrain, contacts: &[ContactForce], dt_s: f64) -> Result<(), StepError> {
+    if !(dt_s.is_finite() && dt_s > 0.0) {
+        return Err(StepError::BadTimeStep(dt_s));
+    }
+    let cfg = terrain.config();
+    let s = cfg.spacing_m;
+    let [nx, ny] = cfg.columns;
+    for (index, c) in contacts.iter().enumerate() {
+        if c.position_m.iter().any(|v| !v.is_finite()) {
+            return Err(StepError::NonFinite { index, what: "position_m", value: c.position_m });
+        }
+        if c.force_n.iter().any(|v| !v.is_finite()) {
+            return Err(StepError::NonFinite { index, what: "force_n", value: c.force_n });
+        }
+        if terrain.grid_coords(c.position_m[0], c.position_m[1]).is_none() {
+            let [x0, y0] = cfg.origin_m;
+            return Err(StepError::Outside {
+                index,
+                x: c.position_m[0],
+                y: c.position_m[1],
+                x0,
+                x1: x0 + nx as f64 * s,
+                y0,
+                y1: y0 + ny as f64 * s,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Reusable buffers for distributing loads (no allocation per tick after the first).
+#[derive(Debug, Default, Clone)]
+pub struct LoadGrid {
+    /// Forces per column (Fx, Fy, Fz), N; zero outside `touched`.
+    force: Vec<[f64; 3]>,
+    touched: Vec<u32>,
+    /// Loaded cells of the last distribution, sorted by column index.
+    pub cells: Vec<LoadedCell>,
+}
+
+impl LoadGrid {
+    /// Distributes validated contacts onto the grid; `self.cells` lists the loaded cells in
+    /// column order. Deterministic: each cell sums its shares in contact order.
+    pub fn distribute(&mut self, terrain: &Terrain, contacts: &[ContactForce]) {
+        let [nx, ny] = terrain.size();
+        if self.force.len() != nx * ny {
+            self.force = vec![[0.0; 3]; nx * ny];
+        }
+        self.touched.clear();
+        self.cells.clear();
+        for c in contacts {
+            let (gu, gv) = terrain.grid_coords(c.position_m[0], c.position_m[1]).expect("contacts are validated");
+            let ([i0, i1], [j0, j1], wx, wy) = terrain.bilinear_stencil(gu, gv);
+            for (i, j, w) in
+                [(i0, j0, (1.0 - wx) * (1.0 - wy)), (i1, j0, wx * (1.0 - wy)), (i0, j1, (1.0 - wx) * wy), (i1, j1, wx * wy)]
+            {
+                if w == 0.0 {
+                    continue;
+                }
+                let col = j * nx + i;
+                self.touched.push(col as u32);
+                for a in 0..3 {
+                    self.force[col][a] += w * c.force_n[a];
+                }
+            }
+        }
+        self.touched.sort_unstable();
+        self.touched.dedup();
+        let area = terrain.spacing() * terrain.spacing();
+        for &col in &self.touched {
+            let f = std::mem::replace(&mut self.force[col as usize], [0.0; 3]);
+            if f.iter().all(|v| *v == 0.0) {
+                continue;
+            }
+            let col = col as usize;
+            self.cells.push(LoadedCell {
+                i: (col % nx) as u32,
+                j: (col / nx) as u32,
+                normal_pa: (-f[2] / area) as f32,
+                shear_x_pa: (f[0] / area) as f32,
+                shear_y_pa: (f[1] / area) as f32,
+            });
+        }
+    }
+
+    /// Total force of the distributed load (N) and its moment about the world origin's
+    /// vertical axis through the grid (N·m): for checking conservation.
+    pub fn totals(&self, terrain: &Terrain) -> ([f64; 3], [f64; 2]) {
+        let area = terrain.spacing() * terrain.spacing();
+        let (mut f, mut m) = ([0.0; 3], [0.0; 2]);
+        for c in &self.cells {
+            let (x, y) = terrain.column_centre(c.i as usize, c.j as usize);
+            let fz = -(c.normal_pa as f64) * area;
+            f[0] += c.shear_x_pa as f64 * area;
+            f[1] += c.shear_y_pa as f64 * area;
+            f[2] += fz;
+            m[0] += fz * y;
+            m[1] += fz * x;
+        }
+        (f, m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::TerrainConfig;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn distribution_conserves_force_and_moment() {
+        let t = Terrain::new(TerrainConfig { columns: [10, 10], layers: 2, ..Default::default() }).unwrap();
+        let contacts: Vec<ContactForce> = (0..17)
+            .map(|k| {
+                let a = k as f64 * 0.37;
+                ContactForce {
+                    position_m: [0.05 + 0.15 * a.sin().abs(), 0.04 + 0.16 * a.cos().abs(), 0.0],
+                    force_n: [3.0 * a.cos(), -2.0, -100.0 - k as f64],
+                }
+            })
+            .collect();
+        validate(&t, &contacts, 0.05).unwrap();
+        let mut g = LoadGrid::default();
+        g.distribute(&t, &contacts);
+        let (f, m) = g.totals(&t);
+        let fz: f64 = contacts.iter().map(|c| c.force_n[2]).sum();
+        let my: f64 = contacts.iter().map(|c| c.force_n[2] * c.position_m[1]).sum();
+        let mx: f64 = contacts.iter().map(|c| c.force_n[2] * c.position_m[0]).sum();
+        let fx: f64 = contacts.iter().map(|c| c.force_n[0]).sum();
+        assert_relative_eq!(f[2], fz, max_relative = 1e-6);
+        assert_relative_eq!(f[0], fx, max_relative = 1e-5, epsilon = 1e-4);
+        assert_relative_eq!(m[0], my, max_relative = 1e-6);
+        assert_relative_eq!(m[1], mx, max_relative = 1e-6);
+        assert!(g.cells.windows(2).all(|w| (w[0].j, w[0].i) < (w[1].j, w[1].i)));
+    }
+
+    #[test]
+    fn bad_contacts_are_named() {
+        let t = Terrain::new(TerrainConfig { columns: [4, 4], layers: 2, ..Default::default() }).unwrap();
+        let ok = ContactForce { position_m: [0.05, 0.05, 0.0], force_n: [0.0, 0.0, -1.0] };
+        let nan = ContactForce { force_n: [0.0, f64::NAN, 0.0], ..ok };
+        let far = ContactForce { position_m: [5.0, 0.05, 0.0], ..ok };
+        match validate(&t, &[ok, nan], 0.05) {
+            Err(StepError::NonFinite { index: 1, what: "force_n", .. }) => {}
+            other => panic!("{other:?}"),
+        }
+        let msg = validate(&t, &[ok, ok, far], 0.05).unwrap_err().to_string();
+        assert!(msg.contains("contact 2") && msg.contains("5.0000"), "{msg}");
+        assert_eq!(validate(&t, &[ok], 0.0), Err(StepError::BadTimeStep(0.0)));
+    }
+}

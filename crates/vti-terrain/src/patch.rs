@@ -1,0 +1,176 @@
+//! Heightmap patches: what a traction model needs around one wheel.
+
+use crate::terrain::{normal_from_slopes, Terrain};
+
+/// Which part of the terrain a patch covers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PatchRequest {
+    /// World (x, y) of the patch centre, m.
+    pub center_m: [f64; 2],
+    /// Half extents along x and y, m.
+    pub half_extent_m: [f64; 2],
+    /// Half-size of the footprint a contact pressure acts on, m (for the contact stiffness,
+    /// PHYSICS.md §5); about half the tire's contact width.
+    pub footprint_half_size_m: f64,
+}
+
+/// One node of a patch (a column centre).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PatchNode {
+    /// Surface height relative to the patch's `height_datum_m`, m.
+    pub height_m: f32,
+    /// Unit surface normal (x, y, z).
+    pub normal: [f32; 3],
+    /// Contact stiffness, Pa/m: pressure per unit penetration.
+    pub stiffness_pa_m: f32,
+    /// Contact damping, Pa·s/m (stiffness × viscous time).
+    pub damping_pa_s_m: f32,
+    /// Mohr–Coulomb cohesion, Pa.
+    pub cohesion_pa: f32,
+    /// Internal friction angle, rad.
+    pub friction_angle_rad: f32,
+    /// Janosi–Hanamoto shear modulus K, m.
+    pub shear_modulus_k_m: f32,
+    /// USCS class code (vti_soil::Uscs::code).
+    pub uscs: u8,
+}
+
+/// A rectangular patch of nodes, row-major (x fastest).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Patch {
+    /// World (x, y) of node (0, 0), m.
+    pub origin_m: [f64; 2],
+    /// World height that node heights are relative to, m.
+    pub height_datum_m: f64,
+    /// Node spacing, m.
+    pub spacing_m: f64,
+    /// Nodes along x and y.
+    pub size: [usize; 2],
+    /// Tick of the terrain state the patch was cut from.
+    pub tick: u64,
+    /// The nodes.
+    pub nodes: Vec<PatchNode>,
+}
+
+/// Why a patch could not be cut.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PatchError {
+    /// Bad request numbers.
+    #[error("patch request: `{field}` = {value} must be finite{extra}")]
+    Bad { field: &'static str, value: f64, extra: &'static str },
+    /// The request does not overlap the terrain.
+    #[error("patch around ({x:.3}, {y:.3}) m does not overlap the terrain")]
+    Outside { x: f64, y: f64 },
+}
+
+impl Patch {
+    /// Node (i, j).
+    pub fn node(&self, i: usize, j: usize) -> &PatchNode {
+        &self.nodes[j * self.size[0] + i]
+    }
+}
+
+/// Cuts a patch from the terrain's current state.
+pub fn extract(terrain: &Terrain, req: &PatchRequest) -> Result<Patch, PatchError> {
+    for (field, value) in [("center_m[0]", req.center_m[0]), ("center_m[1]", req.center_m[1])] {
+        if !value.is_finite() {
+            return Err(PatchError::Bad { field, value, extra: "" });
+        }
+    }
+    for (field, value) in [
+        ("half_extent_m[0]", req.half_extent_m[0]),
+        ("half_extent_m[1]", req.half_extent_m[1]),
+        ("footprint_half_size_m", req.footprint_half_size_m),
+    ] {
+        if !(value.is_finite() && value > 0.0) {
+            return Err(PatchError::Bad { field, value, extra: " and > 0" });
+        }
+    }
+    let s = terrain.spacing();
+    let [nx, ny] = terrain.size();
+    let o = terrain.config().origin_m;
+    // Columns whose centres lie in the requested rectangle.
+    let range = |c: f64, h: f64, o: f64, n: usize| -> Option<(usize, usize)> {
+        let lo = ((c - h - o) / s - 0.5).ceil().max(0.0);
+        let hi = ((c + h - o) / s - 0.5).floor().min(n as f64 - 1.0);
+        (lo <= hi).then_some((lo as usize, hi as usize))
+    };
+    let outside = PatchError::Outside { x: req.center_m[0], y: req.center_m[1] };
+    let (i0, i1) = range(req.center_m[0], req.half_extent_m[0], o[0], nx).ok_or(outside.clone())?;
+    let (j0, j1) = range(req.center_m[1], req.half_extent_m[1], o[1], ny).ok_or(outside)?;
+    let (ci, cj) = ((i0 + i1) / 2, (j0 + j1) / 2);
+    let datum = terrain.columns.undisturbed_m[terrain.column_index(ci, cj)];
+    let h = |i: usize, j: usize| terrain.columns.height_m[terrain.column_index(i, j)];
+    let mut nodes = Vec::with_capacity((i1 - i0 + 1) * (j1 - j0 + 1));
+    for j in j0..=j1 {
+        for i in i0..=i1 {
+            // Central differences inside, one-sided at the terrain's edge.
+            let (ia, ib) = (i.saturating_sub(1), (i + 1).min(nx - 1));
+            let (ja, jb) = (j.saturating_sub(1), (j + 1).min(ny - 1));
+            let dzdx = (h(ib, j) - h(ia, j)) / ((ib - ia) as f64 * s);
+            let dzdy = (h(i, jb) - h(i, ja)) / ((jb - ja) as f64 * s);
+            let n = normal_from_slopes(dzdx, dzdy);
+            let top = terrain.soil_of(i, j, 0).params();
+            let k = terrain.contact_stiffness(i, j, req.footprint_half_size_m);
+            nodes.push(PatchNode {
+                height_m: (h(i, j) - datum) as f32,
+                normal: n.map(|v| v as f32),
+                stiffness_pa_m: k as f32,
+                damping_pa_s_m: (k * top.viscous_time_s) as f32,
+                cohesion_pa: top.cohesion_pa as f32,
+                friction_angle_rad: top.friction_angle_rad as f32,
+                shear_modulus_k_m: top.janosi_k_m as f32,
+                uscs: top.uscs.code(),
+            });
+        }
+    }
+    let (x0, y0) = terrain.column_centre(i0, j0);
+    Ok(Patch {
+        origin_m: [x0, y0],
+        height_datum_m: datum,
+        spacing_m: s,
+        size: [i1 - i0 + 1, j1 - j0 + 1],
+        tick: terrain.tick,
+        nodes,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Surface, TerrainConfig};
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn patch_covers_the_requested_rectangle_and_carries_soil_properties() {
+        let cfg = TerrainConfig {
+            columns: [20, 20],
+            layers: 5,
+            surface: Surface::Plane { height_m: 0.5, slope_x: 0.2, slope_y: 0.0 },
+            ..Default::default()
+        };
+        let t = Terrain::new(cfg).unwrap();
+        let req = PatchRequest { center_m: [0.25, 0.25], half_extent_m: [0.1, 0.05], footprint_half_size_m: 0.1 };
+        let p = extract(&t, &req).unwrap();
+        assert_eq!(p.size, [8, 4]);
+        assert!(p.origin_m[0] >= 0.15 && p.origin_m[0] < 0.15 + 0.0254, "first node centre inside the rectangle");
+        let n = p.node(3, 2);
+        assert_eq!(n.uscs, vti_soil::Uscs::CL.code());
+        assert_relative_eq!(n.cohesion_pa, 12.9e3);
+        assert_relative_eq!(n.shear_modulus_k_m, 0.006);
+        assert_relative_eq!(n.normal[0], -0.2 / (1.04f32).sqrt(), max_relative = 1e-5);
+        // Heights relative to the datum reproduce the plane.
+        let (x, _) = (p.origin_m[0] + 3.0 * p.spacing_m, 0.0);
+        assert_relative_eq!(p.height_datum_m + n.height_m as f64, 0.5 + 0.2 * x, max_relative = 1e-6);
+        assert_relative_eq!(n.damping_pa_s_m / n.stiffness_pa_m, 0.05, max_relative = 1e-5);
+    }
+
+    #[test]
+    fn requests_off_the_terrain_or_malformed_are_refused() {
+        let t = Terrain::new(TerrainConfig { columns: [4, 4], layers: 2, ..Default::default() }).unwrap();
+        let ok = PatchRequest { center_m: [0.05, 0.05], half_extent_m: [0.05, 0.05], footprint_half_size_m: 0.05 };
+        assert!(matches!(extract(&t, &PatchRequest { center_m: [9.0, 0.05], ..ok }), Err(PatchError::Outside { .. })));
+        let err = extract(&t, &PatchRequest { half_extent_m: [f64::NAN, 0.1], ..ok }).unwrap_err();
+        assert!(err.to_string().contains("half_extent_m[0]"), "{err}");
+    }
+}

@@ -1,0 +1,351 @@
+//! The terrain database: a grid of columns of layered soil elements, state as
+//! structure-of-arrays, with height and normal queries.
+
+use crate::config::{ConfigError, TerrainConfig};
+use crate::tables::InfluenceTables;
+use vti_soil::compaction::{preconsolidation_pa, tangent_modulus_pa};
+use vti_soil::{ElementState, SoilModel};
+
+/// Standard gravity, m/s², for the optional overburden.
+pub const GRAVITY_M_S2: f64 = 9.80665;
+
+/// Per-element state, structure-of-arrays. Element `e` of column `c` is at index
+/// `c * layers + e` (columns contiguous, top element first); column `c = j * nx + i`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ElementArrays {
+    /// Bulk density, kg/m³.
+    pub rho_kg_m3: Vec<f32>,
+    /// Plastic density (labels the rebound line; gives σ_pc), kg/m³.
+    pub rho_plastic_kg_m3: Vec<f32>,
+    /// Thickness, m.
+    pub thickness_m: Vec<f32>,
+    /// Driver stress of the last tick, Pa.
+    pub sigma_last_pa: Vec<f32>,
+    /// Accumulated deformation energy, J.
+    pub energy_j: Vec<f32>,
+    /// Dry mass per unit area (constant), kg/m².
+    pub mass_kg_m2: Vec<f32>,
+    /// Index into the terrain's soil palette.
+    pub soil: Vec<u16>,
+}
+
+/// Per-column state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ColumnArrays {
+    /// Undisturbed surface height, m (world z).
+    pub undisturbed_m: Vec<f64>,
+    /// Initial total thickness of the column's elements, m.
+    pub thickness0_m: Vec<f64>,
+    /// Current surface height, m: undisturbed − sinkage.
+    pub height_m: Vec<f64>,
+    /// Accumulated deformation energy of the column, J.
+    pub energy_j: Vec<f64>,
+    /// Power of the last tick, W.
+    pub power_w: Vec<f64>,
+}
+
+/// A terrain: its configuration, soil palette, influence tables and state.
+#[derive(Debug, Clone)]
+pub struct Terrain {
+    pub(crate) config: TerrainConfig,
+    pub(crate) soils: Vec<SoilModel>,
+    pub(crate) tables: std::sync::Arc<InfluenceTables>,
+    /// Element state.
+    pub elements: ElementArrays,
+    /// Column state.
+    pub columns: ColumnArrays,
+    /// Ticks stepped so far.
+    pub tick: u64,
+    /// Total deformation energy, J (the sum of the columns').
+    pub energy_total_j: f64,
+}
+
+impl Terrain {
+    /// A fresh, undisturbed terrain. Validates the configuration.
+    pub fn new(config: TerrainConfig) -> Result<Terrain, ConfigError> {
+        config.validate()?;
+        let soil = SoilModel::new(&config.soil)?;
+        let [nx, ny] = config.columns;
+        let nz = config.layers;
+        let reach = ((config.influence_radius_m / config.spacing_m).ceil() as usize).clamp(1, nx.max(ny) - 1);
+        let tables = std::sync::Arc::new(InfluenceTables::new(
+            config.concentration_nu,
+            config.spacing_m,
+            config.layer_thickness_m,
+            nz,
+            reach,
+        ));
+        // One column's undisturbed elements, settled under the overburden when that is on.
+        let mut column = Vec::with_capacity(nz);
+        let mut above_kg_m2 = 0.0;
+        for _ in 0..nz {
+            let e = ElementState::undisturbed(&soil, config.layer_thickness_m);
+            let m = e.thickness_m as f64 * e.rho_kg_m3 as f64;
+            let geo = GRAVITY_M_S2 * (above_kg_m2 + 0.5 * m);
+            above_kg_m2 += m;
+            column.push(if config.overburden { ElementState::settled(&soil, config.layer_thickness_m, geo) } else { e });
+        }
+        let n = nx * ny * nz;
+        let rep = |f: fn(&ElementState) -> f32| -> Vec<f32> { column.iter().map(f).cycle().take(n).collect() };
+        let mass: Vec<f32> = column.iter().map(|e| e.thickness_m * e.rho_kg_m3).cycle().take(n).collect();
+        let elements = ElementArrays {
+            rho_kg_m3: rep(|e| e.rho_kg_m3),
+            rho_plastic_kg_m3: rep(|e| e.rho_plastic_kg_m3),
+            thickness_m: rep(|e| e.thickness_m),
+            sigma_last_pa: rep(|e| e.sigma_last_pa),
+            energy_j: rep(|e| e.energy_j),
+            mass_kg_m2: mass,
+            soil: vec![0; n],
+        };
+        let total0: f64 = column.iter().map(|e| e.thickness_m as f64).sum();
+        let mut undisturbed = Vec::with_capacity(nx * ny);
+        for j in 0..ny {
+            for i in 0..nx {
+                let (x, y) = column_centre(&config, i, j);
+                undisturbed.push(config.surface.height(x, y));
+            }
+        }
+        let columns = ColumnArrays {
+            height_m: undisturbed.clone(),
+            undisturbed_m: undisturbed,
+            thickness0_m: vec![total0; nx * ny],
+            energy_j: vec![0.0; nx * ny],
+            power_w: vec![0.0; nx * ny],
+        };
+        Ok(Terrain { config, soils: vec![soil], tables, elements, columns, tick: 0, energy_total_j: 0.0 })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TerrainConfig {
+        &self.config
+    }
+
+    /// Soil palette (indexed by [`ElementArrays::soil`]).
+    pub fn soils(&self) -> &[SoilModel] {
+        &self.soils
+    }
+
+    /// The influence tables.
+    pub fn tables(&self) -> &std::sync::Arc<InfluenceTables> {
+        &self.tables
+    }
+
+    /// Columns along x and y.
+    pub fn size(&self) -> [usize; 2] {
+        self.config.columns
+    }
+
+    /// Elements per column.
+    pub fn layers(&self) -> usize {
+        self.config.layers
+    }
+
+    /// Grid spacing, m.
+    pub fn spacing(&self) -> f64 {
+        self.config.spacing_m
+    }
+
+    /// Column index of (i, j).
+    #[inline]
+    pub fn column_index(&self, i: usize, j: usize) -> usize {
+        j * self.config.columns[0] + i
+    }
+
+    /// World (x, y) of the centre of column (i, j).
+    pub fn column_centre(&self, i: usize, j: usize) -> (f64, f64) {
+        column_centre(&self.config, i, j)
+    }
+
+    /// The state of element `k` (0 = top) of column (i, j).
+    pub fn element(&self, i: usize, j: usize, k: usize) -> ElementState {
+        let e = self.column_index(i, j) * self.layers() + k;
+        let a = &self.elements;
+        ElementState {
+            rho_kg_m3: a.rho_kg_m3[e],
+            rho_plastic_kg_m3: a.rho_plastic_kg_m3[e],
+            thickness_m: a.thickness_m[e],
+            sigma_last_pa: a.sigma_last_pa[e],
+            energy_j: a.energy_j[e],
+        }
+    }
+
+    /// Soil model of element `k` of column (i, j).
+    pub fn soil_of(&self, i: usize, j: usize, k: usize) -> &SoilModel {
+        &self.soils[self.elements.soil[self.column_index(i, j) * self.layers() + k] as usize]
+    }
+
+    /// Sinkage of column (i, j), m: Σ(h_initial − h).
+    pub fn sinkage(&self, i: usize, j: usize) -> f64 {
+        let c = self.column_index(i, j);
+        self.columns.undisturbed_m[c] - self.columns.height_m[c]
+    }
+
+    /// Preconsolidation stress of element `k` of column (i, j), Pa.
+    pub fn preconsolidation(&self, i: usize, j: usize, k: usize) -> f64 {
+        preconsolidation_pa(self.soil_of(i, j, k), &self.element(i, j, k))
+    }
+
+    /// Material depth of the centre of layer k below the surface, m (where stresses are taken).
+    pub fn layer_depth(&self, k: usize) -> f64 {
+        (k as f64 + 0.5) * self.config.layer_thickness_m
+    }
+
+    /// Fractional grid coordinates of world (x, y) in column-centre units, or `None` outside
+    /// the terrain's extent.
+    pub fn grid_coords(&self, x: f64, y: f64) -> Option<(f64, f64)> {
+        let s = self.config.spacing_m;
+        let [nx, ny] = self.config.columns;
+        let (u, v) = ((x - self.config.origin_m[0]) / s, (y - self.config.origin_m[1]) / s);
+        if u >= 0.0 && v >= 0.0 && u <= nx as f64 && v <= ny as f64 {
+            Some((u - 0.5, v - 0.5))
+        } else {
+            None
+        }
+    }
+
+    /// The four column-centre nodes around fractional coordinates and the bilinear weights
+    /// (clamped at the edges, where the outermost half cell is flat).
+    #[inline]
+    pub fn bilinear_stencil(&self, gu: f64, gv: f64) -> ([usize; 2], [usize; 2], f64, f64) {
+        let [nx, ny] = self.config.columns;
+        let clamp = |g: f64, n: usize| -> (usize, usize, f64) {
+            let g = g.clamp(0.0, (n - 1) as f64);
+            let i0 = (g.floor() as usize).min(n - 2);
+            (i0, i0 + 1, g - i0 as f64)
+        };
+        let (i0, i1, wx) = clamp(gu, nx);
+        let (j0, j1, wy) = clamp(gv, ny);
+        ([i0, i1], [j0, j1], wx, wy)
+    }
+
+    /// Current surface height at world (x, y), bilinear in the four nearest column centres;
+    /// `None` outside the terrain.
+    pub fn height_at(&self, x: f64, y: f64) -> Option<f64> {
+        self.surface_at(x, y).map(|(z, _, _)| z)
+    }
+
+    /// Unit surface normal at world (x, y) from the same bilinear stencil.
+    pub fn normal_at(&self, x: f64, y: f64) -> Option<[f64; 3]> {
+        self.surface_at(x, y).map(|(_, dzdx, dzdy)| normal_from_slopes(dzdx, dzdy))
+    }
+
+    /// Height and slopes (dz/dx, dz/dy) of the bilinear surface at (x, y).
+    pub fn surface_at(&self, x: f64, y: f64) -> Option<(f64, f64, f64)> {
+        let (gu, gv) = self.grid_coords(x, y)?;
+        let ([i0, i1], [j0, j1], wx, wy) = self.bilinear_stencil(gu, gv);
+        let h = |i, j| self.columns.height_m[self.column_index(i, j)];
+        let (h00, h10, h01, h11) = (h(i0, j0), h(i1, j0), h(i0, j1), h(i1, j1));
+        let z = h00 * (1.0 - wx) * (1.0 - wy) + h10 * wx * (1.0 - wy) + h01 * (1.0 - wx) * wy + h11 * wx * wy;
+        let s = self.config.spacing_m;
+        // Slopes are zero across the flat outer half cells.
+        let inside_x = gu > 0.0 && gu < (self.config.columns[0] - 1) as f64;
+        let inside_y = gv > 0.0 && gv < (self.config.columns[1] - 1) as f64;
+        let dzdx = if inside_x { ((h10 - h00) * (1.0 - wy) + (h11 - h01) * wy) / s } else { 0.0 };
+        let dzdy = if inside_y { ((h01 - h00) * (1.0 - wx) + (h11 - h10) * wx) / s } else { 0.0 };
+        Some((z, dzdx, dzdy))
+    }
+
+    /// Contact stiffness (Pa/m) of column (i, j) for a pressure increment over a footprint of
+    /// half-size `a_m` (PHYSICS.md §5): k = 1 / Σ h_k I_k / M_k with I_k = 1 − c^ν the
+    /// circular-load factor at the element's depth and M_k its constrained tangent modulus.
+    pub fn contact_stiffness(&self, i: usize, j: usize, a_m: f64) -> f64 {
+        let nu = self.config.concentration_nu;
+        let mut compliance = 0.0;
+        for k in 0..self.layers() {
+            let z = self.layer_depth(k);
+            let c = z / (a_m * a_m + z * z).sqrt();
+            let influence = 1.0 - c.powf(nu);
+            let e = self.element(i, j, k);
+            compliance += e.thickness_m as f64 * influence / tangent_modulus_pa(self.soil_of(i, j, k), &e);
+        }
+        1.0 / compliance
+    }
+
+    /// Total dry mass per unit area of column (i, j) from the current state, Σ ρ h (kg/m²).
+    pub fn column_mass(&self, i: usize, j: usize) -> f64 {
+        let c = self.column_index(i, j) * self.layers();
+        (c..c + self.layers()).map(|e| self.elements.rho_kg_m3[e] as f64 * self.elements.thickness_m[e] as f64).sum()
+    }
+}
+
+/// World (x, y) of the centre of column (i, j).
+pub fn column_centre(config: &TerrainConfig, i: usize, j: usize) -> (f64, f64) {
+    let s = config.spacing_m;
+    (config.origin_m[0] + (i as f64 + 0.5) * s, config.origin_m[1] + (j as f64 + 0.5) * s)
+}
+
+/// Unit normal of a surface with slopes dz/dx, dz/dy.
+pub fn normal_from_slopes(dzdx: f64, dzdy: f64) -> [f64; 3] {
+    let n = (dzdx * dzdx + dzdy * dzdy + 1.0).sqrt();
+    [-dzdx / n, -dzdy / n, 1.0 / n]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Surface;
+    use approx::assert_relative_eq;
+
+    fn small(surface: Surface) -> Terrain {
+        Terrain::new(TerrainConfig { columns: [8, 6], layers: 4, surface, ..Default::default() }).unwrap()
+    }
+
+    #[test]
+    fn bilinear_queries_reproduce_a_plane_exactly() {
+        let t = small(Surface::Plane { height_m: 1.0, slope_x: 0.1, slope_y: -0.05 });
+        for &(x, y) in &[(0.04, 0.03), (0.1, 0.1), (0.123, 0.0871)] {
+            let z = t.height_at(x, y).unwrap();
+            assert_relative_eq!(z, 1.0 + 0.1 * x - 0.05 * y, max_relative = 1e-12);
+            let n = t.normal_at(x, y).unwrap();
+            let norm = (0.1f64 * 0.1 + 0.05 * 0.05 + 1.0).sqrt();
+            assert_relative_eq!(n[0], -0.1 / norm, max_relative = 1e-9);
+            assert_relative_eq!(n[1], 0.05 / norm, max_relative = 1e-9);
+        }
+        assert!(t.height_at(-0.01, 0.05).is_none());
+        assert!(t.height_at(0.05, 6.0 * 0.0254 + 1e-6).is_none());
+    }
+
+    #[test]
+    fn undisturbed_state() {
+        let t = small(Surface::Flat { height_m: 2.0 });
+        assert_eq!(t.sinkage(3, 3), 0.0);
+        assert_relative_eq!(t.column_mass(1, 1), 4.0 * 0.0254 * 1250.0, max_relative = 1e-6);
+        assert_relative_eq!(t.preconsolidation(0, 0, 0), 71_402.1, max_relative = 1e-5);
+    }
+
+    #[test]
+    fn stiffness_grows_with_compaction_stress() {
+        let mut t = small(Surface::default());
+        let soft = t.contact_stiffness(2, 2, 0.05);
+        assert!(soft.is_finite() && soft > 0.0);
+        let e = t.column_index(2, 2) * 4;
+        for k in 0..4 {
+            t.elements.sigma_last_pa[e + k] = 50e3;
+        }
+        assert!(t.contact_stiffness(2, 2, 0.05) > 10.0 * soft);
+    }
+
+    #[test]
+    fn overburden_settles_deeper_elements_more() {
+        let t = Terrain::new(TerrainConfig { columns: [4, 4], layers: 10, overburden: true, ..Default::default() }).unwrap();
+        let top = t.element(0, 0, 0).rho_kg_m3;
+        let deep = t.element(0, 0, 9).rho_kg_m3;
+        // The top element's γz (~160 Pa) is below the 1 kPa log floor: unchanged.
+        assert!(deep > top && top == 1250.0, "{top} {deep}");
+        assert_relative_eq!(t.column_mass(0, 0), 10.0 * 0.0254 * 1250.0, max_relative = 1e-6);
+    }
+
+    #[test]
+    fn bad_config_names_the_field() {
+        for (cfg, field) in [
+            (TerrainConfig { spacing_m: -1.0, ..Default::default() }, "spacing_m"),
+            (TerrainConfig { layers: 0, ..Default::default() }, "layers"),
+            (TerrainConfig { columns: [1, 5], ..Default::default() }, "columns[0]"),
+            (TerrainConfig { concentration_nu: 1.5, ..Default::default() }, "concentration_nu"),
+            (TerrainConfig { influence_radius_m: f64::NAN, ..Default::default() }, "influence_radius_m"),
+        ] {
+            let err = Terrain::new(cfg).unwrap_err().to_string();
+            assert!(err.contains(field), "{field}: {err}");
+        }
+    }
+}

@@ -1,0 +1,209 @@
+//! Invariants of the CPU soil step: determinism across thread counts, mass conservation,
+#![allow(clippy::needless_range_loop, reason = "indices name layers and tensor components")]
+//! symmetry, monotonicity, energy bookkeeping, and untouched state on bad input.
+
+use approx::assert_relative_eq;
+use vti_terrain::cpu::column_stress;
+use vti_terrain::{ContactForce, CpuBackend, SoilBackend, Terrain, TerrainConfig};
+
+fn config() -> TerrainConfig {
+    TerrainConfig { columns: [24, 20], layers: 12, influence_radius_m: 0.3, ..Default::default() }
+}
+
+/// A square contact patch of n×n points centred at (cx, cy), total normal force `fz_n` (down)
+/// and tangential force `fx_n`.
+fn patch(cx: f64, cy: f64, half: f64, n: usize, fz_n: f64, fx_n: f64) -> Vec<ContactForce> {
+    let mut v = Vec::new();
+    for a in 0..n {
+        for b in 0..n {
+            let x = cx - half + (a as f64 + 0.5) * 2.0 * half / n as f64;
+            let y = cy - half + (b as f64 + 0.5) * 2.0 * half / n as f64;
+            let k = (n * n) as f64;
+            v.push(ContactForce { position_m: [x, y, 0.0], force_n: [fx_n / k, 0.0, -fz_n / k] });
+        }
+    }
+    v
+}
+
+/// A load–unload–reload history with a moving, slipping patch.
+fn history() -> Vec<Vec<ContactForce>> {
+    let mut h = Vec::new();
+    for t in 0..6 {
+        h.push(patch(0.25 + 0.01 * t as f64, 0.26, 0.06, 7, 1500.0 * (t + 1) as f64, 300.0));
+    }
+    h.push(vec![]);
+    h.push(vec![]);
+    for t in 0..4 {
+        h.push(patch(0.27, 0.25, 0.05, 6, 6000.0 + 2000.0 * t as f64, -500.0 * t as f64));
+    }
+    h
+}
+
+fn run(threads: usize) -> Terrain {
+    let mut b = CpuBackend::new(Terrain::new(config()).unwrap(), Some(threads)).unwrap();
+    for contacts in history() {
+        b.step(&contacts, 0.05).unwrap();
+    }
+    b.into_terrain()
+}
+
+#[test]
+fn cpu_step_is_bitwise_identical_for_one_and_many_threads() {
+    let one = run(1);
+    let many = run(4);
+    assert!(one.elements.rho_kg_m3.iter().any(|&r| r > 1260.0), "the history must compact something");
+    assert_eq!(one.elements, many.elements);
+    assert_eq!(one.columns, many.columns);
+    assert_eq!(one.energy_total_j.to_bits(), many.energy_total_j.to_bits());
+}
+
+#[test]
+fn mass_is_conserved_in_every_column_through_load_unload_reload() {
+    let mut b = CpuBackend::new(Terrain::new(config()).unwrap(), None).unwrap();
+    let t0 = Terrain::new(config()).unwrap();
+    for contacts in history() {
+        b.step(&contacts, 0.05).unwrap();
+        let t = b.terrain();
+        for j in 0..20 {
+            for i in 0..24 {
+                assert_relative_eq!(t.column_mass(i, j), t0.column_mass(i, j), max_relative = 2e-6);
+            }
+        }
+    }
+}
+
+#[test]
+fn energy_total_is_the_sum_over_columns_and_elements() {
+    let t = run(2);
+    let columns: f64 = t.columns.energy_j.iter().sum();
+    let elements: f64 = t.elements.energy_j.iter().map(|&e| e as f64).sum();
+    assert!(t.energy_total_j > 0.0);
+    assert_relative_eq!(columns, t.energy_total_j, max_relative = 1e-12);
+    assert_relative_eq!(elements, t.energy_total_j, max_relative = 1e-4);
+}
+
+#[test]
+fn symmetric_load_gives_mirror_symmetric_response() {
+    // Grid 24 wide: the centre line x = 12 cells; patch symmetric about it.
+    let cfg = config();
+    let cx = 12.0 * cfg.spacing_m;
+    let cy = 10.0 * cfg.spacing_m;
+    let mut b = CpuBackend::new(Terrain::new(cfg).unwrap(), Some(2)).unwrap();
+    for step in 0..4 {
+        b.step(&patch(cx, cy, 0.05, 8, 4000.0 * (step + 1) as f64, 0.0), 0.05).unwrap();
+    }
+    let t = b.terrain();
+    let mut max_sinkage = 0.0f64;
+    for j in 0..20 {
+        for i in 0..12 {
+            let (a, m) = (t.sinkage(i, j), t.sinkage(23 - i, j));
+            max_sinkage = max_sinkage.max(a);
+            assert_relative_eq!(a, m, max_relative = 1e-5, epsilon = 1e-9);
+            let (a, m) = (t.sinkage(i, j), t.sinkage(i, 19 - j));
+            assert_relative_eq!(a, m, max_relative = 1e-5, epsilon = 1e-9);
+            for k in 0..12 {
+                assert_relative_eq!(t.element(i, j, k).rho_kg_m3, t.element(23 - i, j, k).rho_kg_m3, max_relative = 1e-6);
+            }
+        }
+    }
+    assert!(max_sinkage > 1e-3, "load must sink the soil, got {max_sinkage}");
+}
+
+#[test]
+fn sinkage_is_monotone_in_load() {
+    let mut last = 0.0;
+    for fz in [500.0, 2000.0, 5000.0, 10000.0, 20000.0] {
+        let mut b = CpuBackend::new(Terrain::new(config()).unwrap(), Some(1)).unwrap();
+        let r = b.step(&patch(0.3, 0.25, 0.05, 6, fz, 0.0), 0.05).unwrap();
+        assert!(r.peak_sinkage_m >= last, "{fz} N: {} < {last}", r.peak_sinkage_m);
+        last = r.peak_sinkage_m;
+    }
+    assert!(last > 0.0);
+}
+
+#[test]
+fn tangential_load_compacts_more_ahead_than_behind() {
+    let mut b = CpuBackend::new(Terrain::new(config()).unwrap(), Some(1)).unwrap();
+    for _ in 0..3 {
+        b.step(&patch(0.3, 0.25, 0.05, 6, 8000.0, 4000.0), 0.05).unwrap();
+    }
+    let t = b.terrain();
+    // Patch covers columns ≈ 9.8..13.8 in x; compare one column in front and one behind.
+    let (ahead, behind) = (t.element(14, 10, 1).rho_kg_m3, t.element(9, 10, 1).rho_kg_m3);
+    assert!(ahead > behind, "ahead {ahead} behind {behind}");
+}
+
+#[test]
+fn unloading_recovers_elastically_and_keeps_plastic_compaction() {
+    let mut b = CpuBackend::new(Terrain::new(config()).unwrap(), Some(1)).unwrap();
+    let load = patch(0.3, 0.25, 0.05, 6, 20000.0, 0.0);
+    let mut loaded = 0.0;
+    for _ in 0..10 {
+        loaded = b.step(&load, 0.05).unwrap().peak_sinkage_m;
+    }
+    let r = b.step(&[], 0.05).unwrap();
+    assert!(r.energy_step_j < 0.0, "elastic recovery returns energy: {}", r.energy_step_j);
+    let t = b.terrain();
+    let s = t.sinkage(12, 10);
+    assert!(s > 0.0 && s < loaded, "rebound: {s} vs loaded {loaded}");
+    assert!(t.elements.sigma_last_pa.iter().all(|&s| s == 0.0));
+    // Another empty tick changes nothing and reports no work.
+    let before = t.elements.clone();
+    let r = b.step(&[], 0.05).unwrap();
+    assert_eq!(r.elements_touched, 0);
+    assert_eq!(b.terrain().elements, before);
+    assert!(b.terrain().columns.power_w.iter().all(|&p| p == 0.0));
+}
+
+#[test]
+fn rejected_input_leaves_the_terrain_untouched() {
+    let mut b = CpuBackend::new(Terrain::new(config()).unwrap(), Some(1)).unwrap();
+    b.step(&patch(0.3, 0.25, 0.05, 4, 5000.0, 0.0), 0.05).unwrap();
+    let before = (b.terrain().elements.clone(), b.terrain().columns.clone(), b.terrain().tick);
+    let mut bad = patch(0.3, 0.25, 0.05, 4, 5000.0, 0.0);
+    bad[3].force_n[2] = f64::INFINITY;
+    assert!(b.step(&bad, 0.05).is_err());
+    let mut outside = patch(0.3, 0.25, 0.05, 4, 5000.0, 0.0);
+    outside[0].position_m[0] = -3.0;
+    assert!(b.step(&outside, 0.05).is_err());
+    assert!(b.step(&[], f64::NAN).is_err());
+    let t = b.terrain();
+    assert_eq!((t.elements.clone(), t.columns.clone(), t.tick), before);
+}
+
+#[test]
+fn table_stress_equals_the_exact_sum_over_loaded_cells() {
+    // Stress from the tables equals the exact cell integrals summed over the loaded cells.
+    let t = Terrain::new(TerrainConfig { columns: [10, 10], layers: 6, ..Default::default() }).unwrap();
+    let mut b = CpuBackend::new(t.clone(), Some(1)).unwrap();
+    let mut contacts = patch(0.13, 0.12, 0.03, 5, 3000.0, 700.0);
+    for c in &mut contacts {
+        c.force_n[1] = -400.0 / 25.0;
+    }
+    b.step(&contacts, 0.05).unwrap();
+    let cells = b.loaded_cells().to_vec();
+    assert!(cells.iter().all(|c| c.shear_y_pa < 0.0 && c.shear_x_pa > 0.0));
+    let ci = vti_soil::CellIntegrator::new(4.0);
+    let s = t.spacing();
+    let mut out = vec![[0.0; 6]; 6];
+    for &(i, j) in &[(5usize, 4usize), (2, 7), (9, 9)] {
+        column_stress(t.tables(), &cells, i, j, &mut out);
+        for k in 0..6 {
+            let z = t.layer_depth(k);
+            let mut exact = [0.0f64; 6];
+            for c in &cells {
+                let (cu, cv) = ((c.i as f64 - i as f64) * s, (c.j as f64 - j as f64) * s);
+                let inf = ci.square(cu, cv, s, z);
+                for (m, v) in exact.iter_mut().enumerate() {
+                    *v += c.normal_pa as f64 * inf[0].to_array()[m]
+                        + c.shear_x_pa as f64 * inf[1].to_array()[m]
+                        + c.shear_y_pa as f64 * inf[2].to_array()[m];
+                }
+            }
+            let scale = exact[2].abs().max(1.0);
+            for m in 0..6 {
+                assert!((out[k][m] - exact[m]).abs() < 1e-5 * scale, "({i},{j},{k}) comp {m}: {} vs {}", out[k][m], exact[m]);
+            }
+        }
+    }
+}
