@@ -1,1 +1,28 @@
-fn main() {}
+//! The `vti` command. `cli.rs` declares the flags, one file per subcommand does the work, and
+//! `main` prints an error once and exits non-zero.
+#![allow(clippy::print_stdout, reason = "a command-line tool prints its results")]
+
+mod cli;
+mod plate;
+mod plot;
+
+use clap::Parser;
+use cli::{Cli, Command};
+use std::process::ExitCode;
+use tracing_subscriber::EnvFilter;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(&cli.log));
+    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
+    let result = match &cli.command {
+        Command::Plate(args) => plate::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -112,9 +112,10 @@ pub fn lag_fraction(dt_s: f64, tau_s: f64) -> f64 {
 /// `mass_kg_m2` is the element's dry mass per unit area (its thickness times density, fixed for
 /// life), `area_m2` the column's horizontal area (for the energy). The law:
 /// - elastic: e = e_p − κ ln(σ/σ_ref), recovers on unloading;
-/// - virgin: when σ exceeds the preconsolidation stress of the current rebound line, the plastic
-///   state relaxes (lag τ_c) toward the virgin point at σ, made denser by the Bailey–Johnson
-///   shear strain D·η while the element yields;
+/// - virgin: when the effective driver σ_eff = σ·exp(D·η·(1+e)/(λ−κ)) exceeds the
+///   preconsolidation stress of the current rebound line, the plastic state relaxes (lag τ_c)
+///   toward the virgin point at σ_eff (the Bailey–Johnson shear strain D·η as a shift of the
+///   virgin line; η = 0 gives the plain law);
 /// - thickness from mass conservation, h = m/ρ.
 #[inline]
 pub fn advance(model: &SoilModel, s: ElementState, mass_kg_m2: f32, drive: Drive, dt_s: f64, area_m2: f64) -> ElementStep {
@@ -125,11 +126,15 @@ pub fn advance(model: &SoilModel, s: ElementState, mass_kg_m2: f32, drive: Drive
     debug_assert!(sigma.is_finite(), "driver stress must be finite");
     let mut rho_p = s.rho_plastic_kg_m3 as f64;
     let e_p = rho_s / rho_p - 1.0;
-    let e_virgin_p = line.virgin_plastic_void_ratio(sigma);
+    // Shear-induced compaction as an effective driver: the Bailey–Johnson strain D·η shifts the
+    // virgin point by ΔE = D·η·(1 + e), i.e. ln(σ_eff/σ) = D·η·(1 + e)/(λ − κ). Yield, target
+    // and stress memory all use σ_eff, so the lag and the memory stay consistent.
+    let shift = p.shear_compaction_d * drive.shear_ratio.max(0.0) * (1.0 + e_p) / (line.lambda - line.kappa);
+    let sigma_eff = sigma * shift.exp();
+    let e_virgin_p = line.virgin_plastic_void_ratio(sigma_eff);
     if e_virgin_p < e_p {
-        // Yielding: the static target is the virgin point, compacted further by shear.
-        let e_target = e_virgin_p - p.shear_compaction_d * drive.shear_ratio.max(0.0) * (1.0 + e_virgin_p);
-        let rho_target = rho_s / (1.0 + e_target);
+        // Yielding: relax toward the static target, the virgin point at σ_eff.
+        let rho_target = rho_s / (1.0 + e_virgin_p);
         rho_p += (rho_target - rho_p) * lag_fraction(dt_s, p.viscous_time_s);
     }
     let rho_p32 = rho_p as f32;
@@ -264,14 +269,22 @@ mod tests {
     }
 
     #[test]
-    fn shear_increases_compaction_only_while_yielding() {
-        let m = epc_116_soil(0.0, 0.1);
+    fn shear_adds_the_bailey_johnson_strain_and_lowers_the_yield_stress() {
+        let d = 0.01;
+        let m = epc_116_soil(0.0, d);
         let s0 = ElementState::undisturbed(&m, INCH);
         let mass = s0.thickness_m * s0.rho_kg_m3;
         let at = |sigma: f64, eta: f64| advance(&m, s0, mass, Drive { sigma_pa: sigma, shear_ratio: eta }, 0.05, 1.0).state;
-        assert!(at(150e3, 1.0).rho_kg_m3 > at(150e3, 0.0).rho_kg_m3);
-        assert!(at(150e3, 1.2).rho_kg_m3 > at(150e3, 1.0).rho_kg_m3);
-        assert_eq!(at(50e3, 1.4).rho_plastic_kg_m3, s0.rho_plastic_kg_m3);
+        let (plain, sheared) = (at(150e3, 0.0), at(150e3, 1.0));
+        assert!(at(150e3, 1.2).rho_kg_m3 > sheared.rho_kg_m3 && sheared.rho_kg_m3 > plain.rho_kg_m3);
+        // The extra plastic void-ratio change is D·η·(1 + e_p).
+        let e_p0 = m.void_ratio(s0.rho_plastic_kg_m3 as f64);
+        let de = m.void_ratio(plain.rho_plastic_kg_m3 as f64) - m.void_ratio(sheared.rho_plastic_kg_m3 as f64);
+        assert_relative_eq!(de, d * 1.0 * (1.0 + e_p0), max_relative = 1e-4);
+        // Just below σ_pc: elastic without shear, yielding with enough of it.
+        assert_eq!(at(65e3, 0.0).rho_plastic_kg_m3, s0.rho_plastic_kg_m3);
+        assert!(at(65e3, 1.4).rho_plastic_kg_m3 > s0.rho_plastic_kg_m3);
+        assert_eq!(at(40e3, 1.4).rho_plastic_kg_m3, s0.rho_plastic_kg_m3);
     }
 
     #[test]

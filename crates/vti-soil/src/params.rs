@@ -170,8 +170,8 @@ pub struct SoilParams {
     pub sigma_ref_pa: f64,
     /// Viscous lag time τ_c of the plastic density, s (0 = instantaneous; §3.3).
     pub viscous_time_s: f64,
-    /// Bailey–Johnson shear-compaction coefficient D: extra volumetric strain D·τ_oct/σ_oct while
-    /// the element yields (§3.4; 0 disables slip-sinkage from shear).
+    /// Bailey–Johnson shear-compaction coefficient D: extra volumetric strain D·τ_oct/σ_oct on
+    /// the virgin line, applied as an effective driver stress (§3.4; 0 disables it).
     pub shear_compaction_d: f64,
     /// Mohr–Coulomb cohesion c, Pa.
     pub cohesion_pa: f64,
@@ -215,7 +215,7 @@ impl SoilParams {
             compression: CompressionLaw::Casagrande { c_c, c_s: c_c / 10.0, sigma_pc_pa: PAPER_SIGMA_PC_PA },
             sigma_ref_pa: 1000.0,
             viscous_time_s: 0.05,
-            shear_compaction_d: 0.05,
+            shear_compaction_d: 0.01,
             cohesion_pa: c_sat,
             friction_angle_rad: phi_deg.to_radians(),
             janosi_k_m: k,

@@ -1,6 +1,6 @@
 //! Invariants of the CPU soil step: determinism across thread counts, mass conservation,
-#![allow(clippy::needless_range_loop, reason = "indices name layers and tensor components")]
 //! symmetry, monotonicity, energy bookkeeping, and untouched state on bad input.
+#![allow(clippy::needless_range_loop, reason = "indices name layers and tensor components")]
 
 use approx::assert_relative_eq;
 use vti_terrain::cpu::column_stress;

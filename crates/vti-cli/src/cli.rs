@@ -1,0 +1,67 @@
+//! Command-line interface (clap derive). One subcommand per file; `main.rs` dispatches.
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+/// VTI — a deformable-terrain server for off-road vehicle simulation.
+#[derive(Debug, Parser)]
+#[command(name = "vti", version, about, long_about = None)]
+pub struct Cli {
+    /// Log filter (tracing syntax), e.g. `info` or `vti=debug`. Also read from RUST_LOG.
+    #[arg(long, global = true, default_value = "warn")]
+    pub log: String,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Bevameter plate test: a circular plate loads a fresh soil bed through the real terrain
+    /// step, is held, and released. Writes profile.csv, sinkage.csv and plate.png.
+    Plate(PlateArgs),
+}
+
+/// Flags of `vti plate`.
+#[derive(Debug, Clone, Args)]
+pub struct PlateArgs {
+    /// Soil: a USCS preset (SM, SC, ML, CL, MH, CH, SP) or a TOML file of soil parameters.
+    #[arg(long, default_value = "CL")]
+    pub soil: String,
+    /// Fröhlich concentration factor ν (3 elastic, 4 firm — the paper's, 5 medium, 6 soft).
+    #[arg(long, default_value_t = 4.0, allow_negative_numbers = true)]
+    pub nu: f64,
+    /// Plate radius a, m.
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    pub radius_m: f64,
+    /// Peak plate pressure q, Pa.
+    #[arg(long, default_value_t = 200e3, allow_negative_numbers = true)]
+    pub pressure_pa: f64,
+    /// Grid spacing (column width), m.
+    #[arg(long, default_value_t = 0.0254, allow_negative_numbers = true)]
+    pub spacing_m: f64,
+    /// Element (layer) thickness, m.
+    #[arg(long, default_value_t = 0.0254, allow_negative_numbers = true)]
+    pub layer_m: f64,
+    /// Depth of the soil bed, m.
+    #[arg(long, default_value_t = 0.9, allow_negative_numbers = true)]
+    pub depth_m: f64,
+    /// Steps of the linear ramp to the peak pressure.
+    #[arg(long, default_value_t = 20)]
+    pub steps: usize,
+    /// Time step, s.
+    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
+    pub dt_s: f64,
+    /// Steps the peak pressure is held.
+    #[arg(long, default_value_t = 10)]
+    pub hold_steps: usize,
+    /// Steps of the linear release to zero (then the final state is taken).
+    #[arg(long, default_value_t = 10)]
+    pub release_steps: usize,
+    /// Worker threads of the CPU step (default: one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output directory.
+    #[arg(long, default_value = "out/plate")]
+    pub out: PathBuf,
+}

@@ -1,0 +1,275 @@
+//! `vti plate`: a bevameter plate test through the real terrain step.
+
+use crate::cli::PlateArgs;
+use crate::plot;
+use anyhow::{bail, Context, Result};
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::Path;
+use vti_soil::influence::circular_load_axis;
+use vti_soil::{SoilModel, SoilParams, Stress};
+use vti_terrain::cpu::column_stress;
+use vti_terrain::{ContactForce, CpuBackend, SoilBackend, Terrain, TerrainConfig};
+
+/// Sub-samples per cell side used to lay the plate's pressure onto the grid.
+const SUBSAMPLES: usize = 4;
+/// Largest soil bed the command builds (elements).
+const MAX_ELEMENTS: usize = 20_000_000;
+
+/// Reads `--soil`: a USCS preset name or a TOML file of [`SoilParams`].
+pub fn load_soil(spec: &str) -> Result<SoilParams> {
+    let path = Path::new(spec);
+    let params = if spec.ends_with(".toml") || path.is_file() {
+        let text = std::fs::read_to_string(path).with_context(|| format!("--soil {spec}: cannot read the soil file"))?;
+        toml::from_str::<SoilParams>(&text).with_context(|| format!("--soil {spec}: not a valid soil parameter file"))?
+    } else {
+        SoilParams::preset_named(spec).map_err(|e| anyhow::anyhow!("--soil {spec}: {e}"))?
+    };
+    SoilModel::new(&params).map_err(|e| anyhow::anyhow!("--soil {spec}: {e}"))?;
+    Ok(params)
+}
+
+fn positive(flag: &str, v: f64, what: &str) -> Result<f64> {
+    if !(v.is_finite() && v > 0.0) {
+        bail!("{flag} = {v}: must be a finite number > 0 ({what})");
+    }
+    Ok(v)
+}
+
+/// One row of the time series.
+#[derive(Debug, Clone, Copy)]
+struct Sample {
+    time_s: f64,
+    pressure_pa: f64,
+    sinkage_centre_m: f64,
+    sinkage_mean_m: f64,
+    energy_total_j: f64,
+}
+
+/// One layer of the profile under the centre.
+#[derive(Debug, Clone, Copy)]
+pub struct ProfileRow {
+    pub depth_m: f64,
+    pub sigma_z_pa: f64,
+    pub p_pa: f64,
+    pub density_initial: f64,
+    pub density_peak: f64,
+    pub density_final: f64,
+}
+
+/// Runs the plate test and writes its outputs.
+pub fn run(args: &PlateArgs) -> Result<()> {
+    let a = positive("--radius-m", args.radius_m, "the plate radius in metres")?;
+    let q = positive("--pressure-pa", args.pressure_pa, "the peak plate pressure in pascals")?;
+    let s = positive("--spacing-m", args.spacing_m, "the grid spacing in metres")?;
+    let h = positive("--layer-m", args.layer_m, "the element thickness in metres")?;
+    let depth = positive("--depth-m", args.depth_m, "the depth of the soil bed in metres")?;
+    let dt = positive("--dt-s", args.dt_s, "the time step in seconds")?;
+    if vti_soil::check_concentration_factor(args.nu).is_err() {
+        bail!(
+            "--nu = {}: the Fröhlich concentration factor must be between 2 and 10 (3 elastic, 4 firm, 5 medium, 6 soft)",
+            args.nu
+        );
+    }
+    if args.steps == 0 {
+        bail!("--steps = 0: the ramp needs at least one step");
+    }
+    if depth < h {
+        bail!("--depth-m = {depth} is thinner than one layer (--layer-m = {h})");
+    }
+    if a < s {
+        bail!("--radius-m = {a} is smaller than one grid cell (--spacing-m = {s}): refine the grid");
+    }
+    let soil = load_soil(&args.soil)?;
+    let layers = (depth / h).round() as usize;
+    let half_cells = ((2.0 * a) / s).ceil() as usize;
+    let n = 2 * half_cells + 1;
+    if n * n * layers > MAX_ELEMENTS {
+        bail!("the soil bed would have {} elements ({n}×{n} columns × {layers} layers), over {MAX_ELEMENTS}: use a coarser --spacing-m or --layer-m", n * n * layers);
+    }
+    let config = TerrainConfig {
+        origin_m: [-(n as f64) * s / 2.0, -(n as f64) * s / 2.0],
+        columns: [n, n],
+        spacing_m: s,
+        layers,
+        layer_thickness_m: h,
+        soil: soil.clone(),
+        concentration_nu: args.nu,
+        influence_radius_m: 2.0 * n as f64 * s,
+        ..Default::default()
+    };
+    let terrain = Terrain::new(config).map_err(|e| anyhow::anyhow!("soil bed: {e}"))?;
+    let initial = terrain.clone();
+    let mut backend = CpuBackend::new(terrain, args.threads).context("cannot start the CPU worker pool")?;
+    tracing::info!(backend = %backend.name(), columns = n, layers, "plate test");
+
+    // Unit-pressure contact points on the disc: SUBSAMPLES² per cell.
+    let sub = s / SUBSAMPLES as f64;
+    let m = (a / sub).ceil() as i64;
+    let mut unit = Vec::new();
+    for ix in -m..m {
+        for iy in -m..m {
+            let (x, y) = ((ix as f64 + 0.5) * sub, (iy as f64 + 0.5) * sub);
+            if x * x + y * y <= a * a {
+                unit.push([x, y]);
+            }
+        }
+    }
+    // Each point carries an equal share of the plate force q·πa², so the total is exact.
+    let plate_area = std::f64::consts::PI * a * a;
+    let share = plate_area / unit.len() as f64;
+    let contacts_at = |p: f64| -> Vec<ContactForce> {
+        unit.iter().map(|&[x, y]| ContactForce { position_m: [x, y, 0.0], force_n: [0.0, 0.0, -p * share] }).collect()
+    };
+
+    let (ic, jc) = (half_cells, half_cells);
+    let under_plate: Vec<(usize, usize)> = (0..n)
+        .flat_map(|j| (0..n).map(move |i| (i, j)))
+        .filter(|&(i, j)| {
+            let (x, y) = initial.column_centre(i, j);
+            x * x + y * y <= a * a
+        })
+        .collect();
+    let schedule: Vec<f64> = (1..=args.steps)
+        .map(|k| q * k as f64 / args.steps as f64)
+        .chain(std::iter::repeat_n(q, args.hold_steps))
+        .chain((1..=args.release_steps).map(|k| q * (1.0 - k as f64 / args.release_steps as f64)))
+        .collect();
+    let peak_index = args.steps + args.hold_steps - 1;
+    let mut samples =
+        vec![Sample { time_s: 0.0, pressure_pa: 0.0, sinkage_centre_m: 0.0, sinkage_mean_m: 0.0, energy_total_j: 0.0 }];
+    let mut peak: Option<(Terrain, Vec<Stress>)> = None;
+    let started = std::time::Instant::now();
+    let mut step_time = std::time::Duration::ZERO;
+    for (k, &p) in schedule.iter().enumerate() {
+        let contacts = if p > 0.0 { contacts_at(p) } else { Vec::new() };
+        let report = backend.step(&contacts, dt)?;
+        step_time += report.elapsed;
+        let t = backend.terrain();
+        let mean = under_plate.iter().map(|&(i, j)| t.sinkage(i, j)).sum::<f64>() / under_plate.len() as f64;
+        samples.push(Sample {
+            time_s: (k + 1) as f64 * dt,
+            pressure_pa: p,
+            sinkage_centre_m: t.sinkage(ic, jc),
+            sinkage_mean_m: mean,
+            energy_total_j: report.energy_total_j,
+        });
+        if k == peak_index {
+            let mut out = vec![[0.0; 6]; layers];
+            let tables = t.tables().clone();
+            column_stress(&tables, backend.loaded_cells(), ic, jc, &mut out);
+            let stresses = out.into_iter().map(Stress::from_array).collect();
+            peak = Some((backend.terrain().clone(), stresses));
+        }
+    }
+    let wall = started.elapsed();
+    let final_t = backend.terrain();
+    let (peak_t, peak_stress) = peak.expect("the schedule reaches the peak");
+    let profile: Vec<ProfileRow> = (0..layers)
+        .map(|k| ProfileRow {
+            depth_m: initial.layer_depth(k),
+            sigma_z_pa: peak_stress[k].zz,
+            p_pa: peak_stress[k].mean(),
+            density_initial: initial.element(ic, jc, k).rho_kg_m3 as f64,
+            density_peak: peak_t.element(ic, jc, k).rho_kg_m3 as f64,
+            density_final: final_t.element(ic, jc, k).rho_kg_m3 as f64,
+        })
+        .collect();
+
+    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create --out {}", args.out.display()))?;
+    write_profile(&args.out.join("profile.csv"), &profile)?;
+    write_sinkage(&args.out.join("sinkage.csv"), &samples)?;
+    let png = args.out.join("plate.png");
+    let closed: Vec<(f64, f64)> = profile.iter().map(|r| (r.depth_m, circular_load_axis(args.nu, q, a, r.depth_m).0)).collect();
+    plot::plate_figure(
+        &png,
+        &args.soil,
+        a,
+        q,
+        args.nu,
+        &profile,
+        &closed,
+        &samples.iter().map(|s| (s.time_s, s.pressure_pa, s.sinkage_centre_m, s.sinkage_mean_m)).collect::<Vec<_>>(),
+    )?;
+
+    // Summary.
+    let worst = profile
+        .iter()
+        .filter(|r| (0.05..=0.3).contains(&r.depth_m))
+        .map(|r| {
+            ((r.sigma_z_pa - circular_load_axis(args.nu, q, a, r.depth_m).0) / circular_load_axis(args.nu, q, a, r.depth_m).0)
+                .abs()
+        })
+        .fold(None, |m: Option<f64>, e| Some(m.map_or(e, |m| m.max(e))));
+    let peak_sample = samples[peak_index + 1];
+    let last = samples.last().expect("samples");
+    let mut o = String::new();
+    writeln!(o, "vti plate — bevameter test on {} (ν = {})", soil.uscs, args.nu)?;
+    writeln!(
+        o,
+        "  plate     radius {a} m, peak pressure {:.1} kPa, force {:.2} kN on {} contact points",
+        q / 1e3,
+        q * plate_area / 1e3,
+        unit.len()
+    )?;
+    writeln!(
+        o,
+        "  soil bed  {n} × {n} columns of {s} m, {layers} layers of {h} m ({} elements), {}",
+        n * n * layers,
+        backend.name()
+    )?;
+    writeln!(o, "  schedule  ramp {} + hold {} + release {} steps of {dt} s", args.steps, args.hold_steps, args.release_steps)?;
+    writeln!(
+        o,
+        "  sinkage   at peak: centre {:.2} mm, mean under plate {:.2} mm",
+        peak_sample.sinkage_centre_m * 1e3,
+        peak_sample.sinkage_mean_m * 1e3
+    )?;
+    writeln!(
+        o,
+        "            after release: centre {:.2} mm (elastic rebound {:.2} mm)",
+        last.sinkage_centre_m * 1e3,
+        (peak_sample.sinkage_centre_m - last.sinkage_centre_m) * 1e3
+    )?;
+    writeln!(o, "  energy    {:.3} J absorbed by the soil", last.energy_total_j)?;
+    let top = &profile[0];
+    writeln!(
+        o,
+        "  density   top element {:.1} → {:.1} (peak) → {:.1} kg/m³ (final)",
+        top.density_initial, top.density_peak, top.density_final
+    )?;
+    if let Some(w) = worst {
+        writeln!(o, "  check     σ_z under the centre vs q(1 − c^ν), 0.05–0.3 m: worst {:.2} %", w * 100.0)?;
+    }
+    writeln!(
+        o,
+        "  time      {:.1} ms per step ({:.2} s total)",
+        step_time.as_secs_f64() * 1e3 / schedule.len() as f64,
+        wall.as_secs_f64()
+    )?;
+    writeln!(
+        o,
+        "  wrote     {}, {}, {}",
+        args.out.join("profile.csv").display(),
+        args.out.join("sinkage.csv").display(),
+        png.display()
+    )?;
+    std::io::stdout().write_all(o.as_bytes())?;
+    Ok(())
+}
+
+fn write_profile(path: &Path, rows: &[ProfileRow]) -> Result<()> {
+    let mut s = String::from("depth_m,sigma_z_pa,p_pa,density_initial_kg_m3,density_peak_kg_m3,density_final_kg_m3\n");
+    for r in rows {
+        writeln!(s, "{},{},{},{},{},{}", r.depth_m, r.sigma_z_pa, r.p_pa, r.density_initial, r.density_peak, r.density_final)?;
+    }
+    std::fs::write(path, s).with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn write_sinkage(path: &Path, rows: &[Sample]) -> Result<()> {
+    let mut s = String::from("time_s,pressure_pa,sinkage_m,sinkage_mean_m,energy_total_j\n");
+    for r in rows {
+        writeln!(s, "{},{},{},{},{}", r.time_s, r.pressure_pa, r.sinkage_centre_m, r.sinkage_mean_m, r.energy_total_j)?;
+    }
+    std::fs::write(path, s).with_context(|| format!("cannot write {}", path.display()))
+}

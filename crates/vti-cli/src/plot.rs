@@ -1,0 +1,143 @@
+//! PNG figures (plotters, bitmap backend, with the bundled DejaVu Sans so no system font
+//! library is needed).
+
+use crate::plate::ProfileRow;
+use anyhow::{anyhow, Result};
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+static FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
+
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // The font is compiled in; failing to parse it is a build defect.
+        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+            .unwrap_or_else(|_| panic!("bundled font is invalid"));
+    });
+}
+
+fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+    anyhow!("drawing the figure failed: {e:?}")
+}
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+    if !lo.is_finite() || !hi.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-9 * hi.abs().max(1.0));
+    (lo - pad, hi + pad)
+}
+
+/// The plate test figure: stress profile, density profile, and the sinkage history.
+pub fn plate_figure(
+    path: &Path,
+    soil: &str,
+    radius_m: f64,
+    pressure_pa: f64,
+    nu: f64,
+    profile: &[ProfileRow],
+    closed_form: &[(f64, f64)],
+    history: &[(f64, f64, f64, f64)],
+) -> Result<()> {
+    register_font();
+    let root = BitMapBackend::new(path, (1500, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let title = format!("vti plate: {soil}, a = {radius_m} m, q = {:.0} kPa, ν = {nu}", pressure_pa / 1e3);
+    let root = root.titled(&title, ("sans-serif", 22)).map_err(err)?;
+    let panels = root.split_evenly((1, 3));
+    let depth_max = profile.last().map_or(1.0, |r| r.depth_m * 1.02);
+
+    // Stress vs depth (depth downwards).
+    let smax = profile.iter().map(|r| r.sigma_z_pa.max(r.p_pa)).fold(pressure_pa, f64::max) / 1e3 * 1.05;
+    let mut c = ChartBuilder::on(&panels[0])
+        .caption("stress under the centre at peak load", ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(0.0..smax, depth_max..0.0)
+        .map_err(err)?;
+    c.configure_mesh().x_desc("stress (kPa)").y_desc("depth (m)").draw().map_err(err)?;
+    c.draw_series(LineSeries::new(closed_form.iter().map(|&(z, s)| (s / 1e3, z)), BLACK.stroke_width(1)))
+        .map_err(err)?
+        .label("q(1 − c^ν) closed form")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK));
+    c.draw_series(profile.iter().map(|r| Circle::new((r.sigma_z_pa / 1e3, r.depth_m), 3, BLUE.filled())))
+        .map_err(err)?
+        .label("σ_z (terrain step)")
+        .legend(|(x, y)| Circle::new((x + 9, y), 3, BLUE.filled()));
+    c.draw_series(LineSeries::new(profile.iter().map(|r| (r.p_pa / 1e3, r.depth_m)), RED.stroke_width(2)))
+        .map_err(err)?
+        .label("p = tr σ / 3")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RED));
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(err)?;
+
+    // Density vs depth.
+    let (dlo, dhi) = range(profile.iter().flat_map(|r| [r.density_initial, r.density_peak, r.density_final]));
+    let mut c = ChartBuilder::on(&panels[1])
+        .caption("bulk density under the centre", ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(dlo..dhi, depth_max..0.0)
+        .map_err(err)?;
+    c.configure_mesh().x_desc("density (kg/m³)").y_desc("depth (m)").draw().map_err(err)?;
+    for (name, color, f) in [
+        ("initial", BLACK, (|r: &ProfileRow| r.density_initial) as fn(&ProfileRow) -> f64),
+        ("at peak load", RED, |r: &ProfileRow| r.density_peak),
+        ("after release", BLUE, |r: &ProfileRow| r.density_final),
+    ] {
+        c.draw_series(LineSeries::new(profile.iter().map(|r| (f(r), r.depth_m)), color.stroke_width(2)))
+            .map_err(err)?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], color));
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(err)?;
+
+    // Sinkage and pressure vs time.
+    let tmax = history.last().map_or(1.0, |h| h.0.max(1e-9));
+    let smax = history.iter().map(|h| h.2.max(h.3)).fold(0.0, f64::max).max(1e-9) * 1e3 * 1.1;
+    let mut c = ChartBuilder::on(&panels[2])
+        .caption("sinkage and plate pressure", ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .right_y_label_area_size(55)
+        .build_cartesian_2d(0.0..tmax, 0.0..smax)
+        .map_err(err)?
+        .set_secondary_coord(0.0..tmax, 0.0..pressure_pa / 1e3 * 1.1);
+    c.configure_mesh().x_desc("time (s)").y_desc("sinkage (mm)").draw().map_err(err)?;
+    c.configure_secondary_axes().y_desc("pressure (kPa)").draw().map_err(err)?;
+    c.draw_series(LineSeries::new(history.iter().map(|h| (h.0, h.2 * 1e3)), BLUE.stroke_width(2)))
+        .map_err(err)?
+        .label("sinkage, centre")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLUE));
+    c.draw_series(LineSeries::new(history.iter().map(|h| (h.0, h.3 * 1e3)), BLUE.mix(0.5).stroke_width(1)))
+        .map_err(err)?
+        .label("sinkage, mean under plate")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLUE.mix(0.5)));
+    c.draw_secondary_series(LineSeries::new(history.iter().map(|h| (h.0, h.1 / 1e3)), RED.stroke_width(1)))
+        .map_err(err)?
+        .label("pressure")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RED));
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}

@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Runs every test of VTI on a fresh machine: installs what the tests need (Mesa's software
+# Vulkan driver, so the WGSL kernels run on lavapipe), then format, lint, dependency-edge
+# check and the whole workspace's tests. CI runs exactly this (.ci/run).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+as_root() { if [ "$(id -u)" = 0 ]; then "$@"; elif command -v sudo >/dev/null; then sudo "$@"; else "$@"; fi; }
+
+need=()
+for pkg in mesa-vulkan-drivers libvulkan1; do
+  dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
+done
+if [ ${#need[@]} -gt 0 ]; then
+  echo "== installing ${need[*]}"
+  as_root apt-get update -qq
+  as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}" >/dev/null
+fi
+export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
+
+echo "== cargo fmt --check"
+cargo fmt --all -- --check
+echo "== cargo clippy -D warnings"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+echo "== dependency edges (docs/ARCHITECTURE.md)"
+python3 scripts/check_deps.py
+echo "== cargo test"
+cargo test --workspace --locked "$@"
