@@ -25,9 +25,15 @@ pub enum DriverStress {
 pub struct Drive {
     /// Driver stress, Pa, compressive positive; negative (tension) is clamped to 0.
     pub sigma_pa: f64,
-    /// Shear ratio η = τ_oct / σ_oct for shear-induced compaction (0 when σ_oct ≤ 0).
+    /// Shear ratio η = τ_oct / σ_oct for shear-induced compaction (0 when σ_oct ≤ 0), at most
+    /// [`MAX_SHEAR_RATIO`].
     pub shear_ratio: f64,
 }
+
+/// Largest shear ratio τ_oct/σ_oct the law uses: √2, that of uniaxial compression (the most
+/// a superposition of compressive Fröhlich rays reaches). Near σ_oct → 0, where tension behind a
+/// tangential load cancels compression, the raw ratio is unbounded and would fake compaction.
+pub const MAX_SHEAR_RATIO: f64 = std::f64::consts::SQRT_2;
 
 impl Drive {
     /// The drive of a wheel-induced stress tensor plus an optional geostatic overburden `extra_pa`
@@ -39,7 +45,7 @@ impl Drive {
             DriverStress::SigmaZ => s.zz + extra_pa,
             DriverStress::MeanP => mean,
         };
-        let shear_ratio = if mean > 0.0 { s.octahedral_shear() / mean } else { 0.0 };
+        let shear_ratio = if mean > 0.0 { (s.octahedral_shear() / mean).min(MAX_SHEAR_RATIO) } else { 0.0 };
         Drive { sigma_pa: sigma.max(0.0), shear_ratio }
     }
 }
@@ -387,5 +393,8 @@ mod tests {
         assert_relative_eq!(d.sigma_pa, 3e3);
         // Uniaxial: τ_oct/σ_oct = √2.
         assert_relative_eq!(d.shear_ratio, std::f64::consts::SQRT_2, max_relative = 1e-12);
+        // Nearly cancelled mean stress under strong shear: the ratio is capped.
+        let s = Stress { xx: -5e3, zz: 5.001e3, xz: 3e3, ..Default::default() };
+        assert_eq!(Drive::from_stress(&s, DriverStress::SigmaZ, 0.0).shear_ratio, MAX_SHEAR_RATIO);
     }
 }

@@ -15,6 +15,96 @@ use rayon::prelude::*;
 use std::time::Instant;
 use vti_soil::{advance, Drive, DriverStress, ElementState, SoilModel, Stress};
 
+/// How the step sums the subsoil stress.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StressMethod {
+    /// Per-layer FFT convolution of the surface tractions with the exact influence tables
+    /// (the fast path; equal to `Direct` up to f32 rounding).
+    #[default]
+    Fft,
+    /// Direct sum over loaded cells with the exact cell-integrated tables (f64 accumulation);
+    /// with the reach covering the grid this is the "exact sum" every other method is
+    /// measured against.
+    Direct,
+    /// The paper's method: a straightforward f32 sum over every (element, contact) pair with
+    /// point loads at the contact positions. Kept as the benchmark baseline.
+    PointLoads,
+}
+
+/// A contact as a point load relative to the grid origin, f32 (for [`StressMethod::PointLoads`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointLoad {
+    pub x: f32,
+    pub y: f32,
+    /// Normal load into the soil, N.
+    pub p: f32,
+    pub qx: f32,
+    pub qy: f32,
+}
+
+/// Stress at depth `z` of one column centre (x, y) from point loads, f32, all six components
+/// (Fröhlich normal + Fröhlich-type tangential x and y, as vti_soil::stress).
+#[inline]
+pub fn point_column_stress(nu: f32, loads: &[PointLoad], x: f32, y: f32, depths: &[f32], out: &mut [[f64; 6]]) {
+    let k2pi = nu / (2.0 * std::f32::consts::PI);
+    for (acc, &z) in out.iter_mut().zip(depths) {
+        let mut a = [0.0f32; 6];
+        for l in loads {
+            let (dx, dy) = (x - l.x, y - l.y);
+            let r2 = dx * dx + dy * dy + z * z;
+            let inv_r = 1.0 / r2.sqrt();
+            let (nx, ny, nz) = (dx * inv_r, dy * inv_r, z * inv_r);
+            let base = k2pi / r2;
+            let mut sr = l.p * nz.powf(nu - 2.0);
+            if l.qx != 0.0 {
+                sr += l.qx * nx.abs().powf(nu - 2.0) * nx.signum();
+            }
+            if l.qy != 0.0 {
+                sr += l.qy * ny.abs().powf(nu - 2.0) * ny.signum();
+            }
+            let sr = sr * base;
+            a[0] += sr * nx * nx;
+            a[1] += sr * ny * ny;
+            a[2] += sr * nz * nz;
+            a[3] += sr * nx * ny;
+            a[4] += sr * nx * nz;
+            a[5] += sr * ny * nz;
+        }
+        *acc = a.map(|v| v as f64);
+    }
+}
+
+/// Where a row's stresses come from.
+enum StressSource<'a> {
+    /// Precomputed, layer-major over `region` (the FFT path).
+    Field { data: &'a [[f64; 6]], region: Region },
+    /// Direct sum over loaded cells.
+    Direct { tables: &'a InfluenceTables, cells: &'a [LoadedCell] },
+    /// Point loads (the paper's method).
+    Points { nu: f32, loads: &'a [PointLoad], depths: &'a [f32], spacing: f32 },
+}
+
+impl StressSource<'_> {
+    #[inline]
+    fn column(&self, i: usize, j: usize, out: &mut [[f64; 6]]) {
+        match self {
+            StressSource::Field { data, region } => {
+                let nox = region.i1 - region.i0 + 1;
+                let plane = nox * (region.j1 - region.j0 + 1);
+                let at = (j - region.j0) * nox + (i - region.i0);
+                for (k, o) in out.iter_mut().enumerate() {
+                    *o = data[k * plane + at];
+                }
+            }
+            StressSource::Direct { tables, cells } => column_stress(tables, cells, i, j, out),
+            StressSource::Points { nu, loads, depths, spacing } => {
+                let (x, y) = ((i as f32 + 0.5) * spacing, (j as f32 + 0.5) * spacing);
+                point_column_stress(*nu, loads, x, y, depths, out)
+            }
+        }
+    }
+}
+
 /// An inclusive rectangle of columns.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Region {
@@ -105,9 +195,8 @@ struct Row<'a> {
 
 /// Settings of one step shared by all rows.
 struct StepCtx<'a> {
-    tables: &'a InfluenceTables,
+    source: StressSource<'a>,
     soils: &'a [SoilModel],
-    cells: &'a [LoadedCell],
     driver: DriverStress,
     overburden: bool,
     area_m2: f64,
@@ -124,7 +213,7 @@ fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> 
     let (mut energy, mut peak, mut touched) = (0.0, 0.0f64, 0usize);
     for i in i0..=i1 {
         let acc = &mut stress[..nz];
-        column_stress(ctx.tables, ctx.cells, i, j, acc);
+        ctx.source.column(i, j, acc);
         let base = i * nz;
         let mut col_energy = 0.0;
         let mut column_h = 0.0;
@@ -173,16 +262,60 @@ fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> 
     (energy, peak, touched)
 }
 
-/// Advances every column of `region` by one step under `cells`. Returns (energy, peak
-/// sinkage, elements advanced), reduced in row order.
-pub fn step_region(terrain: &mut Terrain, cells: &[LoadedCell], region: Region, dt_s: f64, rows_out: &mut Vec<RowOut>) -> RowOut {
+/// Scratch of the stress methods, kept between steps.
+#[derive(Debug, Default)]
+pub struct StressScratch {
+    fft: crate::fft::FftStress,
+    field: Vec<[f64; 6]>,
+    points: Vec<PointLoad>,
+    depths: Vec<f32>,
+}
+
+/// Advances every column of `region` by one step under `cells` (or, for the point-load
+/// method, `contacts`). Returns (energy, peak sinkage, elements advanced), reduced in row order.
+#[allow(clippy::too_many_arguments)]
+pub fn step_region(
+    terrain: &mut Terrain,
+    method: StressMethod,
+    cells: &[LoadedCell],
+    contacts: &[ContactForce],
+    region: Region,
+    dt_s: f64,
+    scratch: &mut StressScratch,
+    rows_out: &mut Vec<RowOut>,
+) -> RowOut {
     let Terrain { config, soils, tables, elements: el, columns: col, .. } = terrain;
     let [nx, _] = config.columns;
     let nz = config.layers;
+    let source = match method {
+        StressMethod::Fft => {
+            scratch.fft.compute(tables, cells, region, &mut scratch.field);
+            StressSource::Field { data: &scratch.field, region }
+        }
+        StressMethod::Direct => StressSource::Direct { tables, cells },
+        StressMethod::PointLoads => {
+            let [ox, oy] = config.origin_m;
+            scratch.points.clear();
+            scratch.points.extend(contacts.iter().map(|c| PointLoad {
+                x: (c.position_m[0] - ox) as f32,
+                y: (c.position_m[1] - oy) as f32,
+                p: -c.force_n[2] as f32,
+                qx: c.force_n[0] as f32,
+                qy: c.force_n[1] as f32,
+            }));
+            scratch.depths.clear();
+            scratch.depths.extend((0..nz).map(|k| ((k as f64 + 0.5) * config.layer_thickness_m) as f32));
+            StressSource::Points {
+                nu: config.concentration_nu as f32,
+                loads: &scratch.points,
+                depths: &scratch.depths,
+                spacing: config.spacing_m as f32,
+            }
+        }
+    };
     let ctx = StepCtx {
-        tables,
+        source,
         soils,
-        cells,
         driver: config.driver,
         overburden: config.overburden,
         area_m2: config.spacing_m * config.spacing_m,
@@ -229,6 +362,8 @@ pub struct CpuBackend {
     /// Columns updated last tick (their power is cleared when they drop out).
     updated: Option<Region>,
     rows: Vec<RowOut>,
+    method: StressMethod,
+    scratch: StressScratch,
 }
 
 impl CpuBackend {
@@ -240,7 +375,28 @@ impl CpuBackend {
         }
         let pool = b.thread_name(|i| format!("vti-cpu-{i}")).build()?;
         let threads = pool.current_num_threads();
-        Ok(CpuBackend { terrain, pool, threads, loads: LoadGrid::default(), active: None, updated: None, rows: Vec::new() })
+        Ok(CpuBackend {
+            terrain,
+            pool,
+            threads,
+            loads: LoadGrid::default(),
+            active: None,
+            updated: None,
+            rows: Vec::new(),
+            method: StressMethod::default(),
+            scratch: StressScratch::default(),
+        })
+    }
+
+    /// The same backend with another stress method.
+    pub fn with_method(mut self, method: StressMethod) -> CpuBackend {
+        self.method = method;
+        self
+    }
+
+    /// The stress method in use.
+    pub fn method(&self) -> StressMethod {
+        self.method
     }
 
     /// Gives the terrain back.
@@ -256,7 +412,12 @@ impl CpuBackend {
 
 impl SoilBackend for CpuBackend {
     fn name(&self) -> String {
-        format!("cpu ({} thread{})", self.threads, if self.threads == 1 { "" } else { "s" })
+        let method = match self.method {
+            StressMethod::Fft => "fft",
+            StressMethod::Direct => "direct cell sum",
+            StressMethod::PointLoads => "point-load direct sum",
+        };
+        format!("cpu {method} ({} thread{})", self.threads, if self.threads == 1 { "" } else { "s" })
     }
 
     fn step(&mut self, contacts: &[ContactForce], dt_s: f64) -> Result<StepReport, StepError> {
@@ -283,8 +444,9 @@ impl SoilBackend for CpuBackend {
         self.updated = region;
         let (energy, peak, touched) = match region {
             Some(r) => {
-                let (terrain, cells, rows) = (&mut self.terrain, &self.loads.cells, &mut self.rows);
-                self.pool.install(|| step_region(terrain, cells, r, dt_s, rows))
+                let (terrain, cells, rows, scratch, method) =
+                    (&mut self.terrain, &self.loads.cells, &mut self.rows, &mut self.scratch, self.method);
+                self.pool.install(|| step_region(terrain, method, cells, contacts, r, dt_s, scratch, rows))
             }
             None => (0.0, 0.0, 0),
         };

@@ -17,6 +17,7 @@
 pub mod backend;
 pub mod config;
 pub mod cpu;
+pub mod fft;
 pub mod loads;
 pub mod patch;
 pub mod tables;
@@ -24,7 +25,7 @@ pub mod terrain;
 
 pub use backend::{SoilBackend, StepReport};
 pub use config::{ConfigError, Surface, TerrainConfig};
-pub use cpu::CpuBackend;
+pub use cpu::{CpuBackend, StressMethod};
 pub use loads::{ContactForce, StepError};
 pub use patch::{Patch, PatchNode, PatchRequest};
 pub use terrain::Terrain;

@@ -4,7 +4,7 @@
 
 use approx::assert_relative_eq;
 use vti_terrain::cpu::column_stress;
-use vti_terrain::{ContactForce, CpuBackend, SoilBackend, Terrain, TerrainConfig};
+use vti_terrain::{ContactForce, CpuBackend, SoilBackend, StressMethod, Terrain, TerrainConfig};
 
 fn config() -> TerrainConfig {
     TerrainConfig { columns: [24, 20], layers: 12, influence_radius_m: 0.3, ..Default::default() }
@@ -40,7 +40,11 @@ fn history() -> Vec<Vec<ContactForce>> {
 }
 
 fn run(threads: usize) -> Terrain {
-    let mut b = CpuBackend::new(Terrain::new(config()).unwrap(), Some(threads)).unwrap();
+    run_with(threads, StressMethod::default())
+}
+
+fn run_with(threads: usize, method: StressMethod) -> Terrain {
+    let mut b = CpuBackend::new(Terrain::new(config()).unwrap(), Some(threads)).unwrap().with_method(method);
     for contacts in history() {
         b.step(&contacts, 0.05).unwrap();
     }
@@ -49,12 +53,47 @@ fn run(threads: usize) -> Terrain {
 
 #[test]
 fn cpu_step_is_bitwise_identical_for_one_and_many_threads() {
-    let one = run(1);
-    let many = run(4);
-    assert!(one.elements.rho_kg_m3.iter().any(|&r| r > 1260.0), "the history must compact something");
-    assert_eq!(one.elements, many.elements);
-    assert_eq!(one.columns, many.columns);
-    assert_eq!(one.energy_total_j.to_bits(), many.energy_total_j.to_bits());
+    for method in [StressMethod::Fft, StressMethod::Direct, StressMethod::PointLoads] {
+        let one = run_with(1, method);
+        let many = run_with(4, method);
+        assert!(one.elements.rho_kg_m3.iter().any(|&r| r > 1260.0), "{method:?}: the history must compact something");
+        assert_eq!(one.elements, many.elements, "{method:?}");
+        assert_eq!(one.columns, many.columns, "{method:?}");
+        assert_eq!(one.energy_total_j.to_bits(), many.energy_total_j.to_bits(), "{method:?}");
+    }
+}
+
+#[test]
+fn fft_path_equals_the_direct_cell_sum() {
+    let fft = run_with(2, StressMethod::Fft);
+    let direct = run_with(2, StressMethod::Direct);
+    let peak = direct.elements.sigma_last_pa.iter().fold(0.0f32, |m, &s| m.max(s));
+    assert!(peak > 50e3, "peak stress {peak}");
+    for (a, b) in fft.elements.sigma_last_pa.iter().zip(&direct.elements.sigma_last_pa) {
+        assert!((a - b).abs() <= 2e-5 * peak, "σ {a} vs {b}");
+    }
+    for (a, b) in fft.elements.rho_kg_m3.iter().zip(&direct.elements.rho_kg_m3) {
+        assert!((a - b).abs() <= 1e-5 * b, "ρ {a} vs {b}");
+    }
+    assert_relative_eq!(fft.energy_total_j, direct.energy_total_j, max_relative = 1e-4);
+}
+
+#[test]
+fn point_loads_overestimate_near_the_surface_and_agree_deep_down() {
+    // One concentrated contact in a cell centre: the paper's point load vs the cell integral.
+    let cfg = TerrainConfig { columns: [21, 21], layers: 30, ..Default::default() };
+    let c = 10.5 * cfg.spacing_m;
+    let contact = [ContactForce { position_m: [c, c, 0.0], force_n: [0.0, 0.0, -500.0] }];
+    let sigma = |method| {
+        let mut b = CpuBackend::new(Terrain::new(cfg.clone()).unwrap(), Some(1)).unwrap().with_method(method);
+        b.step(&contact, 0.05).unwrap();
+        let t = b.terrain();
+        (0..30).map(|k| t.element(10, 10, k).sigma_last_pa as f64).collect::<Vec<_>>()
+    };
+    let (point, exact) = (sigma(StressMethod::PointLoads), sigma(StressMethod::Direct));
+    // PHYSICS.md §2.4: ratio 3.19 at half a cell, 1.52 at one cell (here: layer centres).
+    assert_relative_eq!(point[0] / exact[0], 2.54647909 / 0.79876133, max_relative = 1e-3);
+    assert_relative_eq!(point[29] / exact[29], 1.0, max_relative = 2e-3);
 }
 
 #[test]

@@ -1,0 +1,257 @@
+//! The fast CPU stress path: each layer's stress is the 2-D convolution of the surface tractions
+//! with that layer's influence table, done with real FFTs (f32).
+//!
+//! Exactness: the kernel is the same cell-integrated table the direct path uses, truncated at
+//! the same reach, and the transform size P ≥ N_out + R per axis rules out wrap-around, so the
+//! result equals the direct sum up to f32 rounding (≲1e-6 of the layer's peak; tested).
+//! Determinism: each layer is transformed by one thread with fixed plans, so the result does not
+//! depend on the thread count.
+
+use crate::cpu::Region;
+use crate::loads::LoadedCell;
+use crate::tables::{signs, InfluenceTables, ENTRY};
+use rayon::prelude::*;
+use realfft::num_complex::Complex;
+use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use std::sync::Arc;
+
+type C32 = Complex<f32>;
+
+/// Index map of the y-kernel from the x-kernel: T_y(di, dj)[c] = T_x(dj, di)[SWAP[c]].
+const SWAP: [usize; 6] = [1, 0, 2, 3, 5, 4];
+
+/// Smallest n ≥ m whose only prime factors are 2, 3 and 5 (fast FFT sizes).
+pub fn good_size(m: usize) -> usize {
+    let mut n = m.max(1);
+    loop {
+        let mut r = n;
+        for p in [2, 3, 5] {
+            while r % p == 0 {
+                r /= p;
+            }
+        }
+        if r == 1 {
+            return n;
+        }
+        n += 1;
+    }
+}
+
+/// A 2-D real FFT of px × py (row-major real input; spectrum stored column-major as
+/// `h = px/2+1` columns of `py` complex values).
+struct Fft2 {
+    px: usize,
+    py: usize,
+    h: usize,
+    r2c: Arc<dyn RealToComplex<f32>>,
+    c2r: Arc<dyn ComplexToReal<f32>>,
+    col_fwd: Arc<dyn rustfft::Fft<f32>>,
+    col_inv: Arc<dyn rustfft::Fft<f32>>,
+}
+
+/// Per-thread scratch of an [`Fft2`].
+struct Scratch {
+    row: Vec<f32>,
+    row_spec: Vec<C32>,
+    real: Vec<C32>,
+    col: Vec<C32>,
+    spec: Vec<C32>,
+    out: Vec<f32>,
+}
+
+impl std::fmt::Debug for Fft2 {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Fft2({}×{})", self.px, self.py)
+    }
+}
+
+impl Fft2 {
+    fn new(px: usize, py: usize) -> Fft2 {
+        let mut rp = RealFftPlanner::<f32>::new();
+        let mut cp = rustfft::FftPlanner::<f32>::new();
+        Fft2 {
+            px,
+            py,
+            h: px / 2 + 1,
+            r2c: rp.plan_fft_forward(px),
+            c2r: rp.plan_fft_inverse(px),
+            col_fwd: cp.plan_fft_forward(py),
+            col_inv: cp.plan_fft_inverse(py),
+        }
+    }
+
+    fn scratch(&self) -> Scratch {
+        let real = self.r2c.get_scratch_len().max(self.c2r.get_scratch_len());
+        let col = self.col_fwd.get_inplace_scratch_len().max(self.col_inv.get_inplace_scratch_len());
+        Scratch {
+            row: vec![0.0; self.px],
+            row_spec: vec![C32::default(); self.h],
+            real: vec![C32::default(); real],
+            col: vec![C32::default(); col],
+            spec: vec![C32::default(); self.h * self.py],
+            out: vec![0.0; self.px * self.py],
+        }
+    }
+
+    /// Forward transform of `input` (px·py, row-major) into `spec` (h·py, column-major).
+    fn forward(&self, input: &[f32], spec: &mut [C32], s: &mut Scratch) {
+        for y in 0..self.py {
+            s.row.copy_from_slice(&input[y * self.px..(y + 1) * self.px]);
+            self.r2c.process_with_scratch(&mut s.row, &mut s.row_spec, &mut s.real).expect("sizes match the plan");
+            for (x, v) in s.row_spec.iter().enumerate() {
+                spec[x * self.py + y] = *v;
+            }
+        }
+        self.col_fwd.process_with_scratch(spec, &mut s.col);
+    }
+
+    /// Inverse transform of `s.spec` (destroyed) into `s.out` (px·py, row-major), unnormalised.
+    fn inverse(&self, s: &mut Scratch) {
+        self.col_inv.process_with_scratch(&mut s.spec, &mut s.col);
+        for y in 0..self.py {
+            for x in 0..self.h {
+                s.row_spec[x] = s.spec[x * self.py + y];
+            }
+            // A real signal's DC (and, for even px, Nyquist) bins are real; drop rounding residue.
+            s.row_spec[0].im = 0.0;
+            if self.px % 2 == 0 {
+                s.row_spec[self.h - 1].im = 0.0;
+            }
+            let out = &mut s.out[y * self.px..(y + 1) * self.px];
+            self.c2r.process_with_scratch(&mut s.row_spec, out, &mut s.real).expect("sizes match the plan");
+        }
+    }
+}
+
+/// Kernel spectra for one transform size and truncation: per layer, 18 spectra (6 tensor
+/// components × normal, tangential-x, tangential-y loads), pre-scaled by 1/(px·py).
+#[derive(Debug)]
+struct Kernels {
+    key: (usize, usize, usize, usize),
+    fft: Fft2,
+    spectra: Vec<C32>,
+}
+
+impl Kernels {
+    fn new(tables: &InfluenceTables, px: usize, py: usize, rx: usize, ry: usize) -> Kernels {
+        let fft = Fft2::new(px, py);
+        let nz = tables.layers();
+        let n = fft.h * py;
+        let mut spectra = vec![C32::default(); nz * 18 * n];
+        let norm = 1.0 / (px * py) as f32;
+        spectra.par_chunks_mut(n).enumerate().for_each_init(
+            || (fft.scratch(), vec![0.0f32; px * py]),
+            |(scratch, real), (idx, spec)| {
+                let (k, kernel) = (idx / 18, idx % 18);
+                real.fill(0.0);
+                for dj in -(ry as i64)..=ry as i64 {
+                    for di in -(rx as i64)..=rx as i64 {
+                        let v = if kernel < 12 {
+                            let block = tables.block(di.unsigned_abs() as usize, dj.unsigned_abs() as usize);
+                            block[k * ENTRY + kernel] * signs(di, dj)[kernel]
+                        } else {
+                            let src = 6 + SWAP[kernel - 12];
+                            let block = tables.block(dj.unsigned_abs() as usize, di.unsigned_abs() as usize);
+                            block[k * ENTRY + src] * signs(dj, di)[src]
+                        };
+                        let (x, y) = (di.rem_euclid(px as i64) as usize, dj.rem_euclid(py as i64) as usize);
+                        real[y * px + x] = v * norm;
+                    }
+                }
+                fft.forward(real, spec, scratch);
+            },
+        );
+        Kernels { key: (px, py, rx, ry), fft, spectra }
+    }
+}
+
+/// The fast stress path with its cached kernel spectra.
+#[derive(Debug, Default)]
+pub struct FftStress {
+    kernels: Vec<Arc<Kernels>>,
+    loads: Vec<f32>,
+    load_spec: Vec<C32>,
+}
+
+/// Kernel sets kept for reuse (one per transform size recently seen).
+const CACHE: usize = 3;
+
+impl FftStress {
+    /// Stress of every element of `region` into `out`, layer-major:
+    /// `out[(k * nox * noy) + (j - j0) * nox + (i - i0)]`. Loaded cells must lie in `region`.
+    pub fn compute(&mut self, tables: &InfluenceTables, cells: &[LoadedCell], region: Region, out: &mut Vec<[f64; 6]>) {
+        let (nox, noy) = (region.i1 - region.i0 + 1, region.j1 - region.j0 + 1);
+        let nz = tables.layers();
+        let r = tables.reach();
+        let (rx, ry) = (r.min(nox - 1), r.min(noy - 1));
+        let (px, py) = (good_size(nox + rx), good_size(noy + ry));
+        let key = (px, py, rx, ry);
+        let kernels = match self.kernels.iter().position(|k| k.key == key) {
+            Some(p) => self.kernels[p].clone(),
+            None => {
+                let k = Arc::new(Kernels::new(tables, px, py, rx, ry));
+                if self.kernels.len() == CACHE {
+                    self.kernels.remove(0);
+                }
+                self.kernels.push(k.clone());
+                k
+            }
+        };
+        let fft = &kernels.fft;
+        let n = fft.h * py;
+        self.loads.clear();
+        self.loads.resize(3 * px * py, 0.0);
+        for c in cells {
+            let (x, y) = (c.i as usize - region.i0, c.j as usize - region.j0);
+            debug_assert!(x < nox && y < noy, "loaded cell outside the region");
+            let at = y * px + x;
+            self.loads[at] = c.normal_pa;
+            self.loads[px * py + at] = c.shear_x_pa;
+            self.loads[2 * px * py + at] = c.shear_y_pa;
+        }
+        self.load_spec.clear();
+        self.load_spec.resize(3 * n, C32::default());
+        let mut scratch = fft.scratch();
+        for f in 0..3 {
+            fft.forward(&self.loads[f * px * py..(f + 1) * px * py], &mut self.load_spec[f * n..(f + 1) * n], &mut scratch);
+        }
+        let plane = nox * noy;
+        out.clear();
+        out.resize(nz * plane, [0.0; 6]);
+        let load_spec = &self.load_spec;
+        let spectra = &kernels.spectra;
+        out.par_chunks_mut(plane).enumerate().for_each_init(
+            || fft.scratch(),
+            |s, (k, layer)| {
+                for c in 0..6 {
+                    let kn = &spectra[(k * 18 + c) * n..][..n];
+                    let kx = &spectra[(k * 18 + 6 + c) * n..][..n];
+                    let ky = &spectra[(k * 18 + 12 + c) * n..][..n];
+                    let (ln, lx, ly) = (&load_spec[..n], &load_spec[n..2 * n], &load_spec[2 * n..]);
+                    for m in 0..n {
+                        s.spec[m] = kn[m] * ln[m] + kx[m] * lx[m] + ky[m] * ly[m];
+                    }
+                    fft.inverse(s);
+                    for y in 0..noy {
+                        for x in 0..nox {
+                            layer[y * nox + x][c] = s.out[y * px + x] as f64;
+                        }
+                    }
+                }
+            },
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn good_sizes() {
+        assert_eq!(good_size(79), 80);
+        assert_eq!(good_size(97), 100);
+        assert_eq!(good_size(1), 1);
+        assert_eq!(good_size(7), 8);
+    }
+}
