@@ -20,6 +20,43 @@ pub enum Command {
     /// Bevameter plate test: a circular plate loads a fresh soil bed through the real terrain
     /// step, is held, and released. Writes profile.csv, sinkage.csv and plate.png.
     Plate(PlateArgs),
+    /// Soil-step benchmarks W1 and WS (BENCHMARKS.md): every backend side by side, ratios to the
+    /// paper's direct sum and errors against the exact sum. Writes bench.csv and ws.png.
+    Bench(BenchArgs),
+}
+
+/// Which soil-step backend to use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BackendChoice {
+    /// A GPU adapter when there is one (logged), else the CPU (said so).
+    Auto,
+    /// The CPU (rayon) backend.
+    Cpu,
+    /// The GPU (wgpu) backend; an error when no adapter exists.
+    Gpu,
+}
+
+/// Flags of `vti bench`.
+#[derive(Debug, Clone, Args)]
+pub struct BenchArgs {
+    /// Workloads: w1 (the paper's 1-inch case) and/or ws (the 0.5–3 inch scaling study).
+    #[arg(long, value_delimiter = ',', default_value = "w1,ws")]
+    pub workload: Vec<String>,
+    /// Ticks of W1 (the paper's 100 steps of 50 ms).
+    #[arg(long, default_value_t = 100)]
+    pub ticks: usize,
+    /// Ticks per WS resolution.
+    #[arg(long, default_value_t = 30)]
+    pub ws_ticks: usize,
+    /// Backends besides the CPU ones: auto adds the GPU when an adapter exists.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+    /// Time only the fast CPU path (all cores) and the GPU, for profiling; no errors or ratios.
+    #[arg(long)]
+    pub only_fast: bool,
+    /// Output directory.
+    #[arg(long, default_value = "out/bench")]
+    pub out: PathBuf,
 }
 
 /// Flags of `vti plate`.

@@ -2,6 +2,8 @@
 //! `main` prints an error once and exits non-zero.
 #![allow(clippy::print_stdout, reason = "a command-line tool prints its results")]
 
+mod backend;
+mod bench;
 mod cli;
 mod plate;
 mod plot;
@@ -17,6 +19,7 @@ fn main() -> ExitCode {
     tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
     let result = match &cli.command {
         Command::Plate(args) => plate::run(args),
+        Command::Bench(args) => bench::run_bench(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -141,3 +141,43 @@ pub fn plate_figure(
     root.present().map_err(err)?;
     Ok(())
 }
+
+/// The scaling study (like the paper's Figures 4 and 5): time per tick against
+/// elements × contacts, log–log, one line per backend.
+pub fn scaling_figure(path: &Path, machine: &str, points: &[(String, f64, f64)]) -> Result<()> {
+    register_font();
+    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let (xlo, xhi) = range(points.iter().map(|p| p.1.log10()));
+    let (ylo, yhi) = range(points.iter().map(|p| p.2.max(1e-4).log10()));
+    let mut c = ChartBuilder::on(&root)
+        .caption(format!("WS: soil step per tick vs workload — {machine}"), ("sans-serif", 18))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d((10f64.powf(xlo)..10f64.powf(xhi)).log_scale(), (10f64.powf(ylo)..10f64.powf(yhi)).log_scale())
+        .map_err(err)?;
+    c.configure_mesh().x_desc("soil elements × contact forces").y_desc("ms per tick (median)").draw().map_err(err)?;
+    let mut names: Vec<&str> = points.iter().map(|p| p.0.as_str()).collect();
+    names.dedup();
+    names.sort();
+    names.dedup();
+    for (k, name) in names.iter().enumerate() {
+        let color = Palette99::pick(k).to_rgba();
+        let mut pts: Vec<(f64, f64)> = points.iter().filter(|p| p.0 == *name).map(|p| (p.1, p.2.max(1e-4))).collect();
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        c.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+            .map_err(err)?
+            .label(name.to_string())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], color));
+        c.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(err)?;
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}

@@ -132,19 +132,21 @@ pub fn advance(model: &SoilModel, s: ElementState, mass_kg_m2: f32, drive: Drive
     debug_assert!(sigma.is_finite(), "driver stress must be finite");
     let mut rho_p = s.rho_plastic_kg_m3 as f64;
     let e_p = rho_s / rho_p - 1.0;
+    // ln(σ/σ_ref), once; the floor σ_ref becomes a floor of 0 on the logarithm.
+    let ln_ratio = if sigma > 0.0 { (sigma / line.sigma_ref_pa).ln() } else { f64::NEG_INFINITY };
     // Shear-induced compaction as an effective driver: the Bailey–Johnson strain D·η shifts the
-    // virgin point by ΔE = D·η·(1 + e), i.e. ln(σ_eff/σ) = D·η·(1 + e)/(λ − κ). Yield, target
+    // virgin point by Δe = D·η·(1 + e), i.e. ln(σ_eff/σ) = D·η·(1 + e)/(λ − κ). Yield, target
     // and stress memory all use σ_eff, so the lag and the memory stay consistent.
     let shift = p.shear_compaction_d * drive.shear_ratio.max(0.0) * (1.0 + e_p) / (line.lambda - line.kappa);
-    let sigma_eff = sigma * shift.exp();
-    let e_virgin_p = line.virgin_plastic_void_ratio(sigma_eff);
+    let log_eff = (ln_ratio + shift).max(0.0);
+    let e_virgin_p = line.e_lambda - (line.lambda - line.kappa) * log_eff;
     if e_virgin_p < e_p {
         // Yielding: relax toward the static target, the virgin point at σ_eff.
         let rho_target = rho_s / (1.0 + e_virgin_p);
         rho_p += (rho_target - rho_p) * lag_fraction(dt_s, p.viscous_time_s);
     }
     let rho_p32 = rho_p as f32;
-    let e = line.elastic_void_ratio(rho_s / rho_p32 as f64 - 1.0, sigma);
+    let e = rho_s / rho_p32 as f64 - 1.0 - line.kappa * ln_ratio.max(0.0);
     let rho = (rho_s / (1.0 + e)) as f32;
     let h_new = mass_kg_m2 / rho;
     let sigma_mid = 0.5 * (s.sigma_last_pa as f64 + sigma);
