@@ -98,6 +98,9 @@ pub struct PlateArgs {
     /// Worker threads of the CPU step (default: one per core).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Soil-step backend: auto takes a hardware GPU when there is one (logged), else the CPU.
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
     /// Output directory.
     #[arg(long, default_value = "out/plate")]
     pub out: PathBuf,

@@ -9,7 +9,8 @@ use std::path::Path;
 use vti_soil::influence::circular_load_axis;
 use vti_soil::{SoilModel, SoilParams, Stress};
 use vti_terrain::cpu::column_stress;
-use vti_terrain::{ContactForce, CpuBackend, SoilBackend, Terrain, TerrainConfig};
+use vti_terrain::loads::LoadGrid;
+use vti_terrain::{ContactForce, Terrain, TerrainConfig};
 
 /// Sub-samples per cell side used to lay the plate's pressure onto the grid.
 const SUBSAMPLES: usize = 4;
@@ -100,7 +101,7 @@ pub fn run(args: &PlateArgs) -> Result<()> {
     };
     let terrain = Terrain::new(config).map_err(|e| anyhow::anyhow!("soil bed: {e}"))?;
     let initial = terrain.clone();
-    let mut backend = CpuBackend::new(terrain, args.threads).context("cannot start the CPU worker pool")?;
+    let mut backend = crate::backend::select(args.backend, terrain, args.threads)?;
     tracing::info!(backend = %backend.name(), columns = n, layers, "plate test");
 
     // Unit-pressure contact points on the disc: SUBSAMPLES² per cell.
@@ -155,11 +156,14 @@ pub fn run(args: &PlateArgs) -> Result<()> {
             energy_total_j: report.energy_total_j,
         });
         if k == peak_index {
+            // The stress tensor under the centre from the same distributed load (the step keeps
+            // only the driver stress per element).
+            let mut grid = LoadGrid::default();
+            grid.distribute(t, &contacts);
             let mut out = vec![[0.0; 6]; layers];
-            let tables = t.tables().clone();
-            column_stress(&tables, backend.loaded_cells(), ic, jc, &mut out);
+            column_stress(t.tables(), &grid.cells, ic, jc, &mut out);
             let stresses = out.into_iter().map(Stress::from_array).collect();
-            peak = Some((backend.terrain().clone(), stresses));
+            peak = Some((t.clone(), stresses));
         }
     }
     let wall = started.elapsed();

@@ -137,3 +137,54 @@ fn soil_file_with_a_bad_field_is_refused_with_the_field_named() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("cohesion"), "{err}");
 }
+
+#[test]
+fn plate_on_the_gpu_backend_matches_the_cpu() {
+    let (dc, dg) = (out_dir("cpu-backend"), out_dir("gpu-backend"));
+    let common = [
+        "plate",
+        "--radius-m",
+        "0.06",
+        "--spacing-m",
+        "0.02",
+        "--layer-m",
+        "0.02",
+        "--depth-m",
+        "0.3",
+        "--steps",
+        "6",
+        "--hold-steps",
+        "2",
+        "--release-steps",
+        "3",
+    ];
+    let run = |backend: &str, dir: &PathBuf| {
+        let mut args = common.to_vec();
+        args.extend_from_slice(&["--backend", backend, "--out", dir.to_str().unwrap()]);
+        vti(&args)
+    };
+    let c = run("cpu", &dc);
+    assert!(c.status.success(), "{}", String::from_utf8_lossy(&c.stderr));
+    let g = run("gpu", &dg);
+    if !g.status.success() {
+        let err = String::from_utf8_lossy(&g.stderr);
+        if err.contains("no wgpu adapter") && std::env::var("VTI_REQUIRE_GPU").as_deref() != Ok("1") {
+            eprintln!("skipped: no wgpu adapter");
+            return;
+        }
+        panic!("--backend gpu failed: {err}");
+    }
+    assert!(String::from_utf8_lossy(&g.stdout).contains("gpu"), "the summary names the backend");
+    let (_, a) = read_csv(&dc.join("profile.csv"));
+    let (_, b) = read_csv(&dg.join("profile.csv"));
+    for (x, y) in a.iter().zip(&b) {
+        for k in 3..6 {
+            assert!((x[k] - y[k]).abs() <= 1e-4 * x[k], "density {} vs {}", x[k], y[k]);
+        }
+    }
+    let (_, a) = read_csv(&dc.join("sinkage.csv"));
+    let (_, b) = read_csv(&dg.join("sinkage.csv"));
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x[2] - y[2]).abs() <= 1e-6, "sinkage {} vs {}", x[2], y[2]);
+    }
+}

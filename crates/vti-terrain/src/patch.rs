@@ -70,8 +70,9 @@ impl Patch {
     }
 }
 
-/// Cuts a patch from the terrain's current state.
-pub fn extract(terrain: &Terrain, req: &PatchRequest) -> Result<Patch, PatchError> {
+/// Validates a request and returns the inclusive column range (i0, i1, j0, j1) whose centres
+/// lie in the requested rectangle (shared by every backend).
+pub fn node_range(terrain: &Terrain, req: &PatchRequest) -> Result<(usize, usize, usize, usize), PatchError> {
     for (field, value) in [("center_m[0]", req.center_m[0]), ("center_m[1]", req.center_m[1])] {
         if !value.is_finite() {
             return Err(PatchError::Bad { field, value, extra: "" });
@@ -89,7 +90,6 @@ pub fn extract(terrain: &Terrain, req: &PatchRequest) -> Result<Patch, PatchErro
     let s = terrain.spacing();
     let [nx, ny] = terrain.size();
     let o = terrain.config().origin_m;
-    // Columns whose centres lie in the requested rectangle.
     let range = |c: f64, h: f64, o: f64, n: usize| -> Option<(usize, usize)> {
         let lo = ((c - h - o) / s - 0.5).ceil().max(0.0);
         let hi = ((c + h - o) / s - 0.5).floor().min(n as f64 - 1.0);
@@ -98,8 +98,20 @@ pub fn extract(terrain: &Terrain, req: &PatchRequest) -> Result<Patch, PatchErro
     let outside = PatchError::Outside { x: req.center_m[0], y: req.center_m[1] };
     let (i0, i1) = range(req.center_m[0], req.half_extent_m[0], o[0], nx).ok_or(outside.clone())?;
     let (j0, j1) = range(req.center_m[1], req.half_extent_m[1], o[1], ny).ok_or(outside)?;
-    let (ci, cj) = ((i0 + i1) / 2, (j0 + j1) / 2);
-    let datum = terrain.columns.undisturbed_m[terrain.column_index(ci, cj)];
+    Ok((i0, i1, j0, j1))
+}
+
+/// Height datum of a patch over the given columns: the undisturbed height of its centre column.
+pub fn patch_datum(terrain: &Terrain, i0: usize, i1: usize, j0: usize, j1: usize) -> f64 {
+    terrain.columns.undisturbed_m[terrain.column_index((i0 + i1) / 2, (j0 + j1) / 2)]
+}
+
+/// Cuts a patch from the terrain's current state.
+pub fn extract(terrain: &Terrain, req: &PatchRequest) -> Result<Patch, PatchError> {
+    let (i0, i1, j0, j1) = node_range(terrain, req)?;
+    let s = terrain.spacing();
+    let [nx, ny] = terrain.size();
+    let datum = patch_datum(terrain, i0, i1, j0, j1);
     let h = |i: usize, j: usize| terrain.columns.height_m[terrain.column_index(i, j)];
     let mut nodes = Vec::with_capacity((i1 - i0 + 1) * (j1 - j0 + 1));
     for j in j0..=j1 {

@@ -1,0 +1,70 @@
+// Stage 2 — subsoil stress. One invocation per element of the stress region: the sum over the
+// load window of the exact cell-integrated influence tables (one quadrant, mirrored by sign
+// flips) times each cell's tractions, all six tensor components. Mirrors
+// vti_terrain::cpu::column_stress.
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let t = flat_id(gid, nwg);
+    let nz = P.nz;
+    if (t >= P.r_nx * P.r_ny * nz) {
+        return;
+    }
+    let k = t % nz;
+    let col = t / nz;
+    let i = i32(P.r_i0 + col % P.r_nx);
+    let j = i32(P.r_j0 + col / P.r_nx);
+    let side = P.reach + 1u;
+    let reach = i32(P.reach);
+    var s: array<f32, 6>;
+    for (var c = 0u; c < 6u; c = c + 1u) {
+        s[c] = 0.0;
+    }
+    for (var w = 0u; w < P.w_nx * P.w_ny; w = w + 1u) {
+        let o = P.off_traction + 3u * w;
+        let tn = work[o];
+        let tx = work[o + 1u];
+        let ty = work[o + 2u];
+        if (tn == 0.0 && tx == 0.0 && ty == 0.0) {
+            continue;
+        }
+        let di = i - i32(P.w_i0 + w % P.w_nx);
+        let dj = j - i32(P.w_j0 + w / P.w_nx);
+        if (abs(di) > reach || abs(dj) > reach) {
+            continue;
+        }
+        let adi = u32(abs(di));
+        let adj = u32(abs(dj));
+        let sx = select(1.0, -1.0, di < 0);
+        let sy = select(1.0, -1.0, dj < 0);
+        let b = ((adi * side + adj) * nz + k) * 12u;
+        // Normal load: mirroring x flips xy, xz; mirroring y flips xy, yz.
+        s[0] = s[0] + tn * tables[b];
+        s[1] = s[1] + tn * tables[b + 1u];
+        s[2] = s[2] + tn * tables[b + 2u];
+        s[3] = s[3] + tn * tables[b + 3u] * sx * sy;
+        s[4] = s[4] + tn * tables[b + 4u] * sx;
+        s[5] = s[5] + tn * tables[b + 5u] * sy;
+        // Tangential x: mirroring x flips xx, yy, zz, yz; mirroring y flips xy, yz.
+        s[0] = s[0] + tx * tables[b + 6u] * sx;
+        s[1] = s[1] + tx * tables[b + 7u] * sx;
+        s[2] = s[2] + tx * tables[b + 8u] * sx;
+        s[3] = s[3] + tx * tables[b + 9u] * sy;
+        s[4] = s[4] + tx * tables[b + 10u];
+        s[5] = s[5] + tx * tables[b + 11u] * sx * sy;
+        if (ty != 0.0) {
+            // Tangential y is tangential x with the axes exchanged: T_y(di, dj) = T_xᵀ(dj, di).
+            let bt = ((adj * side + adi) * nz + k) * 12u + 6u;
+            s[0] = s[0] + ty * tables[bt + 1u] * sy;
+            s[1] = s[1] + ty * tables[bt] * sy;
+            s[2] = s[2] + ty * tables[bt + 2u] * sy;
+            s[3] = s[3] + ty * tables[bt + 3u] * sx;
+            s[4] = s[4] + ty * tables[bt + 5u] * sx * sy;
+            s[5] = s[5] + ty * tables[bt + 4u];
+        }
+    }
+    let o = P.off_stress + 6u * t;
+    for (var c = 0u; c < 6u; c = c + 1u) {
+        work[o + c] = s[c];
+    }
+}
