@@ -8,7 +8,7 @@ use std::path::PathBuf;
 #[command(name = "vti", version, about, long_about = None)]
 pub struct Cli {
     /// Log filter (tracing syntax), e.g. `info` or `vti=debug`. Also read from RUST_LOG.
-    #[arg(long, global = true, default_value = "warn")]
+    #[arg(long, global = true, default_value = "info,iceoryx2=error,wgpu_core=warn,wgpu_hal=warn,naga=warn")]
     pub log: String,
     #[command(subcommand)]
     pub command: Command,
@@ -23,6 +23,52 @@ pub enum Command {
     /// Soil-step benchmarks W1 and WS (BENCHMARKS.md): every backend side by side, ratios to the
     /// paper's direct sum and errors against the exact sum. Writes bench.csv and ws.png.
     Bench(BenchArgs),
+    /// Run the terrain daemon: tire models connect over iceoryx2 shared memory.
+    Serve(ServeArgs),
+    /// Drive one scripted wheel against a running daemon (a demo tire model; used by tests).
+    Drive(DriveArgs),
+}
+
+/// Flags of `vti serve`.
+#[derive(Debug, Clone, Args)]
+pub struct ServeArgs {
+    /// Daemon config (TOML; see config/default.toml). Without it the built-in defaults run.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Override the config's instance name.
+    #[arg(long)]
+    pub instance: Option<String>,
+    /// Print the default config as TOML and exit.
+    #[arg(long)]
+    pub print_default_config: bool,
+}
+
+/// Flags of `vti drive`.
+#[derive(Debug, Clone, Args)]
+pub struct DriveArgs {
+    /// Daemon instance.
+    #[arg(long, default_value = "default")]
+    pub instance: String,
+    /// Wheel id to register (default: any free one).
+    #[arg(long)]
+    pub wheel: Option<u32>,
+    /// Ticks to drive.
+    #[arg(long, default_value_t = 100)]
+    pub ticks: u64,
+    /// Start of the footprint's path (world x, y), m.
+    #[arg(long, default_value_t = 0.2, allow_negative_numbers = true)]
+    pub x0: f64,
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    pub y0: f64,
+    /// Client name in the daemon's logs.
+    #[arg(long, default_value = "scripted-wheel")]
+    pub name: String,
+    /// How long to wait for the daemon to appear, s.
+    #[arg(long, default_value_t = 10.0)]
+    pub connect_timeout_s: f64,
+    /// How long to wait for a patch or energy message, s.
+    #[arg(long, default_value_t = 10.0)]
+    pub step_timeout_s: f64,
 }
 
 /// Which soil-step backend to use.

@@ -5,8 +5,10 @@
 mod backend;
 mod bench;
 mod cli;
+mod drive;
 mod plate;
 mod plot;
+mod serve;
 
 use clap::Parser;
 use cli::{Cli, Command};
@@ -20,6 +22,8 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Plate(args) => plate::run(args),
         Command::Bench(args) => bench::run_bench(args),
+        Command::Serve(args) => serve::run(args),
+        Command::Drive(args) => drive::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

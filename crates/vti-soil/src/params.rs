@@ -208,11 +208,14 @@ impl SoilParams {
             }
         };
         let (_, c_sat, phi_deg) = class.typical_strength().expect("every preset has strength data");
+        // Round the Skempton product to 6 decimals so configs read 0.27, not 0.26999999999999996.
+        let round6 = |v: f64| (v * 1e6).round() / 1e6;
+        let c_c = round6(c_c);
         Ok(SoilParams {
             uscs: class,
             particle_density_kg_m3: rho_s,
             bulk_density_kg_m3: rho0,
-            compression: CompressionLaw::Casagrande { c_c, c_s: c_c / 10.0, sigma_pc_pa: PAPER_SIGMA_PC_PA },
+            compression: CompressionLaw::Casagrande { c_c, c_s: round6(c_c / 10.0), sigma_pc_pa: PAPER_SIGMA_PC_PA },
             sigma_ref_pa: 1000.0,
             viscous_time_s: 0.05,
             shear_compaction_d: 0.01,

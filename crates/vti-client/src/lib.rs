@@ -1,0 +1,458 @@
+//! # vti-client — the thin client tire models link
+//!
+//! Connects to a running VTI daemon over iceoryx2 shared memory (it only opens the services the
+//! daemon created), registers wheels, sends wheel states and contacts (zero-copy:
+//! [`Client::send_contacts_with`] writes each point straight into shared memory; or by copy:
+//! [`Client::send_contacts`]), and receives patches and soil energy. [`Patch::road`] is an
+//! STI-style road query on the latest patch: height, slopes and soil properties at (x, y).
+//! Depends on vti-protocol and iceoryx2 only. A C API is in [`capi`] (header `include/vti.h`).
+
+pub mod capi;
+pub mod scripted;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use std::time::{Duration, Instant};
+pub use vti_protocol::*;
+
+/// What went wrong on the client side.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ClientError {
+    /// No daemon answered within the timeout.
+    #[error("no VTI daemon serves instance '{instance}' (waited {waited_s:.1} s): start `vti serve` first")]
+    NoDaemon { instance: String, waited_s: f64 },
+    /// The daemon speaks another protocol version.
+    #[error("protocol version mismatch: this client speaks {client}, the daemon {daemon}")]
+    VersionMismatch { client: u32, daemon: u32 },
+    /// A reply or message did not come in time.
+    #[error("timed out after {waited_s:.1} s waiting for {what}")]
+    Timeout { what: String, waited_s: f64 },
+    /// The daemon refused a request.
+    #[error("the daemon refused: {status:?}: {message}")]
+    Refused { status: Status, message: String },
+    /// A bad argument.
+    #[error("{0}")]
+    Invalid(String),
+    /// The daemon rejected something this client sent (the terrain is untouched).
+    #[error("the daemon {0}")]
+    Rejected(String),
+    /// An iceoryx2 failure.
+    #[error("iceoryx2: {0}")]
+    Bus(String),
+}
+
+fn bus<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> ClientError {
+    move |e| ClientError::Bus(format!("{what}: {e:?}"))
+}
+
+/// The latest patch received for a wheel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Patch {
+    pub header: PatchHeader,
+    pub nodes: Vec<PatchNode>,
+}
+
+/// What the road query returns at a point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoadSample {
+    /// World height of the current surface, m.
+    pub height_m: f64,
+    /// Slopes dz/dx and dz/dy.
+    pub dzdx: f64,
+    pub dzdy: f64,
+    /// Soil properties, bilinear (USCS of the nearest node).
+    pub stiffness_pa_m: f64,
+    pub damping_pa_s_m: f64,
+    pub cohesion_pa: f64,
+    pub friction_angle_rad: f64,
+    pub shear_modulus_k_m: f64,
+    pub uscs: u8,
+}
+
+impl Patch {
+    /// Height, slopes and soil properties at world (x, y), bilinear in the four surrounding
+    /// nodes; `None` outside the patch.
+    pub fn road(&self, x: f64, y: f64) -> Option<RoadSample> {
+        let h = &self.header;
+        let (nx, ny) = (h.nx as usize, h.ny as usize);
+        if nx == 0 || ny == 0 || self.nodes.len() != nx * ny {
+            return None;
+        }
+        let gu = (x - h.origin_m[0]) / h.spacing_m;
+        let gv = (y - h.origin_m[1]) / h.spacing_m;
+        let eps = 1e-9;
+        if gu < -eps || gv < -eps || gu > (nx - 1) as f64 + eps || gv > (ny - 1) as f64 + eps {
+            return None;
+        }
+        let axis = |g: f64, n: usize| -> (usize, usize, f64) {
+            if n == 1 {
+                return (0, 0, 0.0);
+            }
+            let g = g.clamp(0.0, (n - 1) as f64);
+            let i0 = (g.floor() as usize).min(n - 2);
+            (i0, i0 + 1, g - i0 as f64)
+        };
+        let (i0, i1, wx) = axis(gu, nx);
+        let (j0, j1, wy) = axis(gv, ny);
+        let node = |i: usize, j: usize| &self.nodes[j * nx + i];
+        let (a, b, c, d) = (node(i0, j0), node(i1, j0), node(i0, j1), node(i1, j1));
+        let mix = |f: &dyn Fn(&PatchNode) -> f32| {
+            f(a) as f64 * (1.0 - wx) * (1.0 - wy)
+                + f(b) as f64 * wx * (1.0 - wy)
+                + f(c) as f64 * (1.0 - wx) * wy
+                + f(d) as f64 * wx * wy
+        };
+        let s = h.spacing_m;
+        let dzdx = if nx > 1 {
+            ((b.height_m - a.height_m) as f64 * (1.0 - wy) + (d.height_m - c.height_m) as f64 * wy) / s
+        } else {
+            0.0
+        };
+        let dzdy = if ny > 1 {
+            ((c.height_m - a.height_m) as f64 * (1.0 - wx) + (d.height_m - b.height_m) as f64 * wx) / s
+        } else {
+            0.0
+        };
+        let nearest = node(if wx < 0.5 { i0 } else { i1 }, if wy < 0.5 { j0 } else { j1 });
+        Some(RoadSample {
+            height_m: h.height_datum_m + mix(&|n| n.height_m),
+            dzdx,
+            dzdy,
+            stiffness_pa_m: mix(&|n| n.stiffness_pa_m),
+            damping_pa_s_m: mix(&|n| n.damping_pa_s_m),
+            cohesion_pa: mix(&|n| n.cohesion_pa),
+            friction_angle_rad: mix(&|n| n.friction_angle_rad),
+            shear_modulus_k_m: mix(&|n| n.shear_modulus_k_m),
+            uscs: nearest.uscs,
+        })
+    }
+}
+
+/// A connection to one daemon instance.
+pub struct Client<S: Service> {
+    node: Node<S>,
+    control_pub: Publisher<S, ControlRequest, ()>,
+    control_sub: Subscriber<S, ControlReply, ()>,
+    wheel_pub: Publisher<S, WheelState, ()>,
+    contact_pub: Publisher<S, [ContactPoint], ContactHeader>,
+    patch_sub: Subscriber<S, [PatchNode], PatchHeader>,
+    energy_sub: Subscriber<S, SoilEnergy, ()>,
+    notifier: Notifier<S>,
+    listener: Listener<S>,
+    name: String,
+    next_request: u64,
+    patches: Vec<Option<Patch>>,
+    energy: Vec<Option<SoilEnergy>>,
+    total_energy: Option<SoilEnergy>,
+}
+
+impl<S: Service> std::fmt::Debug for Client<S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Client").field("name", &self.name).finish()
+    }
+}
+
+/// The ports of a client, opened together.
+type Opened<S> = (
+    Publisher<S, ControlRequest, ()>,
+    Subscriber<S, ControlReply, ()>,
+    Publisher<S, WheelState, ()>,
+    Publisher<S, [ContactPoint], ContactHeader>,
+    Subscriber<S, [PatchNode], PatchHeader>,
+    Subscriber<S, SoilEnergy, ()>,
+    Notifier<S>,
+    Listener<S>,
+);
+
+fn open_all<S: Service>(node: &Node<S>, instance: &str) -> Result<Opened<S>, String> {
+    let n = |t: &str| ServiceName::new(&service_name(instance, t)).map_err(|e| format!("{e:?}"));
+    let e = |e: &dyn std::fmt::Debug| format!("{e:?}");
+    let req =
+        node.service_builder(&n(topic::CONTROL_REQUEST)?).publish_subscribe::<ControlRequest>().open().map_err(|x| e(&x))?;
+    let rep = node.service_builder(&n(topic::CONTROL_REPLY)?).publish_subscribe::<ControlReply>().open().map_err(|x| e(&x))?;
+    let wheel = node.service_builder(&n(topic::WHEEL_STATE)?).publish_subscribe::<WheelState>().open().map_err(|x| e(&x))?;
+    let contacts = node
+        .service_builder(&n(topic::CONTACTS)?)
+        .publish_subscribe::<[ContactPoint]>()
+        .user_header::<ContactHeader>()
+        .open()
+        .map_err(|x| e(&x))?;
+    let patch = node
+        .service_builder(&n(topic::PATCH)?)
+        .publish_subscribe::<[PatchNode]>()
+        .user_header::<PatchHeader>()
+        .open()
+        .map_err(|x| e(&x))?;
+    let energy = node.service_builder(&n(topic::ENERGY)?).publish_subscribe::<SoilEnergy>().open().map_err(|x| e(&x))?;
+    let wake_d = node.service_builder(&n(topic::WAKE_DAEMON)?).event().open().map_err(|x| e(&x))?;
+    let wake_c = node.service_builder(&n(topic::WAKE_CLIENTS)?).event().open().map_err(|x| e(&x))?;
+    Ok((
+        req.publisher_builder().create().map_err(|x| e(&x))?,
+        rep.subscriber_builder().create().map_err(|x| e(&x))?,
+        wheel.publisher_builder().create().map_err(|x| e(&x))?,
+        contacts.publisher_builder().initial_max_slice_len(MAX_CONTACTS).create().map_err(|x| e(&x))?,
+        patch.subscriber_builder().create().map_err(|x| e(&x))?,
+        energy.subscriber_builder().create().map_err(|x| e(&x))?,
+        wake_d.notifier_builder().create().map_err(|x| e(&x))?,
+        wake_c.listener_builder().create().map_err(|x| e(&x))?,
+    ))
+}
+
+impl<S: Service> Client<S> {
+    /// Connects to the daemon serving `instance`, retrying until `timeout` (a client may start
+    /// before the daemon). `name` appears in the daemon's logs.
+    pub fn connect(instance: &str, name: &str, timeout: Duration) -> Result<Client<S>, ClientError> {
+        let node = NodeBuilder::new()
+            .name(&NodeName::new(&format!("vti-client-{name}")).map_err(bus("node name"))?)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<S>()
+            .map_err(bus("node"))?;
+        let start = Instant::now();
+        let ports = loop {
+            match open_all(&node, instance) {
+                Ok(p) => break p,
+                Err(_) if start.elapsed() < timeout => std::thread::sleep(Duration::from_millis(20)),
+                Err(_) => {
+                    return Err(ClientError::NoDaemon { instance: instance.to_string(), waited_s: start.elapsed().as_secs_f64() })
+                }
+            }
+        };
+        let (control_pub, control_sub, wheel_pub, contact_pub, patch_sub, energy_sub, notifier, listener) = ports;
+        Ok(Client {
+            node,
+            control_pub,
+            control_sub,
+            wheel_pub,
+            contact_pub,
+            patch_sub,
+            energy_sub,
+            notifier,
+            listener,
+            name: name.to_string(),
+            next_request: 1,
+            patches: (0..MAX_WHEELS).map(|_| None).collect(),
+            energy: vec![None; MAX_WHEELS],
+            total_energy: None,
+        })
+    }
+
+    fn node_id(&self) -> [u64; 2] {
+        split_node_id(self.node.id().value())
+    }
+
+    /// Sends a control request and waits for its reply.
+    pub fn request(
+        &mut self,
+        kind: RequestKind,
+        wheel_id: u32,
+        path: &str,
+        timeout: Duration,
+    ) -> Result<ControlReply, ClientError> {
+        let mut req = ControlRequest {
+            kind: kind as u32,
+            request_id: self.next_request,
+            node_id: self.node_id(),
+            pid: std::process::id(),
+            wheel_id,
+            ..ControlRequest::default()
+        };
+        self.next_request += 1;
+        write_str(&mut req.client_name, &self.name);
+        write_str(&mut req.path, path);
+        self.control_pub.send_copy(req).map_err(bus("send request"))?;
+        let _ = self.notifier.notify();
+        let start = Instant::now();
+        loop {
+            while let Some(r) = self.control_sub.receive().map_err(bus("receive reply"))? {
+                if r.node_id == req.node_id && r.request_id == req.request_id {
+                    let r = *r.payload();
+                    return match Status::from_u32(r.status) {
+                        Some(Status::Ok) => Ok(r),
+                        Some(Status::VersionMismatch) => {
+                            Err(ClientError::VersionMismatch { client: PROTOCOL_VERSION, daemon: r.values[0] as u32 })
+                        }
+                        Some(status) => Err(ClientError::Refused { status, message: read_str(&r.message) }),
+                        None => Err(ClientError::Bus(format!("unknown reply status {}", r.status))),
+                    };
+                }
+            }
+            if start.elapsed() >= timeout {
+                return Err(ClientError::Timeout {
+                    what: format!("the reply to {kind:?}"),
+                    waited_s: start.elapsed().as_secs_f64(),
+                });
+            }
+            let _ = self.listener.timed_wait(|_| {}, Duration::from_millis(5));
+        }
+    }
+
+    /// Registers a wheel: `wanted` id or any free one. Returns the id.
+    pub fn register_wheel(&mut self, wanted: Option<u32>, timeout: Duration) -> Result<u32, ClientError> {
+        Ok(self.request(RequestKind::Register, wanted.unwrap_or(u32::MAX), "", timeout)?.wheel_id)
+    }
+
+    /// Releases a wheel this client registered.
+    pub fn release_wheel(&mut self, wheel_id: u32, timeout: Duration) -> Result<(), ClientError> {
+        self.request(RequestKind::Release, wheel_id, "", timeout).map(|_| ())
+    }
+
+    /// Sends a wheel state (the daemon answers with a patch).
+    pub fn send_wheel_state(&mut self, state: &WheelState) -> Result<(), ClientError> {
+        let s = WheelState { version: PROTOCOL_VERSION, ..*state };
+        self.wheel_pub.send_copy(s).map_err(bus("send wheel state"))?;
+        let _ = self.notifier.notify();
+        Ok(())
+    }
+
+    /// Sends a wheel's contacts for `tick`, each point written in place in shared memory by
+    /// `point(i)` (the zero-copy path).
+    pub fn send_contacts_with(
+        &mut self,
+        wheel_id: u32,
+        tick: u64,
+        count: usize,
+        point: impl FnMut(usize) -> ContactPoint,
+    ) -> Result<(), ClientError> {
+        if count > MAX_CONTACTS {
+            return Err(ClientError::Invalid(format!("{count} contact points, at most {MAX_CONTACTS}")));
+        }
+        let mut sample = self.contact_pub.loan_slice_uninit(count).map_err(bus("loan contacts"))?;
+        *sample.user_header_mut() = ContactHeader { version: PROTOCOL_VERSION, wheel_id, tick, count: count as u32, _pad: 0 };
+        sample.write_from_fn(point).send().map_err(bus("send contacts"))?;
+        let _ = self.notifier.notify();
+        Ok(())
+    }
+
+    /// Sends a wheel's contacts for `tick` by copying `points`.
+    pub fn send_contacts(&mut self, wheel_id: u32, tick: u64, points: &[ContactPoint]) -> Result<(), ClientError> {
+        self.send_contacts_with(wheel_id, tick, points.len(), |i| points[i])
+    }
+
+    /// Takes whatever patches and energy messages have arrived.
+    pub fn poll(&mut self) -> Result<(), ClientError> {
+        while let Some(s) = self.patch_sub.receive().map_err(bus("receive patch"))? {
+            let h = *s.user_header();
+            if let Some(slot) = self.patches.get_mut(h.wheel_id as usize) {
+                match slot {
+                    Some(p) => {
+                        p.header = h;
+                        p.nodes.clear();
+                        p.nodes.extend_from_slice(s.payload());
+                    }
+                    None => *slot = Some(Patch { header: h, nodes: s.payload().to_vec() }),
+                }
+            }
+        }
+        while let Some(s) = self.energy_sub.receive().map_err(bus("receive energy"))? {
+            let e = *s.payload();
+            if e.wheel_id == TOTAL_WHEEL_ID {
+                self.total_energy = Some(e);
+            } else if let Some(slot) = self.energy.get_mut(e.wheel_id as usize) {
+                *slot = Some(e);
+            }
+        }
+        Ok(())
+    }
+
+    /// The latest patch of a wheel, if any.
+    pub fn patch(&self, wheel_id: u32) -> Option<&Patch> {
+        self.patches.get(wheel_id as usize).and_then(|p| p.as_ref())
+    }
+
+    /// The latest energy of a wheel (or the total for [`TOTAL_WHEEL_ID`]).
+    pub fn energy(&self, wheel_id: u32) -> Option<SoilEnergy> {
+        if wheel_id == TOTAL_WHEEL_ID {
+            self.total_energy
+        } else {
+            self.energy.get(wheel_id as usize).copied().flatten()
+        }
+    }
+
+    fn wait(&mut self, what: impl Fn(&Self) -> bool, label: impl Fn() -> String, timeout: Duration) -> Result<(), ClientError> {
+        let start = Instant::now();
+        let me = self.node_id();
+        loop {
+            self.poll()?;
+            while let Some(r) = self.control_sub.receive().map_err(bus("receive notice"))? {
+                if r.request_id == 0 && r.node_id == me {
+                    return Err(ClientError::Rejected(read_str(&r.message)));
+                }
+            }
+            if what(self) {
+                return Ok(());
+            }
+            if start.elapsed() >= timeout {
+                return Err(ClientError::Timeout { what: label(), waited_s: start.elapsed().as_secs_f64() });
+            }
+            let _ = self.listener.timed_wait(|_| {}, Duration::from_millis(5));
+        }
+    }
+
+    /// Waits for a patch of `wheel_id` cut at terrain tick ≥ `tick`.
+    pub fn wait_patch(&mut self, wheel_id: u32, tick: u64, timeout: Duration) -> Result<&Patch, ClientError> {
+        self.wait(
+            |c| c.patch(wheel_id).is_some_and(|p| p.header.tick >= tick),
+            || format!("the patch of wheel {wheel_id} for tick {tick}"),
+            timeout,
+        )?;
+        Ok(self.patch(wheel_id).expect("waited for it"))
+    }
+
+    /// Waits for the energy of `wheel_id` (or the total) for tick ≥ `tick`.
+    pub fn wait_energy(&mut self, wheel_id: u32, tick: u64, timeout: Duration) -> Result<SoilEnergy, ClientError> {
+        self.wait(
+            |c| c.energy(wheel_id).is_some_and(|e| e.tick >= tick),
+            || format!("the energy of wheel {wheel_id} for tick {tick}"),
+            timeout,
+        )?;
+        Ok(self.energy(wheel_id).expect("waited for it"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plane_patch() -> Patch {
+        // z = 0.1 x − 0.2 y around datum 1.0, nodes at 0.1 m, with stiffness growing in x.
+        let header = PatchHeader {
+            version: PROTOCOL_VERSION,
+            wheel_id: 0,
+            tick: 3,
+            origin_m: [2.0, 3.0],
+            height_datum_m: 1.0,
+            spacing_m: 0.1,
+            nx: 4,
+            ny: 3,
+        };
+        let mut nodes = Vec::new();
+        for j in 0..3 {
+            for i in 0..4 {
+                let (x, y) = (i as f32 * 0.1, j as f32 * 0.1);
+                nodes.push(PatchNode {
+                    height_m: 0.1 * x - 0.2 * y,
+                    stiffness_pa_m: 1e6 * (1.0 + i as f32),
+                    uscs: 10,
+                    ..Default::default()
+                });
+            }
+        }
+        Patch { header, nodes }
+    }
+
+    #[test]
+    fn road_query_is_bilinear_and_exact_on_a_plane() {
+        let p = plane_patch();
+        let r = p.road(2.15, 3.05).unwrap();
+        assert!((r.height_m - (1.0 + 0.1 * 0.15 - 0.2 * 0.05)).abs() < 1e-6);
+        assert!((r.dzdx - 0.1).abs() < 1e-5 && (r.dzdy + 0.2).abs() < 1e-5);
+        assert!((r.stiffness_pa_m - 2.5e6).abs() < 1.0);
+        assert_eq!(r.uscs, 10);
+        assert!(p.road(1.9, 3.0).is_none());
+        assert!(p.road(2.31, 3.0).is_none());
+        assert!(p.road(2.3, 3.2).is_some(), "the far corner is inside");
+    }
+}

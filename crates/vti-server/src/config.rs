@@ -1,0 +1,173 @@
+//! The daemon's configuration (TOML). Every field has a documented default;
+//! `config/default.toml` is these defaults written out, checked equal by a test.
+
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use vti_terrain::TerrainConfig;
+
+/// How ticks are driven.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// The simulator drives time: tick k is stepped once every registered wheel has sent its
+    /// contacts for k.
+    #[default]
+    LockStep,
+    /// The daemon owns a fixed-rate clock and steps with the newest contacts of each wheel.
+    RealTime,
+}
+
+/// Which soil-step backend the daemon uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BackendKind {
+    /// A hardware GPU when there is one (logged), else the CPU.
+    #[default]
+    Auto,
+    /// The CPU (rayon) backend.
+    Cpu,
+    /// The GPU backend (any adapter, software ones included); an error without one.
+    Gpu,
+}
+
+/// Everything `vti serve` reads from its config file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ServerConfig {
+    /// Instance name: services are `vti/<instance>/<topic>`.
+    pub instance: String,
+    /// Lock-step (the simulator drives time) or real-time (fixed rate).
+    pub mode: Mode,
+    /// Tick rate of real-time mode, Hz; its step's dt is 1/rate.
+    pub tick_rate_hz: f64,
+    /// Time step of the soil step in lock-step mode, s (the paper's 50 ms).
+    pub dt_s: f64,
+    /// Lock-step: after this long without all wheels' contacts for a tick, log the missing
+    /// wheels (and again every this long), s.
+    pub lock_step_timeout_s: f64,
+    /// Largest force one contact point may carry, N; larger ones are rejected.
+    pub max_contact_force_n: f64,
+    /// Most wheels registered at once.
+    pub max_wheels: usize,
+    /// Margin added around a wheel (radius along x, half width along y) to size its patch, m.
+    pub patch_margin_m: f64,
+    /// How often to look for dead clients (and release their wheels), s.
+    pub dead_client_check_s: f64,
+    /// How often to log statistics, s.
+    pub stats_period_s: f64,
+    /// Soil-step backend.
+    pub backend: BackendKind,
+    /// CPU worker threads (0: one per core).
+    pub threads: usize,
+    /// Write a snapshot here on shutdown (empty: none).
+    pub snapshot_on_exit: PathBuf,
+    /// The terrain.
+    pub terrain: TerrainConfig,
+}
+
+impl Default for ServerConfig {
+    fn default() -> Self {
+        ServerConfig {
+            instance: "default".into(),
+            mode: Mode::LockStep,
+            tick_rate_hz: 1000.0,
+            dt_s: 0.05,
+            lock_step_timeout_s: 5.0,
+            max_contact_force_n: 1.0e5,
+            max_wheels: vti_protocol::MAX_WHEELS,
+            patch_margin_m: 0.1,
+            dead_client_check_s: 0.5,
+            stats_period_s: 10.0,
+            backend: BackendKind::Auto,
+            threads: 0,
+            snapshot_on_exit: PathBuf::new(),
+            terrain: TerrainConfig::default(),
+        }
+    }
+}
+
+/// A bad config: names the field and the value.
+#[derive(Debug, thiserror::Error)]
+pub enum ServerConfigError {
+    #[error("cannot read {path}: {source}")]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {source}")]
+    Parse { path: PathBuf, source: toml::de::Error },
+    #[error("config `{field}` = {value}: {allowed}")]
+    Invalid { field: &'static str, value: String, allowed: &'static str },
+    #[error("config `terrain`: {0}")]
+    Terrain(#[from] vti_terrain::ConfigError),
+}
+
+impl ServerConfig {
+    /// Reads and validates a TOML file.
+    pub fn load(path: &std::path::Path) -> Result<ServerConfig, ServerConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ServerConfigError::Read { path: path.into(), source })?;
+        let cfg: ServerConfig = toml::from_str(&text).map_err(|source| ServerConfigError::Parse { path: path.into(), source })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), ServerConfigError> {
+        let bad = |field, value: String, allowed| Err(ServerConfigError::Invalid { field, value, allowed });
+        let ok_name =
+            !self.instance.is_empty() && self.instance.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+        if !ok_name {
+            return bad("instance", self.instance.clone(), "letters, digits, '_' and '-' only, not empty");
+        }
+        for (field, v, lo, hi, allowed) in [
+            ("tick_rate_hz", self.tick_rate_hz, 1.0, 100_000.0, "1 ≤ tick_rate_hz ≤ 100000"),
+            ("dt_s", self.dt_s, 1e-5, 10.0, "1e-5 ≤ dt_s ≤ 10"),
+            ("lock_step_timeout_s", self.lock_step_timeout_s, 0.01, 3600.0, "0.01 ≤ lock_step_timeout_s ≤ 3600"),
+            ("max_contact_force_n", self.max_contact_force_n, 1e-3, 1e9, "0.001 ≤ max_contact_force_n ≤ 1e9"),
+            ("patch_margin_m", self.patch_margin_m, 0.0, 100.0, "0 ≤ patch_margin_m ≤ 100"),
+            ("dead_client_check_s", self.dead_client_check_s, 0.001, 60.0, "0.001 ≤ dead_client_check_s ≤ 60"),
+            ("stats_period_s", self.stats_period_s, 0.1, 86_400.0, "0.1 ≤ stats_period_s ≤ 86400"),
+        ] {
+            if !(v >= lo && v <= hi) {
+                return bad(field, v.to_string(), allowed);
+            }
+        }
+        if self.max_wheels == 0 || self.max_wheels > vti_protocol::MAX_WHEELS {
+            return bad("max_wheels", self.max_wheels.to_string(), "1 ≤ max_wheels ≤ 32 (vti_protocol::MAX_WHEELS)");
+        }
+        self.terrain.validate()?;
+        Ok(())
+    }
+
+    /// The step's time step: 1/rate in real-time mode, `dt_s` in lock-step mode.
+    pub fn step_dt_s(&self) -> f64 {
+        match self.mode {
+            Mode::LockStep => self.dt_s,
+            Mode::RealTime => 1.0 / self.tick_rate_hz,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_toml_equals_the_defaults() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/default.toml");
+        let cfg = ServerConfig::load(&path).unwrap();
+        assert_eq!(cfg, ServerConfig::default(), "config/default.toml drifted from ServerConfig::default()");
+    }
+
+    #[test]
+    fn unknown_fields_and_bad_values_are_named() {
+        let err = toml::from_str::<ServerConfig>("instanse = \"x\"\n").unwrap_err().to_string();
+        assert!(err.contains("instanse"), "{err}");
+        let err = toml::from_str::<ServerConfig>("[terrain]\nspacing = 0.1\n").unwrap_err().to_string();
+        assert!(err.contains("spacing"), "{err}");
+        let cfg = ServerConfig { dt_s: -1.0, ..Default::default() };
+        assert!(cfg.validate().unwrap_err().to_string().contains("dt_s"));
+        let cfg = ServerConfig { instance: "a/b".into(), ..Default::default() };
+        assert!(cfg.validate().unwrap_err().to_string().contains("instance"));
+        let mut cfg = ServerConfig::default();
+        cfg.terrain.layers = 0;
+        assert!(cfg.validate().unwrap_err().to_string().contains("layers"));
+    }
+}
