@@ -331,6 +331,38 @@ impl<S: Service> Client<S> {
         self.send_contacts_with(wheel_id, tick, points.len(), |i| points[i])
     }
 
+    /// Sends a contact message exactly as given (header included, no checks): for tests of
+    /// the daemon's validation.
+    #[doc(hidden)]
+    pub fn send_raw_contacts(&mut self, header: ContactHeader, points: &[ContactPoint]) -> Result<(), ClientError> {
+        let mut sample = self.contact_pub.loan_slice_uninit(points.len()).map_err(bus("loan contacts"))?;
+        *sample.user_header_mut() = header;
+        sample.write_from_fn(|i| points[i]).send().map_err(bus("send contacts"))?;
+        let _ = self.notifier.notify();
+        Ok(())
+    }
+
+    /// Sends a control request exactly as given: for tests of the daemon's validation.
+    #[doc(hidden)]
+    pub fn send_raw_request(&mut self, req: ControlRequest) -> Result<(), ClientError> {
+        self.control_pub.send_copy(req).map_err(bus("send request"))?;
+        let _ = self.notifier.notify();
+        Ok(())
+    }
+
+    /// Sends a wheel state exactly as given: for tests of the daemon's validation.
+    #[doc(hidden)]
+    pub fn send_raw_wheel_state(&mut self, state: WheelState) -> Result<(), ClientError> {
+        self.wheel_pub.send_copy(state).map_err(bus("send wheel state"))?;
+        let _ = self.notifier.notify();
+        Ok(())
+    }
+
+    /// This client's node id, as the wire carries it.
+    pub fn wire_node_id(&self) -> [u64; 2] {
+        self.node_id()
+    }
+
     /// Takes whatever patches and energy messages have arrived.
     pub fn poll(&mut self) -> Result<(), ClientError> {
         while let Some(s) = self.patch_sub.receive().map_err(bus("receive patch"))? {

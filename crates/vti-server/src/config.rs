@@ -45,6 +45,9 @@ pub struct ServerConfig {
     /// Lock-step: after this long without all wheels' contacts for a tick, log the missing
     /// wheels (and again every this long), s.
     pub lock_step_timeout_s: f64,
+    /// Lock-step: stepping starts once this many wheels are registered (so every wheel of a
+    /// vehicle sees tick 0); after that, any registered set is stepped.
+    pub lock_step_min_wheels: usize,
     /// Largest force one contact point may carry, N; larger ones are rejected.
     pub max_contact_force_n: f64,
     /// Most wheels registered at once.
@@ -73,6 +76,7 @@ impl Default for ServerConfig {
             tick_rate_hz: 1000.0,
             dt_s: 0.05,
             lock_step_timeout_s: 5.0,
+            lock_step_min_wheels: 1,
             max_contact_force_n: 1.0e5,
             max_wheels: vti_protocol::MAX_WHEELS,
             patch_margin_m: 0.1,
@@ -128,6 +132,9 @@ impl ServerConfig {
             if !(v >= lo && v <= hi) {
                 return bad(field, v.to_string(), allowed);
             }
+        }
+        if self.lock_step_min_wheels == 0 || self.lock_step_min_wheels > self.max_wheels {
+            return bad("lock_step_min_wheels", self.lock_step_min_wheels.to_string(), "1 ≤ lock_step_min_wheels ≤ max_wheels");
         }
         if self.max_wheels == 0 || self.max_wheels > vti_protocol::MAX_WHEELS {
             return bad("max_wheels", self.max_wheels.to_string(), "1 ≤ max_wheels ≤ 32 (vti_protocol::MAX_WHEELS)");

@@ -107,6 +107,8 @@ struct State {
     last_timeout_log: Option<Instant>,
     scratch: Vec<ContactForce>,
     stop: bool,
+    /// Lock-step has begun (enough wheels were registered once).
+    started: bool,
 }
 
 /// Makes the soil-step backend the config asks for.
@@ -267,6 +269,7 @@ impl<S: Service> Daemon<S> {
             last_timeout_log: None,
             scratch: Vec::new(),
             stop: false,
+            started: false,
         };
         Ok(Daemon { node, ports, state })
     }
@@ -466,6 +469,7 @@ impl State {
                         self.reply(p, req, Status::WheelTaken, i as u32, [0.0; 4], &msg)
                     }
                     Some(i) => {
+                        let was_waiting = !self.started;
                         self.wheels[i] = Some(Wheel {
                             owner,
                             pid: req.pid,
@@ -479,6 +483,9 @@ impl State {
                         tracing::info!("{who} registered wheel {i}");
                         let s = self.cfg.terrain.spacing_m;
                         self.reply(p, req, Status::Ok, i as u32, [s, 0.0, 0.0, 0.0], "registered");
+                        if was_waiting && self.cfg.mode == Mode::LockStep {
+                            self.try_step_lock_step(p);
+                        }
                     }
                 }
             }
@@ -647,10 +654,11 @@ impl State {
 
     fn try_step_lock_step<S: Service>(&mut self, p: &Ports<S>) {
         let registered = self.wheels.iter().flatten().count();
-        if registered == 0 {
+        if registered == 0 || (!self.started && registered < self.cfg.lock_step_min_wheels) {
             self.waiting_since = None;
             return;
         }
+        self.started = true;
         let ready = self.wheels.iter().flatten().filter(|w| w.pending == Some(self.tick)).count();
         if ready < registered {
             if ready > 0 && self.waiting_since.is_none() {
