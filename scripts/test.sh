@@ -24,5 +24,7 @@ echo "== cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 echo "== dependency edges (docs/ARCHITECTURE.md)"
 python3 scripts/check_deps.py
+echo "== cargo build -p vti-client (the C API's shared library, for the C client test)"
+cargo build --locked -p vti-client
 echo "== cargo test"
 cargo test --workspace --locked "$@"

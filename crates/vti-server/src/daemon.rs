@@ -340,7 +340,10 @@ impl<S: Service> Daemon<S> {
                 }
             }
             if id.has_event_from(&housekeeping) {
-                state.release_dead::<S>();
+                if state.release_dead::<S>() && state.cfg.mode == Mode::LockStep {
+                    // The dead wheel may have been the one the tick was waiting for.
+                    state.try_step_lock_step(ports);
+                }
                 state.check_lock_step_timeout();
                 if last_stats.elapsed().as_secs_f64() >= state.cfg.stats_period_s {
                     last_stats = Instant::now();
@@ -766,7 +769,8 @@ impl State {
     }
 
     /// Finds dead client nodes, removes their stale resources and releases their wheels.
-    fn release_dead<S: Service>(&mut self) {
+    /// Returns whether a wheel was released.
+    fn release_dead<S: Service>(&mut self) -> bool {
         let mut dead = Vec::new();
         let _ = Node::<S>::list(Config::global_config(), |state| {
             if let NodeState::Dead(view) = state {
@@ -777,15 +781,18 @@ impl State {
             }
             CallbackProgression::Continue
         });
+        let mut released = false;
         for id in dead {
             for (i, slot) in self.wheels.iter_mut().enumerate() {
                 if slot.as_ref().is_some_and(|w| w.owner == id) {
                     let w = slot.take().expect("checked");
                     self.stats.released_dead += 1;
+                    released = true;
                     tracing::warn!("client '{}' (pid {}) died: wheel {i} released", w.name, w.pid);
                 }
             }
         }
+        released
     }
 
     fn log_stats(&self) {

@@ -1,0 +1,267 @@
+//! End-to-end over the bus with real processes: `vti serve` and `vti drive` wheel clients
+//! (and a C client) as separate processes on iceoryx2 shared memory. Every child is killed and
+//! reaped on drop, and every wait has a deadline, so a failure never hangs CI.
+
+use iceoryx2::prelude::ipc;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+use vti_client::{scripted, Client, RequestKind};
+use vti_server::snapshot::Snapshot;
+use vti_server::validate::contact_from_wire;
+use vti_server::ServerConfig;
+use vti_terrain::{CpuBackend, SoilBackend, Terrain};
+
+const DEADLINE: Duration = Duration::from_secs(120);
+
+/// A child process killed and reaped when dropped.
+struct Proc {
+    child: Option<Child>,
+    name: String,
+}
+
+impl Proc {
+    fn spawn(name: &str, args: &[&str], log: &Path) -> Proc {
+        let out = std::fs::File::create(log).unwrap();
+        let child = Command::new(env!("CARGO_BIN_EXE_vti"))
+            .args(args)
+            .stdout(out.try_clone().unwrap())
+            .stderr(out)
+            .stdin(Stdio::null())
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawn {name}: {e}"));
+        Proc { child: Some(child), name: name.into() }
+    }
+
+    fn pid(&self) -> u32 {
+        self.child.as_ref().unwrap().id()
+    }
+
+    /// Waits for exit until the deadline (then kills and fails).
+    fn wait(&mut self, deadline: Duration) -> ExitStatus {
+        let start = Instant::now();
+        let child = self.child.as_mut().unwrap();
+        loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                self.child = None;
+                return s;
+            }
+            if start.elapsed() > deadline {
+                let _ = child.kill();
+                let _ = child.wait();
+                self.child = None;
+                panic!("{} did not finish within {deadline:?}", self.name);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn signal(&self, sig: &str) {
+        let ok = Command::new("kill").args([sig, &self.pid().to_string()]).status().unwrap().success();
+        assert!(ok, "kill {sig} {}", self.name);
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn dir(test: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("vti-bus-{}-{test}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn config(instance: &str, min_wheels: usize) -> ServerConfig {
+    let mut cfg = ServerConfig {
+        instance: instance.into(),
+        backend: vti_server::BackendKind::Cpu,
+        lock_step_min_wheels: min_wheels,
+        dead_client_check_s: 0.1,
+        ..Default::default()
+    };
+    cfg.terrain.columns = [40, 40];
+    cfg.terrain.layers = 8;
+    cfg.terrain.influence_radius_m = 0.3;
+    cfg
+}
+
+fn write_config(d: &Path, cfg: &ServerConfig) -> PathBuf {
+    let p = d.join("serve.toml");
+    std::fs::write(&p, toml::to_string(cfg).unwrap()).unwrap();
+    p
+}
+
+fn y0(w: usize) -> f64 {
+    0.2 + 0.2 * w as f64
+}
+
+fn drive(d: &Path, instance: &str, w: usize, ticks: u64) -> Proc {
+    let (ws, ts, ys) = (w.to_string(), ticks.to_string(), y0(w).to_string());
+    Proc::spawn(
+        &format!("wheel {w}"),
+        &[
+            "drive",
+            "--instance",
+            instance,
+            "--wheel",
+            &ws,
+            "--ticks",
+            &ts,
+            "--x0",
+            "0.1",
+            "--y0",
+            &ys,
+            "--name",
+            &format!("wheel{w}"),
+            "--connect-timeout-s",
+            "30",
+            "--step-timeout-s",
+            "30",
+        ],
+        &d.join(format!("wheel{w}.log")),
+    )
+}
+
+fn log(d: &Path, name: &str) -> String {
+    std::fs::read_to_string(d.join(name)).unwrap_or_default()
+}
+
+#[test]
+fn four_wheel_processes_in_lock_step_give_the_terrain_of_stepping_in_process() {
+    let d = dir("four");
+    let instance = format!("e2e4-{}", std::process::id());
+    let cfg = config(&instance, 4);
+    let path = write_config(&d, &cfg);
+    let mut daemon = Proc::spawn("daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("daemon.log"));
+    let ticks = 1000;
+    let mut wheels: Vec<Proc> = (0..4).map(|w| drive(&d, &instance, w, ticks)).collect();
+    for (w, p) in wheels.iter_mut().enumerate() {
+        let s = p.wait(DEADLINE);
+        assert!(s.success(), "wheel {w} failed: {}\ndaemon: {}", log(&d, &format!("wheel{w}.log")), log(&d, "daemon.log"));
+        assert!(log(&d, &format!("wheel{w}.log")).contains(&format!("{ticks} ticks")));
+    }
+    let snap_path = d.join("final.snap");
+    let mut c = Client::<ipc::Service>::connect(&instance, "test", Duration::from_secs(10)).unwrap();
+    let reply = c.request(RequestKind::Snapshot, 0, snap_path.to_str().unwrap(), Duration::from_secs(30)).unwrap();
+    assert_eq!(reply.values[0], ticks as f64, "the daemon stepped every tick once");
+    drop(c);
+    daemon.signal("-TERM");
+    assert!(daemon.wait(Duration::from_secs(30)).success(), "clean shutdown on SIGTERM: {}", log(&d, "daemon.log"));
+    assert!(log(&d, "daemon.log").contains("daemon stopped"));
+
+    // The same inputs stepped in-process: every wheel's contacts, in wheel-id order, each tick.
+    let mut local = CpuBackend::new(Terrain::new(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
+    for k in 0..ticks {
+        let contacts: Vec<_> = (0..4).flat_map(|w| scripted::contacts(k, 0.1, y0(w))).map(|p| contact_from_wire(&p)).collect();
+        local.step(&contacts, cfg.dt_s).unwrap();
+    }
+    let snap = Snapshot::read(&snap_path).unwrap();
+    let t = local.terrain();
+    assert_eq!(snap.tick, t.tick);
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert!(bits(&snap.elements.rho_kg_m3) == bits(&t.elements.rho_kg_m3), "densities differ from the in-process run");
+    assert!(bits(&snap.elements.thickness_m) == bits(&t.elements.thickness_m));
+    assert!(bits(&snap.elements.energy_j) == bits(&t.elements.energy_j));
+    assert_eq!(snap.columns, t.columns);
+    assert_eq!(snap.energy_total_j.to_bits(), t.energy_total_j.to_bits());
+    assert!(t.elements.rho_kg_m3.iter().any(|&r| r > 1300.0), "the wheels compacted the soil");
+}
+
+#[test]
+fn a_killed_client_is_released_and_the_others_finish() {
+    let d = dir("killed");
+    let instance = format!("e2ek-{}", std::process::id());
+    let path = write_config(&d, &config(&instance, 3));
+    let _daemon = Proc::spawn("daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("daemon.log"));
+    let mut survivors = [drive(&d, &instance, 0, 400), drive(&d, &instance, 2, 400)];
+    let mut victim = drive(&d, &instance, 1, 100_000);
+    // Let it get going, then kill it mid-run and reap it (dead-node detection needs the reap).
+    let start = Instant::now();
+    while !log(&d, "daemon.log").contains("registered wheel 1") || start.elapsed() < Duration::from_millis(500) {
+        assert!(start.elapsed() < Duration::from_secs(30), "wheel 1 never registered: {}", log(&d, "daemon.log"));
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    victim.signal("-KILL");
+    let _ = victim.wait(Duration::from_secs(10));
+    for (i, p) in survivors.iter_mut().enumerate() {
+        let s = p.wait(DEADLINE);
+        assert!(s.success(), "survivor {i}: {}\ndaemon: {}", log(&d, &format!("wheel{}.log", i * 2)), log(&d, "daemon.log"));
+    }
+    let daemon_log = log(&d, "daemon.log");
+    assert!(daemon_log.contains("died: wheel 1 released"), "{daemon_log}");
+}
+
+#[test]
+fn a_client_started_before_the_daemon_connects_once_it_is_up() {
+    let d = dir("early");
+    let instance = format!("e2ee-{}", std::process::id());
+    let path = write_config(&d, &config(&instance, 1));
+    let mut wheel = drive(&d, &instance, 0, 50);
+    std::thread::sleep(Duration::from_millis(800));
+    let _daemon = Proc::spawn("daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("daemon.log"));
+    let s = wheel.wait(DEADLINE);
+    assert!(s.success(), "{}\ndaemon: {}", log(&d, "wheel0.log"), log(&d, "daemon.log"));
+    assert!(log(&d, "wheel0.log").contains("50 ticks"));
+}
+
+#[test]
+fn drive_without_a_daemon_says_so() {
+    let d = dir("nodaemon");
+    let mut w = Proc::spawn("wheel", &["drive", "--instance", "nobody-here", "--connect-timeout-s", "0.3"], &d.join("w.log"));
+    assert!(!w.wait(Duration::from_secs(30)).success());
+    let out = log(&d, "w.log");
+    assert!(out.contains("no VTI daemon serves instance 'nobody-here'"), "{out}");
+}
+
+#[test]
+fn a_c_tire_model_drives_a_wheel_through_the_c_api() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let lib_dir = PathBuf::from(env!("CARGO_BIN_EXE_vti")).parent().unwrap().to_path_buf();
+    if !lib_dir.join("libvti_client.so").exists() {
+        panic!(
+            "{} has no libvti_client.so: build it first (`cargo build -p vti-client`; scripts/test.sh does)",
+            lib_dir.display()
+        );
+    }
+    let d = dir("capi");
+    let exe = d.join("c_wheel");
+    let cc = Command::new("cc")
+        .args(["-std=c11", "-Wall", "-Werror", "-O1", "-I"])
+        .arg(root.join("crates/vti-client/include"))
+        .arg(root.join("tests/c/c_wheel.c"))
+        .arg("-o")
+        .arg(&exe)
+        .arg(format!("-L{}", lib_dir.display()))
+        .arg("-lvti_client")
+        .arg(format!("-Wl,-rpath,{}", lib_dir.display()))
+        .output()
+        .expect("a C compiler (cc)");
+    assert!(cc.status.success(), "compiling the C client failed:\n{}", String::from_utf8_lossy(&cc.stderr));
+    let instance = format!("e2ec-{}", std::process::id());
+    let path = write_config(&d, &config(&instance, 1));
+    let _daemon = Proc::spawn("daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("daemon.log"));
+    let out = std::fs::File::create(d.join("c.log")).unwrap();
+    let mut c = Command::new(&exe).arg(&instance).arg("60").stdout(out.try_clone().unwrap()).stderr(out).spawn().unwrap();
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = c.try_wait().unwrap() {
+            break s;
+        }
+        if start.elapsed() > DEADLINE {
+            let _ = c.kill();
+            let _ = c.wait();
+            panic!("the C client hung: {}", log(&d, "c.log"));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let out = log(&d, "c.log");
+    assert!(status.success(), "C client failed:\n{out}\ndaemon: {}", log(&d, "daemon.log"));
+    assert!(out.contains("c_wheel: 60 ticks"), "{out}");
+}
