@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs every test of VTI on a fresh machine: installs what the tests need (Mesa's software
-# Vulkan driver, so the WGSL kernels run on lavapipe), then format, lint, dependency-edge
-# check and the whole workspace's tests. CI runs exactly this (.ci/run).
+# Vulkan driver, so the WGSL kernels run on lavapipe; the iceoryx2 Python package for the
+# Python client example), then format, lint, dependency-edge check and the workspace's tests. CI runs exactly this (.ci/run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -17,6 +17,10 @@ if [ ${#need[@]} -gt 0 ]; then
   as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}" >/dev/null
 fi
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
+if ! python3 -c 'import iceoryx2' 2>/dev/null; then
+  echo "== installing the iceoryx2 Python package (for examples/python/wheel.py)"
+  python3 -m pip install --quiet --disable-pip-version-check iceoryx2==0.10.0
+fi
 
 echo "== cargo fmt --check"
 cargo fmt --all -- --check

@@ -265,3 +265,39 @@ fn a_c_tire_model_drives_a_wheel_through_the_c_api() {
     assert!(status.success(), "C client failed:\n{out}\ndaemon: {}", log(&d, "daemon.log"));
     assert!(out.contains("c_wheel: 60 ticks"), "{out}");
 }
+
+#[test]
+fn the_python_example_client_drives_a_wheel() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let d = dir("python");
+    let instance = format!("e2ep-{}", std::process::id());
+    let path = write_config(&d, &config(&instance, 1));
+    let _daemon = Proc::spawn("daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("daemon.log"));
+    let out = std::fs::File::create(d.join("py.log")).unwrap();
+    let mut py = Command::new("python3")
+        .arg(root.join("examples/python/wheel.py"))
+        .args(["--instance", &instance, "--ticks", "300"])
+        .stdout(out.try_clone().unwrap())
+        .stderr(out)
+        .spawn()
+        .expect("python3 (scripts/test.sh installs the iceoryx2 package it needs)");
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = py.try_wait().unwrap() {
+            break s;
+        }
+        if start.elapsed() > DEADLINE {
+            let _ = py.kill();
+            let _ = py.wait();
+            panic!("the Python client hung: {}", log(&d, "py.log"));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let out = log(&d, "py.log");
+    assert!(
+        status.success(),
+        "Python client failed (is `pip install iceoryx2==0.10.0` done? scripts/test.sh does it):\n{out}\ndaemon: {}",
+        log(&d, "daemon.log")
+    );
+    assert!(out.contains("300 ticks"), "{out}");
+}

@@ -22,10 +22,19 @@ fn wire_layouts_match_protocol_md() {
     assert_eq!(size_of::<ContactHeader>(), 24);
     assert_eq!([offset_of!(ContactHeader, tick), offset_of!(ContactHeader, count), offset_of!(ContactHeader, _pad)], [8, 16, 20]);
     assert_eq!(size_of::<ContactPoint>(), 48);
-    assert_eq!([offset_of!(ContactPoint, force_n), offset_of!(ContactPoint, area_m2), offset_of!(ContactPoint, slip_velocity_m_s)], [24, 36, 40]);
+    assert_eq!(
+        [offset_of!(ContactPoint, force_n), offset_of!(ContactPoint, area_m2), offset_of!(ContactPoint, slip_velocity_m_s)],
+        [24, 36, 40]
+    );
     assert_eq!(size_of::<PatchHeader>(), 56);
     assert_eq!(
-        [offset_of!(PatchHeader, origin_m), offset_of!(PatchHeader, height_datum_m), offset_of!(PatchHeader, spacing_m), offset_of!(PatchHeader, nx), offset_of!(PatchHeader, ny)],
+        [
+            offset_of!(PatchHeader, origin_m),
+            offset_of!(PatchHeader, height_datum_m),
+            offset_of!(PatchHeader, spacing_m),
+            offset_of!(PatchHeader, nx),
+            offset_of!(PatchHeader, ny)
+        ],
         [16, 32, 40, 48, 52]
     );
     assert_eq!(size_of::<PatchNode>(), 40);
@@ -43,15 +52,37 @@ fn wire_layouts_match_protocol_md() {
         [4, 16, 20, 24, 28, 32, 36, 37]
     );
     assert_eq!(size_of::<SoilEnergy>(), 48);
-    assert_eq!([offset_of!(SoilEnergy, energy_step_j), offset_of!(SoilEnergy, energy_total_j), offset_of!(SoilEnergy, power_w), offset_of!(SoilEnergy, peak_sinkage_m)], [16, 24, 32, 40]);
+    assert_eq!(
+        [
+            offset_of!(SoilEnergy, energy_step_j),
+            offset_of!(SoilEnergy, energy_total_j),
+            offset_of!(SoilEnergy, power_w),
+            offset_of!(SoilEnergy, peak_sinkage_m)
+        ],
+        [16, 24, 32, 40]
+    );
     assert_eq!(size_of::<ControlRequest>(), 200);
     assert_eq!(
-        [offset_of!(ControlRequest, request_id), offset_of!(ControlRequest, node_id), offset_of!(ControlRequest, pid), offset_of!(ControlRequest, wheel_id), offset_of!(ControlRequest, client_name), offset_of!(ControlRequest, path)],
+        [
+            offset_of!(ControlRequest, request_id),
+            offset_of!(ControlRequest, node_id),
+            offset_of!(ControlRequest, pid),
+            offset_of!(ControlRequest, wheel_id),
+            offset_of!(ControlRequest, client_name),
+            offset_of!(ControlRequest, path)
+        ],
         [8, 16, 32, 36, 40, 72]
     );
     assert_eq!(size_of::<ControlReply>(), 200);
     assert_eq!(
-        [offset_of!(ControlReply, node_id), offset_of!(ControlReply, status), offset_of!(ControlReply, wheel_id), offset_of!(ControlReply, tick), offset_of!(ControlReply, values), offset_of!(ControlReply, message)],
+        [
+            offset_of!(ControlReply, node_id),
+            offset_of!(ControlReply, status),
+            offset_of!(ControlReply, wheel_id),
+            offset_of!(ControlReply, tick),
+            offset_of!(ControlReply, values),
+            offset_of!(ControlReply, message)
+        ],
         [16, 32, 36, 40, 48, 80]
     );
 }
@@ -75,6 +106,15 @@ fn type_names_are_stable() {
     };
     assert_eq!(
         names,
-        ["vti::WheelState", "vti::ContactHeader", "vti::ContactPoint", "vti::PatchHeader", "vti::PatchNode", "vti::SoilEnergy", "vti::ControlRequest", "vti::ControlReply"]
+        [
+            "vti::WheelState",
+            "vti::ContactHeader",
+            "vti::ContactPoint",
+            "vti::PatchHeader",
+            "vti::PatchNode",
+            "vti::SoilEnergy",
+            "vti::ControlRequest",
+            "vti::ControlReply"
+        ]
     );
 }
