@@ -133,6 +133,7 @@ pub struct Daemon<S: Service> {
     node: Node<S>,
     ports: Ports<S>,
     state: State,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl<S: Service> std::fmt::Debug for Daemon<S> {
@@ -271,7 +272,12 @@ impl<S: Service> Daemon<S> {
             stop: false,
             started: false,
         };
-        Ok(Daemon { node, ports, state })
+        Ok(Daemon { node, ports, state, stop: Default::default() })
+    }
+
+    /// A flag that ends [`Daemon::run`] at its next wake-up (besides SIGINT/SIGTERM).
+    pub fn stop_handle(&self) -> std::sync::Arc<std::sync::atomic::AtomicBool> {
+        self.stop.clone()
     }
 
     /// Counters and timings so far.
@@ -314,7 +320,7 @@ impl<S: Service> Daemon<S> {
         };
         let mut last_stats = Instant::now();
         let mut next_tick = Instant::now() + period;
-        let (ports, state) = (&self.ports, &mut self.state);
+        let (ports, state, stop) = (&self.ports, &mut self.state, self.stop.clone());
         let result = waitset.wait_and_process(|id| {
             if id.has_event_from(&wake) {
                 let _ = ports.listener.try_wait(|_| {});
@@ -350,7 +356,7 @@ impl<S: Service> Daemon<S> {
                     state.log_stats();
                 }
             }
-            if state.stop {
+            if state.stop || stop.load(std::sync::atomic::Ordering::Relaxed) {
                 CallbackProgression::Stop
             } else {
                 CallbackProgression::Continue
