@@ -149,8 +149,8 @@ fn workload(args: &BenchArgs, label: &str, spacing: f64, ticks: usize, rows: &mu
     let mut backends: Vec<Box<dyn SoilBackend>> =
         vec![Box::new(CpuBackend::new(terrain.clone(), None)?.with_method(StressMethod::Direct))];
     backends.push(Box::new(CpuBackend::new(terrain.clone(), None)?.with_method(StressMethod::PointLoads)));
-    backends.push(Box::new(CpuBackend::new(terrain.clone(), Some(1))?));
-    backends.push(Box::new(CpuBackend::new(terrain.clone(), None)?));
+    backends.push(Box::new(CpuBackend::new(terrain.clone(), Some(1))?.with_method(StressMethod::Fft)));
+    backends.push(Box::new(CpuBackend::new(terrain.clone(), None)?.with_method(StressMethod::Fft)));
     if args.backend != BackendChoice::Cpu {
         match crate::backend::gpu_backend(terrain.clone(), args.backend == BackendChoice::Gpu)? {
             Some(g) => backends.push(g),

@@ -27,6 +27,33 @@ pub enum Command {
     Serve(ServeArgs),
     /// Drive one scripted wheel against a running daemon (a demo tire model; used by tests).
     Drive(DriveArgs),
+    /// Bus benchmark (WB): tick round trip through the daemon beside a bare iceoryx2 echo.
+    BenchBus(BenchBusArgs),
+    /// The bare iceoryx2 echo of `bench-bus` (started by it).
+    #[command(hide = true)]
+    BenchPong(BenchPongArgs),
+}
+
+/// Flags of `vti bench-bus`.
+#[derive(Debug, Clone, Args)]
+pub struct BenchBusArgs {
+    /// Round trips measured (after 100 warm-up ticks).
+    #[arg(long, default_value_t = 5000)]
+    pub ticks: u64,
+    /// Output directory (wb.txt).
+    #[arg(long, default_value = "out/bench")]
+    pub out: PathBuf,
+}
+
+/// Flags of `vti bench-pong`.
+#[derive(Debug, Clone, Args)]
+pub struct BenchPongArgs {
+    #[arg(long)]
+    pub service: String,
+    #[arg(long)]
+    pub nodes: usize,
+    #[arg(long)]
+    pub ticks: u64,
 }
 
 /// Flags of `vti serve`.

@@ -4,6 +4,7 @@
 
 mod backend;
 mod bench;
+mod benchbus;
 mod cli;
 mod drive;
 mod plate;
@@ -24,6 +25,8 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench::run_bench(args),
         Command::Serve(args) => serve::run(args),
         Command::Drive(args) => drive::run(args),
+        Command::BenchBus(args) => benchbus::run(args),
+        Command::BenchPong(args) => benchbus::pong(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

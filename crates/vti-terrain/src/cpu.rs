@@ -18,9 +18,13 @@ use vti_soil::{advance, Drive, DriverStress, ElementState, SoilModel, Stress};
 /// How the step sums the subsoil stress.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum StressMethod {
+    /// `Fft` for large steps, `Direct` for small ones (elements in reach × loaded cells below
+    /// [`AUTO_DIRECT_BELOW`]), where the transforms' fixed cost dominates. The choice depends
+    /// only on the inputs, so results stay deterministic.
+    #[default]
+    Auto,
     /// Per-layer FFT convolution of the surface tractions with the exact influence tables
     /// (the fast path; equal to `Direct` up to f32 rounding).
-    #[default]
     Fft,
     /// Direct sum over loaded cells with the exact cell-integrated tables (f64 accumulation);
     /// with the reach covering the grid this is the "exact sum" every other method is
@@ -30,6 +34,12 @@ pub enum StressMethod {
     /// point loads at the contact positions. Kept as the benchmark baseline.
     PointLoads,
 }
+
+/// Below this many elements in reach a step runs on the calling thread.
+pub const SEQUENTIAL_BELOW: usize = 4096;
+
+/// Below this many (element, loaded cell) pairs `Auto` sums directly.
+pub const AUTO_DIRECT_BELOW: usize = 2_000_000;
 
 /// A contact as a point load relative to the grid origin, f32 (for [`StressMethod::PointLoads`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -301,7 +311,19 @@ pub fn step_region(
     let Terrain { config, soils, tables, elements: el, columns: col, .. } = terrain;
     let [nx, _] = config.columns;
     let nz = config.layers;
+    let method = match method {
+        StressMethod::Auto => {
+            let columns = (region.i1 - region.i0 + 1) * (region.j1 - region.j0 + 1);
+            if columns * nz * cells.len() < AUTO_DIRECT_BELOW {
+                StressMethod::Direct
+            } else {
+                StressMethod::Fft
+            }
+        }
+        m => m,
+    };
     let source = match method {
+        StressMethod::Auto => unreachable!("resolved above"),
         StressMethod::Fft => {
             scratch.fft.compute(tables, cells, region, &mut scratch.field);
             StressSource::Field { data: &scratch.field, region }
@@ -337,30 +359,63 @@ pub fn step_region(
         nz,
     };
     let nxz = nx * nz;
-    (
-        el.rho_kg_m3.par_chunks_mut(nxz),
-        el.rho_plastic_kg_m3.par_chunks_mut(nxz),
-        el.thickness_m.par_chunks_mut(nxz),
-        el.sigma_last_pa.par_chunks_mut(nxz),
-        el.energy_j.par_chunks_mut(nxz),
-        el.mass_kg_m2.par_chunks(nxz),
-        el.soil.par_chunks(nxz),
-        col.height_m.par_chunks_mut(nx),
-        col.energy_j.par_chunks_mut(nx),
-        col.power_w.par_chunks_mut(nx),
-        col.undisturbed_m.par_chunks(nx),
-        col.thickness0_m.par_chunks(nx),
-    )
-        .into_par_iter()
-        .enumerate()
-        .skip(region.j0)
-        .take(region.j1 - region.j0 + 1)
-        .with_max_len(1)
-        .map(|(j, (rho, rho_p, h, sigma, energy, mass, soil, height, col_energy, power, undisturbed, thickness0))| {
+    let rows = region.j1 - region.j0 + 1;
+    let columns = rows * (region.i1 - region.i0 + 1);
+    if columns * nz < SEQUENTIAL_BELOW {
+        // Too little work to pay for waking the pool's workers (tens of µs on a small machine):
+        // the same rows in the same order on this thread, so the result is bitwise the same.
+        rows_out.clear();
+        let it = el
+            .rho_kg_m3
+            .chunks_mut(nxz)
+            .zip(el.rho_plastic_kg_m3.chunks_mut(nxz))
+            .zip(el.thickness_m.chunks_mut(nxz))
+            .zip(el.sigma_last_pa.chunks_mut(nxz))
+            .zip(el.energy_j.chunks_mut(nxz))
+            .zip(el.mass_kg_m2.chunks(nxz))
+            .zip(el.soil.chunks(nxz))
+            .zip(col.height_m.chunks_mut(nx))
+            .zip(col.energy_j.chunks_mut(nx))
+            .zip(col.power_w.chunks_mut(nx))
+            .zip(col.undisturbed_m.chunks(nx))
+            .zip(col.thickness0_m.chunks(nx))
+            .enumerate()
+            .skip(region.j0)
+            .take(rows);
+        for (
+            j,
+            (((((((((((rho, rho_p), h), sigma), energy), mass), soil), height), col_energy), power), undisturbed), thickness0),
+        ) in it
+        {
             let row = Row { rho, rho_p, h, sigma, energy, mass, soil, height, col_energy, power, undisturbed, thickness0 };
-            step_row(&ctx, j, region.i0, region.i1, row)
-        })
-        .collect_into_vec(rows_out);
+            rows_out.push(step_row(&ctx, j, region.i0, region.i1, row));
+        }
+    } else {
+        (
+            el.rho_kg_m3.par_chunks_mut(nxz),
+            el.rho_plastic_kg_m3.par_chunks_mut(nxz),
+            el.thickness_m.par_chunks_mut(nxz),
+            el.sigma_last_pa.par_chunks_mut(nxz),
+            el.energy_j.par_chunks_mut(nxz),
+            el.mass_kg_m2.par_chunks(nxz),
+            el.soil.par_chunks(nxz),
+            col.height_m.par_chunks_mut(nx),
+            col.energy_j.par_chunks_mut(nx),
+            col.power_w.par_chunks_mut(nx),
+            col.undisturbed_m.par_chunks(nx),
+            col.thickness0_m.par_chunks(nx),
+        )
+            .into_par_iter()
+            .enumerate()
+            .skip(region.j0)
+            .take(rows)
+            .with_max_len(1)
+            .map(|(j, (rho, rho_p, h, sigma, energy, mass, soil, height, col_energy, power, undisturbed, thickness0))| {
+                let row = Row { rho, rho_p, h, sigma, energy, mass, soil, height, col_energy, power, undisturbed, thickness0 };
+                step_row(&ctx, j, region.i0, region.i1, row)
+            })
+            .collect_into_vec(rows_out);
+    }
     rows_out.iter().fold((0.0, 0.0f64, 0), |(e, p, t), r| (e + r.0, p.max(r.1), t + r.2))
 }
 
@@ -427,6 +482,7 @@ impl CpuBackend {
 impl SoilBackend for CpuBackend {
     fn name(&self) -> String {
         let method = match self.method {
+            StressMethod::Auto => "auto (fft/direct)",
             StressMethod::Fft => "fft",
             StressMethod::Direct => "direct cell sum",
             StressMethod::PointLoads => "point-load direct sum",
@@ -460,7 +516,13 @@ impl SoilBackend for CpuBackend {
             Some(r) => {
                 let (terrain, cells, rows, scratch, method) =
                     (&mut self.terrain, &self.loads.cells, &mut self.rows, &mut self.scratch, self.method);
-                self.pool.install(|| step_region(terrain, method, cells, contacts, r, dt_s, scratch, rows))
+                let small = (r.i1 - r.i0 + 1) * (r.j1 - r.j0 + 1) * terrain.layers() < SEQUENTIAL_BELOW;
+                if small && method != StressMethod::Fft {
+                    // Waking the pool costs more than such a step; step_region runs it in order.
+                    step_region(terrain, method, cells, contacts, r, dt_s, scratch, rows)
+                } else {
+                    self.pool.install(|| step_region(terrain, method, cells, contacts, r, dt_s, scratch, rows))
+                }
             }
             None => (0.0, 0.0, 0),
         };

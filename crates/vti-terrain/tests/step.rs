@@ -53,7 +53,7 @@ fn run_with(threads: usize, method: StressMethod) -> Terrain {
 
 #[test]
 fn cpu_step_is_bitwise_identical_for_one_and_many_threads() {
-    for method in [StressMethod::Fft, StressMethod::Direct, StressMethod::PointLoads] {
+    for method in [StressMethod::Auto, StressMethod::Fft, StressMethod::Direct, StressMethod::PointLoads] {
         let one = run_with(1, method);
         let many = run_with(4, method);
         assert!(one.elements.rho_kg_m3.iter().any(|&r| r > 1260.0), "{method:?}: the history must compact something");
