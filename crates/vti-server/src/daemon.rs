@@ -67,15 +67,25 @@ pub struct Stats {
     pub deadline_misses: u64,
     pub lock_step_timeouts: u64,
     pub released_dead: u64,
+    /// Ring of the last [`STEP_WINDOW`] tick times, ms (allocated once).
     step_ms: Vec<f64>,
+    next: usize,
 }
+
+/// Tick times kept for the percentiles.
+pub const STEP_WINDOW: usize = 4096;
 
 impl Stats {
     fn record(&mut self, ms: f64) {
-        if self.step_ms.len() == 4096 {
-            self.step_ms.remove(0);
+        if self.step_ms.capacity() < STEP_WINDOW {
+            self.step_ms.reserve_exact(STEP_WINDOW);
         }
-        self.step_ms.push(ms);
+        if self.step_ms.len() < STEP_WINDOW {
+            self.step_ms.push(ms);
+        } else {
+            self.step_ms[self.next] = ms;
+        }
+        self.next = (self.next + 1) % STEP_WINDOW;
     }
 
     /// (p50, p99) of recent tick times, ms.
@@ -106,6 +116,8 @@ struct State {
     waiting_since: Option<Instant>,
     last_timeout_log: Option<Instant>,
     scratch: Vec<ContactForce>,
+    /// Reused patch buffer.
+    patch: vti_terrain::Patch,
     stop: bool,
     /// Lock-step has begun (enough wheels were registered once).
     started: bool,
@@ -268,7 +280,15 @@ impl<S: Service> Daemon<S> {
             tick: 0,
             waiting_since: None,
             last_timeout_log: None,
-            scratch: Vec::new(),
+            scratch: Vec::with_capacity(MAX_WHEELS * MAX_CONTACTS),
+            patch: vti_terrain::Patch {
+                origin_m: [0.0; 2],
+                height_datum_m: 0.0,
+                spacing_m: 0.0,
+                size: [0, 0],
+                tick: 0,
+                nodes: Vec::with_capacity(MAX_PATCH_NODES),
+            },
             stop: false,
             started: false,
         };
@@ -386,9 +406,20 @@ impl State {
 
     /// Counts and logs a rejected input; tells the wheel's owner (a notice: a reply with
     /// request id 0) so its client can report it instead of waiting.
-    fn reject<S: Service>(&mut self, p: &Ports<S>, wheel: Option<u32>, who: String, r: Reject) {
+    fn reject<S: Service>(&mut self, p: &Ports<S>, wheel: Option<u32>, who: u32, r: Reject) {
         self.stats.rejected[r.kind()] += 1;
-        tracing::warn!(reason = Reject::NAMES[r.kind()], "rejected input from {who}: {r}");
+        // The label is built only here, off the accepted-input path (which allocates nothing).
+        tracing::warn!(reason = Reject::NAMES[r.kind()], "rejected input from {}: {r}", self.client_label(who));
+        self.notice(p, wheel, r);
+    }
+
+    /// Counts and logs a rejected control request (named by the request itself).
+    fn reject_control(&mut self, who: &str, r: Reject) {
+        self.stats.rejected[r.kind()] += 1;
+        tracing::warn!(reason = Reject::NAMES[r.kind()], "rejected request from {who}: {r}");
+    }
+
+    fn notice<S: Service>(&mut self, p: &Ports<S>, wheel: Option<u32>, r: Reject) {
         if let Some(owner) = wheel.and_then(|w| self.wheels.get(w as usize)).and_then(|w| w.as_ref()).map(|w| w.owner) {
             let mut n = ControlReply {
                 kind: 0,
@@ -444,7 +475,7 @@ impl State {
     fn control<S: Service>(&mut self, p: &Ports<S>, req: &ControlRequest) {
         let who = format!("client '{}' (pid {})", read_str(&req.client_name), req.pid);
         if req.version != PROTOCOL_VERSION {
-            self.reject(p, None, who, Reject::Version { got: req.version });
+            self.reject_control(&who, Reject::Version { got: req.version });
             let msg = format!("protocol version {} refused: the daemon speaks {PROTOCOL_VERSION}", req.version);
             return self.reply(p, req, Status::VersionMismatch, req.wheel_id, [PROTOCOL_VERSION as f64, 0.0, 0.0, 0.0], &msg);
         }
@@ -550,14 +581,14 @@ impl State {
                 self.reply(p, req, Status::Ok, 0, values, &msg);
             }
             None => {
-                self.reject(p, None, who, Reject::Malformed { detail: format!("unknown request kind {}", req.kind) });
+                self.reject_control(&who, Reject::Malformed { detail: format!("unknown request kind {}", req.kind) });
                 self.reply(p, req, Status::BadRequest, 0, [0.0; 4], "unknown request kind");
             }
         }
     }
 
     fn wheel_state<S: Service>(&mut self, p: &Ports<S>, s: &WheelState) {
-        let who = self.client_label(s.wheel_id);
+        let who = s.wheel_id;
         if let Err(r) = check_wheel_state(s) {
             return self.reject(p, Some(s.wheel_id), who, r);
         }
@@ -579,16 +610,16 @@ impl State {
     }
 
     fn publish_patch<S: Service>(&mut self, p: &Ports<S>, s: &WheelState) {
-        let who = self.client_label(s.wheel_id);
+        let who = s.wheel_id;
         let req = PatchRequest {
             center_m: [s.position_m[0], s.position_m[1]],
             half_extent_m: [s.radius_m + self.cfg.patch_margin_m, 0.5 * s.width_m + self.cfg.patch_margin_m],
             footprint_half_size_m: 0.5 * s.width_m,
         };
-        let patch = match self.backend.patch(&fit_patch(req, self.cfg.terrain.spacing_m)) {
-            Ok(patch) => patch,
-            Err(e) => return self.reject(p, Some(s.wheel_id), who, Reject::Malformed { detail: format!("patch: {e}") }),
-        };
+        if let Err(e) = self.backend.patch_into(&fit_patch(req, self.cfg.terrain.spacing_m), &mut self.patch) {
+            return self.reject(p, Some(s.wheel_id), who, Reject::Malformed { detail: format!("patch: {e}") });
+        }
+        let patch = &self.patch;
         let n = patch.nodes.len().min(MAX_PATCH_NODES);
         match p.patch_pub.loan_slice_uninit(n) {
             Ok(mut sample) => {
@@ -626,7 +657,7 @@ impl State {
     }
 
     fn contacts<S: Service>(&mut self, p: &Ports<S>, h: &ContactHeader, points: &[ContactPoint]) {
-        let who = self.client_label(h.wheel_id);
+        let who = h.wheel_id;
         let tick = self.tick;
         let mode = self.cfg.mode;
         let limit = self.cfg.max_contact_force_n;

@@ -38,6 +38,11 @@ pub trait SoilBackend {
     fn step(&mut self, contacts: &[ContactForce], dt_s: f64) -> Result<StepReport, StepError>;
     /// Cuts a heightmap patch from the current state.
     fn patch(&mut self, request: &PatchRequest) -> Result<Patch, PatchError>;
+    /// As [`SoilBackend::patch`], into a reused patch (no allocation once `out` has grown).
+    fn patch_into(&mut self, request: &PatchRequest, out: &mut Patch) -> Result<(), PatchError> {
+        *out = self.patch(request)?;
+        Ok(())
+    }
     /// The current state (a GPU backend reads it back first).
     fn terrain(&mut self) -> &Terrain;
 }

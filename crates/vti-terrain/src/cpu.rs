@@ -8,7 +8,7 @@
 use crate::backend::{SoilBackend, StepReport};
 use crate::config::MAX_LAYERS;
 use crate::loads::{validate, ContactForce, LoadGrid, LoadedCell, StepError};
-use crate::patch::{extract, Patch, PatchError, PatchRequest};
+use crate::patch::{extract, extract_into, Patch, PatchError, PatchRequest};
 use crate::tables::{signs, InfluenceTables, ENTRY};
 use crate::terrain::{Terrain, GRAVITY_M_S2};
 use rayon::prelude::*;
@@ -543,6 +543,10 @@ impl SoilBackend for CpuBackend {
 
     fn patch(&mut self, request: &PatchRequest) -> Result<Patch, PatchError> {
         extract(&self.terrain, request)
+    }
+
+    fn patch_into(&mut self, request: &PatchRequest, out: &mut Patch) -> Result<(), PatchError> {
+        extract_into(&self.terrain, request, out)
     }
 
     fn terrain(&mut self) -> &Terrain {

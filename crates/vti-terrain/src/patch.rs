@@ -108,12 +108,20 @@ pub fn patch_datum(terrain: &Terrain, i0: usize, i1: usize, j0: usize, j1: usize
 
 /// Cuts a patch from the terrain's current state.
 pub fn extract(terrain: &Terrain, req: &PatchRequest) -> Result<Patch, PatchError> {
+    let mut p = Patch { origin_m: [0.0; 2], height_datum_m: 0.0, spacing_m: 0.0, size: [0, 0], tick: 0, nodes: Vec::new() };
+    extract_into(terrain, req, &mut p)?;
+    Ok(p)
+}
+
+/// As [`extract`], reusing `out`'s node buffer.
+pub fn extract_into(terrain: &Terrain, req: &PatchRequest, out: &mut Patch) -> Result<(), PatchError> {
     let (i0, i1, j0, j1) = node_range(terrain, req)?;
     let s = terrain.spacing();
     let [nx, ny] = terrain.size();
     let datum = patch_datum(terrain, i0, i1, j0, j1);
     let h = |i: usize, j: usize| terrain.columns.height_m[terrain.column_index(i, j)];
-    let mut nodes = Vec::with_capacity((i1 - i0 + 1) * (j1 - j0 + 1));
+    let nodes = &mut out.nodes;
+    nodes.clear();
     for j in j0..=j1 {
         for i in i0..=i1 {
             // Central differences inside, one-sided at the terrain's edge.
@@ -137,14 +145,12 @@ pub fn extract(terrain: &Terrain, req: &PatchRequest) -> Result<Patch, PatchErro
         }
     }
     let (x0, y0) = terrain.column_centre(i0, j0);
-    Ok(Patch {
-        origin_m: [x0, y0],
-        height_datum_m: datum,
-        spacing_m: s,
-        size: [i1 - i0 + 1, j1 - j0 + 1],
-        tick: terrain.tick,
-        nodes,
-    })
+    out.origin_m = [x0, y0];
+    out.height_datum_m = datum;
+    out.spacing_m = s;
+    out.size = [i1 - i0 + 1, j1 - j0 + 1];
+    out.tick = terrain.tick;
+    Ok(())
 }
 
 #[cfg(test)]
