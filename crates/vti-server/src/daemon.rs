@@ -340,6 +340,9 @@ impl<S: Service> Daemon<S> {
         };
         let mut last_stats = Instant::now();
         let mut next_tick = Instant::now() + period;
+        // Deadline misses are counted every time but logged at most once a second.
+        let mut last_miss_log: Option<Instant> = None;
+        let mut unlogged_misses = 0u64;
         let (ports, state, stop) = (&self.ports, &mut self.state, self.stop.clone());
         let result = waitset.wait_and_process(|id| {
             if id.has_event_from(&wake) {
@@ -350,18 +353,25 @@ impl<S: Service> Daemon<S> {
                 if id.has_event_from(g) {
                     let now = Instant::now();
                     // Ticks the clock owed us beyond this one are missed deadlines.
+                    let mut missed = 0;
                     if now > next_tick + period {
-                        let missed = ((now - next_tick).as_secs_f64() / period.as_secs_f64()).floor() as u64;
-                        state.stats.deadline_misses += missed;
-                        tracing::warn!(missed, "real-time: missed tick deadlines");
+                        missed = ((now - next_tick).as_secs_f64() / period.as_secs_f64()).floor() as u64;
                         next_tick += period * missed as u32;
                     }
                     next_tick += period;
                     let started = Instant::now();
                     state.step_real_time(ports);
                     if started.elapsed() > period {
-                        state.stats.deadline_misses += 1;
-                        tracing::warn!(ms = started.elapsed().as_secs_f64() * 1e3, "real-time: tick overran its period");
+                        missed += 1;
+                    }
+                    if missed > 0 {
+                        state.stats.deadline_misses += missed;
+                        unlogged_misses += missed;
+                        if last_miss_log.is_none_or(|t| t.elapsed() >= Duration::from_secs(1)) {
+                            tracing::warn!(missed = unlogged_misses, total = state.stats.deadline_misses, "real-time: missed tick deadlines");
+                            last_miss_log = Some(Instant::now());
+                            unlogged_misses = 0;
+                        }
                     }
                 }
             }
