@@ -22,6 +22,7 @@ if ! python3 -c 'import iceoryx2' 2>/dev/null; then
   python3 -m pip install --quiet --disable-pip-version-check iceoryx2==0.10.0
 fi
 
+echo "== shared memory for the bus tests: $(df -h /dev/shm 2>/dev/null | awk 'NR==2 {print $2" total, "$4" free"}')"
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy -D warnings"

@@ -14,6 +14,14 @@ use vti_terrain::{CpuBackend, SoilBackend, Terrain};
 
 const DEADLINE: Duration = Duration::from_secs(120);
 
+/// One daemon at a time from this file: each holds tens of MB of /dev/shm, which is 64 MB in
+/// many containers.
+static ONE_DAEMON: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    ONE_DAEMON.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 /// A child process killed and reaped when dropped.
 struct Proc {
     child: Option<Child>,
@@ -135,6 +143,7 @@ fn log(d: &Path, name: &str) -> String {
 
 #[test]
 fn four_wheel_processes_in_lock_step_give_the_terrain_of_stepping_in_process() {
+    let _one = serial();
     let d = dir("four");
     let instance = format!("e2e4-{}", std::process::id());
     let cfg = config(&instance, 4);
@@ -176,6 +185,7 @@ fn four_wheel_processes_in_lock_step_give_the_terrain_of_stepping_in_process() {
 
 #[test]
 fn a_killed_client_is_released_and_the_others_finish() {
+    let _one = serial();
     let d = dir("killed");
     let instance = format!("e2ek-{}", std::process::id());
     let path = write_config(&d, &config(&instance, 3));
@@ -200,6 +210,7 @@ fn a_killed_client_is_released_and_the_others_finish() {
 
 #[test]
 fn a_client_started_before_the_daemon_connects_once_it_is_up() {
+    let _one = serial();
     let d = dir("early");
     let instance = format!("e2ee-{}", std::process::id());
     let path = write_config(&d, &config(&instance, 1));
@@ -213,6 +224,7 @@ fn a_client_started_before_the_daemon_connects_once_it_is_up() {
 
 #[test]
 fn drive_without_a_daemon_says_so() {
+    let _one = serial();
     let d = dir("nodaemon");
     let mut w = Proc::spawn("wheel", &["drive", "--instance", "nobody-here", "--connect-timeout-s", "0.3"], &d.join("w.log"));
     assert!(!w.wait(Duration::from_secs(30)).success());
@@ -222,6 +234,7 @@ fn drive_without_a_daemon_says_so() {
 
 #[test]
 fn a_c_tire_model_drives_a_wheel_through_the_c_api() {
+    let _one = serial();
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let lib_dir = PathBuf::from(env!("CARGO_BIN_EXE_vti")).parent().unwrap().to_path_buf();
     if !lib_dir.join("libvti_client.so").exists() {
@@ -268,6 +281,7 @@ fn a_c_tire_model_drives_a_wheel_through_the_c_api() {
 
 #[test]
 fn the_python_example_client_drives_a_wheel() {
+    let _one = serial();
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let d = dir("python");
     let instance = format!("e2ep-{}", std::process::id());

@@ -54,8 +54,11 @@ pub mod qos {
     /// Subscriber buffer of the daemon's inputs (per publisher): samples a client may send
     /// before the daemon reads them.
     pub const DAEMON_INPUT_BUFFER: usize = 8;
-    /// Subscriber buffer of clients' inputs: patches, energy and replies waiting to be read.
+    /// Subscriber buffer of clients' inputs: energy and replies waiting to be read.
     pub const CLIENT_INPUT_BUFFER: usize = 8;
+    /// Subscriber buffer of patches (large samples: kept small so shared memory stays modest,
+    /// ~16 MB for the patch service; a client reads its patch every tick).
+    pub const PATCH_BUFFER: usize = 4;
     /// Every service keeps safe overflow on: a slow reader loses its oldest sample instead of
     /// blocking the writer (each message carries its tick, so a reader can tell).
     pub const SAFE_OVERFLOW: bool = true;

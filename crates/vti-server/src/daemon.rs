@@ -224,7 +224,7 @@ impl<S: Service> Daemon<S> {
             .max_publishers(2)
             .max_subscribers(clients)
             .max_nodes(nodes)
-            .subscriber_max_buffer_size(qos::CLIENT_INPUT_BUFFER)
+            .subscriber_max_buffer_size(qos::PATCH_BUFFER)
             .history_size(qos::HISTORY)
             .enable_safe_overflow(qos::SAFE_OVERFLOW)
             .create()
@@ -368,7 +368,11 @@ impl<S: Service> Daemon<S> {
                         state.stats.deadline_misses += missed;
                         unlogged_misses += missed;
                         if last_miss_log.is_none_or(|t| t.elapsed() >= Duration::from_secs(1)) {
-                            tracing::warn!(missed = unlogged_misses, total = state.stats.deadline_misses, "real-time: missed tick deadlines");
+                            tracing::warn!(
+                                missed = unlogged_misses,
+                                total = state.stats.deadline_misses,
+                                "real-time: missed tick deadlines"
+                            );
                             last_miss_log = Some(Instant::now());
                             unlogged_misses = 0;
                         }
