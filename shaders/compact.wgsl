@@ -70,9 +70,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     let void_ratio = soil.rho_s / rho_p - 1.0 - soil.kappa * max(ln_ratio, 0.0);
     let rho = soil.rho_s / (1.0 + void_ratio);
-    let h_old = elem[2u * n + e];
     let h_new = elem[5u * n + e] / rho;
-    let de = 0.5 * (sigma_last + sigma) * P.area_m2 * (h_old - h_new);
+    // Plastic work at the mid-tick stress + exact elastic work κ (m/ρ_s)(σ₂ − σ₁), σ ≥ σ_ref.
+    let solid = elem[5u * n + e] / soil.rho_s;
+    let plastic = 0.5 * (sigma_last + sigma) * solid * (e_p - (soil.rho_s / rho_p - 1.0));
+    let elastic = soil.kappa * solid * (max(sigma, soil.sigma_ref) - max(sigma_last, soil.sigma_ref));
+    let de = P.area_m2 * (plastic + elastic);
     elem[e] = rho;
     elem[n + e] = rho_p;
     elem[2u * n + e] = h_new;

@@ -23,6 +23,9 @@ pub enum Command {
     /// Soil-step benchmarks W1 and WS (BENCHMARKS.md): every backend side by side, ratios to the
     /// paper's direct sum and errors against the exact sum. Writes bench.csv and ws.png.
     Bench(BenchArgs),
+    /// Run a scenario: the rigid lugged tire on the terrain (daemon + tire client over the bus,
+    /// or --in-process). Writes CSV, VTK and PNG figures.
+    Run(RunArgs),
     /// Run the terrain daemon: tire models connect over iceoryx2 shared memory.
     Serve(ServeArgs),
     /// Drive one scripted wheel against a running daemon (a demo tire model; used by tests).
@@ -54,6 +57,22 @@ pub struct BenchPongArgs {
     pub nodes: usize,
     #[arg(long)]
     pub ticks: u64,
+}
+
+/// Flags of `vti run`.
+#[derive(Debug, Clone, Args)]
+pub struct RunArgs {
+    /// Scenario file (default: config/paper-low-slip.toml, or the built-in paper case).
+    pub scenario: Option<PathBuf>,
+    /// Output directory (default: out/<scenario name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Step the terrain in this process instead of over the bus (same results, bitwise).
+    #[arg(long)]
+    pub in_process: bool,
+    /// Override the scenario's backend.
+    #[arg(long, value_enum)]
+    pub backend: Option<BackendChoice>,
 }
 
 /// Flags of `vti serve`.

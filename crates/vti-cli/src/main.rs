@@ -7,8 +7,10 @@ mod bench;
 mod benchbus;
 mod cli;
 mod drive;
+mod outputs;
 mod plate;
 mod plot;
+mod run;
 mod serve;
 
 use clap::Parser;
@@ -23,6 +25,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Plate(args) => plate::run(args),
         Command::Bench(args) => bench::run_bench(args),
+        Command::Run(args) => run::run(args),
         Command::Serve(args) => serve::run(args),
         Command::Drive(args) => drive::run(args),
         Command::BenchBus(args) => benchbus::run(args),

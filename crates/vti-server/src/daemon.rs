@@ -625,12 +625,8 @@ impl State {
 
     fn publish_patch<S: Service>(&mut self, p: &Ports<S>, s: &WheelState) {
         let who = s.wheel_id;
-        let req = PatchRequest {
-            center_m: [s.position_m[0], s.position_m[1]],
-            half_extent_m: [s.radius_m + self.cfg.patch_margin_m, 0.5 * s.width_m + self.cfg.patch_margin_m],
-            footprint_half_size_m: 0.5 * s.width_m,
-        };
-        if let Err(e) = self.backend.patch_into(&fit_patch(req, self.cfg.terrain.spacing_m), &mut self.patch) {
+        let req = patch_request(s, self.cfg.patch_margin_m, self.cfg.terrain.spacing_m);
+        if let Err(e) = self.backend.patch_into(&req, &mut self.patch) {
             return self.reject(p, Some(s.wheel_id), who, Reject::Malformed { detail: format!("patch: {e}") });
         }
         let patch = &self.patch;
@@ -647,20 +643,7 @@ impl State {
                     nx: patch.size[0] as u32,
                     ny: patch.size[1] as u32,
                 };
-                let sample = sample.write_from_fn(|i| {
-                    let q = &patch.nodes[i];
-                    PatchNode {
-                        height_m: q.height_m,
-                        normal: q.normal,
-                        stiffness_pa_m: q.stiffness_pa_m,
-                        damping_pa_s_m: q.damping_pa_s_m,
-                        cohesion_pa: q.cohesion_pa,
-                        friction_angle_rad: q.friction_angle_rad,
-                        shear_modulus_k_m: q.shear_modulus_k_m,
-                        uscs: q.uscs,
-                        _pad: [0; 3],
-                    }
-                });
+                let sample = sample.write_from_fn(|i| wire_node(&patch.nodes[i]));
                 if let Err(e) = sample.send() {
                     tracing::error!("patch send: {e:?}");
                 }
@@ -857,6 +840,33 @@ impl State {
             wheels = self.wheels.iter().flatten().count(),
             "stats"
         );
+    }
+}
+
+/// The patch the daemon cuts for a wheel state: ±(radius + margin) along x, ±(width/2 +
+/// margin) along y, footprint half-size width/2, shrunk to [`MAX_PATCH_NODES`].
+pub fn patch_request(s: &WheelState, margin_m: f64, spacing_m: f64) -> PatchRequest {
+    let req = PatchRequest {
+        center_m: [s.position_m[0], s.position_m[1]],
+        half_extent_m: [s.radius_m + margin_m, 0.5 * s.width_m + margin_m],
+        footprint_half_size_m: 0.5 * s.width_m,
+    };
+    fit_patch(req, spacing_m)
+}
+
+/// A terrain patch node as the wire carries it.
+#[inline]
+pub fn wire_node(q: &vti_terrain::PatchNode) -> PatchNode {
+    PatchNode {
+        height_m: q.height_m,
+        normal: q.normal,
+        stiffness_pa_m: q.stiffness_pa_m,
+        damping_pa_s_m: q.damping_pa_s_m,
+        cohesion_pa: q.cohesion_pa,
+        friction_angle_rad: q.friction_angle_rad,
+        shear_modulus_k_m: q.shear_modulus_k_m,
+        uscs: q.uscs,
+        _pad: [0; 3],
     }
 }
 

@@ -99,7 +99,7 @@ impl ElementState {
 pub struct ElementStep {
     /// The new state.
     pub state: ElementState,
-    /// Energy of this tick, J (σ̄ A Δh with σ̄ the mid-tick driver stress).
+    /// Energy of this tick, J (plastic work at the mid-tick driver stress + exact elastic work).
     pub energy_j: f64,
 }
 
@@ -122,7 +122,9 @@ pub fn lag_fraction(dt_s: f64, tau_s: f64) -> f64 {
 ///   preconsolidation stress of the current rebound line, the plastic state relaxes (lag τ_c)
 ///   toward the virgin point at σ_eff (the Bailey–Johnson shear strain D·η as a shift of the
 ///   virgin line; η = 0 gives the plain law);
-/// - thickness from mass conservation, h = m/ρ.
+/// - thickness from mass conservation, h = m/ρ;
+/// - energy: plastic work at the mid-tick stress plus the exact elastic work (PHYSICS.md §3.5
+///   in the limit of small steps; exact for elastic unloading).
 #[inline]
 pub fn advance(model: &SoilModel, s: ElementState, mass_kg_m2: f32, drive: Drive, dt_s: f64, area_m2: f64) -> ElementStep {
     let line = model.line();
@@ -149,8 +151,16 @@ pub fn advance(model: &SoilModel, s: ElementState, mass_kg_m2: f32, drive: Drive
     let e = rho_s / rho_p32 as f64 - 1.0 - line.kappa * ln_ratio.max(0.0);
     let rho = (rho_s / (1.0 + e)) as f32;
     let h_new = mass_kg_m2 / rho;
+    // Work per tick, split by branch (h = m/ρ_s · (1 + e)): the plastic void-ratio change at the
+    // mid-tick stress, plus the elastic work integrated exactly along the rebound line,
+    // ∫σ dε = κ (m/ρ_s)(σ₂ − σ₁) with σ floored at σ_ref. The exact elastic part matters: a
+    // one-tick unload from σ to 0 would otherwise return ~½σ κ ln(σ/σ_ref) instead of κσ.
+    let solid_m = mass_kg_m2 as f64 / rho_s;
     let sigma_mid = 0.5 * (s.sigma_last_pa as f64 + sigma);
-    let energy = sigma_mid * area_m2 * (s.thickness_m as f64 - h_new as f64);
+    let plastic = sigma_mid * solid_m * (e_p - (rho_s / rho_p32 as f64 - 1.0));
+    let sref = line.sigma_ref_pa;
+    let elastic = line.kappa * solid_m * (sigma.max(sref) - (s.sigma_last_pa as f64).max(sref));
+    let energy = area_m2 * (plastic + elastic);
     ElementStep {
         state: ElementState {
             rho_kg_m3: rho,
@@ -347,6 +357,20 @@ mod tests {
             s = st.state;
         }
         assert_relative_eq!(energy / h1, lambda * (p2 - p1) / v0, max_relative = 5e-4);
+    }
+
+    #[test]
+    fn an_elastic_cycle_returns_all_its_energy_even_in_one_tick() {
+        let m = epc_116_soil(0.0, 0.0);
+        let s0 = ElementState::undisturbed(&m, INCH);
+        let up = load(&m, s0, 60e3, 0.05);
+        let down = load(&m, up.state, 0.0, 0.05);
+        assert!(up.energy_j > 0.0 && down.energy_j < 0.0);
+        assert!((up.energy_j + down.energy_j).abs() < 1e-9 * up.energy_j, "{} vs {}", up.energy_j, down.energy_j);
+        // And equals the exact ∫σ dε = κ (m/ρ_s)(σ − σ_ref) A.
+        let kappa = m.line().kappa;
+        let solid = (s0.thickness_m * s0.rho_kg_m3) as f64 / 2700.0;
+        assert!((up.energy_j - kappa * solid * (60e3 - 1000.0) * INCH * INCH).abs() < 1e-6 * up.energy_j);
     }
 
     #[test]

@@ -1,0 +1,542 @@
+//! `vti run SCENARIO.toml`: the rigid lugged tire on the terrain, as in the paper — the daemon
+//! and the tire client as separate processes in lock-step over the bus, or `--in-process`
+//! with the same inputs and bitwise the same result.
+
+use crate::cli::RunArgs;
+use anyhow::{bail, Context, Result};
+use iceoryx2::prelude::ipc;
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use vti_client::{Client, ContactPoint, Patch, RequestKind, SoilEnergy, WheelState, PROTOCOL_VERSION};
+use vti_server::daemon::{make_backend, patch_request, wire_node};
+use vti_server::snapshot::Snapshot;
+use vti_server::validate::contact_from_wire;
+use vti_server::{BackendKind, ServerConfig};
+use vti_terrain::{SoilBackend, Terrain, TerrainConfig};
+use vti_tire::{Pose, RigidTire, RigidTireSpec, TractionParams};
+
+/// How the wheel is driven.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DriveMode {
+    /// Prescribed motion: vertical displacement, then forward speed and spin (slip).
+    #[default]
+    Prescribed,
+    /// The wheel carries `load_n`: its height follows the force balance.
+    Load,
+}
+
+/// A scenario file. Defaults: the paper's low-slip run on CL at 1″.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scenario {
+    /// Name (used for the output directory).
+    pub name: String,
+    /// Time step, s (the paper's 50 ms).
+    pub dt_s: f64,
+    /// Initial clearance of the lug tips above the surface, m (the paper does not say).
+    pub clearance_m: f64,
+    /// Vertical displacement of the spindle in the sinking phase, m (the paper's 7 in).
+    pub sink_m: f64,
+    /// Duration of the sinking phase, s.
+    pub sink_time_s: f64,
+    /// Forward speed in the driving phase, m/s (the paper's 1.5 mph).
+    pub speed_m_s: f64,
+    /// Longitudinal slip in the driving phase (0.02 "minimal", 0.15 the paper's slip case).
+    pub slip: f64,
+    /// Duration of each driving pass, s.
+    pub drive_time_s: f64,
+    /// Passes over the same rut (the wheel returns to the start between passes).
+    pub passes: u32,
+    /// Prescribed motion or a given wheel load.
+    pub mode: DriveMode,
+    /// Wheel load in load mode, N.
+    pub load_n: f64,
+    /// Start of the path (spindle x, y), m.
+    pub start_m: [f64; 2],
+    /// Soil-step backend for the daemon / in-process run.
+    pub backend: BackendKind,
+    /// Write VTK files every this many ticks (0: only the last).
+    pub vtk_every: u64,
+    /// The terrain.
+    pub terrain: TerrainConfig,
+    /// The tire.
+    pub tire: RigidTireSpec,
+    /// Interface parameters.
+    pub traction: TractionParams,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        let terrain = TerrainConfig {
+            columns: [150, 24],
+            layers: 35,
+            influence_radius_m: 0.6,
+            origin_m: [0.0, -0.3048],
+            ..Default::default()
+        };
+        Scenario {
+            name: "paper-low-slip".into(),
+            dt_s: 0.05,
+            clearance_m: 0.0,
+            sink_m: 0.1778,
+            sink_time_s: 1.0,
+            speed_m_s: 0.67056,
+            slip: 0.02,
+            drive_time_s: 4.0,
+            passes: 1,
+            mode: DriveMode::Prescribed,
+            load_n: 5000.0,
+            start_m: [0.7, 0.0],
+            backend: BackendKind::Cpu,
+            vtk_every: 0,
+            terrain,
+            tire: RigidTireSpec::default(),
+            traction: TractionParams::default(),
+        }
+    }
+}
+
+impl Scenario {
+    /// Reads and checks a scenario file.
+    pub fn load(path: &Path) -> Result<Scenario> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read scenario {}", path.display()))?;
+        let s: Scenario = toml::from_str(&text).with_context(|| format!("scenario {}", path.display()))?;
+        s.validate().with_context(|| format!("scenario {}", path.display()))?;
+        Ok(s)
+    }
+
+    /// Checks every number; errors name the field.
+    pub fn validate(&self) -> Result<()> {
+        for (field, v, ok) in [
+            ("dt_s", self.dt_s, self.dt_s > 0.0 && self.dt_s <= 1.0),
+            ("clearance_m", self.clearance_m, self.clearance_m >= 0.0 && self.clearance_m < 1.0),
+            ("sink_m", self.sink_m, self.sink_m >= 0.0 && self.sink_m < 1.0),
+            ("sink_time_s", self.sink_time_s, self.sink_time_s >= 0.0 && self.sink_time_s < 100.0),
+            ("speed_m_s", self.speed_m_s, self.speed_m_s >= 0.0 && self.speed_m_s < 50.0),
+            ("slip", self.slip, self.slip > -1.0 && self.slip < 1.0),
+            ("drive_time_s", self.drive_time_s, self.drive_time_s >= 0.0 && self.drive_time_s < 1000.0),
+            ("load_n", self.load_n, self.load_n >= 0.0 && self.load_n < 1e7),
+        ] {
+            if !(v.is_finite() && ok) {
+                bail!("`{field}` = {v} is out of range");
+            }
+        }
+        if self.passes == 0 || self.passes > 100 {
+            bail!("`passes` = {} must be 1..=100", self.passes);
+        }
+        self.terrain.validate()?;
+        RigidTire::new(self.tire)?;
+        let ticks = self.ticks();
+        if ticks == 0 || ticks > 1_000_000 {
+            bail!("the scenario has {ticks} ticks (sink_time_s + passes × drive_time_s over dt_s): must be 1..=1e6");
+        }
+        Ok(())
+    }
+
+    fn sink_ticks(&self) -> u64 {
+        (self.sink_time_s / self.dt_s).round() as u64
+    }
+
+    fn pass_ticks(&self) -> u64 {
+        (self.drive_time_s / self.dt_s).round() as u64
+    }
+
+    /// Ticks of the whole run.
+    pub fn ticks(&self) -> u64 {
+        self.sink_ticks() + self.passes as u64 * self.pass_ticks()
+    }
+}
+
+/// The terrain, over the bus or in this process.
+trait Link {
+    fn patch(&mut self, state: &WheelState) -> Result<Patch>;
+    fn step(&mut self, tick: u64, contacts: &[ContactPoint]) -> Result<SoilEnergy>;
+    fn terrain(&mut self) -> Result<Terrain>;
+    fn describe(&self) -> String;
+}
+
+/// The same soil step and patches as the daemon, without the bus.
+struct Local {
+    backend: Box<dyn SoilBackend>,
+    margin_m: f64,
+    dt_s: f64,
+    contacts: Vec<vti_terrain::ContactForce>,
+}
+
+impl Link for Local {
+    fn patch(&mut self, s: &WheelState) -> Result<Patch> {
+        let spacing = self.backend.terrain().spacing();
+        let p = self.backend.patch(&patch_request(s, self.margin_m, spacing))?;
+        let header = vti_client::PatchHeader {
+            version: PROTOCOL_VERSION,
+            wheel_id: s.wheel_id,
+            tick: p.tick,
+            origin_m: p.origin_m,
+            height_datum_m: p.height_datum_m,
+            spacing_m: p.spacing_m,
+            nx: p.size[0] as u32,
+            ny: p.size[1] as u32,
+        };
+        Ok(Patch { header, nodes: p.nodes.iter().map(wire_node).collect() })
+    }
+
+    fn step(&mut self, tick: u64, contacts: &[ContactPoint]) -> Result<SoilEnergy> {
+        self.contacts.clear();
+        self.contacts.extend(contacts.iter().map(contact_from_wire));
+        let r = self.backend.step(&self.contacts, self.dt_s)?;
+        Ok(SoilEnergy {
+            version: PROTOCOL_VERSION,
+            wheel_id: 0,
+            tick,
+            energy_step_j: r.energy_step_j,
+            energy_total_j: r.energy_total_j,
+            power_w: r.power_w,
+            peak_sinkage_m: r.peak_sinkage_m,
+        })
+    }
+
+    fn terrain(&mut self) -> Result<Terrain> {
+        Ok(self.backend.terrain().clone())
+    }
+
+    fn describe(&self) -> String {
+        format!("in-process, {}", self.backend.name())
+    }
+}
+
+/// The daemon as a child process, the tire as its client.
+struct Bus {
+    daemon: std::process::Child,
+    client: Client<ipc::Service>,
+    wheel: u32,
+    cfg: TerrainConfig,
+    dir: PathBuf,
+}
+
+const BUS_T: Duration = Duration::from_secs(60);
+
+impl Link for Bus {
+    fn patch(&mut self, s: &WheelState) -> Result<Patch> {
+        self.client.send_wheel_state(&WheelState { wheel_id: self.wheel, ..*s })?;
+        Ok(self.client.wait_patch(self.wheel, s.tick, BUS_T)?.clone())
+    }
+
+    fn step(&mut self, tick: u64, contacts: &[ContactPoint]) -> Result<SoilEnergy> {
+        self.client.send_contacts(self.wheel, tick, contacts)?;
+        let _ = self.client.wait_energy(self.wheel, tick, BUS_T)?;
+        Ok(self.client.wait_energy(vti_client::TOTAL_WHEEL_ID, tick, BUS_T)?)
+    }
+
+    fn terrain(&mut self) -> Result<Terrain> {
+        let path = self.dir.join("final.snap");
+        self.client.request(RequestKind::Snapshot, 0, path.to_str().context("snapshot path")?, BUS_T)?;
+        let snap = Snapshot::read(&path)?;
+        let mut t = Terrain::new(self.cfg.clone())?;
+        t.elements = snap.elements;
+        t.columns = snap.columns;
+        t.tick = snap.tick;
+        t.energy_total_j = snap.energy_total_j;
+        Ok(t)
+    }
+
+    fn describe(&self) -> String {
+        format!("over the bus (daemon pid {})", self.daemon.id())
+    }
+}
+
+impl Drop for Bus {
+    fn drop(&mut self) {
+        let _ = self.client.release_wheel(self.wheel, Duration::from_secs(2));
+        let _ = std::process::Command::new("kill").args(["-TERM", &self.daemon.id().to_string()]).status();
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(10) {
+            if let Ok(Some(_)) = self.daemon.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.daemon.kill();
+        let _ = self.daemon.wait();
+    }
+}
+
+fn start_bus(sc: &Scenario, out: &Path) -> Result<Bus> {
+    let instance = format!("run-{}", std::process::id());
+    let cfg = ServerConfig {
+        instance: instance.clone(),
+        backend: sc.backend,
+        dt_s: sc.dt_s,
+        terrain: sc.terrain.clone(),
+        ..Default::default()
+    };
+    let path = out.join("daemon.toml");
+    std::fs::write(&path, toml::to_string(&cfg)?)?;
+    let log = std::fs::File::create(out.join("daemon.log"))?;
+    let daemon = std::process::Command::new(std::env::current_exe()?)
+        .args(["serve", "--config"])
+        .arg(&path)
+        .stdout(log.try_clone()?)
+        .stderr(log)
+        .spawn()
+        .context("starting the daemon")?;
+    let mut client = Client::<ipc::Service>::connect(&instance, "rigid-tire", Duration::from_secs(30))?;
+    let wheel = client.register_wheel(Some(0), BUS_T)?;
+    Ok(Bus { daemon, client, wheel, cfg: sc.terrain.clone(), dir: out.to_path_buf() })
+}
+
+/// One row of the time series.
+#[derive(Debug, Clone, Copy)]
+pub struct Row {
+    pub time_s: f64,
+    pub pass: u32,
+    pub x_m: f64,
+    pub z_m: f64,
+    pub slip: f64,
+    pub force_n: [f64; 3],
+    pub moment_nm: [f64; 3],
+    pub sinkage_m: f64,
+    pub energy_step_j: f64,
+    pub energy_total_j: f64,
+    pub power_w: f64,
+    pub contacts: usize,
+    pub bulldozing_n: f64,
+}
+
+/// The result of a run.
+pub struct RunResult {
+    pub rows: Vec<Row>,
+    pub terrain: Terrain,
+    pub final_contacts: Vec<ContactPoint>,
+    pub wall: Duration,
+    pub link: String,
+}
+
+/// Runs a scenario over a link; `progress` is called with the fraction done.
+fn simulate(sc: &Scenario, link: &mut dyn Link, mut progress: impl FnMut(f64)) -> Result<RunResult> {
+    let started = Instant::now();
+    let mut tire = RigidTire::new(sc.tire)?;
+    let surface0 = sc.terrain.surface.height(sc.start_m[0], sc.start_m[1]);
+    let z_top = surface0 + tire.outer_radius_m() + sc.clearance_m;
+    let r = sc.tire.radius_m;
+    let (sink_ticks, pass_ticks) = (sc.sink_ticks(), sc.pass_ticks());
+    let total = sc.ticks();
+    let omega_drive = if sc.speed_m_s > 0.0 { sc.speed_m_s / ((1.0 - sc.slip) * r) } else { 0.0 };
+    let mut rows = Vec::with_capacity(total as usize);
+    let (mut z, mut spin) = (z_top, 0.0);
+    let mut last_fz = 0.0;
+    let mut final_contacts = Vec::new();
+    for k in 0..total {
+        let sinking = k < sink_ticks;
+        let pass = if sinking { 0 } else { ((k - sink_ticks) / pass_ticks.max(1)) as u32 };
+        let in_pass = if sinking { 0 } else { (k - sink_ticks) % pass_ticks.max(1) };
+        let (x, vx, vz, omega) = if sinking {
+            (sc.start_m[0], 0.0, -sc.sink_m / sc.sink_time_s.max(sc.dt_s), 0.0)
+        } else {
+            (sc.start_m[0] + sc.speed_m_s * sc.dt_s * (in_pass + 1) as f64, sc.speed_m_s, 0.0, omega_drive)
+        };
+        match sc.mode {
+            DriveMode::Prescribed => {
+                if sinking {
+                    z = z_top - sc.sink_m * ((k + 1) as f64 / sink_ticks as f64);
+                }
+            }
+            DriveMode::Load => {
+                // The spindle settles toward the force balance: a stiff first-order follower.
+                let lowest = z - tire.outer_radius_m();
+                let gap = sc.load_n - last_fz;
+                let dz = (gap / 2e6).clamp(-0.01, 0.01);
+                z = if k == 0 { z_top } else { (z - dz).min(lowest + tire.outer_radius_m()) };
+            }
+        }
+        spin += omega * sc.dt_s;
+        let pose =
+            Pose { centre_m: [x, sc.start_m[1], z], spin_angle_rad: spin, velocity_m_s: [vx, 0.0, vz], spin_rate_rad_s: omega };
+        let state = WheelState {
+            version: PROTOCOL_VERSION,
+            wheel_id: 0,
+            tick: k,
+            sim_time_s: k as f64 * sc.dt_s,
+            position_m: pose.centre_m,
+            orientation_wxyz: [(0.5 * spin).cos(), 0.0, (0.5 * spin).sin(), 0.0],
+            linear_velocity_m_s: pose.velocity_m_s,
+            angular_velocity_rad_s: [0.0, omega, 0.0],
+            radius_m: tire.outer_radius_m(),
+            width_m: sc.tire.width_m,
+        };
+        let patch = link.patch(&state)?;
+        let forces = tire.contact(&sc.traction, &patch, &pose, sc.dt_s);
+        let energy = link.step(k, &forces.contacts)?;
+        last_fz = forces.spindle_force_n[2];
+        let surface = sc.terrain.surface.height(x, sc.start_m[1]);
+        rows.push(Row {
+            time_s: (k + 1) as f64 * sc.dt_s,
+            pass,
+            x_m: x,
+            z_m: z,
+            slip: if sinking { 0.0 } else { sc.slip },
+            force_n: forces.spindle_force_n,
+            moment_nm: forces.spindle_moment_nm,
+            sinkage_m: (surface - (z - tire.outer_radius_m())).max(0.0),
+            energy_step_j: energy.energy_step_j,
+            energy_total_j: energy.energy_total_j,
+            power_w: energy.power_w,
+            contacts: forces.contacts.len(),
+            bulldozing_n: forces.bulldozing_n,
+        });
+        if k + 1 == total {
+            final_contacts = forces.contacts;
+        }
+        progress((k + 1) as f64 / total as f64);
+    }
+    let wall = started.elapsed();
+    Ok(RunResult { rows, terrain: link.terrain()?, final_contacts, wall, link: link.describe() })
+}
+
+/// Runs a scenario with the terrain stepped in this process.
+fn run_in_process(sc: &Scenario, progress: impl FnMut(f64)) -> Result<RunResult> {
+    let cfg = ServerConfig { backend: sc.backend, ..Default::default() };
+    let backend = make_backend(&cfg, Terrain::new(sc.terrain.clone())?)?;
+    let mut link = Local { backend, margin_m: cfg.patch_margin_m, dt_s: sc.dt_s, contacts: Vec::new() };
+    simulate(sc, &mut link, progress)
+}
+
+/// Runs a scenario over the bus, the daemon a child process.
+fn run_over_bus(sc: &Scenario, out: &Path, progress: impl FnMut(f64)) -> Result<RunResult> {
+    let mut link = start_bus(sc, out)?;
+    simulate(sc, &mut link, progress)
+}
+
+fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
+    let mut s = String::from(
+        "time_s,pass,x_m,z_m,slip,fx_n,fy_n,fz_n,mx_nm,my_nm,mz_nm,sinkage_m,energy_step_j,energy_total_j,power_w,contacts,bulldozing_n\n",
+    );
+    for r in rows {
+        writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            r.time_s,
+            r.pass,
+            r.x_m,
+            r.z_m,
+            r.slip,
+            r.force_n[0],
+            r.force_n[1],
+            r.force_n[2],
+            r.moment_nm[0],
+            r.moment_nm[1],
+            r.moment_nm[2],
+            r.sinkage_m,
+            r.energy_step_j,
+            r.energy_total_j,
+            r.power_w,
+            r.contacts,
+            r.bulldozing_n
+        )?;
+    }
+    std::fs::write(path, s).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// `vti run`.
+pub fn run(a: &RunArgs) -> Result<()> {
+    let mut sc = match &a.scenario {
+        Some(p) => Scenario::load(p)?,
+        None => {
+            let p = PathBuf::from("config/paper-low-slip.toml");
+            if p.exists() {
+                Scenario::load(&p)?
+            } else {
+                Scenario::default()
+            }
+        }
+    };
+    if let Some(b) = a.backend {
+        sc.backend = match b {
+            crate::cli::BackendChoice::Auto => BackendKind::Auto,
+            crate::cli::BackendChoice::Cpu => BackendKind::Cpu,
+            crate::cli::BackendChoice::Gpu => BackendKind::Gpu,
+        };
+    }
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let total = sc.ticks();
+    eprintln!(
+        "vti run {}: {total} ticks of {} s, {}",
+        sc.name,
+        sc.dt_s,
+        if a.in_process { "in-process" } else { "daemon + tire client over the bus" }
+    );
+    let mut last = -1i64;
+    let progress = |f: f64| {
+        let pct = (f * 100.0).floor() as i64;
+        if pct != last && (pct % 2 == 0 || pct == 100) {
+            last = pct;
+            let bar = "#".repeat((pct / 4) as usize);
+            eprint!("\r  [{bar:<25}] {pct:3}%");
+            if pct == 100 {
+                eprintln!();
+            }
+        }
+    };
+    let result = if a.in_process { run_in_process(&sc, progress)? } else { run_over_bus(&sc, &out, progress)? };
+    write_csv(&out.join("timeseries.csv"), &result.rows)?;
+    Snapshot::of(&result.terrain).write(&out.join("final.snap"))?;
+    crate::outputs::write_all(&out, &sc, &result)?;
+    let summary = summarize(&sc, &result);
+    std::fs::write(out.join("summary.txt"), &summary)?;
+    std::io::stdout().write_all(summary.as_bytes())?;
+    Ok(())
+}
+
+/// The one-screen summary.
+pub fn summarize(sc: &Scenario, r: &RunResult) -> String {
+    let mut o = String::new();
+    let drive: Vec<&Row> = r.rows.iter().filter(|x| x.slip != 0.0 || x.pass > 0 || x.time_s > sc.sink_time_s + 1e-9).collect();
+    let mean = |f: &dyn Fn(&Row) -> f64| {
+        if drive.is_empty() {
+            0.0
+        } else {
+            drive.iter().map(|x| f(x)).sum::<f64>() / drive.len() as f64
+        }
+    };
+    let last = r.rows.last().expect("at least one tick");
+    let sim_s = last.time_s;
+    let _ = writeln!(o, "vti run {} — {}", sc.name, r.link);
+    let _ = writeln!(
+        o,
+        "  tire      r {} m, b {} m, {} lugs of {} m, chevron {}°",
+        sc.tire.radius_m, sc.tire.width_m, sc.tire.lugs, sc.tire.lug_height_m, sc.tire.chevron_deg
+    );
+    let _ = writeln!(
+        o,
+        "  motion    sink {} m over {} s, then {} m/s at slip {} ({} pass{})",
+        sc.sink_m,
+        sc.sink_time_s,
+        sc.speed_m_s,
+        sc.slip,
+        sc.passes,
+        if sc.passes == 1 { "" } else { "es" }
+    );
+    let _ = writeln!(
+        o,
+        "  driving   mean spindle force Fx {:.1} N, Fz {:.1} N; mean bulldozing {:.1} N",
+        mean(&|x| x.force_n[0]),
+        mean(&|x| x.force_n[2]),
+        mean(&|x| x.bulldozing_n)
+    );
+    let peak = r.terrain.columns.undisturbed_m.iter().zip(&r.terrain.columns.height_m).map(|(u, h)| u - h).fold(0.0f64, f64::max);
+    let _ = writeln!(o, "  soil      deepest rut {:.1} mm, energy absorbed {:.2} J", peak * 1e3, last.energy_total_j);
+    let per_sim = r.wall.as_secs_f64() / sim_s;
+    let _ = writeln!(
+        o,
+        "  time      {:.2} s wall for {:.2} s simulated: {:.3} s per simulated second ({})",
+        r.wall.as_secs_f64(),
+        sim_s,
+        per_sim,
+        if per_sim < 1.0 { "faster than real time" } else { "slower than real time" }
+    );
+    o
+}
