@@ -59,7 +59,7 @@ pub struct Scenario {
     pub start_m: [f64; 2],
     /// Soil-step backend for the daemon / in-process run.
     pub backend: BackendKind,
-    /// Write VTK files every this many ticks (0: only the last).
+    /// Also write VTK files every this many ticks (0: only the last).
     pub vtk_every: u64,
     /// The terrain.
     pub terrain: TerrainConfig,
@@ -150,6 +150,9 @@ impl Scenario {
         self.sink_ticks() + self.passes as u64 * self.pass_ticks()
     }
 }
+
+/// Stiffness of the load-mode height follower, N/m: the spindle moves (load − F_z)/gain a tick.
+const LOAD_GAIN_N_M: f64 = 2e6;
 
 /// The terrain, over the bus or in this process.
 trait Link {
@@ -315,8 +318,9 @@ pub struct RunResult {
     pub link: String,
 }
 
-/// Runs a scenario over a link; `progress` is called with the fraction done.
-fn simulate(sc: &Scenario, link: &mut dyn Link, mut progress: impl FnMut(f64)) -> Result<RunResult> {
+/// Runs a scenario over a link; `progress` is called with the fraction done; VTK files go to
+/// `out` every `vtk_every` ticks.
+fn simulate(sc: &Scenario, link: &mut dyn Link, out: &Path, mut progress: impl FnMut(f64)) -> Result<RunResult> {
     let started = Instant::now();
     let mut tire = RigidTire::new(sc.tire)?;
     let surface0 = sc.terrain.surface.height(sc.start_m[0], sc.start_m[1]);
@@ -345,11 +349,10 @@ fn simulate(sc: &Scenario, link: &mut dyn Link, mut progress: impl FnMut(f64)) -
                 }
             }
             DriveMode::Load => {
-                // The spindle settles toward the force balance: a stiff first-order follower.
-                let lowest = z - tire.outer_radius_m();
+                // The spindle follows the force balance: it moves down while the soil carries
+                // less than the load and up while it carries more (≤ 1 cm a tick).
                 let gap = sc.load_n - last_fz;
-                let dz = (gap / 2e6).clamp(-0.01, 0.01);
-                z = if k == 0 { z_top } else { (z - dz).min(lowest + tire.outer_radius_m()) };
+                z = if k == 0 { z_top } else { z - (gap / LOAD_GAIN_N_M).clamp(-0.01, 0.01) };
             }
         }
         spin += omega * sc.dt_s;
@@ -389,6 +392,8 @@ fn simulate(sc: &Scenario, link: &mut dyn Link, mut progress: impl FnMut(f64)) -
         });
         if k + 1 == total {
             final_contacts = forces.contacts;
+        } else if sc.vtk_every > 0 && (k + 1) % sc.vtk_every == 0 {
+            crate::outputs::write_vtk(out, &link.terrain()?, k + 1)?;
         }
         progress((k + 1) as f64 / total as f64);
     }
@@ -397,17 +402,17 @@ fn simulate(sc: &Scenario, link: &mut dyn Link, mut progress: impl FnMut(f64)) -
 }
 
 /// Runs a scenario with the terrain stepped in this process.
-fn run_in_process(sc: &Scenario, progress: impl FnMut(f64)) -> Result<RunResult> {
+fn run_in_process(sc: &Scenario, out: &Path, progress: impl FnMut(f64)) -> Result<RunResult> {
     let cfg = ServerConfig { backend: sc.backend, ..Default::default() };
     let backend = make_backend(&cfg, Terrain::new(sc.terrain.clone())?)?;
     let mut link = Local { backend, margin_m: cfg.patch_margin_m, dt_s: sc.dt_s, contacts: Vec::new() };
-    simulate(sc, &mut link, progress)
+    simulate(sc, &mut link, out, progress)
 }
 
 /// Runs a scenario over the bus, the daemon a child process.
 fn run_over_bus(sc: &Scenario, out: &Path, progress: impl FnMut(f64)) -> Result<RunResult> {
     let mut link = start_bus(sc, out)?;
-    simulate(sc, &mut link, progress)
+    simulate(sc, &mut link, out, progress)
 }
 
 fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
@@ -481,7 +486,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
             }
         }
     };
-    let result = if a.in_process { run_in_process(&sc, progress)? } else { run_over_bus(&sc, &out, progress)? };
+    let result = if a.in_process { run_in_process(&sc, &out, progress)? } else { run_over_bus(&sc, &out, progress)? };
     write_csv(&out.join("timeseries.csv"), &result.rows)?;
     Snapshot::of(&result.terrain).write(&out.join("final.snap"))?;
     crate::outputs::write_all(&out, &sc, &result)?;

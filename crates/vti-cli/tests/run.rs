@@ -217,3 +217,24 @@ fn shipped_scenarios_parse_and_bad_ones_are_named() {
     let o = Command::new(env!("CARGO_BIN_EXE_vti")).arg("run").arg(&p).arg("--in-process").output().unwrap();
     assert!(String::from_utf8_lossy(&o.stderr).contains("sleep"), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+#[test]
+fn load_mode_carries_the_wheel_load_and_vtk_comes_at_the_chosen_steps() {
+    let d = dir("load");
+    let text = std::fs::read_to_string(scenario(&d, "load", 0.02, 1, 0.0))
+        .unwrap()
+        .replace("sink_m = 0", "mode = \"load\"\nload_n = 3000.0\nvtk_every = 10\nsink_m = 0")
+        .replace("sink_time_s = 0.5", "sink_time_s = 1.5");
+    let p = d.join("load2.toml");
+    std::fs::write(&p, text).unwrap();
+    let out = d.join("o");
+    vti_run(&p, &out, true);
+    let (h, rows) = series(&out);
+    let fz = col(&h, "fz_n");
+    let tail: Vec<f64> = rows.iter().rev().take(20).map(|r| r[fz]).collect();
+    let mean = tail.iter().sum::<f64>() / tail.len() as f64;
+    assert!((mean - 3000.0).abs() < 0.3 * 3000.0, "the soil carries the 3 kN load: {mean:.0} N over the last 20 ticks");
+    for step in [10, 20, 50] {
+        assert!(out.join(format!("surface_{step:06}.vtk")).exists(), "VTK at tick {step}");
+    }
+}
