@@ -1,6 +1,7 @@
 // Stage 6 — heightmap patch. One invocation per node (a column centre) of the requested patch:
 // height relative to the terrain datum, unit normal from central differences, contact stiffness
-// k = 1 / Σ h_k I_k / M_k and damping k·τ_c, and the top soil's traction properties.
+// k = 1 / Σ h_k I_k / M_k and damping k·τ_c, the top soil's traction properties and the
+// surface element's current driver stress.
 // Mirrors vti_terrain::patch::extract and Terrain::contact_stiffness. 12 floats per node.
 
 fn height_rel(i: u32, j: u32) -> f32 {
@@ -59,6 +60,6 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     patch_out[o + 7u] = top.friction_rad;
     patch_out[o + 8u] = top.janosi_k_m;
     patch_out[o + 9u] = top.uscs;
-    patch_out[o + 10u] = 0.0;
+    patch_out[o + 10u] = elem[3u * n + base];
     patch_out[o + 11u] = 0.0;
 }

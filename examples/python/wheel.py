@@ -60,7 +60,7 @@ class PatchNode(ctypes.Structure):
     _fields_ = [("height_m", ctypes.c_float), ("normal", ctypes.c_float * 3), ("stiffness_pa_m", ctypes.c_float),
                 ("damping_pa_s_m", ctypes.c_float), ("cohesion_pa", ctypes.c_float),
                 ("friction_angle_rad", ctypes.c_float), ("shear_modulus_k_m", ctypes.c_float),
-                ("uscs", ctypes.c_uint8), ("_pad", ctypes.c_uint8 * 3)]
+                ("uscs", ctypes.c_uint8), ("_pad", ctypes.c_uint8 * 3), ("surface_stress_pa", ctypes.c_float)]
 
 
 @wire("vti::SoilEnergy")
@@ -84,7 +84,7 @@ class ControlReply(ctypes.Structure):
                 ("tick", ctypes.c_uint64), ("values", ctypes.c_double * 4), ("message", ctypes.c_uint8 * 120)]
 
 
-SIZES = {WheelState: 144, ContactHeader: 24, ContactPoint: 48, PatchHeader: 56, PatchNode: 40,
+SIZES = {WheelState: 144, ContactHeader: 24, ContactPoint: 48, PatchHeader: 56, PatchNode: 44,
          SoilEnergy: 48, ControlRequest: 200, ControlReply: 200}
 
 

@@ -116,21 +116,27 @@ fn fifteen_percent_slip_pulls_harder_and_sinks_deeper_and_the_bookkeeping_holds(
     let last = rows.last().unwrap()[total];
     assert!((elements - last).abs() <= 1e-3 * last, "Σ elements {elements} vs reported {last}");
     assert!(rows.iter().all(|r| r[total] >= 0.0));
-    // Over fresh soil the total grows over every lug pitch (0.245 m = 7.3 ticks here). Tick by
-    // tick it does not yet: the penalty contact chatters at the lug pitch and elastic recovery
-    // returns energy on the unloading ticks (open in issue #5).
-    let drive: Vec<&Vec<f64>> = rows.iter().filter(|r| r[t] > 0.5).collect();
-    for w in drive.windows(8) {
-        assert!(w[7][total] > w[0][total], "energy did not grow over a lug pitch from t = {}", w[0][t]);
+    // Over fresh soil (once the wheel has left the spot it sank into) the total grows every tick.
+    for w in rows.windows(2).filter(|w| w[0][t] > 0.5 + 0.3) {
+        assert!(w[1][total] > w[0][total], "energy fell while driving over fresh soil at t = {}", w[1][t]);
     }
 
     // Concentrated about the path and decaying with depth.
     let col_energy = |s: &Snapshot, j: usize| (0..nx).map(|i| s.columns.energy_j[j * nx + i]).sum::<f64>();
     assert!(col_energy(&s_lo, path_row) > 10.0 * col_energy(&s_lo, 0), "energy on the path vs the edge row");
     assert!(rut(&s_lo, nx, path_row) > 5.0 * rut(&s_lo, nx, 0).abs().max(1e-9), "sinkage on the path vs the edge row");
-    let c = path_row * nx + 25; // a column the wheel passed over
-    let e = |k: usize| s_lo.elements.energy_j[c * nz + k];
-    assert!(e(0) > e(nz / 2) && e(nz / 2) > e(nz - 1), "energy decays with depth: {} {} {}", e(0), e(nz / 2), e(nz - 1));
+    for i in [20, 25, 30] {
+        // Columns the wheel passed over: below the lug-scale top layers (0.15 m) the energy falls
+        // with depth, and the upper half holds most of it.
+        let c = path_row * nx + i;
+        let e = |k: usize| s_lo.elements.energy_j[c * nz + k] as f64;
+        for k in 3..nz - 1 {
+            assert!(e(k + 1) <= e(k) * 1.001 + 1e-6, "column {i}: energy grows with depth at layer {k}: {} → {}", e(k), e(k + 1));
+        }
+        let (upper, lower): (f64, f64) = ((0..nz / 2).map(e).sum(), (nz / 2..nz).map(e).sum());
+        assert!(upper > 3.0 * lower, "column {i}: upper half {upper} vs lower {lower}");
+    }
+    let c = path_row * nx + 25;
     let dens = |k: usize| s_lo.elements.rho_kg_m3[c * nz + k];
     assert!(dens(0) > dens(nz - 1), "compaction decays with depth");
 

@@ -62,6 +62,7 @@ typedef struct VtiRoadSample {
     double shear_modulus_k_m;
     uint32_t uscs;
     uint32_t _pad;
+    double surface_stress_pa; /* the surface's current equilibrium pressure */
 } VtiRoadSample;
 
 const char *vti_last_error(void);

@@ -28,6 +28,7 @@ pub struct VtiRoadSample {
     pub shear_modulus_k_m: f64,
     pub uscs: u32,
     pub _pad: u32,
+    pub surface_stress_pa: f64,
 }
 
 thread_local! {
@@ -196,6 +197,7 @@ pub unsafe extern "C" fn vti_road(c: *mut VtiClient, wheel: u32, x: f64, y: f64,
                 shear_modulus_k_m: r.shear_modulus_k_m,
                 uscs: r.uscs as u32,
                 _pad: 0,
+                surface_stress_pa: r.surface_stress_pa,
             };
             0
         }

@@ -22,8 +22,8 @@ pub use vti_protocol::*;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ClientError {
     /// No daemon answered within the timeout.
-    #[error("no VTI daemon serves instance '{instance}' (waited {waited_s:.1} s): start `vti serve` first")]
-    NoDaemon { instance: String, waited_s: f64 },
+    #[error("no VTI daemon serves instance '{instance}' (waited {waited_s:.1} s): start `vti serve` first{detail}")]
+    NoDaemon { instance: String, waited_s: f64, detail: String },
     /// The daemon speaks another protocol version.
     #[error("protocol version mismatch: this client speaks {client}, the daemon {daemon}")]
     VersionMismatch { client: u32, daemon: u32 },
@@ -70,6 +70,8 @@ pub struct RoadSample {
     pub friction_angle_rad: f64,
     pub shear_modulus_k_m: f64,
     pub uscs: u8,
+    /// The surface's current equilibrium pressure, Pa (bilinear).
+    pub surface_stress_pa: f64,
 }
 
 impl Patch {
@@ -127,6 +129,7 @@ impl Patch {
             friction_angle_rad: mix(&|n| n.friction_angle_rad),
             shear_modulus_k_m: mix(&|n| n.shear_modulus_k_m),
             uscs: nearest.uscs,
+            surface_stress_pa: mix(&|n| n.surface_stress_pa),
         })
     }
 }
@@ -215,8 +218,18 @@ impl<S: Service> Client<S> {
             match open_all(&node, instance) {
                 Ok(p) => break p,
                 Err(_) if start.elapsed() < timeout => std::thread::sleep(Duration::from_millis(20)),
-                Err(_) => {
-                    return Err(ClientError::NoDaemon { instance: instance.to_string(), waited_s: start.elapsed().as_secs_f64() })
+                Err(e) => {
+                    // A service that exists with other types means another protocol build.
+                    let detail = if e.contains("DoesNotExist") {
+                        String::new()
+                    } else {
+                        format!(" (or it speaks another protocol build: opening failed with {e}; this client speaks version {PROTOCOL_VERSION})")
+                    };
+                    return Err(ClientError::NoDaemon {
+                        instance: instance.to_string(),
+                        waited_s: start.elapsed().as_secs_f64(),
+                        detail,
+                    });
                 }
             }
         };

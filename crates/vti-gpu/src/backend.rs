@@ -475,6 +475,7 @@ impl SoilBackend for GpuBackend {
                 friction_angle_rad: n[7],
                 shear_modulus_k_m: n[8],
                 uscs: n[9] as u8,
+                surface_stress_pa: n[10],
             })
             .collect();
         let (x0, y0) = self.shadow.column_centre(i0, j0);

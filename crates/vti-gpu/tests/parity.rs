@@ -111,6 +111,12 @@ fn compare(cfg: TerrainConfig, label: &str) {
             b.stiffness_pa_m
         );
         assert_eq!((a.uscs, a.cohesion_pa, a.shear_modulus_k_m), (b.uscs, b.cohesion_pa, b.shear_modulus_k_m));
+        assert!(
+            (a.surface_stress_pa - b.surface_stress_pa).abs() <= 1e-4 * a.surface_stress_pa.abs().max(1.0),
+            "surface stress {} vs {}",
+            a.surface_stress_pa,
+            b.surface_stress_pa
+        );
     }
 }
 

@@ -159,6 +159,9 @@ pub struct PatchNode {
     /// USCS class code (1 GW … 15 PT; 10 = CL).
     pub uscs: u8,
     pub _pad: [u8; 3],
+    /// Driver stress the surface element carries now, Pa: the pressure at which the current
+    /// surface is in equilibrium (a contact adds k·δ to it).
+    pub surface_stress_pa: f32,
 }
 
 /// Soil energy of a tick (daemon → clients): one message per wheel, then one with
@@ -340,7 +343,7 @@ const _: () = assert!(size_of::<WheelState>() == 144);
 const _: () = assert!(size_of::<ContactHeader>() == 24);
 const _: () = assert!(size_of::<ContactPoint>() == 48);
 const _: () = assert!(size_of::<PatchHeader>() == 56);
-const _: () = assert!(size_of::<PatchNode>() == 40);
+const _: () = assert!(size_of::<PatchNode>() == 44);
 const _: () = assert!(size_of::<SoilEnergy>() == 48);
 const _: () = assert!(size_of::<ControlRequest>() == 200);
 const _: () = assert!(size_of::<ControlReply>() == 200);

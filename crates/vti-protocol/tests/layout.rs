@@ -37,7 +37,8 @@ fn wire_layouts_match_protocol_md() {
         ],
         [16, 32, 40, 48, 52]
     );
-    assert_eq!(size_of::<PatchNode>(), 40);
+    assert_eq!(size_of::<PatchNode>(), 44);
+    assert_eq!(offset_of!(PatchNode, surface_stress_pa), 40);
     assert_eq!(
         [
             offset_of!(PatchNode, normal),

@@ -867,6 +867,7 @@ pub fn wire_node(q: &vti_terrain::PatchNode) -> PatchNode {
         shear_modulus_k_m: q.shear_modulus_k_m,
         uscs: q.uscs,
         _pad: [0; 3],
+        surface_stress_pa: q.surface_stress_pa,
     }
 }
 

@@ -33,6 +33,8 @@ pub struct PatchNode {
     pub shear_modulus_k_m: f32,
     /// USCS class code (vti_soil::Uscs::code).
     pub uscs: u8,
+    /// Driver stress of the column's top element now, Pa (the surface's equilibrium pressure).
+    pub surface_stress_pa: f32,
 }
 
 /// A rectangular patch of nodes, row-major (x fastest).
@@ -141,6 +143,7 @@ pub fn extract_into(terrain: &Terrain, req: &PatchRequest, out: &mut Patch) -> R
                 friction_angle_rad: top.friction_angle_rad as f32,
                 shear_modulus_k_m: top.janosi_k_m as f32,
                 uscs: top.uscs.code(),
+                surface_stress_pa: terrain.elements.sigma_last_pa[terrain.column_index(i, j) * terrain.layers()],
             });
         }
     }

@@ -203,7 +203,7 @@ impl RigidTire {
                 &mut self.memory[i],
                 dt_s,
             );
-            if f.penetration_m <= 0.0 {
+            if f.pressure_pa <= 0.0 {
                 continue;
             }
             out.max_penetration_m = out.max_penetration_m.max(f.penetration_m);
@@ -285,6 +285,7 @@ mod tests {
             shear_modulus_k_m: 0.006,
             uscs: 10,
             _pad: [0; 3],
+            surface_stress_pa: 0.0,
         };
         Patch { header, nodes: vec![node; (nx * ny) as usize] }
     }

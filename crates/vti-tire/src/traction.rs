@@ -2,7 +2,12 @@
 //! the force it puts on the soil, from the latest patch.
 //!
 //! - Normal pressure from the penetration into the current surface through the contact
-//!   stiffness and damping the patch carries: p = max(0, k·δ + c·δ̇).
+//!   stiffness and damping the patch carries, on top of the stress the surface already
+//!   carries: p = max(0, σ_s + k·δ + c·δ̇). The current surface is in equilibrium with σ_s, so a
+//!   tire resting on it keeps pressing with σ_s; without σ_s the pressure would drop to zero
+//!   once the soil has compacted under it, the soil would rebound, and the contact would chatter
+//!   from tick to tick. A point is in contact while p > 0 (δ may be slightly negative: the
+//!   elastic rebound the soil would make if the tire left).
 //! - Shear from Janosi–Hanamoto on the point's accumulated shear displacement j, with the
 //!   Mohr–Coulomb limit blended with rubber friction by the interlock factor of the slip
 //!   velocity: τ_max = κ(c + σ tanφ) + (1 − κ)μσ, κ = 1 − e^(−ṡ/k_s), τ = τ_max(1 − e^(−j/K)).
@@ -130,7 +135,8 @@ pub fn point_force(
     dt_s: f64,
 ) -> PointForce {
     let penetration = road.height_m - s.position_m[2];
-    if penetration <= 0.0 {
+    // Above the surface by more than the elastic rebound σ_s/k: not in contact.
+    if road.surface_stress_pa + road.stiffness_pa_m * penetration <= 0.0 {
         *shear_displacement_m = 0.0;
         return PointForce::default();
     }
@@ -142,7 +148,11 @@ pub fn point_force(
     };
     let v = s.velocity_m_s;
     let v_n = v[0] * nrm[0] + v[1] * nrm[1] + v[2] * nrm[2];
-    let pressure = (road.stiffness_pa_m * penetration - road.damping_pa_s_m * v_n).max(0.0);
+    let pressure = (road.surface_stress_pa + road.stiffness_pa_m * penetration - road.damping_pa_s_m * v_n).max(0.0);
+    if pressure <= 0.0 {
+        *shear_displacement_m = 0.0;
+        return PointForce::default();
+    }
     // Tangential slip velocity (surface velocity minus its normal part).
     let vt = [v[0] - v_n * nrm[0], v[1] - v_n * nrm[1], v[2] - v_n * nrm[2]];
     let speed = (vt[0] * vt[0] + vt[1] * vt[1] + vt[2] * vt[2]).sqrt();
@@ -180,6 +190,7 @@ mod tests {
             friction_angle_rad: 11f64.to_radians(),
             shear_modulus_k_m: 0.006,
             uscs: 10,
+            surface_stress_pa: 0.0,
         }
     }
 
@@ -233,6 +244,21 @@ mod tests {
         let up = ContactSample { position_m: [0.0, 0.0, 0.01], ..s };
         assert_eq!(point_force(&p, &r, &up, &mut j, 0.05), PointForce::default());
         assert_eq!(j, 0.0);
+    }
+
+    #[test]
+    fn a_surface_carrying_stress_keeps_pushing_back_until_the_elastic_rebound_is_used_up() {
+        let p = TractionParams::default();
+        let r = RoadSample { surface_stress_pa: 50e3, ..road(1e6) };
+        let at = |z: f64| {
+            let mut j = 0.0;
+            point_force(&p, &r, &ContactSample { position_m: [0.0, 0.0, z], velocity_m_s: [0.0; 3], area_m2: 1e-3 }, &mut j, 0.05)
+                .pressure_pa
+        };
+        assert_relative_eq!(at(0.0), 50e3, max_relative = 1e-12);
+        assert_relative_eq!(at(-0.01), 60e3, max_relative = 1e-12);
+        assert_relative_eq!(at(0.02), 30e3, max_relative = 1e-12);
+        assert_eq!(at(0.06), 0.0, "beyond σ_s/k = 5 cm above the surface: no contact");
     }
 
     #[test]
