@@ -532,8 +532,26 @@ pub fn summarize(sc: &Scenario, r: &RunResult) -> String {
         mean(&|x| x.force_n[2]),
         mean(&|x| x.bulldozing_n)
     );
-    let peak = r.terrain.columns.undisturbed_m.iter().zip(&r.terrain.columns.height_m).map(|(u, h)| u - h).fold(0.0f64, f64::max);
-    let _ = writeln!(o, "  soil      deepest rut {:.1} mm, energy absorbed {:.2} J", peak * 1e3, last.energy_total_j);
+    let t = &r.terrain;
+    let peak = t.columns.undisturbed_m.iter().zip(&t.columns.height_m).map(|(u, h)| u - h).fold(0.0f64, f64::max);
+    // Mean rut along the driven path (the row of columns under the spindle, from start to end).
+    let (x0, x1) = (sc.start_m[0], last.x_m);
+    let path: Vec<f64> = (0..t.size()[0])
+        .filter_map(|i| {
+            let (x, _) = t.column_centre(i, 0);
+            let (_, gv) = t.grid_coords(x, sc.start_m[1])?;
+            let j = gv.round().clamp(0.0, (t.size()[1] - 1) as f64) as usize;
+            (x >= x0 && x <= x1).then(|| t.sinkage(i, j))
+        })
+        .collect();
+    let mean_rut = if path.is_empty() { 0.0 } else { path.iter().sum::<f64>() / path.len() as f64 };
+    let _ = writeln!(
+        o,
+        "  soil      rut along the driven path {:.1} mm (deepest {:.1} mm), energy absorbed {:.2} J",
+        mean_rut * 1e3,
+        peak * 1e3,
+        last.energy_total_j
+    );
     let per_sim = r.wall.as_secs_f64() / sim_s;
     let _ = writeln!(
         o,
