@@ -41,6 +41,8 @@ struct Buffers {
     work: wgpu::Buffer,
     patch_out: wgpu::Buffer,
     report: wgpu::Buffer,
+    /// Read-back buffer of patches (grows; reused every tick).
+    patch_staging: wgpu::Buffer,
 }
 
 /// The wgpu implementation of [`SoilBackend`].
@@ -195,6 +197,12 @@ impl GpuBackend {
             report: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("report"),
                 size: 16,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            patch_staging: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("patch staging"),
+                size: 4096 * PATCH_NODE_FLOATS as u64 * 4,
                 usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             }),
@@ -458,9 +466,11 @@ impl SoilBackend for GpuBackend {
         let mut p = self.base_params();
         (p.p_i0, p.p_j0, p.p_nx, p.p_ny) = (i0 as u32, j0 as u32, pnx as u32, pny as u32);
         p.footprint_m = request.footprint_half_size_m as f32;
-        let staging = self.staging(bytes);
-        self.run(&p, &[(5, nodes as u32)], Some((&self.buf.patch_out, 0, &staging, bytes)));
-        let raw = self.read(&staging, bytes).expect("GPU patch read-back");
+        if self.buf.patch_staging.size() < bytes {
+            self.buf.patch_staging = self.staging(bytes.next_power_of_two());
+        }
+        self.run(&p, &[(5, nodes as u32)], Some((&self.buf.patch_out, 0, &self.buf.patch_staging, bytes)));
+        let raw = self.read(&self.buf.patch_staging, bytes).expect("GPU patch read-back");
         let v: &[f32] = bytemuck::cast_slice(&raw);
         let datum = patch_datum(&self.shadow, i0, i1, j0, j1);
         let shift = (self.datum - datum) as f32;

@@ -172,74 +172,32 @@ impl<S: Service> Daemon<S> {
         let inst = cfg.instance.as_str();
         let clients = MAX_CLIENTS;
         let nodes = clients + 2;
-        let control_req = node
-            .service_builder(&name(inst, topic::CONTROL_REQUEST)?)
-            .publish_subscribe::<ControlRequest>()
-            .max_publishers(clients)
-            .max_subscribers(2)
-            .max_nodes(nodes)
-            .subscriber_max_buffer_size(qos::DAEMON_INPUT_BUFFER)
-            .history_size(qos::HISTORY)
-            .enable_safe_overflow(qos::SAFE_OVERFLOW)
-            .create()
-            .map_err(bus("create control/request (is another daemon serving this instance?)"))?;
-        let control_rep = node
-            .service_builder(&name(inst, topic::CONTROL_REPLY)?)
-            .publish_subscribe::<ControlReply>()
-            .max_publishers(2)
-            .max_subscribers(clients)
-            .max_nodes(nodes)
-            .subscriber_max_buffer_size(qos::CLIENT_INPUT_BUFFER)
-            .history_size(qos::HISTORY)
-            .enable_safe_overflow(qos::SAFE_OVERFLOW)
-            .create()
-            .map_err(bus("create control/reply"))?;
-        let wheel = node
-            .service_builder(&name(inst, topic::WHEEL_STATE)?)
-            .publish_subscribe::<WheelState>()
-            .max_publishers(clients)
-            .max_subscribers(2)
-            .max_nodes(nodes)
-            .subscriber_max_buffer_size(qos::DAEMON_INPUT_BUFFER)
-            .history_size(qos::HISTORY)
-            .enable_safe_overflow(qos::SAFE_OVERFLOW)
-            .create()
-            .map_err(bus("create wheel_state"))?;
-        let contacts = node
-            .service_builder(&name(inst, topic::CONTACTS)?)
-            .publish_subscribe::<[ContactPoint]>()
-            .user_header::<ContactHeader>()
-            .max_publishers(clients)
-            .max_subscribers(2)
-            .max_nodes(nodes)
-            .subscriber_max_buffer_size(qos::DAEMON_INPUT_BUFFER)
-            .history_size(qos::HISTORY)
-            .enable_safe_overflow(qos::SAFE_OVERFLOW)
-            .create()
-            .map_err(bus("create contacts"))?;
-        let patch = node
-            .service_builder(&name(inst, topic::PATCH)?)
-            .publish_subscribe::<[PatchNode]>()
-            .user_header::<PatchHeader>()
-            .max_publishers(2)
-            .max_subscribers(clients)
-            .max_nodes(nodes)
-            .subscriber_max_buffer_size(qos::PATCH_BUFFER)
-            .history_size(qos::HISTORY)
-            .enable_safe_overflow(qos::SAFE_OVERFLOW)
-            .create()
-            .map_err(bus("create patch"))?;
-        let energy = node
-            .service_builder(&name(inst, topic::ENERGY)?)
-            .publish_subscribe::<SoilEnergy>()
-            .max_publishers(2)
-            .max_subscribers(clients)
-            .max_nodes(nodes)
-            .subscriber_max_buffer_size(qos::CLIENT_INPUT_BUFFER.max(MAX_WHEELS + 1))
-            .history_size(qos::HISTORY)
-            .enable_safe_overflow(qos::SAFE_OVERFLOW)
-            .create()
-            .map_err(bus("create energy"))?;
+        // Every pub/sub service: explicit publisher/subscriber counts and buffer, no history,
+        // safe overflow (PROTOCOL.md lists the values).
+        macro_rules! pubsub {
+            ($topic:expr, $payload:ty $(, header $h:ty)?; $pubs:expr, $subs:expr, $buffer:expr, $what:literal) => {
+                node.service_builder(&name(inst, $topic)?)
+                    .publish_subscribe::<$payload>()
+                    $(.user_header::<$h>())?
+                    .max_publishers($pubs)
+                    .max_subscribers($subs)
+                    .max_nodes(nodes)
+                    .subscriber_max_buffer_size($buffer)
+                    .history_size(qos::HISTORY)
+                    .enable_safe_overflow(qos::SAFE_OVERFLOW)
+                    .create()
+                    .map_err(bus($what))?
+            };
+        }
+        let control_req = pubsub!(topic::CONTROL_REQUEST, ControlRequest; clients, 2, qos::DAEMON_INPUT_BUFFER,
+            "create control/request (is another daemon serving this instance?)");
+        let control_rep =
+            pubsub!(topic::CONTROL_REPLY, ControlReply; 2, clients, qos::CLIENT_INPUT_BUFFER, "create control/reply");
+        let wheel = pubsub!(topic::WHEEL_STATE, WheelState; clients, 2, qos::DAEMON_INPUT_BUFFER, "create wheel_state");
+        let contacts = pubsub!(topic::CONTACTS, [ContactPoint], header ContactHeader; clients, 2, qos::DAEMON_INPUT_BUFFER, "create contacts");
+        let patch = pubsub!(topic::PATCH, [PatchNode], header PatchHeader; 2, clients, qos::PATCH_BUFFER, "create patch");
+        let energy =
+            pubsub!(topic::ENERGY, SoilEnergy; 2, clients, qos::CLIENT_INPUT_BUFFER.max(MAX_WHEELS + 1), "create energy");
         let wake_daemon = node
             .service_builder(&name(inst, topic::WAKE_DAEMON)?)
             .event()
