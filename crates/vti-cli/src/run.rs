@@ -104,7 +104,8 @@ impl Scenario {
     /// Reads and checks a scenario file.
     pub fn load(path: &Path) -> Result<Scenario> {
         let text = std::fs::read_to_string(path).with_context(|| format!("cannot read scenario {}", path.display()))?;
-        let s: Scenario = toml::from_str(&text).with_context(|| format!("scenario {}", path.display()))?;
+        let mut s: Scenario = toml::from_str(&text).with_context(|| format!("scenario {}", path.display()))?;
+        s.terrain.anchor_paths(path.parent().unwrap_or(Path::new(".")));
         s.validate().with_context(|| format!("scenario {}", path.display()))?;
         Ok(s)
     }
@@ -323,7 +324,9 @@ pub struct RunResult {
 fn simulate(sc: &Scenario, link: &mut dyn Link, out: &Path, mut progress: impl FnMut(f64)) -> Result<RunResult> {
     let started = Instant::now();
     let mut tire = RigidTire::new(sc.tire)?;
-    let surface0 = sc.terrain.surface.height(sc.start_m[0], sc.start_m[1]);
+    // The undisturbed surface (analytic or from a heightmap file).
+    let ground = sc.terrain.surface.resolve()?;
+    let surface0 = ground.height(sc.start_m[0], sc.start_m[1]).context("the start position is off the terrain's surface")?;
     let z_top = surface0 + tire.outer_radius_m() + sc.clearance_m;
     let r = sc.tire.radius_m;
     let (sink_ticks, pass_ticks) = (sc.sink_ticks(), sc.pass_ticks());
@@ -374,7 +377,7 @@ fn simulate(sc: &Scenario, link: &mut dyn Link, out: &Path, mut progress: impl F
         let forces = tire.contact(&sc.traction, &patch, &pose, sc.dt_s);
         let energy = link.step(k, &forces.contacts)?;
         last_fz = forces.spindle_force_n[2];
-        let surface = sc.terrain.surface.height(x, sc.start_m[1]);
+        let surface = ground.height(x, sc.start_m[1]).unwrap_or(surface0);
         rows.push(Row {
             time_s: (k + 1) as f64 * sc.dt_s,
             pass,

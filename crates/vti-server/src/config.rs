@@ -107,7 +107,9 @@ impl ServerConfig {
     /// Reads and validates a TOML file.
     pub fn load(path: &std::path::Path) -> Result<ServerConfig, ServerConfigError> {
         let text = std::fs::read_to_string(path).map_err(|source| ServerConfigError::Read { path: path.into(), source })?;
-        let cfg: ServerConfig = toml::from_str(&text).map_err(|source| ServerConfigError::Parse { path: path.into(), source })?;
+        let mut cfg: ServerConfig =
+            toml::from_str(&text).map_err(|source| ServerConfigError::Parse { path: path.into(), source })?;
+        cfg.terrain.anchor_paths(path.parent().unwrap_or(std::path::Path::new(".")));
         cfg.validate()?;
         Ok(cfg)
     }
@@ -161,6 +163,16 @@ mod tests {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/default.toml");
         let cfg = ServerConfig::load(&path).unwrap();
         assert_eq!(cfg, ServerConfig::default(), "config/default.toml drifted from ServerConfig::default()");
+    }
+
+    #[test]
+    fn the_heightmap_example_loads_its_data_next_to_it() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/heightmap-example.toml");
+        let cfg = ServerConfig::load(&path).unwrap();
+        let t = vti_terrain::Terrain::new(cfg.terrain).unwrap();
+        let h = &t.columns.undisturbed_m;
+        let (lo, hi) = h.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
+        assert!(hi - lo > 0.03 && hi - lo < 0.1, "the slope and the bump: {lo} … {hi}");
     }
 
     #[test]

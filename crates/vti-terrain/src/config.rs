@@ -14,6 +14,9 @@ pub enum Surface {
     Plane { height_m: f64, slope_x: f64, slope_y: f64 },
     /// z = `height_m` + `amplitude_m`·sin(2πx/λ)·cos(2πy/λ), λ = `wavelength_m`.
     Waves { height_m: f64, amplitude_m: f64, wavelength_m: f64 },
+    /// A heightmap file (ESRI ASCII grid `.asc`), bilinear between its cell centres, plus
+    /// `offset_m`. It must cover every column centre of the terrain.
+    Heightmap { path: std::path::PathBuf, offset_m: f64 },
 }
 
 impl Default for Surface {
@@ -23,7 +26,8 @@ impl Default for Surface {
 }
 
 impl Surface {
-    /// Undisturbed height at world (x, y).
+    /// Undisturbed height at world (x, y) of an analytic surface; NaN for a heightmap, whose
+    /// heights come from the file (`Surface::resolve`, or the terrain's `height_at`).
     pub fn height(&self, x: f64, y: f64) -> f64 {
         match *self {
             Surface::Flat { height_m } => height_m,
@@ -32,6 +36,36 @@ impl Surface {
                 let k = std::f64::consts::TAU / wavelength_m;
                 height_m + amplitude_m * (k * x).sin() * (k * y).cos()
             }
+            Surface::Heightmap { .. } => f64::NAN,
+        }
+    }
+
+    /// The surface as a height function: analytic ones as they are, a heightmap read from its
+    /// file (errors name the file, the line and the problem).
+    pub fn resolve(&self) -> Result<ResolvedSurface, ConfigError> {
+        match self {
+            Surface::Heightmap { path, offset_m } => {
+                let map = crate::heightmap::read_esri_ascii(path).map_err(|e| ConfigError::Heightmap(e.to_string()))?;
+                Ok(ResolvedSurface::Map(map, *offset_m))
+            }
+            other => Ok(ResolvedSurface::Analytic(other.clone())),
+        }
+    }
+}
+
+/// A surface ready to be evaluated.
+#[derive(Debug, Clone)]
+pub enum ResolvedSurface {
+    Analytic(Surface),
+    Map(crate::heightmap::Heightmap, f64),
+}
+
+impl ResolvedSurface {
+    /// Height at (x, y); `None` where a heightmap does not cover the point.
+    pub fn height(&self, x: f64, y: f64) -> Option<f64> {
+        match self {
+            ResolvedSurface::Analytic(s) => Some(s.height(x, y)),
+            ResolvedSurface::Map(m, offset) => m.height(x, y).map(|z| z + offset),
         }
     }
 }
@@ -93,12 +127,25 @@ pub enum ConfigError {
     /// A bad soil.
     #[error("terrain `soil`: {0}")]
     Soil(#[from] vti_soil::ParamError),
+    /// A heightmap that cannot be read or does not cover the terrain.
+    #[error("terrain `surface`: {0}")]
+    Heightmap(String),
 }
 
 /// Most layers a column may have (the CPU step keeps one column's stresses on the stack).
 pub const MAX_LAYERS: usize = 256;
 
 impl TerrainConfig {
+    /// Makes a relative heightmap path relative to `dir` (the directory of the file that named
+    /// it), so configs can sit next to their data.
+    pub fn anchor_paths(&mut self, dir: &std::path::Path) {
+        if let Surface::Heightmap { path, .. } = &mut self.surface {
+            if path.is_relative() {
+                *path = dir.join(&*path);
+            }
+        }
+    }
+
     /// Checks every field; returns the first problem found.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let range = |field: &'static str, value: f64, ok: bool, allowed: &'static str| {
@@ -124,8 +171,10 @@ impl TerrainConfig {
         for (field, v) in [("origin_m[0]", self.origin_m[0]), ("origin_m[1]", self.origin_m[1])] {
             range(field, v, v.is_finite(), "a finite number")?;
         }
-        let z = self.surface.height(self.origin_m[0], self.origin_m[1]);
-        range("surface", z, z.is_finite(), "a finite height")?;
+        if !matches!(self.surface, Surface::Heightmap { .. }) {
+            let z = self.surface.height(self.origin_m[0], self.origin_m[1]);
+            range("surface", z, z.is_finite(), "a finite height")?;
+        }
         if let Surface::Waves { wavelength_m, .. } = self.surface {
             range("surface.wavelength_m", wavelength_m, wavelength_m.is_finite() && wavelength_m > 0.0, "wavelength_m > 0")?;
         }

@@ -18,6 +18,7 @@ pub mod backend;
 pub mod config;
 pub mod cpu;
 pub mod fft;
+pub mod heightmap;
 pub mod loads;
 pub mod patch;
 pub mod tables;

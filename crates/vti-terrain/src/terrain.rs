@@ -98,11 +98,17 @@ impl Terrain {
             soil: vec![0; n],
         };
         let total0: f64 = column.iter().map(|e| e.thickness_m as f64).sum();
+        let surface = config.surface.resolve()?;
         let mut undisturbed = Vec::with_capacity(nx * ny);
         for j in 0..ny {
             for i in 0..nx {
                 let (x, y) = column_centre(&config, i, j);
-                undisturbed.push(config.surface.height(x, y));
+                let z = surface.height(x, y).ok_or_else(|| {
+                    ConfigError::Heightmap(format!(
+                        "the heightmap does not cover column ({i}, {j}) at ({x:.3}, {y:.3}) m (or has no data there)"
+                    ))
+                })?;
+                undisturbed.push(z);
             }
         }
         let columns = ColumnArrays {
@@ -333,6 +339,41 @@ mod tests {
         // The top element's γz (~160 Pa) is below the 1 kPa log floor: unchanged.
         assert!(deep > top && top == 1250.0, "{top} {deep}");
         assert_relative_eq!(t.column_mass(0, 0), 10.0 * 0.0254 * 1250.0, max_relative = 1e-6);
+    }
+
+    #[test]
+    fn a_terrain_on_a_heightmap_file_follows_the_file() {
+        let d = std::env::temp_dir().join(format!("vti-hm-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let path = d.join("plane.asc");
+        let (nx, ny, cell) = (20, 16, 0.02);
+        let f = |x: f64, y: f64| 3.0 + 0.2 * x - 0.1 * y;
+        let heights = (0..ny).flat_map(|j| (0..nx).map(move |i| f((i as f64 + 0.5) * cell, (j as f64 + 0.5) * cell))).collect();
+        crate::heightmap::write_esri_ascii(
+            &path,
+            &crate::heightmap::Heightmap { corner_m: [0.0, 0.0], cell_m: cell, size: [nx, ny], heights_m: heights },
+        )
+        .unwrap();
+        let cfg = |cols: [usize; 2]| TerrainConfig {
+            columns: cols,
+            layers: 2,
+            spacing_m: 0.0254,
+            surface: Surface::Heightmap { path: path.clone(), offset_m: -1.0 },
+            ..Default::default()
+        };
+        let t = Terrain::new(cfg([12, 10])).unwrap();
+        let (x, y) = t.column_centre(5, 7);
+        assert!((t.height_at(x, y).unwrap() - (f(x, y) - 1.0)).abs() < 1e-9);
+        // A terrain larger than the file is refused, naming the uncovered column.
+        let err = Terrain::new(cfg([40, 10])).unwrap_err().to_string();
+        assert!(err.contains("does not cover column"), "{err}");
+        let err = Terrain::new(TerrainConfig {
+            surface: Surface::Heightmap { path: d.join("missing.asc"), offset_m: 0.0 },
+            ..cfg([4, 4])
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("missing.asc") && err.contains("cannot read"), "{err}");
     }
 
     #[test]
