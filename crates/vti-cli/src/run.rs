@@ -11,7 +11,7 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use vti_client::{Client, ContactPoint, Patch, RequestKind, SoilEnergy, WheelState, PROTOCOL_VERSION};
-use vti_server::daemon::{make_backend, patch_request, wire_node};
+use vti_server::daemon::{make_backend, patch_request, wire_header, wire_node};
 use vti_server::snapshot::Snapshot;
 use vti_server::validate::contact_from_wire;
 use vti_server::{BackendKind, ServerConfig};
@@ -175,17 +175,7 @@ impl Link for Local {
     fn patch(&mut self, s: &WheelState) -> Result<Patch> {
         let spacing = self.backend.terrain().spacing();
         let p = self.backend.patch(&patch_request(s, self.margin_m, spacing))?;
-        let header = vti_client::PatchHeader {
-            version: PROTOCOL_VERSION,
-            wheel_id: s.wheel_id,
-            tick: p.tick,
-            origin_m: p.origin_m,
-            height_datum_m: p.height_datum_m,
-            spacing_m: p.spacing_m,
-            nx: p.size[0] as u32,
-            ny: p.size[1] as u32,
-        };
-        Ok(Patch { header, nodes: p.nodes.iter().map(wire_node).collect() })
+        Ok(Patch { header: wire_header(s.wheel_id, &p), nodes: p.nodes.iter().map(wire_node).collect() })
     }
 
     fn step(&mut self, tick: u64, contacts: &[ContactPoint]) -> Result<SoilEnergy> {

@@ -118,7 +118,6 @@ struct State {
     scratch: Vec<ContactForce>,
     /// Reused patch buffer.
     patch: vti_terrain::Patch,
-    stop: bool,
     /// Lock-step has begun (enough wheels were registered once).
     started: bool,
 }
@@ -142,7 +141,8 @@ pub fn make_backend(cfg: &ServerConfig, terrain: Terrain) -> Result<Box<dyn Soil
 
 /// A running daemon.
 pub struct Daemon<S: Service> {
-    node: Node<S>,
+    /// Kept alive: the node owns the services and ports.
+    _node: Node<S>,
     ports: Ports<S>,
     state: State,
     stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
@@ -247,10 +247,9 @@ impl<S: Service> Daemon<S> {
                 tick: 0,
                 nodes: Vec::with_capacity(MAX_PATCH_NODES),
             },
-            stop: false,
             started: false,
         };
-        Ok(Daemon { node, ports, state, stop: Default::default() })
+        Ok(Daemon { _node: node, ports, state, stop: Default::default() })
     }
 
     /// A flag that ends [`Daemon::run`] at its next wake-up (besides SIGINT/SIGTERM).
@@ -348,7 +347,7 @@ impl<S: Service> Daemon<S> {
                     state.log_stats();
                 }
             }
-            if state.stop || stop.load(std::sync::atomic::Ordering::Relaxed) {
+            if stop.load(std::sync::atomic::Ordering::Relaxed) {
                 CallbackProgression::Stop
             } else {
                 CallbackProgression::Continue
@@ -363,7 +362,6 @@ impl<S: Service> Daemon<S> {
             }
         }
         tracing::info!("daemon stopped");
-        let _ = &self.node;
         result.map(|_| ()).map_err(bus("waitset"))
     }
 }
@@ -591,16 +589,7 @@ impl State {
         let n = patch.nodes.len().min(MAX_PATCH_NODES);
         match p.patch_pub.loan_slice_uninit(n) {
             Ok(mut sample) => {
-                *sample.user_header_mut() = PatchHeader {
-                    version: PROTOCOL_VERSION,
-                    wheel_id: s.wheel_id,
-                    tick: self.tick,
-                    origin_m: patch.origin_m,
-                    height_datum_m: patch.height_datum_m,
-                    spacing_m: patch.spacing_m,
-                    nx: patch.size[0] as u32,
-                    ny: patch.size[1] as u32,
-                };
+                *sample.user_header_mut() = wire_header(s.wheel_id, patch);
                 let sample = sample.write_from_fn(|i| wire_node(&patch.nodes[i]));
                 if let Err(e) = sample.send() {
                     tracing::error!("patch send: {e:?}");
@@ -810,6 +799,21 @@ pub fn patch_request(s: &WheelState, margin_m: f64, spacing_m: f64) -> PatchRequ
         footprint_half_size_m: 0.5 * s.width_m,
     };
     fit_patch(req, spacing_m)
+}
+
+/// A terrain patch's header as the wire carries it (its tick is the terrain's: steps so far).
+#[inline]
+pub fn wire_header(wheel_id: u32, p: &vti_terrain::Patch) -> PatchHeader {
+    PatchHeader {
+        version: PROTOCOL_VERSION,
+        wheel_id,
+        tick: p.tick,
+        origin_m: p.origin_m,
+        height_datum_m: p.height_datum_m,
+        spacing_m: p.spacing_m,
+        nx: p.size[0] as u32,
+        ny: p.size[1] as u32,
+    }
 }
 
 /// A terrain patch node as the wire carries it.
