@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Runs every test of VTI on a fresh machine: installs what the tests need (Mesa's software
-# Vulkan driver, so the WGSL kernels run on lavapipe; the iceoryx2 Python package for the
-# Python client example), then format, lint, dependency-edge check and the workspace's tests. CI runs exactly this (.ci/run).
+# Vulkan driver, so the WGSL kernels run on lavapipe; OpenSceneGraph's osgconv, which writes
+# the OpenFlight files the reader is checked on; the iceoryx2 Python package for the Python
+# client example; pycrg and numpy, the OpenCRG reference), then format, lint, dependency-edge
+# check and the workspace's tests. CI runs exactly this (.ci/run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -16,10 +18,19 @@ if [ ${#need[@]} -gt 0 ]; then
   as_root apt-get update -qq
   as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}" >/dev/null
 fi
+if ! command -v osgconv >/dev/null; then
+  echo "== installing openscenegraph (osgconv writes the OpenFlight files the .flt reader is tested on)"
+  as_root apt-get update -qq
+  as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends openscenegraph >/dev/null
+fi
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
 if ! python3 -c 'import iceoryx2' 2>/dev/null; then
   echo "== installing the iceoryx2 Python package (for examples/python/wheel.py)"
   python3 -m pip install --quiet --disable-pip-version-check iceoryx2==0.10.0
+fi
+if ! python3 -c 'import pycrg, numpy' 2>/dev/null; then
+  echo "== installing pycrg and numpy (the OpenCRG reference for the CRG reader's test)"
+  python3 -m pip install --quiet --disable-pip-version-check pycrg==2.2.0 numpy
 fi
 
 echo "== shared memory for the bus tests: $(df -h /dev/shm 2>/dev/null | awk 'NR==2 {print $2" total, "$4" free"}')"

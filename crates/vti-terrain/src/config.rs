@@ -3,8 +3,8 @@
 use serde::{Deserialize, Serialize};
 use vti_soil::{DriverStress, SoilParams};
 
-/// The undisturbed surface height z(x, y), m (world z up). File-based heightmaps come later;
-/// these analytic forms cover flat test beds and simple slopes.
+/// The undisturbed base surface z(x, y), m (world z up): analytic forms for test beds and
+/// slopes, or a heightmap file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Surface {
@@ -14,9 +14,19 @@ pub enum Surface {
     Plane { height_m: f64, slope_x: f64, slope_y: f64 },
     /// z = `height_m` + `amplitude_m`·sin(2πx/λ)·cos(2πy/λ), λ = `wavelength_m`.
     Waves { height_m: f64, amplitude_m: f64, wavelength_m: f64 },
-    /// A heightmap file (ESRI ASCII grid `.asc`), bilinear between its cell centres, plus
-    /// `offset_m`. It must cover every column centre of the terrain.
-    Heightmap { path: std::path::PathBuf, offset_m: f64 },
+    /// A heightmap file, bilinear between its cell centres, plus `offset_m`; it must cover every
+    /// column centre of the terrain. The format follows the extension: `.asc` (ESRI ASCII
+    /// grid), `.tif`/`.tiff` (single-band GeoTIFF), `.crg` (OpenCRG road, rasterised at
+    /// `raster_cell_m`), `.flt` (OpenFlight database, highest surface rasterised at
+    /// `raster_cell_m`).
+    Heightmap {
+        path: std::path::PathBuf,
+        #[serde(default)]
+        offset_m: f64,
+        /// Raster cell for formats that are not grids (.crg, .flt), m; default 0.05.
+        #[serde(default)]
+        raster_cell_m: Option<f64>,
+    },
 }
 
 impl Default for Surface {
@@ -44,14 +54,18 @@ impl Surface {
     /// file (errors name the file, the line and the problem).
     pub fn resolve(&self) -> Result<ResolvedSurface, ConfigError> {
         match self {
-            Surface::Heightmap { path, offset_m } => {
-                let map = crate::heightmap::read_esri_ascii(path).map_err(|e| ConfigError::Heightmap(e.to_string()))?;
+            Surface::Heightmap { path, offset_m, raster_cell_m } => {
+                let map = crate::heightmap::read_any(path, raster_cell_m.unwrap_or(DEFAULT_RASTER_CELL_M))
+                    .map_err(|e| ConfigError::Heightmap(e.to_string()))?;
                 Ok(ResolvedSurface::Map(map, *offset_m))
             }
             other => Ok(ResolvedSurface::Analytic(other.clone())),
         }
     }
 }
+
+/// Raster cell for heightmap formats that are not grids (OpenCRG, OpenFlight), m.
+pub const DEFAULT_RASTER_CELL_M: f64 = 0.05;
 
 /// A surface ready to be evaluated.
 #[derive(Debug, Clone)]

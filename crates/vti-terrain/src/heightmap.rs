@@ -1,6 +1,7 @@
-//! Base heightmaps from files. ESRI ASCII grid (`.asc`) today; GeoTIFF, OpenCRG and
-//! OpenFlight are open work (issue #6). Readers refuse malformed input with an error that names
-//! the file, the line and the problem — never a panic.
+//! Base heightmaps from files: ESRI ASCII grid (`.asc`, here), GeoTIFF ([`crate::geotiff`]),
+//! OpenCRG ([`crate::crg`]) and OpenFlight ([`crate::openflight`]); [`read_any`] picks by
+//! extension. Readers refuse malformed input with an error that names the file, the line or
+//! byte offset, and the problem — never a panic.
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -66,6 +67,20 @@ impl Heightmap {
         let z =
             h(i0, j0) * (1.0 - wx) * (1.0 - wy) + h(i1, j0) * wx * (1.0 - wy) + h(i0, j1) * (1.0 - wx) * wy + h(i1, j1) * wx * wy;
         z.is_finite().then_some(z)
+    }
+}
+
+/// Reads a heightmap in the format its extension names (`.asc`, `.tif`/`.tiff`, `.crg`,
+/// `.flt`); formats that are not grids are rasterised at `raster_cell_m`.
+pub fn read_any(path: &Path, raster_cell_m: f64) -> Result<Heightmap, HeightmapError> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let raster = |r: Result<Heightmap, String>| r.map_err(|e| fail(path, None, e));
+    match ext.as_str() {
+        "asc" => read_esri_ascii(path),
+        "tif" | "tiff" => crate::geotiff::read_geotiff(path),
+        "crg" => raster(crate::crg::read_crg(path)?.to_heightmap(raster_cell_m)),
+        "flt" => raster(crate::openflight::read_openflight(path)?.to_heightmap(raster_cell_m)),
+        other => Err(fail(path, None, format!("unknown heightmap extension `.{other}`: use .asc, .tif, .crg or .flt"))),
     }
 }
 

@@ -17,9 +17,12 @@
 pub mod backend;
 pub mod config;
 pub mod cpu;
+pub mod crg;
 pub mod fft;
+pub mod geotiff;
 pub mod heightmap;
 pub mod loads;
+pub mod openflight;
 pub mod patch;
 pub mod tables;
 pub mod terrain;

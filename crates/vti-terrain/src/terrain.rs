@@ -358,7 +358,7 @@ mod tests {
             columns: cols,
             layers: 2,
             spacing_m: 0.0254,
-            surface: Surface::Heightmap { path: path.clone(), offset_m: -1.0 },
+            surface: Surface::Heightmap { path: path.clone(), offset_m: -1.0, raster_cell_m: None },
             ..Default::default()
         };
         let t = Terrain::new(cfg([12, 10])).unwrap();
@@ -368,7 +368,7 @@ mod tests {
         let err = Terrain::new(cfg([40, 10])).unwrap_err().to_string();
         assert!(err.contains("does not cover column"), "{err}");
         let err = Terrain::new(TerrainConfig {
-            surface: Surface::Heightmap { path: d.join("missing.asc"), offset_m: 0.0 },
+            surface: Surface::Heightmap { path: d.join("missing.asc"), offset_m: 0.0, raster_cell_m: None },
             ..cfg([4, 4])
         })
         .unwrap_err()
