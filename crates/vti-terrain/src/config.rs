@@ -112,6 +112,13 @@ pub struct TerrainConfig {
     /// Horizontal reach of a surface load, m: stresses from loads farther away than this are
     /// truncated (the "stated relative cut-off" of the fast paths). Limited to the grid size.
     pub influence_radius_m: f64,
+    /// High-frequency detail added to the base surface (NURBS files, ISO 8608 roughness).
+    pub detail: Vec<crate::detail::Detail>,
+    /// Where which soil is (replaces `soil` when given).
+    pub soil_map: Option<crate::soilmap::SoilMapConfig>,
+    /// Store the terrain in tiles created on first touch, evicted to disk beyond a memory
+    /// budget (`columns` is then the world's extent). CPU backend only.
+    pub tiles: Option<crate::tiles::TileConfig>,
 }
 
 impl Default for TerrainConfig {
@@ -128,6 +135,9 @@ impl Default for TerrainConfig {
             driver: DriverStress::SigmaZ,
             overburden: false,
             influence_radius_m: 1.0,
+            detail: Vec::new(),
+            soil_map: None,
+            tiles: None,
         }
     }
 }
@@ -144,6 +154,15 @@ pub enum ConfigError {
     /// A heightmap that cannot be read or does not cover the terrain.
     #[error("terrain `surface`: {0}")]
     Heightmap(String),
+    /// A detail layer that cannot be read or generated.
+    #[error("terrain `detail`: {0}")]
+    Detail(String),
+    /// A bad soil map.
+    #[error("terrain `soil_map`: {0}")]
+    SoilMap(String),
+    /// Bad tiling.
+    #[error("terrain `tiles`: {0}")]
+    Tiles(String),
 }
 
 /// Most layers a column may have (the CPU step keeps one column's stresses on the stack).
@@ -156,6 +175,17 @@ impl TerrainConfig {
         if let Surface::Heightmap { path, .. } = &mut self.surface {
             if path.is_relative() {
                 *path = dir.join(&*path);
+            }
+        }
+        for d in &mut self.detail {
+            d.anchor(dir);
+        }
+        if let Some(m) = &mut self.soil_map {
+            m.anchor(dir);
+        }
+        if let Some(t) = &mut self.tiles {
+            if t.spill_dir.is_relative() && !t.spill_dir.as_os_str().is_empty() {
+                t.spill_dir = dir.join(&t.spill_dir);
             }
         }
     }
@@ -174,9 +204,13 @@ impl TerrainConfig {
         let h = self.layer_thickness_m;
         range("layer_thickness_m", h, h.is_finite() && (1e-3..=1.0).contains(&h), "0.001 ≤ layer_thickness_m ≤ 1")?;
         let [nx, ny] = self.columns;
-        range("columns[0]", nx as f64, (2..=20_000).contains(&nx), "2 ≤ columns ≤ 20000")?;
-        range("columns[1]", ny as f64, (2..=20_000).contains(&ny), "2 ≤ columns ≤ 20000")?;
-        range("columns", (nx * ny) as f64, nx * ny <= 50_000_000, "columns[0]·columns[1] ≤ 5e7 (tiled terrains come later)")?;
+        let (max_side, max_cols) = if self.tiles.is_some() { (10_000_000, 1e14) } else { (20_000, 5e7) };
+        range("columns[0]", nx as f64, (2..=max_side).contains(&nx), "2 ≤ columns ≤ 20000 (10⁷ tiled)")?;
+        range("columns[1]", ny as f64, (2..=max_side).contains(&ny), "2 ≤ columns ≤ 20000 (10⁷ tiled)")?;
+        range("columns", (nx * ny) as f64, ((nx * ny) as f64) <= max_cols, "columns[0]·columns[1] ≤ 5e7 (untiled)")?;
+        if let Some(t) = &self.tiles {
+            t.validate()?;
+        }
         range("layers", self.layers as f64, (1..=MAX_LAYERS).contains(&self.layers), "1 ≤ layers ≤ 256")?;
         let nu = self.concentration_nu;
         range("concentration_nu", nu, vti_soil::check_concentration_factor(nu).is_ok(), "2 ≤ concentration_nu ≤ 10")?;

@@ -102,8 +102,8 @@ fn point_sum(nu: f32, loads: &[PointLoad], x: f32, y: f32, depths: &[f32], out: 
 enum StressSource<'a> {
     /// Precomputed, layer-major over `region` (the FFT path).
     Field { data: &'a [[f64; 6]], region: Region },
-    /// Direct sum over loaded cells.
-    Direct { tables: &'a InfluenceTables, cells: &'a [LoadedCell] },
+    /// Direct sum over loaded cells, whose indices are `offset` ahead of this terrain's.
+    Direct { tables: &'a InfluenceTables, cells: &'a [LoadedCell], offset: [usize; 2] },
     /// Point loads (the paper's method).
     Points { nu: f32, loads: &'a [PointLoad], depths: &'a [f32], spacing: f32 },
 }
@@ -120,7 +120,7 @@ impl StressSource<'_> {
                     *o = data[k * plane + at];
                 }
             }
-            StressSource::Direct { tables, cells } => column_stress(tables, cells, i, j, out),
+            StressSource::Direct { tables, cells, offset } => column_stress(tables, cells, i + offset[0], j + offset[1], out),
             StressSource::Points { nu, loads, depths, spacing } => {
                 let (x, y) = ((i as f32 + 0.5) * spacing, (j as f32 + 0.5) * spacing);
                 point_column_stress(*nu, loads, x, y, depths, out)
@@ -139,10 +139,12 @@ pub struct Region {
 }
 
 impl Region {
-    fn union(self, o: Region) -> Region {
+    /// The smallest region holding both.
+    pub fn union(self, o: Region) -> Region {
         Region { i0: self.i0.min(o.i0), i1: self.i1.max(o.i1), j0: self.j0.min(o.j0), j1: self.j1.max(o.j1) }
     }
-    fn contains(&self, i: usize, j: usize) -> bool {
+    /// Whether column (i, j) is in the region.
+    pub fn contains(&self, i: usize, j: usize) -> bool {
         (self.i0..=self.i1).contains(&i) && (self.j0..=self.j1).contains(&j)
     }
 }
@@ -229,7 +231,7 @@ struct StepCtx<'a> {
 }
 
 /// Per-row outcome: (energy J, peak sinkage m, elements advanced).
-type RowOut = (f64, f64, usize);
+pub type RowOut = (f64, f64, usize);
 
 fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> RowOut {
     let nz = ctx.nz;
@@ -297,11 +299,14 @@ pub struct StressScratch {
 
 /// Advances every column of `region` by one step under `cells` (or, for the point-load
 /// method, `contacts`). Returns (energy, peak sinkage, elements advanced), reduced in row order.
+/// `cell_offset` is where this terrain's column (0, 0) lies in the cells' grid (a tile of a
+/// larger world; [0, 0] otherwise); a non-zero offset takes the direct sum.
 #[allow(clippy::too_many_arguments)]
 pub fn step_region(
     terrain: &mut Terrain,
     method: StressMethod,
     cells: &[LoadedCell],
+    cell_offset: [usize; 2],
     contacts: &[ContactForce],
     region: Region,
     dt_s: f64,
@@ -312,6 +317,7 @@ pub fn step_region(
     let [nx, _] = config.columns;
     let nz = config.layers;
     let method = match method {
+        StressMethod::Auto | StressMethod::Fft if cell_offset != [0, 0] => StressMethod::Direct,
         StressMethod::Auto => {
             let columns = (region.i1 - region.i0 + 1) * (region.j1 - region.j0 + 1);
             if columns * nz * cells.len() < AUTO_DIRECT_BELOW {
@@ -328,7 +334,7 @@ pub fn step_region(
             scratch.fft.compute(tables, cells, region, &mut scratch.field);
             StressSource::Field { data: &scratch.field, region }
         }
-        StressMethod::Direct => StressSource::Direct { tables, cells },
+        StressMethod::Direct => StressSource::Direct { tables, cells, offset: cell_offset },
         StressMethod::PointLoads => {
             let [ox, oy] = config.origin_m;
             scratch.points.clear();
@@ -519,9 +525,9 @@ impl SoilBackend for CpuBackend {
                 let small = (r.i1 - r.i0 + 1) * (r.j1 - r.j0 + 1) * terrain.layers() < SEQUENTIAL_BELOW;
                 if small && method != StressMethod::Fft {
                     // Waking the pool costs more than such a step; step_region runs it in order.
-                    step_region(terrain, method, cells, contacts, r, dt_s, scratch, rows)
+                    step_region(terrain, method, cells, [0, 0], contacts, r, dt_s, scratch, rows)
                 } else {
-                    self.pool.install(|| step_region(terrain, method, cells, contacts, r, dt_s, scratch, rows))
+                    self.pool.install(|| step_region(terrain, method, cells, [0, 0], contacts, r, dt_s, scratch, rows))
                 }
             }
             None => (0.0, 0.0, 0),

@@ -546,9 +546,18 @@ impl CrgRoad {
     }
 }
 
-/// (s, t) ∈ [0, 1]² with bilinear(c, s, t) = x, for a quad c = [p00, p10, p01, p11]; Newton
-/// from the centre (the quads of a road are near-parallelograms, so it converges in a few steps).
+/// (s, t) ∈ [0, 1]² with bilinear(c, s, t) = x, for a quad c = [p00, p10, p01, p11]; `None`
+/// outside the quad.
 pub fn inverse_bilinear(c: &[[f64; 2]; 4], x: [f64; 2]) -> Option<(f64, f64)> {
+    let (s, t) = inverse_bilinear_unclamped(c, x)?;
+    const EPS: f64 = 1e-9;
+    ((-EPS..=1.0 + EPS).contains(&s) && (-EPS..=1.0 + EPS).contains(&t)).then_some((s.clamp(0.0, 1.0), t.clamp(0.0, 1.0)))
+}
+
+/// The (s, t), inside the quad or not, whose bilinear image is x: Newton from the centre (the
+/// quads met here are near-parallelograms, so it converges in a few steps); `None` for a
+/// degenerate quad.
+pub fn inverse_bilinear_unclamped(c: &[[f64; 2]; 4], x: [f64; 2]) -> Option<(f64, f64)> {
     let (mut s, mut t) = (0.5, 0.5);
     let scale = (c[1][0] - c[0][0]).abs() + (c[1][1] - c[0][1]).abs() + (c[2][0] - c[0][0]).abs() + (c[2][1] - c[0][1]).abs();
     for _ in 0..20 {
@@ -560,18 +569,20 @@ pub fn inverse_bilinear(c: &[[f64; 2]; 4], x: [f64; 2]) -> Option<(f64, f64)> {
         let dt = |a: usize| (1.0 - s) * (c[2][a] - c[0][a]) + s * (c[3][a] - c[1][a]);
         let (a, b, cc, d) = (ds(0), dt(0), ds(1), dt(1));
         let det = a * d - b * cc;
-        if det.abs() < 1e-300 {
+        if det.is_nan() || det.abs() <= 1e-300 {
             return None;
         }
         let (step_s, step_t) = ((d * fx - b * fy) / det, (a * fy - cc * fx) / det);
         s -= step_s;
         t -= step_t;
+        if !(s.is_finite() && t.is_finite()) {
+            return None;
+        }
         if step_s.abs() + step_t.abs() < 1e-13 && fx.abs() + fy.abs() < 1e-12 * scale.max(1.0) {
             break;
         }
     }
-    const EPS: f64 = 1e-9;
-    ((-EPS..=1.0 + EPS).contains(&s) && (-EPS..=1.0 + EPS).contains(&t)).then_some((s.clamp(0.0, 1.0), t.clamp(0.0, 1.0)))
+    Some((s, t))
 }
 
 /// Writes a road as CRG in `format` (phi, slope and banking channels, long sections at their

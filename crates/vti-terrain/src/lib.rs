@@ -18,14 +18,17 @@ pub mod backend;
 pub mod config;
 pub mod cpu;
 pub mod crg;
+pub mod detail;
 pub mod fft;
 pub mod geotiff;
 pub mod heightmap;
 pub mod loads;
 pub mod openflight;
 pub mod patch;
+pub mod soilmap;
 pub mod tables;
 pub mod terrain;
+pub mod tiles;
 
 pub use backend::{SoilBackend, StepReport};
 pub use config::{ConfigError, Surface, TerrainConfig};

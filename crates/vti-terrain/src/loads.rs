@@ -42,6 +42,9 @@ pub enum StepError {
     /// A bad time step.
     #[error("time step dt_s = {0} must be finite and > 0")]
     BadTimeStep(f64),
+    /// A tile of a tiled terrain could not be created or brought back from disk.
+    #[error("{0}")]
+    Tile(String),
 }
 
 /// Checks contacts and the time step; on success returns nothing and changes nothing.

@@ -61,64 +61,110 @@ pub struct Terrain {
 }
 
 impl Terrain {
-    /// A fresh, undisturbed terrain. Validates the configuration.
+    /// A fresh, undisturbed terrain. Validates the configuration and reads its files.
     pub fn new(config: TerrainConfig) -> Result<Terrain, ConfigError> {
+        let ground = Ground::resolve(&config)?;
+        Terrain::with_ground(config, &ground)
+    }
+
+    /// A fresh terrain over an already resolved ground (surface, detail and soil map), which
+    /// tiles of one world share.
+    pub fn with_ground(config: TerrainConfig, ground: &Ground) -> Result<Terrain, ConfigError> {
+        Terrain::with_ground_reach(config, ground, None)
+    }
+
+    /// As [`Terrain::with_ground`], with the load reach (columns) given, for tiles, whose reach
+    /// is the world's and not limited by the tile's size.
+    pub fn with_ground_reach(config: TerrainConfig, ground: &Ground, reach: Option<usize>) -> Result<Terrain, ConfigError> {
+        if config.tiles.is_some() {
+            return Err(ConfigError::Tiles(
+                "a tiled world is a vti_terrain::tiles::TiledTerrain (CPU, `vti bench --world`); the daemon and \
+                 `vti run` hold whole terrains for now: remove the `tiles` section"
+                    .into(),
+            ));
+        }
         config.validate()?;
-        let soil = SoilModel::new(&config.soil)?;
         let [nx, ny] = config.columns;
         let nz = config.layers;
-        let reach = ((config.influence_radius_m / config.spacing_m).ceil() as usize).clamp(1, nx.max(ny) - 1);
-        let tables = std::sync::Arc::new(InfluenceTables::new(
-            config.concentration_nu,
-            config.spacing_m,
-            config.layer_thickness_m,
-            nz,
-            reach,
-        ));
-        // One column's undisturbed elements, settled under the overburden when that is on.
-        let mut column = Vec::with_capacity(nz);
-        let mut above_kg_m2 = 0.0;
-        for _ in 0..nz {
-            let e = ElementState::undisturbed(&soil, config.layer_thickness_m);
-            let m = e.thickness_m as f64 * e.rho_kg_m3 as f64;
-            let geo = GRAVITY_M_S2 * (above_kg_m2 + 0.5 * m);
-            above_kg_m2 += m;
-            column.push(if config.overburden { ElementState::settled(&soil, config.layer_thickness_m, geo) } else { e });
-        }
-        let n = nx * ny * nz;
-        let rep = |f: fn(&ElementState) -> f32| -> Vec<f32> { column.iter().map(f).cycle().take(n).collect() };
-        let mass: Vec<f32> = column.iter().map(|e| e.thickness_m * e.rho_kg_m3).cycle().take(n).collect();
-        let elements = ElementArrays {
-            rho_kg_m3: rep(|e| e.rho_kg_m3),
-            rho_plastic_kg_m3: rep(|e| e.rho_plastic_kg_m3),
-            thickness_m: rep(|e| e.thickness_m),
-            sigma_last_pa: rep(|e| e.sigma_last_pa),
-            energy_j: rep(|e| e.energy_j),
-            mass_kg_m2: mass,
-            soil: vec![0; n],
+        let reach =
+            reach.unwrap_or_else(|| ((config.influence_radius_m / config.spacing_m).ceil() as usize).clamp(1, nx.max(ny) - 1));
+        let tables = ground.tables(&config, reach);
+        // One column's undisturbed elements per distinct stack of soils, settled under the
+        // overburden when that is on.
+        let column_of = |soils: &[u16]| -> Vec<ElementState> {
+            let mut above_kg_m2 = 0.0;
+            soils
+                .iter()
+                .map(|&s| {
+                    let soil = &ground.soils[s as usize];
+                    let e = ElementState::undisturbed(soil, config.layer_thickness_m);
+                    let m = e.thickness_m as f64 * e.rho_kg_m3 as f64;
+                    let geo = GRAVITY_M_S2 * (above_kg_m2 + 0.5 * m);
+                    above_kg_m2 += m;
+                    if config.overburden {
+                        ElementState::settled(soil, config.layer_thickness_m, geo)
+                    } else {
+                        e
+                    }
+                })
+                .collect()
         };
-        let total0: f64 = column.iter().map(|e| e.thickness_m as f64).sum();
-        let surface = config.surface.resolve()?;
+        let n = nx * ny * nz;
+        let mut elements = ElementArrays {
+            rho_kg_m3: Vec::with_capacity(n),
+            rho_plastic_kg_m3: Vec::with_capacity(n),
+            thickness_m: Vec::with_capacity(n),
+            sigma_last_pa: Vec::with_capacity(n),
+            energy_j: Vec::with_capacity(n),
+            mass_kg_m2: Vec::with_capacity(n),
+            soil: Vec::with_capacity(n),
+        };
+        let mut stacks: Vec<(Vec<u16>, Vec<ElementState>, f64)> = Vec::new();
         let mut undisturbed = Vec::with_capacity(nx * ny);
+        let mut thickness0 = Vec::with_capacity(nx * ny);
+        let mut soils_here = vec![0u16; nz];
         for j in 0..ny {
             for i in 0..nx {
                 let (x, y) = column_centre(&config, i, j);
-                let z = surface.height(x, y).ok_or_else(|| {
+                let z = ground.height(x, y).ok_or_else(|| {
                     ConfigError::Heightmap(format!(
                         "the heightmap does not cover column ({i}, {j}) at ({x:.3}, {y:.3}) m (or has no data there)"
                     ))
                 })?;
                 undisturbed.push(z);
+                for (k, s) in soils_here.iter_mut().enumerate() {
+                    *s = ground.soil_at(x, y, (k as f64 + 0.5) * config.layer_thickness_m);
+                }
+                let at = match stacks.iter().position(|(s, _, _)| *s == soils_here) {
+                    Some(p) => p,
+                    None => {
+                        let column = column_of(&soils_here);
+                        let total: f64 = column.iter().map(|e| e.thickness_m as f64).sum();
+                        stacks.push((soils_here.clone(), column, total));
+                        stacks.len() - 1
+                    }
+                };
+                let (soil, column, total) = &stacks[at];
+                for (e, &s) in column.iter().zip(soil) {
+                    elements.rho_kg_m3.push(e.rho_kg_m3);
+                    elements.rho_plastic_kg_m3.push(e.rho_plastic_kg_m3);
+                    elements.thickness_m.push(e.thickness_m);
+                    elements.sigma_last_pa.push(e.sigma_last_pa);
+                    elements.energy_j.push(e.energy_j);
+                    elements.mass_kg_m2.push(e.thickness_m * e.rho_kg_m3);
+                    elements.soil.push(s);
+                }
+                thickness0.push(*total);
             }
         }
         let columns = ColumnArrays {
             height_m: undisturbed.clone(),
             undisturbed_m: undisturbed,
-            thickness0_m: vec![total0; nx * ny],
+            thickness0_m: thickness0,
             energy_j: vec![0.0; nx * ny],
             power_w: vec![0.0; nx * ny],
         };
-        Ok(Terrain { config, soils: vec![soil], tables, elements, columns, tick: 0, energy_total_j: 0.0 })
+        Ok(Terrain { config, soils: ground.soils.clone(), tables, elements, columns, tick: 0, energy_total_j: 0.0 })
     }
 
     /// The configuration.
@@ -271,6 +317,69 @@ impl Terrain {
     pub fn column_mass(&self, i: usize, j: usize) -> f64 {
         let c = self.column_index(i, j) * self.layers();
         (c..c + self.layers()).map(|e| self.elements.rho_kg_m3[e] as f64 * self.elements.thickness_m[e] as f64).sum()
+    }
+}
+
+/// What a terrain is built on, read and derived once: the undisturbed surface (base heightmap
+/// plus detail layers), the soils and where they are, and the influence tables (shared by
+/// every tile of the same grid).
+#[derive(Debug)]
+pub struct Ground {
+    surface: crate::config::ResolvedSurface,
+    details: Vec<crate::detail::ResolvedDetail>,
+    soils: Vec<SoilModel>,
+    map: Option<crate::soilmap::SoilMap>,
+    tables: std::sync::Mutex<Option<(usize, std::sync::Arc<InfluenceTables>)>>,
+}
+
+impl Ground {
+    /// Reads the heightmap, the detail and the soil map a configuration names.
+    pub fn resolve(config: &TerrainConfig) -> Result<Ground, ConfigError> {
+        config.validate()?;
+        let surface = config.surface.resolve()?;
+        let details = config.detail.iter().map(|d| d.resolve().map_err(ConfigError::Detail)).collect::<Result<Vec<_>, _>>()?;
+        let (soils, map) = match &config.soil_map {
+            Some(m) => {
+                let map = m.resolve().map_err(ConfigError::SoilMap)?;
+                (map.soils.clone(), Some(map))
+            }
+            None => (vec![SoilModel::new(&config.soil)?], None),
+        };
+        Ok(Ground { surface, details, soils, map, tables: std::sync::Mutex::new(None) })
+    }
+
+    /// Undisturbed surface height at (x, y): base + every detail layer; `None` off the base map.
+    pub fn height(&self, x: f64, y: f64) -> Option<f64> {
+        let z = self.surface.height(x, y)?;
+        Some(z + self.details.iter().map(|d| d.height(x, y)).sum::<f64>())
+    }
+
+    /// The soil index at (x, y) and a material depth.
+    pub fn soil_at(&self, x: f64, y: f64, depth_m: f64) -> u16 {
+        self.map.as_ref().map_or(0, |m| m.soil_at(x, y, depth_m))
+    }
+
+    /// The soils, indexed as `soil_at` returns them.
+    pub fn soils(&self) -> &[SoilModel] {
+        &self.soils
+    }
+
+    fn tables(&self, config: &TerrainConfig, reach: usize) -> std::sync::Arc<InfluenceTables> {
+        let mut cached = self.tables.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if let Some((r, t)) = cached.as_ref() {
+            if *r == reach {
+                return t.clone();
+            }
+        }
+        let t = std::sync::Arc::new(InfluenceTables::new(
+            config.concentration_nu,
+            config.spacing_m,
+            config.layer_thickness_m,
+            config.layers,
+            reach,
+        ));
+        *cached = Some((reach, t.clone()));
+        t
     }
 }
 

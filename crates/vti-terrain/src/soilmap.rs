@@ -1,0 +1,321 @@
+//! Soil maps: which soil is where. Named depth profiles (layers of soils, the last reaching
+//! down without end) are placed by polygons and by a raster of integer codes (an ESRI ASCII
+//! grid); the first polygon that holds a point wins, then the raster, then the default profile.
+//! A soil is a USCS preset or measured properties turned into parameters by pedotransfer
+//! functions.
+
+use crate::heightmap::{read_esri_ascii, Heightmap};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use vti_soil::pedotransfer::{fao_texture, saffih_hdadi_2009};
+use vti_soil::{CompressionLaw, SoilModel, SoilParams};
+
+/// One soil.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged, deny_unknown_fields)]
+pub enum SoilSpec {
+    /// A USCS class preset (PHYSICS.md §4), e.g. `{ preset = "CL" }`.
+    Preset { preset: String },
+    /// Measured properties: the class's preset with the measured bulk and particle densities,
+    /// and a preconsolidation stress from texture, bulk density and water content
+    /// (Saffih-Hdadi et al. 2009).
+    Measured {
+        uscs: String,
+        clay_pct: f64,
+        sand_pct: f64,
+        water_content_pct: f64,
+        bulk_density_kg_m3: f64,
+        #[serde(default = "default_particle_density")]
+        particle_density_kg_m3: f64,
+    },
+    /// Every parameter given.
+    Full(Box<SoilParams>),
+}
+
+fn default_particle_density() -> f64 {
+    2650.0
+}
+
+impl SoilSpec {
+    /// The parameters of this soil; errors name the input that is out of range.
+    pub fn params(&self) -> Result<SoilParams, String> {
+        match self {
+            SoilSpec::Preset { preset } => SoilParams::preset_named(preset).map_err(|e| e.to_string()),
+            SoilSpec::Measured { uscs, clay_pct, sand_pct, water_content_pct, bulk_density_kg_m3, particle_density_kg_m3 } => {
+                let mut p = SoilParams::preset_named(uscs).map_err(|e| e.to_string())?;
+                let texture = fao_texture(*clay_pct, *sand_pct).map_err(|e| e.to_string())?;
+                let sigma_pc_kpa =
+                    saffih_hdadi_2009(texture, bulk_density_kg_m3 / 1000.0, *water_content_pct).map_err(|e| e.to_string())?;
+                if let CompressionLaw::Casagrande { sigma_pc_pa, .. } = &mut p.compression {
+                    *sigma_pc_pa = sigma_pc_kpa * 1000.0;
+                }
+                p.bulk_density_kg_m3 = *bulk_density_kg_m3;
+                p.particle_density_kg_m3 = *particle_density_kg_m3;
+                Ok(p)
+            }
+            SoilSpec::Full(p) => Ok((**p).clone()),
+        }
+    }
+}
+
+/// A layer of a profile.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Layer {
+    /// Thickness, m (ignored for the last layer, which goes on down).
+    #[serde(default)]
+    pub thickness_m: f64,
+    pub soil: SoilSpec,
+}
+
+/// A soil region given as a polygon (vertices in order, world x, y in m).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Polygon {
+    pub profile: String,
+    pub vertices: Vec<[f64; 2]>,
+}
+
+/// A raster of profile codes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Raster {
+    /// ESRI ASCII grid of whole-number codes (no-data cells fall back to the default).
+    pub path: PathBuf,
+    /// Code → profile name.
+    pub codes: BTreeMap<String, String>,
+}
+
+/// The soil map section of a terrain config.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SoilMapConfig {
+    /// Profile used where neither a polygon nor the raster says otherwise.
+    pub default: String,
+    pub profiles: BTreeMap<String, Vec<Layer>>,
+    #[serde(default)]
+    pub polygons: Vec<Polygon>,
+    #[serde(default)]
+    pub raster: Option<Raster>,
+}
+
+/// A soil map ready to query.
+#[derive(Debug, Clone)]
+pub struct SoilMap {
+    /// Every distinct soil of the map; queries return indices into it.
+    pub soils: Vec<SoilModel>,
+    /// Per profile: (bottom depth of each layer, soil index); the last bottom is +∞.
+    profiles: Vec<Vec<(f64, u16)>>,
+    default: usize,
+    polygons: Vec<(Vec<[f64; 2]>, usize)>,
+    raster: Option<(Heightmap, BTreeMap<i64, usize>)>,
+}
+
+impl SoilMapConfig {
+    /// Makes a relative raster path relative to `dir`.
+    pub fn anchor(&mut self, dir: &Path) {
+        if let Some(r) = &mut self.raster {
+            if r.path.is_relative() {
+                r.path = dir.join(&r.path);
+            }
+        }
+    }
+
+    /// Checks the map and derives every soil's parameters; errors name the profile, layer,
+    /// polygon or code.
+    pub fn resolve(&self) -> Result<SoilMap, String> {
+        let mut specs: Vec<SoilParams> = Vec::new();
+        let mut soils: Vec<SoilModel> = Vec::new();
+        let names: Vec<&String> = self.profiles.keys().collect();
+        let index = |name: &str, what: &str| {
+            names.iter().position(|n| n.as_str() == name).ok_or_else(|| {
+                format!(
+                    "{what} names profile `{name}`, which is not defined (profiles: {})",
+                    self.profiles.keys().cloned().collect::<Vec<_>>().join(", ")
+                )
+            })
+        };
+        let mut profiles = Vec::new();
+        for (name, layers) in &self.profiles {
+            if layers.is_empty() {
+                return Err(format!("profile `{name}` has no layers"));
+            }
+            let mut bottom = 0.0;
+            let mut out = Vec::new();
+            for (k, layer) in layers.iter().enumerate() {
+                let p = layer.soil.params().map_err(|e| format!("profile `{name}` layer {k}: {e}"))?;
+                let idx = match specs.iter().position(|s| *s == p) {
+                    Some(i) => i,
+                    None => {
+                        soils.push(SoilModel::new(&p).map_err(|e| format!("profile `{name}` layer {k}: {e}"))?);
+                        specs.push(p);
+                        specs.len() - 1
+                    }
+                };
+                if k + 1 == layers.len() {
+                    bottom = f64::INFINITY;
+                } else {
+                    let t = layer.thickness_m;
+                    if !(t.is_finite() && t > 0.0) {
+                        return Err(format!("profile `{name}` layer {k}: thickness_m = {t} must be > 0"));
+                    }
+                    bottom += t;
+                }
+                out.push((bottom, idx as u16));
+            }
+            profiles.push(out);
+        }
+        if soils.len() > u16::MAX as usize {
+            return Err("more than 65535 distinct soils".into());
+        }
+        let default = index(&self.default, "`default`")?;
+        let mut polygons = Vec::new();
+        for (k, p) in self.polygons.iter().enumerate() {
+            if p.vertices.len() < 3 || p.vertices.iter().flatten().any(|v| !v.is_finite()) {
+                return Err(format!("polygon {k}: needs at least 3 finite vertices"));
+            }
+            polygons.push((p.vertices.clone(), index(&p.profile, &format!("polygon {k}"))?));
+        }
+        let raster = match &self.raster {
+            Some(r) => {
+                let map = read_esri_ascii(&r.path).map_err(|e| format!("soil raster: {e}"))?;
+                let mut codes = BTreeMap::new();
+                for (code, profile) in &r.codes {
+                    let c: i64 = code.trim().parse().map_err(|_| format!("soil raster code `{code}` is not a whole number"))?;
+                    codes.insert(c, index(profile, &format!("raster code {code}"))?);
+                }
+                if let Some(v) =
+                    map.heights_m.iter().find(|v| v.is_finite() && (v.fract() != 0.0 || !codes.contains_key(&(**v as i64))))
+                {
+                    return Err(format!("soil raster {}: code {v} has no profile in `codes`", r.path.display()));
+                }
+                Some((map, codes))
+            }
+            None => None,
+        };
+        Ok(SoilMap { soils, profiles, default, polygons, raster })
+    }
+}
+
+/// Even-odd point-in-polygon test.
+fn inside(poly: &[[f64; 2]], x: f64, y: f64) -> bool {
+    let mut c = false;
+    let n = poly.len();
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[(i + n - 1) % n]);
+        if (a[1] > y) != (b[1] > y) && x < (b[0] - a[0]) * (y - a[1]) / (b[1] - a[1]) + a[0] {
+            c = !c;
+        }
+    }
+    c
+}
+
+impl SoilMap {
+    /// The profile (index) at (x, y).
+    pub fn profile_at(&self, x: f64, y: f64) -> usize {
+        if let Some((_, p)) = self.polygons.iter().find(|(poly, _)| inside(poly, x, y)) {
+            return *p;
+        }
+        if let Some((map, codes)) = &self.raster {
+            let [nx, ny] = map.size;
+            let (gi, gj) = ((x - map.corner_m[0]) / map.cell_m, (y - map.corner_m[1]) / map.cell_m);
+            if gi >= 0.0 && gj >= 0.0 && (gi as usize) < nx && (gj as usize) < ny {
+                let v = map.heights_m[gj as usize * nx + gi as usize];
+                if v.is_finite() {
+                    if let Some(p) = codes.get(&(v as i64)) {
+                        return *p;
+                    }
+                }
+            }
+        }
+        self.default
+    }
+
+    /// The soil (index into `soils`) at (x, y) and `depth_m` below the undisturbed surface.
+    pub fn soil_at(&self, x: f64, y: f64, depth_m: f64) -> u16 {
+        let layers = &self.profiles[self.profile_at(x, y)];
+        layers.iter().find(|(bottom, _)| depth_m < *bottom).map_or(layers[layers.len() - 1].1, |l| l.1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config() -> SoilMapConfig {
+        toml::from_str(
+            r#"
+            default = "clay"
+            [[profiles.clay]]
+            thickness_m = 0.2
+            soil = { preset = "CL" }
+            [[profiles.clay]]
+            soil = { preset = "CH" }
+            [[profiles.sand]]
+            soil = { uscs = "SM", clay_pct = 10.0, sand_pct = 70.0, water_content_pct = 12.0, bulk_density_kg_m3 = 1450.0 }
+            [[polygons]]
+            profile = "sand"
+            vertices = [[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]]
+            "#,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn queries_follow_polygons_then_default_and_layers_in_depth() {
+        let m = config().resolve().unwrap();
+        assert_eq!(m.soils.len(), 3);
+        let uscs = |x: f64, y: f64, d: f64| m.soils[m.soil_at(x, y, d) as usize].params().uscs.symbol();
+        assert_eq!(uscs(1.0, 0.5, 0.0), "SM");
+        assert_eq!(uscs(1.0, 0.5, 5.0), "SM");
+        assert_eq!(uscs(3.0, 0.5, 0.1), "CL");
+        assert_eq!(uscs(3.0, 0.5, 0.25), "CH");
+        assert_eq!(uscs(-0.1, 0.5, 0.0), "CL");
+        // Measured: the pedotransfer function's preconsolidation and the measured density.
+        let sand = m.soils[m.soil_at(1.0, 0.5, 0.0) as usize].params();
+        assert_eq!(sand.bulk_density_kg_m3, 1450.0);
+        let expect = saffih_hdadi_2009(fao_texture(10.0, 70.0).unwrap(), 1.45, 12.0).unwrap() * 1000.0;
+        assert!(matches!(sand.compression, CompressionLaw::Casagrande { sigma_pc_pa, .. } if sigma_pc_pa == expect));
+    }
+
+    #[test]
+    fn raster_codes_place_profiles() {
+        let dir = std::env::temp_dir().join(format!("vti-soilmap-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("s.asc"), "ncols 2\nnrows 1\nxllcorner 10\nyllcorner 0\ncellsize 1\n1 2\n").unwrap();
+        let mut c = config();
+        c.polygons.clear();
+        c.raster =
+            Some(Raster { path: "s.asc".into(), codes: [("1".into(), "clay".into()), ("2".into(), "sand".into())].into() });
+        c.anchor(&dir);
+        let m = c.resolve().unwrap();
+        let at = |x| m.soils[m.soil_at(x, 0.5, 0.0) as usize].params().uscs.symbol();
+        assert_eq!((at(10.5), at(11.5), at(20.0)), ("CL", "SM", "CL"));
+        c.raster.as_mut().unwrap().codes.remove("2");
+        assert!(c.resolve().unwrap_err().contains("code 2"));
+    }
+
+    #[test]
+    fn bad_maps_are_named() {
+        let mut c = config();
+        c.default = "loam".into();
+        assert!(c.resolve().unwrap_err().contains("`loam`"));
+        let mut c = config();
+        c.polygons[0].profile = "x".into();
+        assert!(c.resolve().unwrap_err().contains("polygon 0"));
+        let mut c = config();
+        if let Some(l) = c.profiles.get_mut("sand") {
+            l[0].soil = SoilSpec::Measured {
+                uscs: "SM".into(),
+                clay_pct: 10.0,
+                sand_pct: 70.0,
+                water_content_pct: 12.0,
+                bulk_density_kg_m3: 4000.0,
+                particle_density_kg_m3: 2650.0,
+            };
+        }
+        let e = c.resolve().unwrap_err();
+        assert!(e.contains("profile `sand` layer 0") && e.contains("bulk"), "{e}");
+    }
+}

@@ -1,0 +1,535 @@
+//! Kilometre-scale terrains in tiles: a world of `columns` is cut into square tiles of
+//! `tile_columns`, each a [`Terrain`] with its full depth state, created when a load first
+//! reaches it. Beyond the memory budget the least recently used tiles are written to disk
+//! (bincode, with a magic, a format version, the tile's index and a CRC-32 of the payload)
+//! and read back, bit for bit, when touched again. Height queries work anywhere: untouched
+//! ground answers from the surface definition, tiles from their state.
+//!
+//! The step is the CPU direct sum over the exact cell tables, in world cell order, so a tiled
+//! world steps every element bitwise as one [`crate::CpuBackend`] with
+//! [`crate::StressMethod::Direct`] over the same grid would (tested).
+
+use crate::config::{ConfigError, TerrainConfig};
+use crate::cpu::{step_region, Region, RowOut, StressMethod, StressScratch};
+use crate::loads::{ContactForce, LoadedCell, StepError};
+use crate::terrain::{ColumnArrays, ElementArrays, Ground, Terrain};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// The tiling section of a terrain config.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TileConfig {
+    /// Columns along each side of a tile.
+    pub tile_columns: usize,
+    /// Resident tiles may use this much memory, MiB; beyond it the least recently used go to disk.
+    pub budget_mib: f64,
+    /// Where evicted tiles go; empty: a folder in the system's temporary directory.
+    pub spill_dir: PathBuf,
+}
+
+impl Default for TileConfig {
+    fn default() -> Self {
+        TileConfig { tile_columns: 64, budget_mib: 1024.0, spill_dir: PathBuf::new() }
+    }
+}
+
+impl TileConfig {
+    pub(crate) fn validate(&self) -> Result<(), ConfigError> {
+        if !(16..=4096).contains(&self.tile_columns) {
+            return Err(ConfigError::Tiles(format!("tile_columns = {}: allowed 16 to 4096", self.tile_columns)));
+        }
+        if !(self.budget_mib.is_finite() && self.budget_mib >= 0.0) {
+            return Err(ConfigError::Tiles(format!("budget_mib = {}: must be ≥ 0", self.budget_mib)));
+        }
+        Ok(())
+    }
+}
+
+/// A tile file's first bytes.
+pub const TILE_MAGIC: &[u8; 8] = b"VTITILE\0";
+/// Version of the tile file layout.
+pub const TILE_VERSION: u32 = 1;
+
+/// What goes to disk for one tile.
+#[derive(Debug, Serialize, Deserialize)]
+struct TileState {
+    index: [u32; 2],
+    elements: ElementArrays,
+    columns: ColumnArrays,
+    tick: u64,
+    energy_total_j: f64,
+}
+
+/// Why a tile could not be brought back.
+#[derive(Debug, thiserror::Error)]
+pub enum TileError {
+    #[error("tile file {path}: {problem}")]
+    File { path: PathBuf, problem: String },
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+}
+
+enum Slot {
+    Resident(Box<Terrain>),
+    /// On disk, with the payload length and checksum it was written with.
+    Spilled {
+        path: PathBuf,
+        len: u64,
+        crc: u32,
+    },
+}
+
+struct TileEntry {
+    slot: Slot,
+    last_used: u64,
+}
+
+/// Counters of the tile store.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct TileStats {
+    pub created: u64,
+    pub evicted: u64,
+    pub reloaded: u64,
+    pub resident: usize,
+    pub spilled: usize,
+    pub resident_bytes: u64,
+    /// Evictions that failed (the tiles stayed resident).
+    pub eviction_errors: u64,
+}
+
+/// A tiled world (CPU step).
+pub struct TiledTerrain {
+    world: TerrainConfig,
+    tile_cfg: TileConfig,
+    ground: Arc<Ground>,
+    reach: usize,
+    tiles: HashMap<[u32; 2], TileEntry>,
+    spill_dir: PathBuf,
+    owns_spill_dir: bool,
+    clock: u64,
+    stats: TileStats,
+    pool: rayon::ThreadPool,
+    scratch: StressScratch,
+    rows: Vec<RowOut>,
+    cells: Vec<LoadedCell>,
+    shares: Vec<(u64, [f64; 3])>,
+    /// World columns within reach of last tick's loads, and those updated last tick.
+    active: Option<Region>,
+    updated: Option<Region>,
+    /// The last eviction failure, if any.
+    pub last_error: Option<String>,
+    /// Ticks stepped and total energy of the world.
+    pub tick: u64,
+    pub energy_total_j: f64,
+}
+
+impl std::fmt::Debug for TiledTerrain {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TiledTerrain").field("columns", &self.world.columns).field("stats", &self.stats).finish()
+    }
+}
+
+fn bytes_of(t: &Terrain) -> u64 {
+    let e = t.elements.rho_kg_m3.len() as u64;
+    let c = t.columns.height_m.len() as u64;
+    e * (6 * 4 + 2) + c * 5 * 8
+}
+
+impl TiledTerrain {
+    /// A tiled world for `config` (whose `tiles` section must be set) on `threads` threads.
+    pub fn new(config: TerrainConfig, threads: Option<usize>) -> Result<TiledTerrain, ConfigError> {
+        let tile_cfg = config.tiles.clone().ok_or_else(|| ConfigError::Tiles("the config has no `tiles` section".into()))?;
+        config.validate()?;
+        let ground = Arc::new(Ground::resolve(&config)?);
+        let [nx, ny] = config.columns;
+        let reach = ((config.influence_radius_m / config.spacing_m).ceil() as usize).clamp(1, nx.max(ny) - 1);
+        let (spill_dir, owns) = if tile_cfg.spill_dir.as_os_str().is_empty() {
+            (std::env::temp_dir().join(format!("vti-tiles-{}-{:x}", std::process::id(), &config as *const _ as usize)), true)
+        } else {
+            (tile_cfg.spill_dir.clone(), false)
+        };
+        let mut b = rayon::ThreadPoolBuilder::new();
+        if let Some(n) = threads {
+            b = b.num_threads(n.max(1));
+        }
+        let pool = b.build().map_err(|e| ConfigError::Tiles(format!("thread pool: {e}")))?;
+        Ok(TiledTerrain {
+            world: config,
+            tile_cfg,
+            ground,
+            reach,
+            tiles: HashMap::new(),
+            spill_dir,
+            owns_spill_dir: owns,
+            clock: 0,
+            stats: TileStats::default(),
+            pool,
+            scratch: StressScratch::default(),
+            rows: Vec::new(),
+            cells: Vec::new(),
+            shares: Vec::new(),
+            active: None,
+            updated: None,
+            last_error: None,
+            tick: 0,
+            energy_total_j: 0.0,
+        })
+    }
+
+    /// The world's configuration.
+    pub fn config(&self) -> &TerrainConfig {
+        &self.world
+    }
+
+    /// Counters of the tile store.
+    pub fn stats(&self) -> TileStats {
+        let mut s = self.stats;
+        s.resident = self.tiles.values().filter(|t| matches!(t.slot, Slot::Resident(_))).count();
+        s.spilled = self.tiles.len() - s.resident;
+        s.resident_bytes = self.resident_bytes();
+        s
+    }
+
+    fn resident_bytes(&self) -> u64 {
+        self.tiles
+            .values()
+            .map(|t| match &t.slot {
+                Slot::Resident(t) => bytes_of(t),
+                Slot::Spilled { .. } => 0,
+            })
+            .sum()
+    }
+
+    /// The configuration of tile (ti, tj): its columns and origin within the world.
+    fn tile_config(&self, idx: [u32; 2]) -> TerrainConfig {
+        let t = self.tile_cfg.tile_columns;
+        let (i0, j0) = (idx[0] as usize * t, idx[1] as usize * t);
+        let mut c = self.world.clone();
+        c.tiles = None;
+        c.columns = [t.min(self.world.columns[0] - i0).max(2), t.min(self.world.columns[1] - j0).max(2)];
+        c.origin_m = [self.world.origin_m[0] + i0 as f64 * c.spacing_m, self.world.origin_m[1] + j0 as f64 * c.spacing_m];
+        c
+    }
+
+    fn spill_path(&self, idx: [u32; 2]) -> PathBuf {
+        self.spill_dir.join(format!("tile_{}_{}.bin", idx[0], idx[1]))
+    }
+
+    /// Makes tile `idx` resident (creating or reloading it) and marks it used.
+    fn touch(&mut self, idx: [u32; 2]) -> Result<&mut Terrain, TileError> {
+        self.clock += 1;
+        let clock = self.clock;
+        if !self.tiles.contains_key(&idx) {
+            let cfg = self.tile_config(idx);
+            let t = Terrain::with_ground_reach(cfg, &self.ground, Some(self.reach))?;
+            self.stats.created += 1;
+            self.tiles.insert(idx, TileEntry { slot: Slot::Resident(Box::new(t)), last_used: clock });
+        }
+        let needs_load = matches!(self.tiles.get(&idx).map(|e| &e.slot), Some(Slot::Spilled { .. }));
+        if needs_load {
+            let (path, len, crc) = match &self.tiles[&idx].slot {
+                Slot::Spilled { path, len, crc } => (path.clone(), *len, *crc),
+                Slot::Resident(_) => unreachable!("checked above"),
+            };
+            let state = read_tile(&path, idx, len, crc)?;
+            let cfg = self.tile_config(idx);
+            let mut t = Terrain::with_ground_reach(cfg, &self.ground, Some(self.reach))?;
+            if state.elements.rho_kg_m3.len() != t.elements.rho_kg_m3.len()
+                || state.columns.height_m.len() != t.columns.height_m.len()
+            {
+                return Err(TileError::File { path, problem: "the tile's size does not match the world's config".into() });
+            }
+            t.elements = state.elements;
+            t.columns = state.columns;
+            t.tick = state.tick;
+            t.energy_total_j = state.energy_total_j;
+            let _ = std::fs::remove_file(&path);
+            self.stats.reloaded += 1;
+            self.tiles.get_mut(&idx).expect("present").slot = Slot::Resident(Box::new(t));
+        }
+        let e = self.tiles.get_mut(&idx).expect("present");
+        e.last_used = clock;
+        match &mut e.slot {
+            Slot::Resident(t) => Ok(t),
+            Slot::Spilled { .. } => unreachable!("made resident above"),
+        }
+    }
+
+    /// Writes the least recently used resident tiles to disk until the resident tiles fit the
+    /// budget; tiles used at or after `keep_since` stay.
+    fn enforce_budget(&mut self, keep_since: u64) -> Result<(), TileError> {
+        let budget = (self.tile_cfg.budget_mib * 1024.0 * 1024.0) as u64;
+        let mut resident = self.resident_bytes();
+        if resident <= budget {
+            return Ok(());
+        }
+        let mut order: Vec<([u32; 2], u64)> = self
+            .tiles
+            .iter()
+            .filter(|(_, e)| matches!(e.slot, Slot::Resident(_)) && e.last_used < keep_since)
+            .map(|(k, e)| (*k, e.last_used))
+            .collect();
+        order.sort_by_key(|&(k, used)| (used, k));
+        std::fs::create_dir_all(&self.spill_dir)
+            .map_err(|e| TileError::File { path: self.spill_dir.clone(), problem: format!("cannot create: {e}") })?;
+        for (idx, _) in order {
+            if resident <= budget {
+                break;
+            }
+            let path = self.spill_path(idx);
+            let entry = self.tiles.get_mut(&idx).expect("present");
+            let Slot::Resident(t) = &entry.slot else { continue };
+            let size = bytes_of(t);
+            let (len, crc) = write_tile(&path, idx, t)?;
+            entry.slot = Slot::Spilled { path, len, crc };
+            resident -= size;
+            self.stats.evicted += 1;
+        }
+        Ok(())
+    }
+
+    /// Undisturbed or current surface height at world (x, y); `None` outside the world.
+    pub fn height_at(&mut self, x: f64, y: f64) -> Result<Option<f64>, TileError> {
+        let s = self.world.spacing_m;
+        let [nx, ny] = self.world.columns;
+        let (gu, gv) = ((x - self.world.origin_m[0]) / s, (y - self.world.origin_m[1]) / s);
+        if !(gu >= 0.0 && gv >= 0.0 && gu <= nx as f64 && gv <= ny as f64) {
+            return Ok(None);
+        }
+        let t = self.tile_cfg.tile_columns;
+        let (i, j) = ((gu as usize).min(nx - 1), (gv as usize).min(ny - 1));
+        let idx = [(i / t) as u32, (j / t) as u32];
+        if !self.tiles.contains_key(&idx) {
+            return Ok(self.ground.height(x, y));
+        }
+        let tile = self.touch(idx)?;
+        // Within the tile the usual bilinear stencil; across a tile edge the tile's own edge
+        // columns (clamped), which is where the stencil's half cell falls.
+        Ok(tile.height_at(x, y).or_else(|| {
+            let o = tile.config().origin_m;
+            let [tx, ty] = tile.size();
+            let ci = (((x - o[0]) / s) as usize).min(tx - 1);
+            let cj = (((y - o[1]) / s) as usize).min(ty - 1);
+            Some(tile.columns.height_m[tile.column_index(ci, cj)])
+        }))
+    }
+
+    /// The element state of world column (i, j), layer k (touches the tile; creates it).
+    pub fn element(&mut self, i: usize, j: usize, k: usize) -> Result<vti_soil::ElementState, TileError> {
+        let t = self.tile_cfg.tile_columns;
+        let tile = self.touch([(i / t) as u32, (j / t) as u32])?;
+        Ok(tile.element(i % t, j % t, k))
+    }
+
+    /// Every tile's index, resident or not.
+    pub fn tile_indices(&self) -> Vec<[u32; 2]> {
+        let mut v: Vec<[u32; 2]> = self.tiles.keys().copied().collect();
+        v.sort();
+        v
+    }
+
+    /// The state of tile `idx` (brought back from disk if needed).
+    pub fn tile(&mut self, idx: [u32; 2]) -> Result<&Terrain, TileError> {
+        self.touch(idx).map(|t| &*t)
+    }
+
+    /// Applies `contacts` for `dt_s`; returns the step's energy, J. An error leaves the state
+    /// as it was.
+    pub fn step(&mut self, contacts: &[ContactForce], dt_s: f64) -> Result<f64, StepError> {
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return Err(StepError::BadTimeStep(dt_s));
+        }
+        let s = self.world.spacing_m;
+        let [nx, ny] = self.world.columns;
+        let [x0, y0] = self.world.origin_m;
+        for (index, c) in contacts.iter().enumerate() {
+            if c.position_m.iter().any(|v| !v.is_finite()) {
+                return Err(StepError::NonFinite { index, what: "position_m", value: c.position_m });
+            }
+            if c.force_n.iter().any(|v| !v.is_finite()) {
+                return Err(StepError::NonFinite { index, what: "force_n", value: c.force_n });
+            }
+            let (gu, gv) = ((c.position_m[0] - x0) / s, (c.position_m[1] - y0) / s);
+            if !(gu >= 0.0 && gv >= 0.0 && gu <= nx as f64 && gv <= ny as f64) {
+                let (x1, y1) = (x0 + nx as f64 * s, y0 + ny as f64 * s);
+                return Err(StepError::Outside { index, x: c.position_m[0], y: c.position_m[1], x0, x1, y0, y1 });
+            }
+        }
+        // Bilinear shares onto world columns, merged in column order (as LoadGrid does).
+        self.shares.clear();
+        for c in contacts {
+            let (gu, gv) = ((c.position_m[0] - x0) / s, (c.position_m[1] - y0) / s);
+            let axis = |g: f64, n: usize| -> (usize, usize, f64) {
+                let g = (g - 0.5).clamp(0.0, (n - 1) as f64);
+                let i0 = (g.floor() as usize).min(n - 2);
+                (i0, i0 + 1, g - i0 as f64)
+            };
+            let (i0, i1, wx) = axis(gu, nx);
+            let (j0, j1, wy) = axis(gv, ny);
+            for (i, j, w) in
+                [(i0, j0, (1.0 - wx) * (1.0 - wy)), (i1, j0, wx * (1.0 - wy)), (i0, j1, (1.0 - wx) * wy), (i1, j1, wx * wy)]
+            {
+                if w != 0.0 {
+                    self.shares.push(((j * nx + i) as u64, [w * c.force_n[0], w * c.force_n[1], w * c.force_n[2]]));
+                }
+            }
+        }
+        // A stable sort keeps each column's shares in contact order: the same sums as LoadGrid.
+        self.shares.sort_by_key(|s| s.0);
+        self.cells.clear();
+        let area = s * s;
+        let mut k = 0;
+        while k < self.shares.len() {
+            let col = self.shares[k].0;
+            let mut f = [0.0; 3];
+            while k < self.shares.len() && self.shares[k].0 == col {
+                for (fa, sa) in f.iter_mut().zip(self.shares[k].1) {
+                    *fa += sa;
+                }
+                k += 1;
+            }
+            if f.iter().all(|v| *v == 0.0) {
+                continue;
+            }
+            self.cells.push(LoadedCell {
+                i: (col % nx as u64) as u32,
+                j: (col / nx as u64) as u32,
+                normal_pa: (-f[2] / area) as f32,
+                shear_x_pa: (f[0] / area) as f32,
+                shear_y_pa: (f[1] / area) as f32,
+            });
+        }
+        let current = crate::cpu::reach_region(&self.cells, self.reach, [nx, ny]);
+        let region = match (current, self.active) {
+            (Some(a), Some(b)) => Some(a.union(b)),
+            (a, b) => a.or(b),
+        };
+        let t = self.tile_cfg.tile_columns;
+        // Power of columns updated last tick but not now is cleared (as the CPU backend does).
+        if let Some(prev) = self.updated {
+            for tj in prev.j0 / t..=prev.j1 / t {
+                for ti in prev.i0 / t..=prev.i1 / t {
+                    let idx = [ti as u32, tj as u32];
+                    let Ok(tile) = self.touch(idx) else { continue };
+                    let (oi, oj) = (ti * t, tj * t);
+                    let [tx, ty] = tile.size();
+                    for j in prev.j0.max(oj)..=prev.j1.min(oj + ty - 1) {
+                        for i in prev.i0.max(oi)..=prev.i1.min(oi + tx - 1) {
+                            if !region.is_some_and(|r| r.contains(i, j)) {
+                                tile.columns.power_w[(j - oj) * tx + (i - oi)] = 0.0;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let mut energy = 0.0;
+        let stamp = self.clock + 1;
+        if let Some(r) = region {
+            for tj in r.j0 / t..=r.j1 / t {
+                for ti in r.i0 / t..=r.i1 / t {
+                    let (oi, oj) = (ti * t, tj * t);
+                    let idx = [ti as u32, tj as u32];
+                    // Loads off this tile matter only within reach of it.
+                    let touches = self.cells.iter().any(|c| {
+                        let (ci, cj) = (c.i as usize, c.j as usize);
+                        ci + self.reach >= oi && ci < oi + t + self.reach && cj + self.reach >= oj && cj < oj + t + self.reach
+                    }) || self.active.is_some_and(|a| a.i0 < oi + t && a.i1 >= oi && a.j0 < oj + t && a.j1 >= oj);
+                    if !touches {
+                        continue;
+                    }
+                    if let Err(e) = self.touch(idx) {
+                        return Err(StepError::Tile(e.to_string()));
+                    }
+                    // Out of the map for the step, so the scratch fields can be borrowed too.
+                    let mut entry = self.tiles.remove(&idx).expect("touched");
+                    let Slot::Resident(tile) = &mut entry.slot else { unreachable!("touched tiles are resident") };
+                    let [tx, ty] = tile.size();
+                    let local = Region {
+                        i0: r.i0.max(oi) - oi,
+                        i1: r.i1.min(oi + tx - 1) - oi,
+                        j0: r.j0.max(oj) - oj,
+                        j1: r.j1.min(oj + ty - 1) - oj,
+                    };
+                    let (cells, scratch, rows) = (&self.cells, &mut self.scratch, &mut self.rows);
+                    let (e, _, _) = self.pool.install(|| {
+                        step_region(tile, StressMethod::Direct, cells, [oi, oj], contacts, local, dt_s, scratch, rows)
+                    });
+                    tile.tick += 1;
+                    tile.energy_total_j += e;
+                    energy += e;
+                    self.tiles.insert(idx, entry);
+                }
+            }
+        }
+        self.active = current;
+        self.updated = region;
+        self.tick += 1;
+        self.energy_total_j += energy;
+        if let Err(e) = self.enforce_budget(stamp) {
+            // The tiles stay resident: memory goes over the budget rather than state being lost.
+            self.stats.eviction_errors += 1;
+            self.last_error = Some(e.to_string());
+        }
+        Ok(energy)
+    }
+}
+
+impl Drop for TiledTerrain {
+    fn drop(&mut self) {
+        if self.owns_spill_dir {
+            let _ = std::fs::remove_dir_all(&self.spill_dir);
+        }
+    }
+}
+
+fn write_tile(path: &Path, idx: [u32; 2], t: &Terrain) -> Result<(u64, u32), TileError> {
+    let state = TileState {
+        index: idx,
+        elements: t.elements.clone(),
+        columns: t.columns.clone(),
+        tick: t.tick,
+        energy_total_j: t.energy_total_j,
+    };
+    let payload = bincode::serde::encode_to_vec(&state, bincode::config::standard())
+        .map_err(|e| TileError::File { path: path.to_path_buf(), problem: format!("encode: {e}") })?;
+    let crc = crc32fast::hash(&payload);
+    let mut out = Vec::with_capacity(payload.len() + 24);
+    out.extend_from_slice(TILE_MAGIC);
+    out.extend_from_slice(&TILE_VERSION.to_le_bytes());
+    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    out.extend_from_slice(&crc.to_le_bytes());
+    out.extend_from_slice(&payload);
+    std::fs::write(path, out).map_err(|e| TileError::File { path: path.to_path_buf(), problem: format!("cannot write: {e}") })?;
+    Ok((payload.len() as u64, crc))
+}
+
+fn read_tile(path: &Path, idx: [u32; 2], len: u64, crc: u32) -> Result<TileState, TileError> {
+    let bad = |problem: String| TileError::File { path: path.to_path_buf(), problem };
+    let b = std::fs::read(path).map_err(|e| bad(format!("cannot read: {e}")))?;
+    if b.len() < 24 || &b[..8] != TILE_MAGIC {
+        return Err(bad("not a VTI tile file (bad magic)".into()));
+    }
+    let version = u32::from_le_bytes([b[8], b[9], b[10], b[11]]);
+    if version != TILE_VERSION {
+        return Err(bad(format!("format version {version}, this build reads {TILE_VERSION}")));
+    }
+    let n = u64::from_le_bytes(b[12..20].try_into().unwrap_or([0; 8]));
+    let c = u32::from_le_bytes([b[20], b[21], b[22], b[23]]);
+    if n != len || (b.len() - 24) as u64 != n {
+        return Err(bad(format!("payload is {} bytes, {len} were written (truncated?)", b.len() - 24)));
+    }
+    let payload = &b[24..];
+    if crc32fast::hash(payload) != c || c != crc {
+        return Err(bad("checksum mismatch (corrupted file)".into()));
+    }
+    let (state, _): (TileState, usize) =
+        bincode::serde::decode_from_slice(payload, bincode::config::standard()).map_err(|e| bad(format!("decode: {e}")))?;
+    if state.index != idx {
+        return Err(bad(format!("holds tile {:?}, expected {idx:?}", state.index)));
+    }
+    Ok(state)
+}
