@@ -23,6 +23,9 @@ pub enum Command {
     /// Soil-step benchmarks W1 and WS (BENCHMARKS.md): every backend side by side, ratios to the
     /// paper's direct sum and errors against the exact sum. Writes bench.csv and ws.png.
     Bench(BenchArgs),
+    /// Vehicle-scale benchmarks W4 (4 wheels on 50 × 50 m) and WL (4 wheels drive 1 km over a
+    /// tiled 1 × 1 km world): per-tick times, and WL's memory over distance. Writes world.csv.
+    BenchWorld(BenchWorldArgs),
     /// Run a scenario: the rigid lugged tire on the terrain (daemon + tire client over the bus,
     /// or --in-process). Writes CSV, VTK and PNG figures.
     Run(RunArgs),
@@ -146,6 +149,32 @@ pub struct BenchArgs {
     /// Time only the fast CPU path (all cores) and the GPU, for profiling; no errors or ratios.
     #[arg(long)]
     pub only_fast: bool,
+    /// Output directory.
+    #[arg(long, default_value = "out/bench")]
+    pub out: PathBuf,
+}
+
+/// Flags of `vti bench-world`.
+#[derive(Debug, Clone, Args)]
+pub struct BenchWorldArgs {
+    /// Workloads: w4 and/or wl.
+    #[arg(long, value_delimiter = ',', default_value = "w4,wl")]
+    pub workload: Vec<String>,
+    /// Timed ticks of W4 per stress method (after 20 warm-up ticks).
+    #[arg(long, default_value_t = 300)]
+    pub ticks: usize,
+    /// CPU threads.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// WL: distance to drive, m.
+    #[arg(long, default_value_t = 1000.0)]
+    pub distance_m: f64,
+    /// WL: advance per tick, m (a benchmark of memory and cost over distance, not of a drive).
+    #[arg(long, default_value_t = 1.0)]
+    pub step_m: f64,
+    /// WL: memory budget of the resident tiles in the evicting run, MiB.
+    #[arg(long, default_value_t = 256.0)]
+    pub budget_mib: f64,
     /// Output directory.
     #[arg(long, default_value = "out/bench")]
     pub out: PathBuf,

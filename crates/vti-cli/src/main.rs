@@ -5,6 +5,7 @@
 mod backend;
 mod bench;
 mod benchbus;
+mod benchworld;
 mod cli;
 mod drive;
 mod outputs;
@@ -25,6 +26,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Plate(args) => plate::run(args),
         Command::Bench(args) => bench::run_bench(args),
+        Command::BenchWorld(args) => benchworld::run(args),
         Command::Run(args) => run::run(args),
         Command::Serve(args) => serve::run(args),
         Command::Drive(args) => drive::run(args),

@@ -167,13 +167,14 @@ trait Link {
 struct Local {
     backend: Box<dyn SoilBackend>,
     margin_m: f64,
+    spacing_m: f64,
     dt_s: f64,
     contacts: Vec<vti_terrain::ContactForce>,
 }
 
 impl Link for Local {
     fn patch(&mut self, s: &WheelState) -> Result<Patch> {
-        let spacing = self.backend.terrain().spacing();
+        let spacing = self.spacing_m;
         let p = self.backend.patch(&patch_request(s, self.margin_m, spacing))?;
         Ok(Patch { header: wire_header(s.wheel_id, &p), nodes: p.nodes.iter().map(wire_node).collect() })
     }
@@ -194,7 +195,7 @@ impl Link for Local {
     }
 
     fn terrain(&mut self) -> Result<Terrain> {
-        Ok(self.backend.terrain().clone())
+        self.backend.whole_terrain().cloned().context("a tiled world has no single terrain to write out")
     }
 
     fn describe(&self) -> String {
@@ -397,8 +398,9 @@ fn simulate(sc: &Scenario, link: &mut dyn Link, out: &Path, mut progress: impl F
 /// Runs a scenario with the terrain stepped in this process.
 fn run_in_process(sc: &Scenario, out: &Path, progress: impl FnMut(f64)) -> Result<RunResult> {
     let cfg = ServerConfig { backend: sc.backend, ..Default::default() };
-    let backend = make_backend(&cfg, Terrain::new(sc.terrain.clone())?)?;
-    let mut link = Local { backend, margin_m: cfg.patch_margin_m, dt_s: sc.dt_s, contacts: Vec::new() };
+    let backend = make_backend(&cfg)?;
+    let mut link =
+        Local { backend, margin_m: cfg.patch_margin_m, spacing_m: cfg.terrain.spacing_m, dt_s: sc.dt_s, contacts: Vec::new() };
     simulate(sc, &mut link, out, progress)
 }
 

@@ -87,6 +87,14 @@ fn extent(r: Option<Region>) -> (u32, u32, u32, u32) {
 }
 
 impl GpuBackend {
+    /// The current state, read back from the GPU when it changed.
+    pub fn terrain(&mut self) -> &Terrain {
+        if self.dirty {
+            self.download().expect("GPU state read-back");
+        }
+        &self.shadow
+    }
+
     /// Uploads `terrain` and builds the pipelines (once).
     pub fn new(ctx: Arc<GpuContext>, terrain: Terrain) -> Result<GpuBackend, GpuError> {
         let device = &ctx.device;
@@ -499,10 +507,7 @@ impl SoilBackend for GpuBackend {
         })
     }
 
-    fn terrain(&mut self) -> &Terrain {
-        if self.dirty {
-            self.download().expect("GPU state read-back");
-        }
-        &self.shadow
+    fn whole_terrain(&mut self) -> Option<&Terrain> {
+        Some(self.terrain())
     }
 }

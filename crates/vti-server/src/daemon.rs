@@ -123,8 +123,18 @@ struct State {
 }
 
 /// Makes the soil-step backend the config asks for.
-pub fn make_backend(cfg: &ServerConfig, terrain: Terrain) -> Result<Box<dyn SoilBackend>, ServeError> {
+pub fn make_backend(cfg: &ServerConfig) -> Result<Box<dyn SoilBackend>, ServeError> {
     let threads = (cfg.threads > 0).then_some(cfg.threads);
+    if cfg.terrain.tiles.is_some() {
+        if cfg.backend == BackendKind::Gpu {
+            return Err(ServeError::Backend("backend = \"gpu\" with terrain.tiles: tiled worlds step on the CPU".into()));
+        }
+        let world = vti_terrain::tiles::TiledTerrain::new(cfg.terrain.clone(), threads)
+            .map_err(|e| ServeError::Terrain(e.to_string()))?;
+        tracing::info!(columns = ?cfg.terrain.columns, "tiled world, soil step on the CPU");
+        return Ok(Box::new(world));
+    }
+    let terrain = Terrain::new(cfg.terrain.clone()).map_err(|e| ServeError::Terrain(e.to_string()))?;
     if cfg.backend != BackendKind::Cpu {
         match vti_gpu::GpuContext::new() {
             Ok(ctx) if cfg.backend == BackendKind::Gpu || !ctx.is_software() => {
@@ -163,8 +173,7 @@ impl<S: Service> Daemon<S> {
     /// serves the instance.
     pub fn new(cfg: ServerConfig) -> Result<Daemon<S>, ServeError> {
         cfg.validate().map_err(|e| ServeError::Terrain(e.to_string()))?;
-        let terrain = Terrain::new(cfg.terrain.clone()).map_err(|e| ServeError::Terrain(e.to_string()))?;
-        let backend = make_backend(&cfg, terrain)?;
+        let backend = make_backend(&cfg)?;
         let node = NodeBuilder::new()
             .name(&NodeName::new(&format!("vti-daemon-{}", cfg.instance)).map_err(bus("node name"))?)
             .create::<S>()
@@ -262,9 +271,9 @@ impl<S: Service> Daemon<S> {
         &self.state.stats
     }
 
-    /// The terrain now (reads it back from a GPU backend).
-    pub fn terrain(&mut self) -> &Terrain {
-        self.state.backend.terrain()
+    /// The terrain now (reads it back from a GPU backend); `None` for a tiled world.
+    pub fn terrain(&mut self) -> Option<&Terrain> {
+        self.state.backend.whole_terrain()
     }
 
     /// Wheels registered now.
@@ -355,10 +364,12 @@ impl<S: Service> Daemon<S> {
         });
         self.state.log_stats();
         if !self.state.cfg.snapshot_on_exit.as_os_str().is_empty() {
-            let t = self.state.backend.terrain();
-            match Snapshot::of(t).write(&self.state.cfg.snapshot_on_exit) {
-                Ok(()) => tracing::info!(path = %self.state.cfg.snapshot_on_exit.display(), "snapshot written on exit"),
-                Err(e) => tracing::error!("snapshot on exit: {e}"),
+            match self.state.backend.whole_terrain() {
+                Some(t) => match Snapshot::of(t).write(&self.state.cfg.snapshot_on_exit) {
+                    Ok(()) => tracing::info!(path = %self.state.cfg.snapshot_on_exit.display(), "snapshot written on exit"),
+                    Err(e) => tracing::error!("snapshot on exit: {e}"),
+                },
+                None => tracing::warn!("snapshot on exit: a tiled world has no single snapshot"),
             }
         }
         tracing::info!("daemon stopped");
@@ -512,10 +523,7 @@ impl State {
                     None => self.reply(p, req, Status::UnknownWheel, req.wheel_id, [0.0; 4], "wheel is not registered"),
                 }
             }
-            Some(RequestKind::Reset) => match Terrain::new(self.cfg.terrain.clone())
-                .map_err(|e| e.to_string())
-                .and_then(|t| make_backend(&self.cfg, t).map_err(|e| e.to_string()))
-            {
+            Some(RequestKind::Reset) => match make_backend(&self.cfg).map_err(|e| e.to_string()) {
                 Ok(b) => {
                     self.backend = b;
                     self.tick = 0;
@@ -535,7 +543,10 @@ impl State {
                 if path.is_empty() {
                     return self.reply(p, req, Status::BadRequest, 0, [0.0; 4], "snapshot needs a path");
                 }
-                let snap = Snapshot::of(self.backend.terrain());
+                let Some(terrain) = self.backend.whole_terrain() else {
+                    return self.reply(p, req, Status::Failed, 0, [0.0; 4], "a tiled world has no single snapshot");
+                };
+                let snap = Snapshot::of(terrain);
                 match snap.write(std::path::Path::new(&path)) {
                     Ok(()) => self.reply(p, req, Status::Ok, 0, [snap.tick as f64, 0.0, 0.0, 0.0], &path),
                     Err(e) => self.reply(p, req, Status::Failed, 0, [0.0; 4], &e.to_string()),

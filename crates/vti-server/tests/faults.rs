@@ -43,7 +43,7 @@ fn with_daemon<R>(instance: &str, f: impl FnOnce() -> R) -> (R, Stats, Snapshot)
             d.poll();
             std::thread::sleep(Duration::from_micros(50));
         }
-        (d.stats().clone(), Snapshot::of(d.terrain()))
+        (d.stats().clone(), Snapshot::of(d.terrain().expect("one terrain")))
     });
     rx.recv_timeout(T).expect("daemon started");
     let r = f();

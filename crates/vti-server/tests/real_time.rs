@@ -25,7 +25,7 @@ fn real_time_mode_steps_on_its_clock_with_the_newest_contacts() {
         let mut d = Daemon::<local::Service>::new(cfg).expect("daemon");
         tx.send(d.stop_handle()).unwrap();
         d.run().expect("run");
-        (d.stats().clone(), d.terrain().energy_total_j)
+        (d.stats().clone(), d.terrain().expect("one terrain").energy_total_j)
     });
     let stop = rx.recv_timeout(Duration::from_secs(10)).unwrap();
     let t = Duration::from_secs(10);

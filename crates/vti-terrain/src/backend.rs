@@ -43,6 +43,7 @@ pub trait SoilBackend {
         *out = self.patch(request)?;
         Ok(())
     }
-    /// The current state (a GPU backend reads it back first).
-    fn terrain(&mut self) -> &Terrain;
+    /// The whole current state as one terrain (a GPU backend reads it back first); `None` for
+    /// a tiled world, which has no single terrain.
+    fn whole_terrain(&mut self) -> Option<&Terrain>;
 }

@@ -474,6 +474,11 @@ impl CpuBackend {
         self.method
     }
 
+    /// The current state.
+    pub fn terrain(&self) -> &Terrain {
+        &self.terrain
+    }
+
     /// Gives the terrain back.
     pub fn into_terrain(self) -> Terrain {
         self.terrain
@@ -555,7 +560,7 @@ impl SoilBackend for CpuBackend {
         extract_into(&self.terrain, request, out)
     }
 
-    fn terrain(&mut self) -> &Terrain {
-        &self.terrain
+    fn whole_terrain(&mut self) -> Option<&Terrain> {
+        Some(&self.terrain)
     }
 }

@@ -75,6 +75,16 @@ impl Patch {
 /// Validates a request and returns the inclusive column range (i0, i1, j0, j1) whose centres
 /// lie in the requested rectangle (shared by every backend).
 pub fn node_range(terrain: &Terrain, req: &PatchRequest) -> Result<(usize, usize, usize, usize), PatchError> {
+    node_range_on(terrain.spacing(), terrain.size(), terrain.config().origin_m, req)
+}
+
+/// [`node_range`] on a grid given by spacing, size and origin.
+pub fn node_range_on(
+    s: f64,
+    [nx, ny]: [usize; 2],
+    o: [f64; 2],
+    req: &PatchRequest,
+) -> Result<(usize, usize, usize, usize), PatchError> {
     for (field, value) in [("center_m[0]", req.center_m[0]), ("center_m[1]", req.center_m[1])] {
         if !value.is_finite() {
             return Err(PatchError::Bad { field, value, extra: "" });
@@ -89,9 +99,6 @@ pub fn node_range(terrain: &Terrain, req: &PatchRequest) -> Result<(usize, usize
             return Err(PatchError::Bad { field, value, extra: " and > 0" });
         }
     }
-    let s = terrain.spacing();
-    let [nx, ny] = terrain.size();
-    let o = terrain.config().origin_m;
     let range = |c: f64, h: f64, o: f64, n: usize| -> Option<(usize, usize)> {
         let lo = ((c - h - o) / s - 0.5).ceil().max(0.0);
         let hi = ((c + h - o) / s - 0.5).floor().min(n as f64 - 1.0);
@@ -117,11 +124,72 @@ pub fn extract(terrain: &Terrain, req: &PatchRequest) -> Result<Patch, PatchErro
 
 /// As [`extract`], reusing `out`'s node buffer.
 pub fn extract_into(terrain: &Terrain, req: &PatchRequest, out: &mut Patch) -> Result<(), PatchError> {
-    let (i0, i1, j0, j1) = node_range(terrain, req)?;
-    let s = terrain.spacing();
-    let [nx, ny] = terrain.size();
-    let datum = patch_datum(terrain, i0, i1, j0, j1);
-    let h = |i: usize, j: usize| terrain.columns.height_m[terrain.column_index(i, j)];
+    extract_from(&mut &*terrain, req, out)
+}
+
+/// What a patch needs of one column.
+#[derive(Debug, Clone, Copy)]
+pub struct ColumnView {
+    pub undisturbed_m: f64,
+    pub stiffness_pa_m: f64,
+    pub viscous_time_s: f64,
+    pub cohesion_pa: f64,
+    pub friction_angle_rad: f64,
+    pub janosi_k_m: f64,
+    pub uscs: u8,
+    pub surface_stress_pa: f32,
+}
+
+/// A grid of columns patches are cut from: one terrain, or a tiled world (whose accessors may
+/// bring tiles in, hence `&mut`).
+pub trait ColumnSource {
+    fn spacing(&self) -> f64;
+    fn size(&self) -> [usize; 2];
+    fn origin(&self) -> [f64; 2];
+    fn tick(&self) -> u64;
+    /// Current surface height of column (i, j).
+    fn height(&mut self, i: usize, j: usize) -> f64;
+    /// The rest of what a node carries.
+    fn column(&mut self, i: usize, j: usize, footprint_half_size_m: f64) -> ColumnView;
+}
+
+impl ColumnSource for &Terrain {
+    fn spacing(&self) -> f64 {
+        Terrain::spacing(self)
+    }
+    fn size(&self) -> [usize; 2] {
+        Terrain::size(self)
+    }
+    fn origin(&self) -> [f64; 2] {
+        self.config().origin_m
+    }
+    fn tick(&self) -> u64 {
+        self.tick
+    }
+    fn height(&mut self, i: usize, j: usize) -> f64 {
+        self.columns.height_m[self.column_index(i, j)]
+    }
+    fn column(&mut self, i: usize, j: usize, footprint_half_size_m: f64) -> ColumnView {
+        let top = self.soil_of(i, j, 0).params();
+        let c = self.column_index(i, j);
+        ColumnView {
+            undisturbed_m: self.columns.undisturbed_m[c],
+            stiffness_pa_m: self.contact_stiffness(i, j, footprint_half_size_m),
+            viscous_time_s: top.viscous_time_s,
+            cohesion_pa: top.cohesion_pa,
+            friction_angle_rad: top.friction_angle_rad,
+            janosi_k_m: top.janosi_k_m,
+            uscs: top.uscs.code(),
+            surface_stress_pa: self.elements.sigma_last_pa[c * self.layers()],
+        }
+    }
+}
+
+/// Cuts a patch from any [`ColumnSource`] into `out` (reusing its node buffer).
+pub fn extract_from(src: &mut impl ColumnSource, req: &PatchRequest, out: &mut Patch) -> Result<(), PatchError> {
+    let (s, [nx, ny], o) = (src.spacing(), src.size(), src.origin());
+    let (i0, i1, j0, j1) = node_range_on(s, [nx, ny], o, req)?;
+    let datum = src.column((i0 + i1) / 2, (j0 + j1) / 2, req.footprint_half_size_m).undisturbed_m;
     let nodes = &mut out.nodes;
     nodes.clear();
     for j in j0..=j1 {
@@ -129,30 +197,29 @@ pub fn extract_into(terrain: &Terrain, req: &PatchRequest, out: &mut Patch) -> R
             // Central differences inside, one-sided at the terrain's edge.
             let (ia, ib) = (i.saturating_sub(1), (i + 1).min(nx - 1));
             let (ja, jb) = (j.saturating_sub(1), (j + 1).min(ny - 1));
-            let dzdx = (h(ib, j) - h(ia, j)) / ((ib - ia) as f64 * s);
-            let dzdy = (h(i, jb) - h(i, ja)) / ((jb - ja) as f64 * s);
+            let dzdx = (src.height(ib, j) - src.height(ia, j)) / ((ib - ia) as f64 * s);
+            let dzdy = (src.height(i, jb) - src.height(i, ja)) / ((jb - ja) as f64 * s);
             let n = normal_from_slopes(dzdx, dzdy);
-            let top = terrain.soil_of(i, j, 0).params();
-            let k = terrain.contact_stiffness(i, j, req.footprint_half_size_m);
+            let c = src.column(i, j, req.footprint_half_size_m);
+            let k = c.stiffness_pa_m;
             nodes.push(PatchNode {
-                height_m: (h(i, j) - datum) as f32,
+                height_m: (src.height(i, j) - datum) as f32,
                 normal: n.map(|v| v as f32),
                 stiffness_pa_m: k as f32,
-                damping_pa_s_m: (k * top.viscous_time_s) as f32,
-                cohesion_pa: top.cohesion_pa as f32,
-                friction_angle_rad: top.friction_angle_rad as f32,
-                shear_modulus_k_m: top.janosi_k_m as f32,
-                uscs: top.uscs.code(),
-                surface_stress_pa: terrain.elements.sigma_last_pa[terrain.column_index(i, j) * terrain.layers()],
+                damping_pa_s_m: (k * c.viscous_time_s) as f32,
+                cohesion_pa: c.cohesion_pa as f32,
+                friction_angle_rad: c.friction_angle_rad as f32,
+                shear_modulus_k_m: c.janosi_k_m as f32,
+                uscs: c.uscs,
+                surface_stress_pa: c.surface_stress_pa,
             });
         }
     }
-    let (x0, y0) = terrain.column_centre(i0, j0);
-    out.origin_m = [x0, y0];
+    out.origin_m = [o[0] + (i0 as f64 + 0.5) * s, o[1] + (j0 as f64 + 0.5) * s];
     out.height_datum_m = datum;
     out.spacing_m = s;
     out.size = [i1 - i0 + 1, j1 - j0 + 1];
-    out.tick = terrain.tick;
+    out.tick = src.tick();
     Ok(())
 }
 

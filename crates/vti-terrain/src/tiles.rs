@@ -9,9 +9,11 @@
 //! world steps every element bitwise as one [`crate::CpuBackend`] with
 //! [`crate::StressMethod::Direct`] over the same grid would (tested).
 
+use crate::backend::{SoilBackend, StepReport};
 use crate::config::{ConfigError, TerrainConfig};
 use crate::cpu::{step_region, Region, RowOut, StressMethod, StressScratch};
 use crate::loads::{ContactForce, LoadedCell, StepError};
+use crate::patch::{extract_from, ColumnSource, ColumnView, Patch, PatchError, PatchRequest};
 use crate::terrain::{ColumnArrays, ElementArrays, Ground, Terrain};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -98,6 +100,8 @@ pub struct TileStats {
     pub resident_bytes: u64,
     /// Evictions that failed (the tiles stayed resident).
     pub eviction_errors: u64,
+    /// Elements advanced by all steps so far.
+    pub elements_touched: u64,
 }
 
 /// A tiled world (CPU step).
@@ -119,8 +123,10 @@ pub struct TiledTerrain {
     /// World columns within reach of last tick's loads, and those updated last tick.
     active: Option<Region>,
     updated: Option<Region>,
-    /// The last eviction failure, if any.
+    /// The last failure to evict or bring back a tile, if any.
     pub last_error: Option<String>,
+    /// Largest sinkage among the columns the last step updated, m.
+    pub last_peak_m: f64,
     /// Ticks stepped and total energy of the world.
     pub tick: u64,
     pub energy_total_j: f64,
@@ -174,6 +180,7 @@ impl TiledTerrain {
             active: None,
             updated: None,
             last_error: None,
+            last_peak_m: 0.0,
             tick: 0,
             energy_total_j: 0.0,
         })
@@ -427,6 +434,7 @@ impl TiledTerrain {
             }
         }
         let mut energy = 0.0;
+        let mut peak = 0.0f64;
         let stamp = self.clock + 1;
         if let Some(r) = region {
             for tj in r.j0 / t..=r.j1 / t {
@@ -455,9 +463,11 @@ impl TiledTerrain {
                         j1: r.j1.min(oj + ty - 1) - oj,
                     };
                     let (cells, scratch, rows) = (&self.cells, &mut self.scratch, &mut self.rows);
-                    let (e, _, _) = self.pool.install(|| {
+                    let (e, p, touched) = self.pool.install(|| {
                         step_region(tile, StressMethod::Direct, cells, [oi, oj], contacts, local, dt_s, scratch, rows)
                     });
+                    peak = peak.max(p);
+                    self.stats.elements_touched += touched as u64;
                     tile.tick += 1;
                     tile.energy_total_j += e;
                     energy += e;
@@ -467,6 +477,7 @@ impl TiledTerrain {
         }
         self.active = current;
         self.updated = region;
+        self.last_peak_m = peak;
         self.tick += 1;
         self.energy_total_j += energy;
         if let Err(e) = self.enforce_budget(stamp) {
@@ -475,6 +486,99 @@ impl TiledTerrain {
             self.last_error = Some(e.to_string());
         }
         Ok(energy)
+    }
+}
+
+/// The tiled world as a patch source: nodes come from whichever tile holds them.
+struct TiledView<'a>(&'a mut TiledTerrain);
+
+impl TiledView<'_> {
+    fn tile_of(&mut self, i: usize, j: usize) -> Option<(&Terrain, usize, usize)> {
+        let t = self.0.tile_cfg.tile_columns;
+        let idx = [(i / t) as u32, (j / t) as u32];
+        if let Err(e) = self.0.touch(idx) {
+            self.0.last_error = Some(e.to_string());
+            return None;
+        }
+        match &self.0.tiles.get(&idx)?.slot {
+            Slot::Resident(tile) => Some((&**tile, i % t, j % t)),
+            Slot::Spilled { .. } => None,
+        }
+    }
+}
+
+impl ColumnSource for TiledView<'_> {
+    fn spacing(&self) -> f64 {
+        self.0.world.spacing_m
+    }
+    fn size(&self) -> [usize; 2] {
+        self.0.world.columns
+    }
+    fn origin(&self) -> [f64; 2] {
+        self.0.world.origin_m
+    }
+    fn tick(&self) -> u64 {
+        self.0.tick
+    }
+    fn height(&mut self, i: usize, j: usize) -> f64 {
+        match self.tile_of(i, j) {
+            Some((tile, li, lj)) => tile.columns.height_m[tile.column_index(li, lj)],
+            None => f64::NAN, // a tile that cannot come back (its error is kept in last_error)
+        }
+    }
+    fn column(&mut self, i: usize, j: usize, footprint_half_size_m: f64) -> ColumnView {
+        match self.tile_of(i, j) {
+            Some((tile, li, lj)) => (&mut &*tile).column(li, lj, footprint_half_size_m),
+            None => ColumnView {
+                undisturbed_m: f64::NAN,
+                stiffness_pa_m: 0.0,
+                viscous_time_s: 0.0,
+                cohesion_pa: 0.0,
+                friction_angle_rad: 0.0,
+                janosi_k_m: 0.0,
+                uscs: 0,
+                surface_stress_pa: 0.0,
+            },
+        }
+    }
+}
+
+impl SoilBackend for TiledTerrain {
+    fn name(&self) -> String {
+        let t = self.tile_cfg.tile_columns;
+        let n = self.pool.current_num_threads();
+        format!("cpu tiled direct cell sum ({n} thread{}, tiles of {t}²)", if n == 1 { "" } else { "s" })
+    }
+
+    fn step(&mut self, contacts: &[ContactForce], dt_s: f64) -> Result<StepReport, StepError> {
+        let t0 = std::time::Instant::now();
+        let before = self.stats.elements_touched;
+        let energy = TiledTerrain::step(self, contacts, dt_s)?;
+        Ok(StepReport {
+            tick: self.tick,
+            contacts: contacts.len(),
+            loaded_cells: self.cells.len(),
+            energy_step_j: energy,
+            energy_total_j: self.energy_total_j,
+            power_w: energy / dt_s,
+            peak_sinkage_m: self.last_peak_m,
+            elements_touched: (self.stats.elements_touched - before) as usize,
+            elapsed: t0.elapsed(),
+        })
+    }
+
+    fn patch(&mut self, request: &PatchRequest) -> Result<Patch, PatchError> {
+        let mut p = Patch { origin_m: [0.0; 2], height_datum_m: 0.0, spacing_m: 0.0, size: [0, 0], tick: 0, nodes: Vec::new() };
+        self.patch_into(request, &mut p)?;
+        Ok(p)
+    }
+
+    fn patch_into(&mut self, request: &PatchRequest, out: &mut Patch) -> Result<(), PatchError> {
+        extract_from(&mut TiledView(self), request, out)
+    }
+
+    fn whole_terrain(&mut self) -> Option<&Terrain> {
+        None
     }
 }
 

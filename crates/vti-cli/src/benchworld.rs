@@ -1,0 +1,175 @@
+//! `vti bench-world`: W4 (a 4-wheel HMMWV-like vehicle on 50 × 50 m at 0.05 m, 20 layers,
+//! 1 kHz tick) and WL (4 wheels drive 1 km over a tiled 1 × 1 km world at 0.0254 m: resident
+//! memory and per-tick time at 0, 100, 500 and 1000 m).
+
+use crate::cli::BenchWorldArgs;
+use anyhow::{Context, Result};
+use std::fmt::Write as _;
+use std::time::{Duration, Instant};
+use vti_terrain::tiles::{TileConfig, TiledTerrain};
+use vti_terrain::{ContactForce, CpuBackend, SoilBackend, StressMethod, Terrain, TerrainConfig};
+
+/// HMMWV-like layout (BENCHMARKS.md W4): wheel radius 0.47 m, width 0.32 m, track 1.8 m,
+/// wheelbase 3.3 m, 2400 kg.
+const WIDTH_M: f64 = 0.32;
+const TRACK_M: f64 = 1.8;
+const WHEELBASE_M: f64 = 3.3;
+const MASS_KG: f64 = 2400.0;
+
+/// The four contact patches with the rear axle at x: each 0.32 m wide, 0.30 m long, parabolic
+/// pressure carrying a quarter of the weight, 20 % of it as traction toward −x; contacts at
+/// `pitch_m`.
+pub fn vehicle_contacts(x: f64, y_centre: f64, pitch_m: f64) -> Vec<ContactForce> {
+    let (length, n_u, n_w) = (0.30, (0.30 / pitch_m).round().max(1.0) as usize, (WIDTH_M / pitch_m).round().max(1.0) as usize);
+    let fz_wheel = MASS_KG * 9.80665 / 4.0;
+    let mut weights = Vec::new();
+    for a in 0..n_u {
+        for b in 0..n_w {
+            let u = (a as f64 + 0.5) / n_u as f64 * 2.0 - 1.0;
+            let w = (b as f64 + 0.5) / n_w as f64 * 2.0 - 1.0;
+            weights.push((u, w, (1.0 - u * u) * (1.0 - w * w)));
+        }
+    }
+    let total: f64 = weights.iter().map(|w| w.2).sum();
+    let mut v = Vec::with_capacity(4 * weights.len());
+    for (ax, ay) in [(0.0, -0.5), (0.0, 0.5), (WHEELBASE_M, -0.5), (WHEELBASE_M, 0.5)] {
+        for &(u, w, p) in &weights {
+            let f = fz_wheel * p / total;
+            v.push(ContactForce {
+                position_m: [x + ax + u * length / 2.0, y_centre + ay * TRACK_M + w * WIDTH_M / 2.0, 0.0],
+                force_n: [-0.2 * f, 0.0, -f],
+            });
+        }
+    }
+    v
+}
+
+fn percentile(v: &mut [Duration], p: f64) -> f64 {
+    v.sort();
+    v[((v.len() - 1) as f64 * p).round() as usize].as_secs_f64() * 1e3
+}
+
+/// Resident set size of this process, MiB (Linux; 0 elsewhere).
+fn rss_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/statm")
+        .ok()
+        .and_then(|s| s.split_whitespace().nth(1).and_then(|p| p.parse::<f64>().ok()))
+        .map_or(0.0, |pages| pages * 4096.0 / (1024.0 * 1024.0))
+}
+
+fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
+    let cfg = TerrainConfig {
+        columns: [1000, 1000],
+        spacing_m: 0.05,
+        layers: 20,
+        layer_thickness_m: 0.05,
+        influence_radius_m: 1.0,
+        ..Default::default()
+    };
+    let dt = 1e-3;
+    let speed = 10.0; // m/s: 1 cm per tick
+    writeln!(report, "\n## W4: 4 wheels on 50 × 50 m at 0.05 m, 20 layers, 1 kHz, {} threads", args.threads)?;
+    writeln!(report, "| stress sum | median ms | p99 ms | ratio to point loads |")?;
+    writeln!(report, "|---|---|---|---|")?;
+    let mut medians = Vec::new();
+    for (method, ticks) in [
+        (StressMethod::PointLoads, (args.ticks / 10).max(5)),
+        (StressMethod::Direct, args.ticks),
+        (StressMethod::Fft, args.ticks),
+        (StressMethod::Auto, args.ticks),
+    ] {
+        let terrain = Terrain::new(cfg.clone()).context("W4 terrain")?;
+        let mut b = CpuBackend::new(terrain, Some(args.threads))?.with_method(method);
+        let mut times = Vec::with_capacity(ticks);
+        for k in 0..ticks + 20 {
+            let c = vehicle_contacts(5.0 + speed * dt * k as f64, 25.0, 0.025);
+            let t0 = Instant::now();
+            b.step(&c, dt)?;
+            if k >= 20 {
+                times.push(t0.elapsed());
+            }
+        }
+        let (med, p99) = (percentile(&mut times, 0.5), percentile(&mut times, 0.99));
+        medians.push(med);
+        let name = b.name();
+        eprintln!("W4 {name}: median {med:.2} ms, p99 {p99:.2} ms over {ticks} ticks");
+        writeln!(report, "| {name} | {med:.2} | {p99:.2} | {:.1}× |", medians[0] / med)?;
+    }
+    Ok(())
+}
+
+fn wl(args: &BenchWorldArgs, report: &mut String, csv: &mut String) -> Result<()> {
+    writeln!(
+        report,
+        "\n## WL: 4 wheels drive {} m over a 1 × 1 km world at 0.0254 m (10 layers, reach 0.3 m, tiles of 64²), {} m per tick, {} threads",
+        args.distance_m, args.step_m, args.threads
+    )?;
+    writeln!(report, "| run | distance m | tiles made | resident tiles | resident MiB | RSS MiB | median tick ms (±10 ticks) |")?;
+    writeln!(report, "|---|---|---|---|---|---|---|")?;
+    for (label, budget) in [("no eviction", 1e9), ("budget", args.budget_mib)] {
+        let cfg = TerrainConfig {
+            columns: [39_370, 39_370],
+            spacing_m: 0.0254,
+            layers: 10,
+            layer_thickness_m: 0.0254,
+            influence_radius_m: 0.3,
+            tiles: Some(TileConfig { tile_columns: 64, budget_mib: budget, ..Default::default() }),
+            ..Default::default()
+        };
+        let mut world = TiledTerrain::new(cfg, Some(args.threads)).context("WL world")?;
+        let ticks = (args.distance_m / args.step_m).round() as usize;
+        let marks: Vec<usize> = [0.0, 100.0, 500.0, 1000.0]
+            .iter()
+            .filter(|d| **d <= args.distance_m)
+            .map(|d| ((d / args.step_m).round() as usize).min(ticks.saturating_sub(11)))
+            .collect();
+        let mut times = Vec::with_capacity(ticks + 1);
+        let started = Instant::now();
+        for k in 0..=ticks {
+            let c = vehicle_contacts(2.0 + k as f64 * args.step_m, 500.0, 0.0254);
+            let t0 = Instant::now();
+            world.step(&c, 1e-3)?;
+            times.push(t0.elapsed());
+            if k % 100 == 0 {
+                eprintln!("WL {label}: {:.0} m, {:.0} s", k as f64 * args.step_m, started.elapsed().as_secs_f64());
+            }
+            if let Some(&m) = marks.iter().find(|&&m| m + 10 == k || (m + 10 > ticks && k == ticks)) {
+                let lo = m.saturating_sub(10);
+                let mut window: Vec<Duration> = times[lo..=k.min(times.len() - 1)].to_vec();
+                let med = percentile(&mut window, 0.5);
+                let s = world.stats();
+                let d = m as f64 * args.step_m;
+                let res = s.resident_bytes as f64 / (1024.0 * 1024.0);
+                writeln!(
+                    report,
+                    "| {label} | {d:.0} | {} | {} | {res:.0} | {:.0} | {med:.2} |",
+                    s.created,
+                    s.resident,
+                    rss_mib()
+                )?;
+                writeln!(csv, "{label},{d},{},{},{res:.3},{:.1},{med:.4}", s.created, s.resident, rss_mib())?;
+            }
+        }
+        if let Some(e) = &world.last_error {
+            writeln!(report, "\n(eviction error: {e})")?;
+        }
+    }
+    Ok(())
+}
+
+/// Runs the selected workloads and prints a Markdown report.
+pub fn run(args: &BenchWorldArgs) -> Result<()> {
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let mut report = String::from("# vti bench-world\n");
+    let mut csv = String::from("run,distance_m,tiles_created,tiles_resident,resident_mib,rss_mib,median_tick_ms\n");
+    for w in &args.workload {
+        match w.to_ascii_lowercase().as_str() {
+            "w4" => w4(args, &mut report)?,
+            "wl" => wl(args, &mut report, &mut csv)?,
+            other => anyhow::bail!("unknown workload `{other}`: use w4 and/or wl"),
+        }
+    }
+    std::fs::write(args.out.join("world.csv"), csv)?;
+    println!("{report}");
+    Ok(())
+}

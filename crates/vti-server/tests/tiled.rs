@@ -1,0 +1,78 @@
+//! A daemon serving a tiled world (terrain.tiles in its config) gives the tire model the same
+//! patches and energies as one serving the same ground as one terrain, with tiles evicted to
+//! disk between ticks (budget 0) and patches that cross tile edges.
+
+use iceoryx2::prelude::local;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+use vti_client::{scripted, Client};
+use vti_server::{BackendKind, Daemon, ServerConfig};
+use vti_terrain::tiles::TileConfig;
+
+const T: Duration = Duration::from_secs(10);
+const TICKS: u64 = 10;
+
+fn config(instance: &str, tiled: bool) -> ServerConfig {
+    let mut cfg =
+        ServerConfig { instance: instance.into(), backend: BackendKind::Cpu, lock_step_min_wheels: 1, ..Default::default() };
+    cfg.terrain.columns = [40, 40];
+    cfg.terrain.layers = 6;
+    cfg.terrain.influence_radius_m = 0.15;
+    if tiled {
+        cfg.terrain.tiles = Some(TileConfig { tile_columns: 16, budget_mib: 0.0, ..Default::default() });
+    }
+    cfg
+}
+
+/// Heights of every patch node and the energy of every tick, for one wheel.
+fn drive(instance: &str, tiled: bool) -> (Vec<Vec<f32>>, Vec<f64>, bool) {
+    let stop = Arc::new(AtomicBool::new(false));
+    let (tx, rx) = std::sync::mpsc::channel();
+    let cfg = config(instance, tiled);
+    let flag = stop.clone();
+    let handle = std::thread::spawn(move || {
+        let mut d = Daemon::<local::Service>::new(cfg).expect("daemon");
+        tx.send(()).unwrap();
+        while !flag.load(Ordering::Relaxed) {
+            d.poll();
+            std::thread::sleep(Duration::from_micros(50));
+        }
+        d.terrain().is_none()
+    });
+    rx.recv_timeout(T).expect("daemon started");
+    let mut c = Client::<local::Service>::connect(instance, "tiled-test", T).unwrap();
+    let w = c.register_wheel(Some(0), T).unwrap();
+    let (mut patches, mut energies) = (Vec::new(), Vec::new());
+    for k in 0..TICKS {
+        c.send_wheel_state(&scripted::wheel_state(w, k, 0.4, 0.41)).unwrap();
+        let p = c.wait_patch(w, k, T).unwrap();
+        patches.push(p.nodes.iter().map(|n| p.header.height_datum_m as f32 + n.height_m).collect());
+        c.send_contacts(w, k, &scripted::contacts(k, 0.4, 0.41)).unwrap();
+        energies.push(c.wait_energy(w, k, T).unwrap().energy_step_j);
+    }
+    stop.store(true, Ordering::Relaxed);
+    let no_single_terrain = handle.join().expect("daemon thread");
+    (patches, energies, no_single_terrain)
+}
+
+#[test]
+fn a_tiled_daemon_serves_what_an_untiled_one_does() {
+    let pid = std::process::id();
+    let (pa, ea, whole_a) = drive(&format!("tiled-a-{pid}"), false);
+    let (pb, eb, whole_b) = drive(&format!("tiled-b-{pid}"), true);
+    assert!(!whole_a && whole_b, "only the tiled daemon has no single terrain");
+    assert!(ea.iter().skip(1).all(|e| *e > 0.0), "the wheel compacts the soil: {ea:?}");
+    for (k, (a, b)) in ea.iter().zip(&eb).enumerate() {
+        assert!((a - b).abs() <= 1e-12 * a.abs().max(1e-9), "tick {k}: energy {a} vs {b}");
+    }
+    for (k, (a, b)) in pa.iter().zip(&pb).enumerate() {
+        assert_eq!(a.len(), b.len(), "tick {k}: patch sizes");
+        for (x, y) in a.iter().zip(b) {
+            assert!((x - y).abs() < 1e-6, "tick {k}: node height {x} vs {y}");
+        }
+    }
+    // The rut shows in the last patch.
+    let (first, last) = (&pa[0], &pa[TICKS as usize - 1]);
+    assert!(first.iter().zip(last).any(|(f, l)| l < &(f - 1e-5)));
+}
