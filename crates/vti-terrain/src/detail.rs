@@ -325,6 +325,8 @@ impl RoughnessField {
         };
         // Power of one x frequency, per row profile: Gd(n)·Δn shared by ±kx (one-sided PSD).
         let gd = |f: f64| gd0 * (f / ISO8608_N0).powf(-waviness);
+        // Σ over the other axis of the shape, per frequency index (the shape is symmetric).
+        let norms: Vec<f64> = (0..n).map(|a| (0..n).map(|b| shape(signed(a), signed(b))).sum()).collect();
         for kyi in 0..n {
             for kxi in 0..n {
                 let (kx, ky) = (signed(kxi), signed(kyi));
@@ -337,12 +339,10 @@ impl RoughnessField {
                     continue;
                 }
                 let (power, share) = if kx != 0.0 {
-                    let norm: f64 = (0..n).map(|j| shape(kx, signed(j))).sum();
-                    (gd(kx.abs() * dn) * dn / 2.0, shape(kx, ky) / norm)
+                    (gd(kx.abs() * dn) * dn / 2.0, shape(kx, ky) / norms[kxi])
                 } else {
                     // The kx = 0 line carries no x variation; give it the y-profile equivalent.
-                    let norm: f64 = (0..n).map(|i| shape(signed(i), ky)).sum();
-                    (gd(ky.abs() * dn) * dn / 2.0, shape(kx, ky) / norm)
+                    (gd(ky.abs() * dn) * dn / 2.0, shape(kx, ky) / norms[kyi])
                 };
                 let amp = (power * share).sqrt();
                 let phase = std::f64::consts::TAU * rand();
