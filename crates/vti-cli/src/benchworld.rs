@@ -71,29 +71,34 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     writeln!(report, "\n## W4: 4 wheels on 50 × 50 m at 0.05 m, 20 layers, 1 kHz, {} threads", args.threads)?;
     writeln!(report, "| stress sum | median ms | p99 ms | ratio to point loads |")?;
     writeln!(report, "|---|---|---|---|")?;
-    let mut medians = Vec::new();
-    for (method, ticks) in [
-        (StressMethod::PointLoads, (args.ticks / 10).max(5)),
-        (StressMethod::Direct, args.ticks),
-        (StressMethod::Fft, args.ticks),
-        (StressMethod::Auto, args.ticks),
-    ] {
+    // All backends side by side, tick by tick on the same inputs; the point-load sum (the
+    // paper's method, ~50× slower) steps on every 10th tick only, with its own clock.
+    let methods = [StressMethod::PointLoads, StressMethod::Direct, StressMethod::Fft, StressMethod::Auto];
+    let mut backends = Vec::new();
+    for m in methods {
         let terrain = Terrain::new(cfg.clone()).context("W4 terrain")?;
-        let mut b = CpuBackend::new(terrain, Some(args.threads))?.with_method(method);
-        let mut times = Vec::with_capacity(ticks);
-        for k in 0..ticks + 20 {
-            let c = vehicle_contacts(5.0 + speed * dt * k as f64, 25.0, 0.025);
+        backends.push(CpuBackend::new(terrain, Some(args.threads))?.with_method(m));
+    }
+    let mut times: Vec<Vec<Duration>> = vec![Vec::new(); methods.len()];
+    for k in 0..args.ticks + 20 {
+        let c = vehicle_contacts(5.0 + speed * dt * k as f64, 25.0, 0.025);
+        for (b, t) in backends.iter_mut().zip(times.iter_mut()) {
+            if b.method() == StressMethod::PointLoads && k % 10 != 0 {
+                continue;
+            }
             let t0 = Instant::now();
             b.step(&c, dt)?;
             if k >= 20 {
-                times.push(t0.elapsed());
+                t.push(t0.elapsed());
             }
         }
-        let (med, p99) = (percentile(&mut times, 0.5), percentile(&mut times, 0.99));
-        medians.push(med);
+    }
+    let base = percentile(&mut times[0], 0.5);
+    for (b, t) in backends.iter().zip(times.iter_mut()) {
+        let (med, p99) = (percentile(t, 0.5), percentile(t, 0.99));
         let name = b.name();
-        eprintln!("W4 {name}: median {med:.2} ms, p99 {p99:.2} ms over {ticks} ticks");
-        writeln!(report, "| {name} | {med:.2} | {p99:.2} | {:.1}× |", medians[0] / med)?;
+        eprintln!("W4 {name}: median {med:.2} ms, p99 {p99:.2} ms over {} ticks", t.len());
+        writeln!(report, "| {name} | {med:.2} | {p99:.2} | {:.1}× |", base / med)?;
     }
     Ok(())
 }
@@ -104,11 +109,13 @@ fn wl(args: &BenchWorldArgs, report: &mut String, csv: &mut String) -> Result<()
         "\n## WL: 4 wheels drive {} m over a 1 × 1 km world at 0.0254 m (10 layers, reach 0.3 m, tiles of 64²), {} m per tick, {} threads",
         args.distance_m, args.step_m, args.threads
     )?;
-    writeln!(report, "| run | distance m | tiles made | resident tiles | resident MiB | RSS MiB | median tick ms (±10 ticks) |")?;
+    writeln!(report, "| run | distance m | tiles made | resident tiles | resident MiB | RSS MiB | median tick ms (21 ticks) |")?;
     writeln!(report, "|---|---|---|---|---|---|---|")?;
-    for (label, budget) in [("no eviction", 1e9), ("budget", args.budget_mib)] {
+    // The budget run first, so its RSS is not the high-water mark of the other.
+    for (label, budget) in [("budget", args.budget_mib), ("no eviction", 1e9)] {
         let cfg = TerrainConfig {
-            columns: [39_370, 39_370],
+            // 1 km plus the vehicle's length and start, so the drive of 1 km stays on the world.
+            columns: [39_765, 39_370],
             spacing_m: 0.0254,
             layers: 10,
             layer_thickness_m: 0.0254,
@@ -133,8 +140,9 @@ fn wl(args: &BenchWorldArgs, report: &mut String, csv: &mut String) -> Result<()
             if k % 100 == 0 {
                 eprintln!("WL {label}: {:.0} m, {:.0} s", k as f64 * args.step_m, started.elapsed().as_secs_f64());
             }
-            if let Some(&m) = marks.iter().find(|&&m| m + 10 == k || (m + 10 > ticks && k == ticks)) {
-                let lo = m.saturating_sub(10);
+            // A window of 21 ticks around each mark (the first starts after 5 warm-up ticks).
+            if let Some(&m) = marks.iter().find(|&&m| m.max(15) + 10 == k || (m.max(15) + 10 > ticks && k == ticks)) {
+                let lo = m.max(15) - 10;
                 let mut window: Vec<Duration> = times[lo..=k.min(times.len() - 1)].to_vec();
                 let med = percentile(&mut window, 0.5);
                 let s = world.stats();

@@ -143,6 +143,11 @@ impl Region {
     pub fn union(self, o: Region) -> Region {
         Region { i0: self.i0.min(o.i0), i1: self.i1.max(o.i1), j0: self.j0.min(o.j0), j1: self.j1.max(o.j1) }
     }
+    /// Whether the two regions share a column.
+    pub fn overlaps(&self, o: &Region) -> bool {
+        self.i0 <= o.i1 && o.i0 <= self.i1 && self.j0 <= o.j1 && o.j0 <= self.j1
+    }
+
     /// Whether column (i, j) is in the region.
     pub fn contains(&self, i: usize, j: usize) -> bool {
         (self.i0..=self.i1).contains(&i) && (self.j0..=self.j1).contains(&j)
@@ -162,6 +167,48 @@ pub fn reach_region(cells: &[LoadedCell], reach: usize, size: [usize; 2]) -> Opt
         j0: r.j0.saturating_sub(reach),
         j1: (r.j1 + reach).min(size[1] - 1),
     })
+}
+
+/// The columns within `reach` of the loaded cells as disjoint regions: each cell's reach box,
+/// merged with every box it overlaps.
+pub fn reach_regions(cells: &[LoadedCell], reach: usize, size: [usize; 2]) -> Vec<Region> {
+    let mut out: Vec<Region> = Vec::new();
+    for c in cells {
+        let (i, j) = (c.i as usize, c.j as usize);
+        let b = Region {
+            i0: i.saturating_sub(reach),
+            i1: (i + reach).min(size[0] - 1),
+            j0: j.saturating_sub(reach),
+            j1: (j + reach).min(size[1] - 1),
+        };
+        match out.iter_mut().find(|r| r.overlaps(&b)) {
+            Some(r) => *r = r.union(b),
+            None => out.push(b),
+        }
+    }
+    merge_overlapping(&mut out);
+    out
+}
+
+/// Replaces overlapping regions by their bounding regions until none overlap; sorted.
+pub fn merge_overlapping(regions: &mut Vec<Region>) {
+    loop {
+        let mut merged = false;
+        let mut k = 0;
+        while k < regions.len() {
+            if let Some(m) = (k + 1..regions.len()).find(|&m| regions[k].overlaps(&regions[m])) {
+                let o = regions.swap_remove(m);
+                regions[k] = regions[k].union(o);
+                merged = true;
+            } else {
+                k += 1;
+            }
+        }
+        if !merged {
+            break;
+        }
+    }
+    regions.sort_by_key(|r| (r.j0, r.i0));
 }
 
 /// Wheel-induced stress at every layer of column (i, j) from the loaded cells, summed in the
@@ -432,10 +479,14 @@ pub struct CpuBackend {
     pool: rayon::ThreadPool,
     threads: usize,
     loads: LoadGrid,
-    /// Columns within reach of last tick's loads (they must be updated once more on unloading).
-    active: Option<Region>,
+    /// Columns within reach of last tick's loads, as disjoint regions (they must be updated
+    /// once more on unloading).
+    active: Vec<Region>,
     /// Columns updated last tick (their power is cleared when they drop out).
-    updated: Option<Region>,
+    updated: Vec<Region>,
+    /// This tick's regions and the loaded cells of each.
+    regions: Vec<Region>,
+    region_cells: Vec<LoadedCell>,
     rows: Vec<RowOut>,
     method: StressMethod,
     scratch: StressScratch,
@@ -455,8 +506,10 @@ impl CpuBackend {
             pool,
             threads,
             loads: LoadGrid::default(),
-            active: None,
-            updated: None,
+            active: Vec::new(),
+            updated: Vec::new(),
+            regions: Vec::new(),
+            region_cells: Vec::new(),
             rows: Vec::new(),
             method: StressMethod::default(),
             scratch: StressScratch::default(),
@@ -505,38 +558,46 @@ impl SoilBackend for CpuBackend {
         let t0 = Instant::now();
         validate(&self.terrain, contacts, dt_s)?;
         self.loads.distribute(&self.terrain, contacts);
-        let current = reach_region(&self.loads.cells, self.terrain.tables().reach(), self.terrain.size());
-        let region = match (current, self.active) {
-            (Some(a), Some(b)) => Some(a.union(b)),
-            (a, b) => a.or(b),
-        };
+        let (reach, size) = (self.terrain.tables().reach(), self.terrain.size());
+        // Disjoint regions: the loads' reach boxes merged where they overlap (the wheels of a
+        // vehicle are often farther apart than twice the reach), with last tick's regions.
+        let current = reach_regions(&self.loads.cells, reach, size);
+        self.regions.clear();
+        self.regions.extend(current.iter().chain(&self.active).copied());
+        merge_overlapping(&mut self.regions);
         self.active = current;
         // Columns updated last tick but not now had their last (recovery) power: clear it.
-        if let Some(prev) = self.updated {
-            let nx = self.terrain.size()[0];
+        let nx = size[0];
+        for prev in &self.updated {
             for j in prev.j0..=prev.j1 {
                 for i in prev.i0..=prev.i1 {
-                    if !region.is_some_and(|r| r.contains(i, j)) {
+                    if !self.regions.iter().any(|r| r.contains(i, j)) {
                         self.terrain.columns.power_w[j * nx + i] = 0.0;
                     }
                 }
             }
         }
-        self.updated = region;
-        let (energy, peak, touched) = match region {
-            Some(r) => {
-                let (terrain, cells, rows, scratch, method) =
-                    (&mut self.terrain, &self.loads.cells, &mut self.rows, &mut self.scratch, self.method);
-                let small = (r.i1 - r.i0 + 1) * (r.j1 - r.j0 + 1) * terrain.layers() < SEQUENTIAL_BELOW;
-                if small && method != StressMethod::Fft {
-                    // Waking the pool costs more than such a step; step_region runs it in order.
-                    step_region(terrain, method, cells, [0, 0], contacts, r, dt_s, scratch, rows)
-                } else {
-                    self.pool.install(|| step_region(terrain, method, cells, [0, 0], contacts, r, dt_s, scratch, rows))
-                }
-            }
-            None => (0.0, 0.0, 0),
-        };
+        self.updated.clear();
+        self.updated.extend(&self.regions);
+        let (mut energy, mut peak, mut touched) = (0.0, 0.0f64, 0);
+        for r in self.regions.iter().copied() {
+            // A cell's reach lies inside one region, so each region needs only its own cells;
+            // the direct sums skip the others anyway, so this changes no bit.
+            self.region_cells.clear();
+            self.region_cells.extend(self.loads.cells.iter().filter(|c| r.contains(c.i as usize, c.j as usize)));
+            let (terrain, cells, rows, scratch, method) =
+                (&mut self.terrain, &self.region_cells, &mut self.rows, &mut self.scratch, self.method);
+            let small = (r.i1 - r.i0 + 1) * (r.j1 - r.j0 + 1) * terrain.layers() < SEQUENTIAL_BELOW;
+            let (e, p, t) = if small && method != StressMethod::Fft {
+                // Waking the pool costs more than such a step; step_region runs it in order.
+                step_region(terrain, method, cells, [0, 0], contacts, r, dt_s, scratch, rows)
+            } else {
+                self.pool.install(|| step_region(terrain, method, cells, [0, 0], contacts, r, dt_s, scratch, rows))
+            };
+            energy += e;
+            peak = peak.max(p);
+            touched += t;
+        }
         self.terrain.tick += 1;
         self.terrain.energy_total_j += energy;
         Ok(StepReport {

@@ -76,12 +76,57 @@ pub enum TileError {
 
 enum Slot {
     Resident(Box<Terrain>),
+    /// Handed to the writer thread (eviction number `gen`); in memory until its file is written.
+    Writing {
+        tile: Arc<Terrain>,
+        gen: u64,
+    },
     /// On disk, with the payload length and checksum it was written with.
     Spilled {
         path: PathBuf,
         len: u64,
         crc: u32,
     },
+}
+
+/// An eviction for the writer thread, and its outcome.
+struct Job {
+    idx: [u32; 2],
+    gen: u64,
+    path: PathBuf,
+    tile: Arc<Terrain>,
+}
+struct Done {
+    idx: [u32; 2],
+    gen: u64,
+    result: Result<(u64, u32), String>,
+}
+
+/// The thread that writes evicted tiles, so a tick does not wait for encoding and the disk.
+struct Writer {
+    tx: Option<std::sync::mpsc::Sender<Job>>,
+    rx: std::sync::mpsc::Receiver<Done>,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Writer {
+    fn start() -> Writer {
+        let (tx, jobs) = std::sync::mpsc::channel::<Job>();
+        let (done, rx) = std::sync::mpsc::channel::<Done>();
+        let handle = std::thread::Builder::new()
+            .name("vti-tile-writer".into())
+            .spawn(move || {
+                for job in jobs {
+                    let result = write_tile(&job.path, job.idx, &job.tile).map_err(|e| e.to_string());
+                    drop(job.tile);
+                    if done.send(Done { idx: job.idx, gen: job.gen, result }).is_err() {
+                        break;
+                    }
+                }
+            })
+            .ok();
+        Writer { tx: Some(tx), rx, handle }
+    }
 }
 
 struct TileEntry {
@@ -98,6 +143,8 @@ pub struct TileStats {
     pub resident: usize,
     pub spilled: usize,
     pub resident_bytes: u64,
+    /// Tiles taken back from the writer before their file was written.
+    pub reclaimed: u64,
     /// Evictions that failed (the tiles stayed resident).
     pub eviction_errors: u64,
     /// Elements advanced by all steps so far.
@@ -111,6 +158,8 @@ pub struct TiledTerrain {
     ground: Arc<Ground>,
     reach: usize,
     tiles: HashMap<[u32; 2], TileEntry>,
+    writer: Writer,
+    generation: u64,
     spill_dir: PathBuf,
     owns_spill_dir: bool,
     clock: u64,
@@ -168,6 +217,8 @@ impl TiledTerrain {
             ground,
             reach,
             tiles: HashMap::new(),
+            writer: Writer::start(),
+            generation: 0,
             spill_dir,
             owns_spill_dir: owns,
             clock: 0,
@@ -191,23 +242,73 @@ impl TiledTerrain {
         &self.world
     }
 
-    /// Counters of the tile store.
-    pub fn stats(&self) -> TileStats {
+    /// Counters of the tile store (tiles being written count as resident: they still hold
+    /// their memory).
+    pub fn stats(&mut self) -> TileStats {
+        self.drain(false);
         let mut s = self.stats;
-        s.resident = self.tiles.values().filter(|t| matches!(t.slot, Slot::Resident(_))).count();
+        s.resident = self.tiles.values().filter(|t| !matches!(t.slot, Slot::Spilled { .. })).count();
         s.spilled = self.tiles.len() - s.resident;
-        s.resident_bytes = self.resident_bytes();
+        s.resident_bytes = self.held_bytes(true);
         s
     }
 
-    fn resident_bytes(&self) -> u64 {
+    fn held_bytes(&self, writing_too: bool) -> u64 {
         self.tiles
             .values()
             .map(|t| match &t.slot {
                 Slot::Resident(t) => bytes_of(t),
-                Slot::Spilled { .. } => 0,
+                Slot::Writing { tile, .. } if writing_too => bytes_of(tile),
+                _ => 0,
             })
             .sum()
+    }
+
+    /// Takes in what the writer thread finished; with `wait`, until nothing is being written.
+    fn drain(&mut self, wait: bool) {
+        loop {
+            let writing = self.tiles.values().any(|e| matches!(e.slot, Slot::Writing { .. }));
+            let done = if wait && writing {
+                match self.writer.rx.recv() {
+                    Ok(d) => d,
+                    Err(_) => break,
+                }
+            } else {
+                match self.writer.rx.try_recv() {
+                    Ok(d) => d,
+                    Err(_) => break,
+                }
+            };
+            let path = self.spill_path(done.idx);
+            let Some(entry) = self.tiles.get_mut(&done.idx) else { continue };
+            match &entry.slot {
+                Slot::Writing { gen, .. } if *gen == done.gen => match done.result {
+                    Ok((len, crc)) => entry.slot = Slot::Spilled { path, len, crc },
+                    Err(e) => {
+                        let Slot::Writing { tile, .. } =
+                            std::mem::replace(&mut entry.slot, Slot::Spilled { path, len: 0, crc: 0 })
+                        else {
+                            unreachable!("matched above")
+                        };
+                        entry.slot = Slot::Resident(Box::new(Arc::unwrap_or_clone(tile)));
+                        self.stats.eviction_errors += 1;
+                        self.stats.evicted -= 1;
+                        self.last_error = Some(e);
+                    }
+                },
+                // Taken back before its file was written: the file is stale.
+                Slot::Resident(_) => {
+                    let _ = std::fs::remove_file(&path);
+                }
+                // A newer eviction of the same tile will overwrite the file.
+                _ => {}
+            }
+        }
+    }
+
+    /// Waits until every evicted tile is on disk (for tests and orderly shutdown).
+    pub fn flush(&mut self) {
+        self.drain(true);
     }
 
     /// The configuration of tile (ti, tj): its columns and origin within the world.
@@ -235,11 +336,23 @@ impl TiledTerrain {
             self.stats.created += 1;
             self.tiles.insert(idx, TileEntry { slot: Slot::Resident(Box::new(t)), last_used: clock });
         }
+        if let Some(e) = self.tiles.get_mut(&idx) {
+            if matches!(e.slot, Slot::Writing { .. }) {
+                let Slot::Writing { tile, .. } =
+                    std::mem::replace(&mut e.slot, Slot::Spilled { path: PathBuf::new(), len: 0, crc: 0 })
+                else {
+                    unreachable!("matched above")
+                };
+                // The writer may still hold it: then this copies the state (bitwise).
+                e.slot = Slot::Resident(Box::new(Arc::unwrap_or_clone(tile)));
+                self.stats.reclaimed += 1;
+            }
+        }
         let needs_load = matches!(self.tiles.get(&idx).map(|e| &e.slot), Some(Slot::Spilled { .. }));
         if needs_load {
             let (path, len, crc) = match &self.tiles[&idx].slot {
                 Slot::Spilled { path, len, crc } => (path.clone(), *len, *crc),
-                Slot::Resident(_) => unreachable!("checked above"),
+                _ => unreachable!("checked above"),
             };
             let state = read_tile(&path, idx, len, crc)?;
             let cfg = self.tile_config(idx);
@@ -261,15 +374,16 @@ impl TiledTerrain {
         e.last_used = clock;
         match &mut e.slot {
             Slot::Resident(t) => Ok(t),
-            Slot::Spilled { .. } => unreachable!("made resident above"),
+            _ => unreachable!("made resident above"),
         }
     }
 
     /// Writes the least recently used resident tiles to disk until the resident tiles fit the
     /// budget; tiles used at or after `keep_since` stay.
     fn enforce_budget(&mut self, keep_since: u64) -> Result<(), TileError> {
+        self.drain(false);
         let budget = (self.tile_cfg.budget_mib * 1024.0 * 1024.0) as u64;
-        let mut resident = self.resident_bytes();
+        let mut resident = self.held_bytes(false);
         if resident <= budget {
             return Ok(());
         }
@@ -287,11 +401,34 @@ impl TiledTerrain {
                 break;
             }
             let path = self.spill_path(idx);
+            self.generation += 1;
+            let gen = self.generation;
             let entry = self.tiles.get_mut(&idx).expect("present");
-            let Slot::Resident(t) = &entry.slot else { continue };
-            let size = bytes_of(t);
-            let (len, crc) = write_tile(&path, idx, t)?;
-            entry.slot = Slot::Spilled { path, len, crc };
+            let Slot::Resident(t) = std::mem::replace(&mut entry.slot, Slot::Spilled { path: PathBuf::new(), len: 0, crc: 0 })
+            else {
+                continue;
+            };
+            let size = bytes_of(&t);
+            let tile: Arc<Terrain> = Arc::from(t);
+            entry.slot = Slot::Writing { tile: tile.clone(), gen };
+            match &self.writer.tx {
+                Some(tx) if tx.send(Job { idx, gen, path: path.clone(), tile }).is_ok() => {}
+                _ => {
+                    // No writer thread: write here.
+                    let Slot::Writing { tile, .. } =
+                        std::mem::replace(&mut entry.slot, Slot::Spilled { path: path.clone(), len: 0, crc: 0 })
+                    else {
+                        unreachable!("set above")
+                    };
+                    match write_tile(&path, idx, &tile) {
+                        Ok((len, crc)) => entry.slot = Slot::Spilled { path, len, crc },
+                        Err(e) => {
+                            entry.slot = Slot::Resident(Box::new(Arc::unwrap_or_clone(tile)));
+                            return Err(e);
+                        }
+                    }
+                }
+            }
             resident -= size;
             self.stats.evicted += 1;
         }
@@ -502,7 +639,7 @@ impl TiledView<'_> {
         }
         match &self.0.tiles.get(&idx)?.slot {
             Slot::Resident(tile) => Some((&**tile, i % t, j % t)),
-            Slot::Spilled { .. } => None,
+            _ => None,
         }
     }
 }
@@ -584,6 +721,10 @@ impl SoilBackend for TiledTerrain {
 
 impl Drop for TiledTerrain {
     fn drop(&mut self) {
+        self.writer.tx = None;
+        if let Some(h) = self.writer.handle.take() {
+            let _ = h.join();
+        }
         if self.owns_spill_dir {
             let _ = std::fs::remove_dir_all(&self.spill_dir);
         }

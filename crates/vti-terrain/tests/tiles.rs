@@ -113,17 +113,24 @@ fn evicting_every_idle_tile_changes_nothing() {
     let mut kept = run_tiled(world(1e6, ""));
     // Budget 0: every tile not used in a tick goes to disk after it, and comes back when touched.
     let mut evicting = run_tiled(world(0.0, ""));
+    // The way back brings evicted tiles back while stepping: from disk, or from the writer
+    // thread when it has not written them yet (which one depends on timing; both are exact).
     let s = evicting.stats();
-    // The way back brings evicted tiles back while stepping.
-    assert!(s.evicted > 10 && s.reloaded > 5 && s.spilled > 0, "{s:?}");
+    assert!(s.evicted > 10 && s.reloaded + s.reclaimed > 5, "{s:?}");
     assert_eq!(kept.stats().evicted, 0);
+    evicting.flush();
+    let before = evicting.stats();
+    assert!(before.spilled > 5, "{before:?}");
     assert_same_world(&mut kept, &mut evicting);
+    // Every spilled tile came back from its file for the comparison.
+    assert_eq!(evicting.stats().reloaded, before.reloaded + before.spilled as u64);
 }
 
 #[test]
 fn tile_files_are_checked_when_they_come_back() {
     let dir = format!("vti-tiles-test-{}", std::process::id());
     let mut t = run_tiled(world(0.0, &dir));
+    t.flush();
     let spilled: Vec<_> = std::fs::read_dir(std::env::temp_dir().join(&dir)).unwrap().map(|e| e.unwrap().path()).collect();
     assert!(!spilled.is_empty());
     // Corrupt one tile file's payload: bringing that tile back names the file and the problem.
