@@ -109,7 +109,7 @@ fn wl(args: &BenchWorldArgs, report: &mut String, csv: &mut String) -> Result<()
         "\n## WL: 4 wheels drive {} m over a 1 × 1 km world at 0.0254 m (10 layers, reach 0.3 m, tiles of 64²), {} m per tick, {} threads",
         args.distance_m, args.step_m, args.threads
     )?;
-    writeln!(report, "| run | distance m | tiles made | resident tiles | resident MiB | RSS MiB | median tick ms (21 ticks) |")?;
+    writeln!(report, "| run | distance m | tiles made | resident tiles | resident MiB | RSS MiB | median tick ms (101 ticks) |")?;
     writeln!(report, "|---|---|---|---|---|---|---|")?;
     // The budget run first, so its RSS is not the high-water mark of the other.
     for (label, budget) in [("budget", args.budget_mib), ("no eviction", 1e9)] {
@@ -128,35 +128,40 @@ fn wl(args: &BenchWorldArgs, report: &mut String, csv: &mut String) -> Result<()
         let marks: Vec<usize> = [0.0, 100.0, 500.0, 1000.0]
             .iter()
             .filter(|d| **d <= args.distance_m)
-            .map(|d| ((d / args.step_m).round() as usize).min(ticks.saturating_sub(11)))
+            .map(|d| ((d / args.step_m).round() as usize).min(ticks))
             .collect();
         let mut times = Vec::with_capacity(ticks + 1);
+        let mut samples = Vec::new();
         let started = Instant::now();
         for k in 0..=ticks {
             let c = vehicle_contacts(2.0 + k as f64 * args.step_m, 500.0, 0.0254);
             let t0 = Instant::now();
             world.step(&c, 1e-3)?;
             times.push(t0.elapsed());
-            if k % 100 == 0 {
-                eprintln!("WL {label}: {:.0} m, {:.0} s", k as f64 * args.step_m, started.elapsed().as_secs_f64());
+            if k % 100 == 0 && k > 0 {
+                let mut last: Vec<Duration> = times[k - 100..k].to_vec();
+                eprintln!(
+                    "WL {label}: {:.0} m, {:.0} s, median tick of the last 100: {:.2} ms",
+                    k as f64 * args.step_m,
+                    started.elapsed().as_secs_f64(),
+                    percentile(&mut last, 0.5)
+                );
             }
-            // A window of 21 ticks around each mark (the first starts after 5 warm-up ticks).
-            if let Some(&m) = marks.iter().find(|&&m| m.max(15) + 10 == k || (m.max(15) + 10 > ticks && k == ticks)) {
-                let lo = m.max(15) - 10;
-                let mut window: Vec<Duration> = times[lo..=k.min(times.len() - 1)].to_vec();
-                let med = percentile(&mut window, 0.5);
-                let s = world.stats();
-                let d = m as f64 * args.step_m;
-                let res = s.resident_bytes as f64 / (1024.0 * 1024.0);
-                writeln!(
-                    report,
-                    "| {label} | {d:.0} | {} | {} | {res:.0} | {:.0} | {med:.2} |",
-                    s.created,
-                    s.resident,
-                    rss_mib()
-                )?;
-                writeln!(csv, "{label},{d},{},{},{res:.3},{:.1},{med:.4}", s.created, s.resident, rss_mib())?;
+            if marks.contains(&k) {
+                samples.push((k, world.stats(), rss_mib()));
             }
+        }
+        // Tick times: the median of a window of 101 ticks around each mark, inside the run
+        // (the first window starts after 5 warm-up ticks).
+        for (k, s, rss) in samples {
+            let w = 101.min(times.len() - 5);
+            let lo = k.saturating_sub(w / 2).clamp(5, times.len() - w);
+            let mut window: Vec<Duration> = times[lo..lo + w].to_vec();
+            let med = percentile(&mut window, 0.5);
+            let d = k as f64 * args.step_m;
+            let res = s.resident_bytes as f64 / (1024.0 * 1024.0);
+            writeln!(report, "| {label} | {d:.0} | {} | {} | {res:.0} | {rss:.0} | {med:.2} |", s.created, s.resident)?;
+            writeln!(csv, "{label},{d},{},{},{res:.3},{rss:.1},{med:.4}", s.created, s.resident)?;
         }
         if let Some(e) = &world.last_error {
             writeln!(report, "\n(eviction error: {e})")?;
