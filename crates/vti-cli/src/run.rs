@@ -397,7 +397,7 @@ fn simulate(sc: &Scenario, link: &mut dyn Link, out: &Path, mut progress: impl F
 
 /// Runs a scenario with the terrain stepped in this process.
 fn run_in_process(sc: &Scenario, out: &Path, progress: impl FnMut(f64)) -> Result<RunResult> {
-    let cfg = ServerConfig { backend: sc.backend, ..Default::default() };
+    let cfg = ServerConfig { backend: sc.backend, terrain: sc.terrain.clone(), ..Default::default() };
     let backend = make_backend(&cfg)?;
     let mut link =
         Local { backend, margin_m: cfg.patch_margin_m, spacing_m: cfg.terrain.spacing_m, dt_s: sc.dt_s, contacts: Vec::new() };

@@ -754,13 +754,7 @@ mod tests {
 
     #[test]
     fn fuzzed_files_give_errors_not_panics() {
-        let mut seed = 0x853c49e6748fea9bu64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed
-        };
+        let mut next = crate::fuzz_rng(0x853c49e6748fea9bu64);
         for fmt in [CrgFormat::Lrfi, CrgFormat::Kdbi] {
             let good = crg_bytes(&road(), fmt);
             for _ in 0..1500 {

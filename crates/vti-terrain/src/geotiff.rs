@@ -198,13 +198,7 @@ mod tests {
         for cut in 0..good.len() {
             assert!(parse_geotiff(Path::new("t.tif"), &good[..cut]).is_err(), "truncated at {cut} was accepted");
         }
-        let mut seed = 0x2545f4914f6cdd1du64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed
-        };
+        let mut next = crate::fuzz_rng(0x2545f4914f6cdd1du64);
         for _ in 0..2000 {
             let mut b = good.clone();
             for _ in 0..1 + next() % 4 {

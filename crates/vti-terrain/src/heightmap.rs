@@ -291,13 +291,7 @@ mod tests {
     fn garbage_never_panics() {
         // A small deterministic fuzz: random bytes and mutations of a good file.
         let good = b"ncols 3\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2 3\n4 5 6\n".to_vec();
-        let mut seed = 0x9e3779b97f4a7c15u64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed
-        };
+        let mut next = crate::fuzz_rng(0x9e3779b97f4a7c15u64);
         for _ in 0..3000 {
             let mut b = good.clone();
             for _ in 0..(next() % 6) {

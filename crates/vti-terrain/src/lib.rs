@@ -30,6 +30,17 @@ pub mod tables;
 pub mod terrain;
 pub mod tiles;
 
+/// A seeded xorshift64 for the readers' deterministic fuzz tests.
+#[cfg(test)]
+pub(crate) fn fuzz_rng(mut seed: u64) -> impl FnMut() -> u64 {
+    move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    }
+}
+
 pub use backend::{SoilBackend, StepReport};
 pub use config::{ConfigError, Surface, TerrainConfig};
 pub use cpu::{CpuBackend, StressMethod};

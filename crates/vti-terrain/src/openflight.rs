@@ -366,13 +366,7 @@ mod tests {
     #[test]
     fn fuzzed_files_give_errors_not_panics() {
         let good = openflight_bytes(&map());
-        let mut seed = 0xda942042e4dd58b5u64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed
-        };
+        let mut next = crate::fuzz_rng(0xda942042e4dd58b5u64);
         for _ in 0..3000 {
             let mut b = good.clone();
             for _ in 0..1 + next() % 4 {
