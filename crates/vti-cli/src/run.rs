@@ -315,8 +315,8 @@ pub struct RunResult {
 fn simulate(sc: &Scenario, link: &mut dyn Link, out: &Path, mut progress: impl FnMut(f64)) -> Result<RunResult> {
     let started = Instant::now();
     let mut tire = RigidTire::new(sc.tire)?;
-    // The undisturbed surface (analytic or from a heightmap file).
-    let ground = sc.terrain.surface.resolve()?;
+    // The undisturbed surface (analytic or from a heightmap file, plus any detail).
+    let ground = vti_terrain::terrain::Ground::resolve(&sc.terrain)?;
     let surface0 = ground.height(sc.start_m[0], sc.start_m[1]).context("the start position is off the terrain's surface")?;
     let z_top = surface0 + tire.outer_radius_m() + sc.clearance_m;
     let r = sc.tire.radius_m;

@@ -151,3 +151,27 @@ fn gpu_rejects_bad_input_and_keeps_its_state() {
     assert_eq!(g.terrain().elements, before);
     assert_eq!(g.terrain().tick, 1);
 }
+
+#[test]
+fn gpu_matches_cpu_on_a_layered_soil_map() {
+    use vti_terrain::soilmap::{Layer, Polygon, SoilMapConfig, SoilSpec};
+    let preset = |p: &str| SoilSpec::Preset { preset: p.into() };
+    let map = SoilMapConfig {
+        default: "clay".into(),
+        profiles: [
+            (
+                "clay".to_string(),
+                vec![Layer { thickness_m: 0.06, soil: preset("CL") }, Layer { thickness_m: 0.0, soil: preset("CH") }],
+            ),
+            ("sand".to_string(), vec![Layer { thickness_m: 0.0, soil: preset("SM") }]),
+        ]
+        .into(),
+        // The loads straddle the edge between the two profiles.
+        polygons: vec![Polygon { profile: "sand".into(), vertices: vec![[0.0, 0.0], [0.2, 0.0], [0.2, 1.0], [0.0, 1.0]] }],
+        raster: None,
+    };
+    let cfg =
+        TerrainConfig { columns: [18, 16], layers: 10, influence_radius_m: 0.25, soil_map: Some(map), ..Default::default() };
+    assert_eq!(Terrain::new(cfg.clone()).unwrap().soils().len(), 3);
+    compare(cfg, "soil map");
+}

@@ -172,7 +172,14 @@ pub fn reach_region(cells: &[LoadedCell], reach: usize, size: [usize; 2]) -> Opt
 /// The columns within `reach` of the loaded cells as disjoint regions: each cell's reach box,
 /// merged with every box it overlaps.
 pub fn reach_regions(cells: &[LoadedCell], reach: usize, size: [usize; 2]) -> Vec<Region> {
-    let mut out: Vec<Region> = Vec::new();
+    let mut out = Vec::new();
+    reach_regions_into(cells, reach, size, &mut out);
+    out
+}
+
+/// [`reach_regions`] into a reused buffer (no allocation once it has grown).
+pub fn reach_regions_into(cells: &[LoadedCell], reach: usize, size: [usize; 2], out: &mut Vec<Region>) {
+    out.clear();
     for c in cells {
         let (i, j) = (c.i as usize, c.j as usize);
         let b = Region {
@@ -186,8 +193,7 @@ pub fn reach_regions(cells: &[LoadedCell], reach: usize, size: [usize; 2]) -> Ve
             None => out.push(b),
         }
     }
-    merge_overlapping(&mut out);
-    out
+    merge_overlapping(out);
 }
 
 /// Replaces overlapping regions by their bounding regions until none overlap; sorted.
@@ -208,7 +214,7 @@ pub fn merge_overlapping(regions: &mut Vec<Region>) {
             break;
         }
     }
-    regions.sort_by_key(|r| (r.j0, r.i0));
+    regions.sort_unstable_by_key(|r| (r.j0, r.i0));
 }
 
 /// Wheel-induced stress at every layer of column (i, j) from the loaded cells, summed in the
@@ -486,6 +492,7 @@ pub struct CpuBackend {
     updated: Vec<Region>,
     /// This tick's regions and the loaded cells of each.
     regions: Vec<Region>,
+    current: Vec<Region>,
     region_cells: Vec<LoadedCell>,
     rows: Vec<RowOut>,
     method: StressMethod,
@@ -509,6 +516,7 @@ impl CpuBackend {
             active: Vec::new(),
             updated: Vec::new(),
             regions: Vec::new(),
+            current: Vec::new(),
             region_cells: Vec::new(),
             rows: Vec::new(),
             method: StressMethod::default(),
@@ -561,11 +569,11 @@ impl SoilBackend for CpuBackend {
         let (reach, size) = (self.terrain.tables().reach(), self.terrain.size());
         // Disjoint regions: the loads' reach boxes merged where they overlap (the wheels of a
         // vehicle are often farther apart than twice the reach), with last tick's regions.
-        let current = reach_regions(&self.loads.cells, reach, size);
+        reach_regions_into(&self.loads.cells, reach, size, &mut self.current);
         self.regions.clear();
-        self.regions.extend(current.iter().chain(&self.active).copied());
+        self.regions.extend(self.current.iter().chain(&self.active).copied());
         merge_overlapping(&mut self.regions);
-        self.active = current;
+        std::mem::swap(&mut self.active, &mut self.current);
         // Columns updated last tick but not now had their last (recovery) power: clear it.
         let nx = size[0];
         for prev in &self.updated {
