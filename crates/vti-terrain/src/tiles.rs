@@ -169,6 +169,7 @@ pub struct TiledTerrain {
     rows: Vec<RowOut>,
     cells: Vec<LoadedCell>,
     shares: Vec<(u64, [f64; 3])>,
+    todo: Vec<[u32; 2]>,
     /// World columns within reach of last tick's loads, and those updated last tick.
     active: Option<Region>,
     updated: Option<Region>,
@@ -202,7 +203,10 @@ impl TiledTerrain {
         let [nx, ny] = config.columns;
         let reach = ((config.influence_radius_m / config.spacing_m).ceil() as usize).clamp(1, nx.max(ny) - 1);
         let (spill_dir, owns) = if tile_cfg.spill_dir.as_os_str().is_empty() {
-            (std::env::temp_dir().join(format!("vti-tiles-{}-{:x}", std::process::id(), &config as *const _ as usize)), true)
+            // One folder per world: the process id and a counter (several worlds may be alive).
+            static WORLDS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+            let n = WORLDS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            (std::env::temp_dir().join(format!("vti-tiles-{}-{n}", std::process::id())), true)
         } else {
             (tile_cfg.spill_dir.clone(), false)
         };
@@ -228,6 +232,7 @@ impl TiledTerrain {
             rows: Vec::new(),
             cells: Vec::new(),
             shares: Vec::new(),
+            todo: Vec::new(),
             active: None,
             updated: None,
             last_error: None,
@@ -552,19 +557,52 @@ impl TiledTerrain {
             (a, b) => a.or(b),
         };
         let t = self.tile_cfg.tile_columns;
-        // Power of columns updated last tick but not now is cleared (as the CPU backend does).
+        let stamp = self.clock + 1;
+        // Every tile this step changes, brought in first: if one cannot come back from disk the
+        // step fails before any soil has changed.
+        let mut todo = std::mem::take(&mut self.todo);
+        todo.clear();
+        if let Some(r) = region {
+            for tj in r.j0 / t..=r.j1 / t {
+                for ti in r.i0 / t..=r.i1 / t {
+                    let (oi, oj) = (ti * t, tj * t);
+                    // Loads off this tile matter only within reach of it.
+                    let touches = self.cells.iter().any(|c| {
+                        let (ci, cj) = (c.i as usize, c.j as usize);
+                        ci + self.reach >= oi && ci < oi + t + self.reach && cj + self.reach >= oj && cj < oj + t + self.reach
+                    }) || self.active.is_some_and(|a| a.i0 < oi + t && a.i1 >= oi && a.j0 < oj + t && a.j1 >= oj);
+                    if touches {
+                        todo.push([ti as u32, tj as u32]);
+                    }
+                }
+            }
+        }
+        let stepped = todo.len();
         if let Some(prev) = self.updated {
             for tj in prev.j0 / t..=prev.j1 / t {
                 for ti in prev.i0 / t..=prev.i1 / t {
-                    let idx = [ti as u32, tj as u32];
-                    let Ok(tile) = self.touch(idx) else { continue };
-                    let (oi, oj) = (ti * t, tj * t);
-                    let [tx, ty] = tile.size();
-                    for j in prev.j0.max(oj)..=prev.j1.min(oj + ty - 1) {
-                        for i in prev.i0.max(oi)..=prev.i1.min(oi + tx - 1) {
-                            if !region.is_some_and(|r| r.contains(i, j)) {
-                                tile.columns.power_w[(j - oj) * tx + (i - oi)] = 0.0;
-                            }
+                    if !todo[..stepped].contains(&[ti as u32, tj as u32]) {
+                        todo.push([ti as u32, tj as u32]);
+                    }
+                }
+            }
+        }
+        for &idx in &todo {
+            if let Err(e) = self.touch(idx) {
+                self.todo = todo;
+                return Err(StepError::Tile(e.to_string()));
+            }
+        }
+        // Power of columns updated last tick but not now is cleared (as the CPU backend does).
+        if let Some(prev) = self.updated {
+            for &idx in &todo {
+                let (oi, oj) = (idx[0] as usize * t, idx[1] as usize * t);
+                let Some(Slot::Resident(tile)) = self.tiles.get_mut(&idx).map(|e| &mut e.slot) else { continue };
+                let [tx, ty] = tile.size();
+                for j in prev.j0.max(oj)..=prev.j1.min(oj + ty - 1) {
+                    for i in prev.i0.max(oi)..=prev.i1.min(oi + tx - 1) {
+                        if !region.is_some_and(|r| r.contains(i, j)) {
+                            tile.columns.power_w[(j - oj) * tx + (i - oi)] = 0.0;
                         }
                     }
                 }
@@ -572,46 +610,32 @@ impl TiledTerrain {
         }
         let mut energy = 0.0;
         let mut peak = 0.0f64;
-        let stamp = self.clock + 1;
         if let Some(r) = region {
-            for tj in r.j0 / t..=r.j1 / t {
-                for ti in r.i0 / t..=r.i1 / t {
-                    let (oi, oj) = (ti * t, tj * t);
-                    let idx = [ti as u32, tj as u32];
-                    // Loads off this tile matter only within reach of it.
-                    let touches = self.cells.iter().any(|c| {
-                        let (ci, cj) = (c.i as usize, c.j as usize);
-                        ci + self.reach >= oi && ci < oi + t + self.reach && cj + self.reach >= oj && cj < oj + t + self.reach
-                    }) || self.active.is_some_and(|a| a.i0 < oi + t && a.i1 >= oi && a.j0 < oj + t && a.j1 >= oj);
-                    if !touches {
-                        continue;
-                    }
-                    if let Err(e) = self.touch(idx) {
-                        return Err(StepError::Tile(e.to_string()));
-                    }
-                    // Out of the map for the step, so the scratch fields can be borrowed too.
-                    let mut entry = self.tiles.remove(&idx).expect("touched");
-                    let Slot::Resident(tile) = &mut entry.slot else { unreachable!("touched tiles are resident") };
-                    let [tx, ty] = tile.size();
-                    let local = Region {
-                        i0: r.i0.max(oi) - oi,
-                        i1: r.i1.min(oi + tx - 1) - oi,
-                        j0: r.j0.max(oj) - oj,
-                        j1: r.j1.min(oj + ty - 1) - oj,
-                    };
-                    let (cells, scratch, rows) = (&self.cells, &mut self.scratch, &mut self.rows);
-                    let (e, p, touched) = self.pool.install(|| {
-                        step_region(tile, StressMethod::Direct, cells, [oi, oj], contacts, local, dt_s, scratch, rows)
-                    });
-                    peak = peak.max(p);
-                    self.stats.elements_touched += touched as u64;
-                    tile.tick += 1;
-                    tile.energy_total_j += e;
-                    energy += e;
-                    self.tiles.insert(idx, entry);
-                }
+            for &idx in &todo[..stepped] {
+                let (oi, oj) = (idx[0] as usize * t, idx[1] as usize * t);
+                // Out of the map for the step, so the scratch fields can be borrowed too.
+                let mut entry = self.tiles.remove(&idx).expect("brought in above");
+                let Slot::Resident(tile) = &mut entry.slot else { unreachable!("brought in above") };
+                let [tx, ty] = tile.size();
+                let local = Region {
+                    i0: r.i0.max(oi) - oi,
+                    i1: r.i1.min(oi + tx - 1) - oi,
+                    j0: r.j0.max(oj) - oj,
+                    j1: r.j1.min(oj + ty - 1) - oj,
+                };
+                let (cells, scratch, rows) = (&self.cells, &mut self.scratch, &mut self.rows);
+                let (e, p, touched) = self
+                    .pool
+                    .install(|| step_region(tile, StressMethod::Direct, cells, [oi, oj], contacts, local, dt_s, scratch, rows));
+                peak = peak.max(p);
+                self.stats.elements_touched += touched as u64;
+                tile.tick += 1;
+                tile.energy_total_j += e;
+                energy += e;
+                self.tiles.insert(idx, entry);
             }
         }
+        self.todo = todo;
         self.active = current;
         self.updated = region;
         self.last_peak_m = peak;
@@ -727,18 +751,31 @@ impl Drop for TiledTerrain {
         }
         if self.owns_spill_dir {
             let _ = std::fs::remove_dir_all(&self.spill_dir);
+        } else {
+            // A folder of the user's: take away only this world's tile files (they cannot be
+            // resumed from; a world lives as long as its process).
+            for (idx, e) in &self.tiles {
+                if !matches!(e.slot, Slot::Resident(_)) {
+                    let _ = std::fs::remove_file(self.spill_path(*idx));
+                }
+            }
         }
     }
 }
 
+/// [`TileState`] by reference, for writing without a copy (serialises identically).
+#[derive(Serialize)]
+struct TileStateRef<'a> {
+    index: [u32; 2],
+    elements: &'a ElementArrays,
+    columns: &'a ColumnArrays,
+    tick: u64,
+    energy_total_j: f64,
+}
+
 fn write_tile(path: &Path, idx: [u32; 2], t: &Terrain) -> Result<(u64, u32), TileError> {
-    let state = TileState {
-        index: idx,
-        elements: t.elements.clone(),
-        columns: t.columns.clone(),
-        tick: t.tick,
-        energy_total_j: t.energy_total_j,
-    };
+    let state =
+        TileStateRef { index: idx, elements: &t.elements, columns: &t.columns, tick: t.tick, energy_total_j: t.energy_total_j };
     let payload = bincode::serde::encode_to_vec(&state, bincode::config::standard())
         .map_err(|e| TileError::File { path: path.to_path_buf(), problem: format!("encode: {e}") })?;
     let crc = crc32fast::hash(&payload);

@@ -144,6 +144,12 @@ fn tile_files_are_checked_when_they_come_back() {
         name.trim_start_matches("tile_").trim_end_matches(".bin").split('_').map(|p| p.parse().unwrap()).collect();
     let err = t.tile([parts[0], parts[1]]).unwrap_err().to_string();
     assert!(err.contains(&name) && err.contains("checksum"), "{err}");
+    // A step whose loads reach that tile fails before any soil changes.
+    let (tick, energy) = (t.tick, t.energy_total_j);
+    let centre = [-1.0 + (parts[0] as f64 * 16.0 + 8.0) * 0.05, 2.0 + (parts[1] as f64 * 16.0 + 8.0) * 0.05, 0.0];
+    let err = t.step(&[ContactForce { position_m: centre, force_n: [0.0, 0.0, -800.0] }], 0.01).unwrap_err().to_string();
+    assert!(err.contains(&name), "{err}");
+    assert_eq!((t.tick, t.energy_total_j.to_bits()), (tick, energy.to_bits()));
     // A truncated one likewise.
     let other = spilled.iter().find(|p| *p != victim && p.exists()).expect("a second spilled tile");
     let b = std::fs::read(other).unwrap();
