@@ -112,6 +112,12 @@ impl Scenario {
 
     /// Checks every number; errors name the field.
     pub fn validate(&self) -> Result<()> {
+        if self.terrain.tiles.is_some() {
+            anyhow::bail!(
+                "terrain.tiles: `vti run` writes out the whole terrain (VTK, figures), so it needs an untiled one; \
+                 serve tiled worlds with `vti serve`"
+            );
+        }
         for (field, v, ok) in [
             ("dt_s", self.dt_s, self.dt_s > 0.0 && self.dt_s <= 1.0),
             ("clearance_m", self.clearance_m, self.clearance_m >= 0.0 && self.clearance_m < 1.0),
@@ -557,4 +563,18 @@ pub fn summarize(sc: &Scenario, r: &RunResult) -> String {
         if per_sim < 1.0 { "faster than real time" } else { "slower than real time" }
     );
     o
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_tiled_terrain_is_refused_by_name() {
+        let mut sc = Scenario::default();
+        assert!(sc.validate().is_ok());
+        sc.terrain.tiles = Some(Default::default());
+        let e = sc.validate().unwrap_err().to_string();
+        assert!(e.contains("terrain.tiles") && e.contains("vti serve"), "{e}");
+    }
 }
