@@ -3,9 +3,9 @@
 //! the terrain ends bitwise as if the bad input had never been sent, and the other client goes
 //! on. Every wait has a timeout, so a regression fails instead of hanging.
 
+mod common;
+
 use iceoryx2::prelude::local;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::Duration;
 use vti_client::{scripted, Client, ClientError, ContactHeader, ControlRequest, RequestKind, WheelState, PROTOCOL_VERSION};
 use vti_server::snapshot::Snapshot;
@@ -30,25 +30,10 @@ fn config(instance: &str) -> ServerConfig {
     cfg
 }
 
-/// Runs the daemon on its own thread (ports are not Send: it is created there).
+/// The daemon on its own thread; its stats and final terrain when `f` is done.
 fn with_daemon<R>(instance: &str, f: impl FnOnce() -> R) -> (R, Stats, Snapshot) {
-    let stop = Arc::new(AtomicBool::new(false));
-    let (tx, rx) = std::sync::mpsc::channel();
-    let cfg = config(instance);
-    let flag = stop.clone();
-    let handle = std::thread::spawn(move || {
-        let mut d = Daemon::<local::Service>::new(cfg).expect("daemon");
-        tx.send(()).unwrap();
-        while !flag.load(Ordering::Relaxed) {
-            d.poll();
-            std::thread::sleep(Duration::from_micros(50));
-        }
-        (d.stats().clone(), Snapshot::of(d.terrain().expect("one terrain")))
-    });
-    rx.recv_timeout(T).expect("daemon started");
-    let r = f();
-    stop.store(true, Ordering::Relaxed);
-    let (stats, snap) = handle.join().expect("daemon thread");
+    let (r, (stats, snap)) =
+        common::with_daemon(config(instance), |d| (d.stats().clone(), Snapshot::of(d.terrain().expect("one terrain"))), f);
     (r, stats, snap)
 }
 

@@ -2,12 +2,12 @@
 //! patches and energies as one serving the same ground as one terrain, with tiles evicted to
 //! disk between ticks (budget 0) and patches that cross tile edges.
 
+mod common;
+
 use iceoryx2::prelude::local;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::Duration;
 use vti_client::{scripted, Client};
-use vti_server::{BackendKind, Daemon, ServerConfig};
+use vti_server::{BackendKind, ServerConfig};
 use vti_terrain::tiles::TileConfig;
 
 const T: Duration = Duration::from_secs(10);
@@ -27,20 +27,13 @@ fn config(instance: &str, tiled: bool) -> ServerConfig {
 
 /// Heights of every patch node and the energy of every tick, for one wheel.
 fn drive(instance: &str, tiled: bool) -> (Vec<Vec<f32>>, Vec<f64>, bool) {
-    let stop = Arc::new(AtomicBool::new(false));
-    let (tx, rx) = std::sync::mpsc::channel();
-    let cfg = config(instance, tiled);
-    let flag = stop.clone();
-    let handle = std::thread::spawn(move || {
-        let mut d = Daemon::<local::Service>::new(cfg).expect("daemon");
-        tx.send(()).unwrap();
-        while !flag.load(Ordering::Relaxed) {
-            d.poll();
-            std::thread::sleep(Duration::from_micros(50));
-        }
-        d.terrain().is_none()
-    });
-    rx.recv_timeout(T).expect("daemon started");
+    let ((patches, energies), no_single_terrain) =
+        common::with_daemon(config(instance, tiled), |d| d.terrain().is_none(), || talk(instance));
+    (patches, energies, no_single_terrain)
+}
+
+/// One wheel's session: the patch heights and the energy of every tick.
+fn talk(instance: &str) -> (Vec<Vec<f32>>, Vec<f64>) {
     let mut c = Client::<local::Service>::connect(instance, "tiled-test", T).unwrap();
     let w = c.register_wheel(Some(0), T).unwrap();
     let (mut patches, mut energies) = (Vec::new(), Vec::new());
@@ -51,9 +44,7 @@ fn drive(instance: &str, tiled: bool) -> (Vec<Vec<f32>>, Vec<f64>, bool) {
         c.send_contacts(w, k, &scripted::contacts(k, 0.4, 0.41)).unwrap();
         energies.push(c.wait_energy(w, k, T).unwrap().energy_step_j);
     }
-    stop.store(true, Ordering::Relaxed);
-    let no_single_terrain = handle.join().expect("daemon thread");
-    (patches, energies, no_single_terrain)
+    (patches, energies)
 }
 
 #[test]
