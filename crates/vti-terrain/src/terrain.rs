@@ -364,7 +364,7 @@ impl Ground {
         &self.soils
     }
 
-    fn tables(&self, config: &TerrainConfig, reach: usize) -> std::sync::Arc<InfluenceTables> {
+    pub(crate) fn tables(&self, config: &TerrainConfig, reach: usize) -> std::sync::Arc<InfluenceTables> {
         let mut cached = self.tables.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
         if let Some((r, t)) = cached.as_ref() {
             if *r == reach {

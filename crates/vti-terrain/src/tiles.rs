@@ -361,16 +361,20 @@ impl TiledTerrain {
             };
             let state = read_tile(&path, idx, len, crc)?;
             let cfg = self.tile_config(idx);
-            let mut t = Terrain::with_ground_reach(cfg, &self.ground, Some(self.reach))?;
-            if state.elements.rho_kg_m3.len() != t.elements.rho_kg_m3.len()
-                || state.columns.height_m.len() != t.columns.height_m.len()
-            {
+            let [nx, ny] = cfg.columns;
+            if state.elements.rho_kg_m3.len() != nx * ny * cfg.layers || state.columns.height_m.len() != nx * ny {
                 return Err(TileError::File { path, problem: "the tile's size does not match the world's config".into() });
             }
-            t.elements = state.elements;
-            t.columns = state.columns;
-            t.tick = state.tick;
-            t.energy_total_j = state.energy_total_j;
+            // The state as it was; soils and tables are the world's.
+            let t = Terrain {
+                tables: self.ground.tables(&cfg, self.reach),
+                soils: self.ground.soils().to_vec(),
+                config: cfg,
+                elements: state.elements,
+                columns: state.columns,
+                tick: state.tick,
+                energy_total_j: state.energy_total_j,
+            };
             let _ = std::fs::remove_file(&path);
             self.stats.reloaded += 1;
             self.tiles.get_mut(&idx).expect("present").slot = Slot::Resident(Box::new(t));
