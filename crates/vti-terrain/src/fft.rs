@@ -105,10 +105,11 @@ impl Fft2 {
         self.col_fwd.process_with_scratch(spec, &mut s.col);
     }
 
-    /// Inverse transform of `s.spec` (destroyed) into `s.out` (px·py, row-major), unnormalised.
-    fn inverse(&self, s: &mut Scratch) {
+    /// Inverse transform of `s.spec` (destroyed) into the first `rows` rows of `s.out` (px·py,
+    /// row-major), unnormalised. Rows past `rows` (the zero padding) are not computed.
+    fn inverse(&self, s: &mut Scratch, rows: usize) {
         self.col_inv.process_with_scratch(&mut s.spec, &mut s.col);
-        for y in 0..self.py {
+        for y in 0..rows.min(self.py) {
             for x in 0..self.h {
                 s.row_spec[x] = s.spec[x * self.py + y];
             }
@@ -211,8 +212,11 @@ impl FftStress {
         }
         self.load_spec.clear();
         self.load_spec.resize(3 * n, C32::default());
+        // Tangential components that are zero everywhere (common: no side force) are skipped in
+        // the transforms and the products.
+        let present = [true, cells.iter().any(|c| c.shear_x_pa != 0.0), cells.iter().any(|c| c.shear_y_pa != 0.0)];
         let mut scratch = fft.scratch();
-        for f in 0..3 {
+        for f in (0..3).filter(|&f| present[f]) {
             fft.forward(&self.loads[f * px * py..(f + 1) * px * py], &mut self.load_spec[f * n..(f + 1) * n], &mut scratch);
         }
         let plane = nox * noy;
@@ -228,10 +232,29 @@ impl FftStress {
                     let kx = &spectra[(k * 18 + 6 + c) * n..][..n];
                     let ky = &spectra[(k * 18 + 12 + c) * n..][..n];
                     let (ln, lx, ly) = (&load_spec[..n], &load_spec[n..2 * n], &load_spec[2 * n..]);
-                    for m in 0..n {
-                        s.spec[m] = kn[m] * ln[m] + kx[m] * lx[m] + ky[m] * ly[m];
+                    match (present[1], present[2]) {
+                        (true, true) => {
+                            for m in 0..n {
+                                s.spec[m] = kn[m] * ln[m] + kx[m] * lx[m] + ky[m] * ly[m];
+                            }
+                        }
+                        (true, false) => {
+                            for m in 0..n {
+                                s.spec[m] = kn[m] * ln[m] + kx[m] * lx[m];
+                            }
+                        }
+                        (false, true) => {
+                            for m in 0..n {
+                                s.spec[m] = kn[m] * ln[m] + ky[m] * ly[m];
+                            }
+                        }
+                        (false, false) => {
+                            for m in 0..n {
+                                s.spec[m] = kn[m] * ln[m];
+                            }
+                        }
                     }
-                    fft.inverse(s);
+                    fft.inverse(s, noy);
                     for y in 0..noy {
                         for x in 0..nox {
                             layer[y * nox + x][c] = s.out[y * px + x] as f64;
