@@ -47,14 +47,55 @@ pub enum StepError {
     Tile(String),
 }
 
+/// Where a grid of columns lies: what loads need to know of a terrain (or of a tiled world).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridPlace {
+    pub origin_m: [f64; 2],
+    pub spacing_m: f64,
+    pub columns: [usize; 2],
+}
+
+impl GridPlace {
+    /// The grid of a terrain.
+    pub fn of(terrain: &Terrain) -> GridPlace {
+        let c = terrain.config();
+        GridPlace { origin_m: c.origin_m, spacing_m: c.spacing_m, columns: c.columns }
+    }
+
+    /// Fractional column coordinates of (x, y), or `None` outside the grid.
+    fn coords(&self, x: f64, y: f64) -> Option<(f64, f64)> {
+        let [nx, ny] = self.columns;
+        let (u, v) = ((x - self.origin_m[0]) / self.spacing_m, (y - self.origin_m[1]) / self.spacing_m);
+        (u >= 0.0 && v >= 0.0 && u <= nx as f64 && v <= ny as f64).then_some((u, v))
+    }
+
+    /// The four columns a force at (x, y) is shared by, with their bilinear weights (clamped
+    /// onto the edge columns in the outer half cell). `None` outside the grid.
+    fn shares(&self, x: f64, y: f64) -> Option<[(usize, usize, f64); 4]> {
+        let (gu, gv) = self.coords(x, y)?;
+        let axis = |g: f64, n: usize| -> (usize, usize, f64) {
+            let g = (g - 0.5).clamp(0.0, (n - 1) as f64);
+            let i0 = (g.floor() as usize).min(n - 2);
+            (i0, i0 + 1, g - i0 as f64)
+        };
+        let (i0, i1, wx) = axis(gu, self.columns[0]);
+        let (j0, j1, wy) = axis(gv, self.columns[1]);
+        Some([(i0, j0, (1.0 - wx) * (1.0 - wy)), (i1, j0, wx * (1.0 - wy)), (i0, j1, (1.0 - wx) * wy), (i1, j1, wx * wy)])
+    }
+}
+
 /// Checks contacts and the time step; on success returns nothing and changes nothing.
 pub fn validate(terrain: &Terrain, contacts: &[ContactForce], dt_s: f64) -> Result<(), StepError> {
+    validate_on(&GridPlace::of(terrain), contacts, dt_s)
+}
+
+/// [`validate`] against a grid's place.
+pub fn validate_on(grid: &GridPlace, contacts: &[ContactForce], dt_s: f64) -> Result<(), StepError> {
     if !(dt_s.is_finite() && dt_s > 0.0) {
         return Err(StepError::BadTimeStep(dt_s));
     }
-    let cfg = terrain.config();
-    let s = cfg.spacing_m;
-    let [nx, ny] = cfg.columns;
+    let s = grid.spacing_m;
+    let [nx, ny] = grid.columns;
     for (index, c) in contacts.iter().enumerate() {
         if c.position_m.iter().any(|v| !v.is_finite()) {
             return Err(StepError::NonFinite { index, what: "position_m", value: c.position_m });
@@ -62,8 +103,8 @@ pub fn validate(terrain: &Terrain, contacts: &[ContactForce], dt_s: f64) -> Resu
         if c.force_n.iter().any(|v| !v.is_finite()) {
             return Err(StepError::NonFinite { index, what: "force_n", value: c.force_n });
         }
-        if terrain.grid_coords(c.position_m[0], c.position_m[1]).is_none() {
-            let [x0, y0] = cfg.origin_m;
+        if grid.coords(c.position_m[0], c.position_m[1]).is_none() {
+            let [x0, y0] = grid.origin_m;
             return Err(StepError::Outside {
                 index,
                 x: c.position_m[0],
@@ -84,6 +125,8 @@ pub struct LoadGrid {
     /// Forces per column (Fx, Fy, Fz), N; zero outside `touched`.
     force: Vec<[f64; 3]>,
     touched: Vec<u32>,
+    /// (column, contact order, force share) of the sparse distribution.
+    shares: Vec<(u64, u32, [f64; 3])>,
     /// Loaded cells of the last distribution, sorted by column index.
     pub cells: Vec<LoadedCell>,
 }
@@ -92,18 +135,15 @@ impl LoadGrid {
     /// Distributes validated contacts onto the grid; `self.cells` lists the loaded cells in
     /// column order. Deterministic: each cell sums its shares in contact order.
     pub fn distribute(&mut self, terrain: &Terrain, contacts: &[ContactForce]) {
-        let [nx, ny] = terrain.size();
+        let grid = GridPlace::of(terrain);
+        let [nx, ny] = grid.columns;
         if self.force.len() != nx * ny {
             self.force = vec![[0.0; 3]; nx * ny];
         }
         self.touched.clear();
         self.cells.clear();
         for c in contacts {
-            let (gu, gv) = terrain.grid_coords(c.position_m[0], c.position_m[1]).expect("contacts are validated");
-            let ([i0, i1], [j0, j1], wx, wy) = terrain.bilinear_stencil(gu, gv);
-            for (i, j, w) in
-                [(i0, j0, (1.0 - wx) * (1.0 - wy)), (i1, j0, wx * (1.0 - wy)), (i0, j1, (1.0 - wx) * wy), (i1, j1, wx * wy)]
-            {
+            for (i, j, w) in grid.shares(c.position_m[0], c.position_m[1]).expect("contacts are validated") {
                 if w == 0.0 {
                     continue;
                 }
@@ -116,20 +156,41 @@ impl LoadGrid {
         }
         self.touched.sort_unstable();
         self.touched.dedup();
-        let area = terrain.spacing() * terrain.spacing();
+        let area = grid.spacing_m * grid.spacing_m;
         for &col in &self.touched {
             let f = std::mem::replace(&mut self.force[col as usize], [0.0; 3]);
-            if f.iter().all(|v| *v == 0.0) {
-                continue;
+            push_cell(&mut self.cells, col as u64, nx, f, area);
+        }
+    }
+
+    /// As [`LoadGrid::distribute`] for a grid too large for a per-column buffer (a tiled
+    /// world): the shares are sorted instead, each column summing its shares in contact order,
+    /// so the cells are bitwise those `distribute` gives.
+    pub fn distribute_sparse(&mut self, grid: &GridPlace, contacts: &[ContactForce]) {
+        let nx = grid.columns[0];
+        self.shares.clear();
+        self.cells.clear();
+        for (n, c) in contacts.iter().enumerate() {
+            for (i, j, w) in grid.shares(c.position_m[0], c.position_m[1]).expect("contacts are validated") {
+                if w != 0.0 {
+                    self.shares.push(((j * nx + i) as u64, n as u32, [w * c.force_n[0], w * c.force_n[1], w * c.force_n[2]]));
+                }
             }
-            let col = col as usize;
-            self.cells.push(LoadedCell {
-                i: (col % nx) as u32,
-                j: (col / nx) as u32,
-                normal_pa: (-f[2] / area) as f32,
-                shear_x_pa: (f[0] / area) as f32,
-                shear_y_pa: (f[1] / area) as f32,
-            });
+        }
+        // By column, then contact (an unstable sort on both keys: no buffer to allocate).
+        self.shares.sort_unstable_by_key(|s| (s.0, s.1));
+        let area = grid.spacing_m * grid.spacing_m;
+        let mut k = 0;
+        while k < self.shares.len() {
+            let col = self.shares[k].0;
+            let mut f = [0.0; 3];
+            while k < self.shares.len() && self.shares[k].0 == col {
+                for (fa, sa) in f.iter_mut().zip(self.shares[k].2) {
+                    *fa += sa;
+                }
+                k += 1;
+            }
+            push_cell(&mut self.cells, col, nx, f, area);
         }
     }
 
@@ -149,6 +210,20 @@ impl LoadGrid {
         }
         (f, m)
     }
+}
+
+/// Appends column `col`'s load as tractions, unless it sums to nothing.
+fn push_cell(cells: &mut Vec<LoadedCell>, col: u64, nx: usize, f: [f64; 3], area: f64) {
+    if f.iter().all(|v| *v == 0.0) {
+        return;
+    }
+    cells.push(LoadedCell {
+        i: (col % nx as u64) as u32,
+        j: (col / nx as u64) as u32,
+        normal_pa: (-f[2] / area) as f32,
+        shear_x_pa: (f[0] / area) as f32,
+        shear_y_pa: (f[1] / area) as f32,
+    });
 }
 
 #[cfg(test)]
@@ -182,6 +257,25 @@ mod tests {
         assert_relative_eq!(m[0], my, max_relative = 1e-6);
         assert_relative_eq!(m[1], mx, max_relative = 1e-6);
         assert!(g.cells.windows(2).all(|w| (w[0].j, w[0].i) < (w[1].j, w[1].i)));
+    }
+
+    #[test]
+    fn sparse_distribution_gives_the_dense_cells_bit_for_bit() {
+        let t = Terrain::new(TerrainConfig { columns: [12, 9], layers: 2, ..Default::default() }).unwrap();
+        // Overlapping shares in several columns, zero-sum pairs, the edges.
+        let contacts: Vec<ContactForce> = (0..40)
+            .map(|k| {
+                let a = k as f64 * 0.61;
+                let f = if k % 7 == 3 { [0.0; 3] } else { [2.0 * a.sin(), a.cos(), -50.0 - k as f64] };
+                ContactForce { position_m: [0.3 * (0.5 + 0.5 * a.sin()), 0.228 * (0.5 + 0.5 * (1.3 * a).cos()), 0.0], force_n: f }
+            })
+            .collect();
+        validate(&t, &contacts, 0.05).unwrap();
+        let (mut dense, mut sparse) = (LoadGrid::default(), LoadGrid::default());
+        dense.distribute(&t, &contacts);
+        sparse.distribute_sparse(&GridPlace::of(&t), &contacts);
+        assert!(dense.cells.len() > 20);
+        assert_eq!(dense.cells, sparse.cells);
     }
 
     #[test]

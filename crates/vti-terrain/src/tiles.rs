@@ -12,7 +12,7 @@
 use crate::backend::{SoilBackend, StepReport};
 use crate::config::{ConfigError, TerrainConfig};
 use crate::cpu::{step_region, Region, RowOut, StressMethod, StressScratch};
-use crate::loads::{ContactForce, LoadedCell, StepError};
+use crate::loads::{validate_on, ContactForce, GridPlace, LoadGrid, StepError};
 use crate::patch::{extract_from, ColumnSource, ColumnView, Patch, PatchError, PatchRequest};
 use crate::terrain::{ColumnArrays, ElementArrays, Ground, Terrain};
 use serde::{Deserialize, Serialize};
@@ -167,8 +167,7 @@ pub struct TiledTerrain {
     pool: rayon::ThreadPool,
     scratch: StressScratch,
     rows: Vec<RowOut>,
-    cells: Vec<LoadedCell>,
-    shares: Vec<(u64, [f64; 3])>,
+    loads: LoadGrid,
     todo: Vec<[u32; 2]>,
     /// World columns within reach of last tick's loads, and those updated last tick.
     active: Option<Region>,
@@ -230,8 +229,7 @@ impl TiledTerrain {
             pool,
             scratch: StressScratch::default(),
             rows: Vec::new(),
-            cells: Vec::new(),
-            shares: Vec::new(),
+            loads: LoadGrid::default(),
             todo: Vec::new(),
             active: None,
             updated: None,
@@ -492,70 +490,11 @@ impl TiledTerrain {
     /// Applies `contacts` for `dt_s`; returns the step's energy, J. An error leaves the state
     /// as it was.
     pub fn step(&mut self, contacts: &[ContactForce], dt_s: f64) -> Result<f64, StepError> {
-        if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(StepError::BadTimeStep(dt_s));
-        }
-        let s = self.world.spacing_m;
-        let [nx, ny] = self.world.columns;
-        let [x0, y0] = self.world.origin_m;
-        for (index, c) in contacts.iter().enumerate() {
-            if c.position_m.iter().any(|v| !v.is_finite()) {
-                return Err(StepError::NonFinite { index, what: "position_m", value: c.position_m });
-            }
-            if c.force_n.iter().any(|v| !v.is_finite()) {
-                return Err(StepError::NonFinite { index, what: "force_n", value: c.force_n });
-            }
-            let (gu, gv) = ((c.position_m[0] - x0) / s, (c.position_m[1] - y0) / s);
-            if !(gu >= 0.0 && gv >= 0.0 && gu <= nx as f64 && gv <= ny as f64) {
-                let (x1, y1) = (x0 + nx as f64 * s, y0 + ny as f64 * s);
-                return Err(StepError::Outside { index, x: c.position_m[0], y: c.position_m[1], x0, x1, y0, y1 });
-            }
-        }
-        // Bilinear shares onto world columns, merged in column order (as LoadGrid does).
-        self.shares.clear();
-        for c in contacts {
-            let (gu, gv) = ((c.position_m[0] - x0) / s, (c.position_m[1] - y0) / s);
-            let axis = |g: f64, n: usize| -> (usize, usize, f64) {
-                let g = (g - 0.5).clamp(0.0, (n - 1) as f64);
-                let i0 = (g.floor() as usize).min(n - 2);
-                (i0, i0 + 1, g - i0 as f64)
-            };
-            let (i0, i1, wx) = axis(gu, nx);
-            let (j0, j1, wy) = axis(gv, ny);
-            for (i, j, w) in
-                [(i0, j0, (1.0 - wx) * (1.0 - wy)), (i1, j0, wx * (1.0 - wy)), (i0, j1, (1.0 - wx) * wy), (i1, j1, wx * wy)]
-            {
-                if w != 0.0 {
-                    self.shares.push(((j * nx + i) as u64, [w * c.force_n[0], w * c.force_n[1], w * c.force_n[2]]));
-                }
-            }
-        }
-        // A stable sort keeps each column's shares in contact order: the same sums as LoadGrid.
-        self.shares.sort_by_key(|s| s.0);
-        self.cells.clear();
-        let area = s * s;
-        let mut k = 0;
-        while k < self.shares.len() {
-            let col = self.shares[k].0;
-            let mut f = [0.0; 3];
-            while k < self.shares.len() && self.shares[k].0 == col {
-                for (fa, sa) in f.iter_mut().zip(self.shares[k].1) {
-                    *fa += sa;
-                }
-                k += 1;
-            }
-            if f.iter().all(|v| *v == 0.0) {
-                continue;
-            }
-            self.cells.push(LoadedCell {
-                i: (col % nx as u64) as u32,
-                j: (col / nx as u64) as u32,
-                normal_pa: (-f[2] / area) as f32,
-                shear_x_pa: (f[0] / area) as f32,
-                shear_y_pa: (f[1] / area) as f32,
-            });
-        }
-        let current = crate::cpu::reach_region(&self.cells, self.reach, [nx, ny]);
+        let grid = GridPlace { origin_m: self.world.origin_m, spacing_m: self.world.spacing_m, columns: self.world.columns };
+        validate_on(&grid, contacts, dt_s)?;
+        self.loads.distribute_sparse(&grid, contacts);
+        let [nx, ny] = grid.columns;
+        let current = crate::cpu::reach_region(&self.loads.cells, self.reach, [nx, ny]);
         let region = match (current, self.active) {
             (Some(a), Some(b)) => Some(a.union(b)),
             (a, b) => a.or(b),
@@ -571,7 +510,7 @@ impl TiledTerrain {
                 for ti in r.i0 / t..=r.i1 / t {
                     let (oi, oj) = (ti * t, tj * t);
                     // Loads off this tile matter only within reach of it.
-                    let touches = self.cells.iter().any(|c| {
+                    let touches = self.loads.cells.iter().any(|c| {
                         let (ci, cj) = (c.i as usize, c.j as usize);
                         ci + self.reach >= oi && ci < oi + t + self.reach && cj + self.reach >= oj && cj < oj + t + self.reach
                     }) || self.active.is_some_and(|a| a.i0 < oi + t && a.i1 >= oi && a.j0 < oj + t && a.j1 >= oj);
@@ -627,7 +566,7 @@ impl TiledTerrain {
                     j0: r.j0.max(oj) - oj,
                     j1: r.j1.min(oj + ty - 1) - oj,
                 };
-                let (cells, scratch, rows) = (&self.cells, &mut self.scratch, &mut self.rows);
+                let (cells, scratch, rows) = (&self.loads.cells, &mut self.scratch, &mut self.rows);
                 let (e, p, touched) = self
                     .pool
                     .install(|| step_region(tile, StressMethod::Direct, cells, [oi, oj], contacts, local, dt_s, scratch, rows));
@@ -722,7 +661,7 @@ impl SoilBackend for TiledTerrain {
         Ok(StepReport {
             tick: self.tick,
             contacts: contacts.len(),
-            loaded_cells: self.cells.len(),
+            loaded_cells: self.loads.cells.len(),
             energy_step_j: energy,
             energy_total_j: self.energy_total_j,
             power_w: energy / dt_s,
