@@ -152,7 +152,7 @@ fn workload(args: &BenchArgs, label: &str, spacing: f64, ticks: usize, rows: &mu
     backends.push(Box::new(CpuBackend::new(terrain.clone(), Some(1))?.with_method(StressMethod::Fft)));
     backends.push(Box::new(CpuBackend::new(terrain.clone(), None)?.with_method(StressMethod::Fft)));
     if args.backend != BackendChoice::Cpu {
-        match crate::backend::gpu_backend(terrain.clone(), args.backend == BackendChoice::Gpu)? {
+        match vti_server::backend::gpu_backend(&terrain, args.backend.into())? {
             Some(g) => backends.push(g),
             None => eprintln!("  gpu: skipped (no adapter)"),
         }

@@ -131,6 +131,16 @@ pub enum BackendChoice {
     Gpu,
 }
 
+impl From<BackendChoice> for vti_server::BackendKind {
+    fn from(c: BackendChoice) -> Self {
+        match c {
+            BackendChoice::Auto => vti_server::BackendKind::Auto,
+            BackendChoice::Cpu => vti_server::BackendKind::Cpu,
+            BackendChoice::Gpu => vti_server::BackendKind::Gpu,
+        }
+    }
+}
+
 /// Flags of `vti bench`.
 #[derive(Debug, Clone, Args)]
 pub struct BenchArgs {

@@ -2,7 +2,6 @@
 //! `main` prints an error once and exits non-zero.
 #![allow(clippy::print_stdout, reason = "a command-line tool prints its results")]
 
-mod backend;
 mod bench;
 mod benchbus;
 mod benchworld;

@@ -101,7 +101,7 @@ pub fn run(args: &PlateArgs) -> Result<()> {
     };
     let terrain = Terrain::new(config).map_err(|e| anyhow::anyhow!("soil bed: {e}"))?;
     let initial = terrain.clone();
-    let mut backend = crate::backend::select(args.backend, terrain, args.threads)?;
+    let mut backend = vti_server::backend::backend_over(terrain, args.backend.into(), args.threads)?;
     tracing::info!(backend = %backend.name(), columns = n, layers, "plate test");
 
     // Unit-pressure contact points on the disc: SUBSAMPLES² per cell.

@@ -11,9 +11,10 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use vti_client::{Client, ContactPoint, Patch, RequestKind, SoilEnergy, WheelState, PROTOCOL_VERSION};
-use vti_server::daemon::{make_backend, patch_request, wire_header, wire_node};
+use vti_server::make_backend;
 use vti_server::snapshot::Snapshot;
 use vti_server::validate::contact_from_wire;
+use vti_server::wire::{patch_request, wire_header, wire_node};
 use vti_server::{BackendKind, ServerConfig};
 use vti_terrain::{SoilBackend, Terrain, TerrainConfig};
 use vti_tire::{Pose, RigidTire, RigidTireSpec, TractionParams};
@@ -233,8 +234,9 @@ impl Link for Bus {
     }
 
     fn terrain(&mut self) -> Result<Terrain> {
+        // The daemon writes snapshots only into its snapshot_dir (this run's output folder).
         let path = self.dir.join("final.snap");
-        self.client.request(RequestKind::Snapshot, 0, path.to_str().context("snapshot path")?, BUS_T)?;
+        self.client.request(RequestKind::Snapshot, 0, "final.snap", BUS_T)?;
         let snap = Snapshot::read(&path)?;
         let mut t = Terrain::new(self.cfg.clone())?;
         t.elements = snap.elements;
@@ -272,6 +274,7 @@ fn start_bus(sc: &Scenario, out: &Path) -> Result<Bus> {
         backend: sc.backend,
         dt_s: sc.dt_s,
         terrain: sc.terrain.clone(),
+        snapshot_dir: out.to_path_buf(),
         ..Default::default()
     };
     let path = out.join("daemon.toml");
@@ -460,11 +463,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         }
     };
     if let Some(b) = a.backend {
-        sc.backend = match b {
-            crate::cli::BackendChoice::Auto => BackendKind::Auto,
-            crate::cli::BackendChoice::Cpu => BackendKind::Cpu,
-            crate::cli::BackendChoice::Gpu => BackendKind::Gpu,
-        };
+        sc.backend = b.into();
     }
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;

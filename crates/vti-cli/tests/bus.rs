@@ -146,7 +146,10 @@ fn four_wheel_processes_in_lock_step_give_the_terrain_of_stepping_in_process() {
     let _one = serial();
     let d = dir("four");
     let instance = format!("e2e4-{}", std::process::id());
-    let cfg = config(&instance, 4);
+    let mut cfg = config(&instance, 4);
+    // The test's own client owns no wheel: it may write snapshots as a named admin.
+    cfg.admin_clients = vec!["test".into()];
+    cfg.snapshot_dir = d.clone();
     let path = write_config(&d, &cfg);
     let mut daemon = Proc::spawn("daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("daemon.log"));
     let ticks = 1000;
@@ -158,7 +161,7 @@ fn four_wheel_processes_in_lock_step_give_the_terrain_of_stepping_in_process() {
     }
     let snap_path = d.join("final.snap");
     let mut c = Client::<ipc::Service>::connect(&instance, "test", Duration::from_secs(10)).unwrap();
-    let reply = c.request(RequestKind::Snapshot, 0, snap_path.to_str().unwrap(), Duration::from_secs(30)).unwrap();
+    let reply = c.request(RequestKind::Snapshot, 0, "final.snap", Duration::from_secs(30)).unwrap();
     assert_eq!(reply.values[0], ticks as f64, "the daemon stepped every tick once");
     drop(c);
     daemon.signal("-TERM");

@@ -219,6 +219,8 @@ pub enum Status {
     TooManyWheels = 4,
     Failed = 5,
     BadRequest = 6,
+    /// The request needs a wheel of the sender's (or an admin name): reset, snapshot.
+    NotOwner = 7,
 }
 
 impl Status {
@@ -232,6 +234,7 @@ impl Status {
             Status::TooManyWheels,
             Status::Failed,
             Status::BadRequest,
+            Status::NotOwner,
         ]
         .into_iter()
         .find(|k| *k as u32 == v)
@@ -288,9 +291,11 @@ pub struct ControlReply {
     /// [`Status`].
     pub status: u32,
     pub wheel_id: u32,
-    /// The daemon's current tick.
+    /// The daemon's current tick (lock-step: the tick it steps next; for Register, the first
+    /// tick the new wheel takes part in).
     pub tick: u64,
-    /// Stats: ticks stepped, p50 and p99 step ms, inputs rejected. Register: patch spacing (m).
+    /// Stats: ticks stepped, p50 and p99 step ms, inputs rejected. Register: patch spacing (m)
+    /// and the tick the wheel starts at (also in `tick`). Snapshot: the tick written.
     pub values: [f64; 4],
     /// Human-readable detail, NUL-padded UTF-8.
     pub message: [u8; 120],

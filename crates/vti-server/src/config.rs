@@ -30,6 +30,19 @@ pub enum BackendKind {
     Gpu,
 }
 
+/// What lock-step does with a wheel that has sent no contacts when a tick has waited
+/// `lock_step_timeout_s` for it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TimeoutPolicy {
+    /// Release the wheel (its owner is told; it may register again) and step without it.
+    #[default]
+    Release,
+    /// Step this tick without the wheel's contacts (its owner is told); it stays registered
+    /// and the next tick waits for it again.
+    Skip,
+}
+
 /// Everything `vti serve` reads from its config file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -42,9 +55,11 @@ pub struct ServerConfig {
     pub tick_rate_hz: f64,
     /// Time step of the soil step in lock-step mode, s (the paper's 50 ms).
     pub dt_s: f64,
-    /// Lock-step: after this long without all wheels' contacts for a tick, log the missing
-    /// wheels (and again every this long), s.
+    /// Lock-step: after waiting this long for a tick, the wheels that sent no contacts for it
+    /// are handled by `on_wheel_timeout` (logged, and their owners told), s.
     pub lock_step_timeout_s: f64,
+    /// Lock-step: what to do with a wheel silent past `lock_step_timeout_s`.
+    pub on_wheel_timeout: TimeoutPolicy,
     /// Lock-step: stepping starts once this many wheels are registered (so every wheel of a
     /// vehicle sees tick 0); after that, any registered set is stepped.
     pub lock_step_min_wheels: usize,
@@ -64,6 +79,13 @@ pub struct ServerConfig {
     pub threads: usize,
     /// Write a snapshot here on shutdown (empty: none).
     pub snapshot_on_exit: PathBuf,
+    /// Snapshot requests write here, by plain file name (relative paths are relative to the
+    /// daemon's working directory; created when first needed).
+    pub snapshot_dir: PathBuf,
+    /// Client names that may reset the terrain and write snapshots without owning a wheel.
+    /// (A guard against mistakes, not against a hostile process of the same user: see the trust
+    /// model in docs/PROTOCOL.md.)
+    pub admin_clients: Vec<String>,
     /// The terrain.
     pub terrain: TerrainConfig,
 }
@@ -76,6 +98,7 @@ impl Default for ServerConfig {
             tick_rate_hz: 1000.0,
             dt_s: 0.05,
             lock_step_timeout_s: 5.0,
+            on_wheel_timeout: TimeoutPolicy::Release,
             lock_step_min_wheels: 1,
             max_contact_force_n: 1.0e5,
             max_wheels: vti_protocol::MAX_WHEELS,
@@ -85,6 +108,8 @@ impl Default for ServerConfig {
             backend: BackendKind::Auto,
             threads: 0,
             snapshot_on_exit: PathBuf::new(),
+            snapshot_dir: PathBuf::from("snapshots"),
+            admin_clients: Vec::new(),
             terrain: TerrainConfig::default(),
         }
     }
@@ -144,14 +169,6 @@ impl ServerConfig {
         self.terrain.validate()?;
         Ok(())
     }
-
-    /// The step's time step: 1/rate in real-time mode, `dt_s` in lock-step mode.
-    pub fn step_dt_s(&self) -> f64 {
-        match self.mode {
-            Mode::LockStep => self.dt_s,
-            Mode::RealTime => 1.0 / self.tick_rate_hz,
-        }
-    }
 }
 
 #[cfg(test)]
@@ -163,6 +180,11 @@ mod tests {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/default.toml");
         let cfg = ServerConfig::load(&path).unwrap();
         assert_eq!(cfg, ServerConfig::default(), "config/default.toml drifted from ServerConfig::default()");
+        // Every field is written out (serde's defaults would hide a missing one).
+        let file: toml::Table = toml::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let defaults: toml::Table = toml::from_str(&toml::to_string(&ServerConfig::default()).unwrap()).unwrap();
+        let missing: Vec<&String> = defaults.keys().filter(|k| !file.contains_key(*k)).collect();
+        assert!(missing.is_empty(), "config/default.toml lacks {missing:?}");
     }
 
     #[test]

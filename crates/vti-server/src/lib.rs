@@ -1,15 +1,26 @@
 //! # vti-server — the VTI terrain daemon as a library
 //!
-//! [`Daemon`] creates every service of an instance (`vti/<instance>/*`) with explicit QoS, runs
-//! one WaitSet loop, steps the soil in lock-step or real-time mode ([`config::Mode`]), checks
-//! every input at the boundary ([`validate`]) — a rejected input is counted and logged with the
-//! client's name and never touches the terrain — releases the wheels of clients that die, and
-//! writes bincode snapshots ([`snapshot`]).
+//! [`Daemon`] creates every service of an instance (`vti/<instance>/*`) with explicit QoS
+//! ([`services`]), runs one WaitSet loop ([`daemon`]), steps the soil in lock-step or real-time
+//! mode ([`config::Mode`]) by the rules of the [`sequencer`], checks every input at the
+//! boundary ([`validate`]) — a rejected input is counted and logged with the client's name and
+//! never touches the terrain — releases the wheels of clients that die or leave, answers
+//! control requests ([`control`]) and writes bincode snapshots ([`snapshot`]). The soil-step
+//! backend comes from one factory ([`backend`]), shared with the CLI.
 
+pub mod backend;
+pub mod clock;
 pub mod config;
+mod control;
 pub mod daemon;
+pub mod sequencer;
+mod services;
 pub mod snapshot;
+pub mod stats;
 pub mod validate;
+pub mod wire;
 
-pub use config::{BackendKind, Mode, ServerConfig};
-pub use daemon::{Daemon, ServeError, Stats};
+pub use backend::{make_backend, BackendBuildError};
+pub use config::{BackendKind, Mode, ServerConfig, TimeoutPolicy};
+pub use daemon::{Daemon, ServeError};
+pub use stats::Stats;

@@ -2,7 +2,7 @@
 //! heightmap formats describe the same sample ground alike.
 
 use std::path::PathBuf;
-use vti_server::daemon::make_backend;
+use vti_server::make_backend;
 use vti_server::{BackendKind, ServerConfig};
 use vti_terrain::Terrain;
 

@@ -126,7 +126,7 @@ fn force_over_the_limit_is_rejected() {
 
 #[test]
 fn unknown_wheel_is_rejected() {
-    check("unknown", |c, _, k| bad_only(c.send_contacts(9, k, &scripted::contacts(k, 0.1, 0.5))), "unknown_wheel", false);
+    check("unknown", |c, _, k| bad_only(c.send_contacts(9, k, &scripted::contacts(k, 0.1, 0.5))), "unknown_wheel", true);
 }
 
 #[test]

@@ -1,0 +1,109 @@
+//! The daemon's services and ports: every service of an instance (`vti/<instance>/*`) created
+//! with the explicit QoS of [`vti_protocol::qos`] (docs/PROTOCOL.md lists the values); clients
+//! only open them.
+
+use crate::daemon::ServeError;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use vti_protocol::*;
+
+/// The daemon's ports (not `Send`: they stay on the tick thread).
+pub(crate) struct Ports<S: Service> {
+    pub control_sub: Subscriber<S, ControlRequest, ()>,
+    pub control_pub: Publisher<S, ControlReply, ()>,
+    pub wheel_sub: Subscriber<S, WheelState, ()>,
+    pub contact_sub: Subscriber<S, [ContactPoint], ContactHeader>,
+    pub patch_pub: Publisher<S, [PatchNode], PatchHeader>,
+    pub energy_pub: Publisher<S, SoilEnergy, ()>,
+    pub listener: Listener<S>,
+    pub notifier: Notifier<S>,
+}
+
+pub(crate) fn bus<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> ServeError {
+    move |e| ServeError::Bus { what, detail: format!("{e:?}") }
+}
+
+fn name(instance: &str, topic: &str) -> Result<ServiceName, ServeError> {
+    ServiceName::new(&service_name(instance, topic)).map_err(bus("service name"))
+}
+
+impl<S: Service> Ports<S> {
+    /// Creates every service of `instance` on `node` and the daemon's ports on them. Fails if
+    /// another daemon already serves the instance.
+    pub fn create(node: &Node<S>, instance: &str) -> Result<Ports<S>, ServeError> {
+        let clients = MAX_CLIENTS;
+        let nodes = clients + 2;
+        // Every pub/sub service: explicit publisher/subscriber counts and buffer, no history,
+        // safe overflow.
+        macro_rules! pubsub {
+            ($topic:expr, $payload:ty $(, header $h:ty)?; $pubs:expr, $subs:expr, $buffer:expr, $what:literal) => {
+                node.service_builder(&name(instance, $topic)?)
+                    .publish_subscribe::<$payload>()
+                    $(.user_header::<$h>())?
+                    .max_publishers($pubs)
+                    .max_subscribers($subs)
+                    .max_nodes(nodes)
+                    .subscriber_max_buffer_size($buffer)
+                    .history_size(qos::HISTORY)
+                    .enable_safe_overflow(qos::SAFE_OVERFLOW)
+                    .create()
+                    .map_err(bus($what))?
+            };
+        }
+        let control_req = pubsub!(topic::CONTROL_REQUEST, ControlRequest; clients, 2, qos::DAEMON_INPUT_BUFFER,
+            "create control/request (is another daemon serving this instance?)");
+        let control_rep =
+            pubsub!(topic::CONTROL_REPLY, ControlReply; 2, clients, qos::CLIENT_INPUT_BUFFER, "create control/reply");
+        let wheel = pubsub!(topic::WHEEL_STATE, WheelState; clients, 2, qos::DAEMON_INPUT_BUFFER, "create wheel_state");
+        let contacts = pubsub!(topic::CONTACTS, [ContactPoint], header ContactHeader; clients, 2, qos::DAEMON_INPUT_BUFFER, "create contacts");
+        let patch = pubsub!(topic::PATCH, [PatchNode], header PatchHeader; 2, clients, qos::PATCH_BUFFER, "create patch");
+        let energy =
+            pubsub!(topic::ENERGY, SoilEnergy; 2, clients, qos::CLIENT_INPUT_BUFFER.max(MAX_WHEELS + 1), "create energy");
+        let wake_daemon = node
+            .service_builder(&name(instance, topic::WAKE_DAEMON)?)
+            .event()
+            .max_notifiers(clients + 1)
+            .max_listeners(2)
+            .max_nodes(nodes)
+            .create()
+            .map_err(bus("create wake/daemon"))?;
+        let wake_clients = node
+            .service_builder(&name(instance, topic::WAKE_CLIENTS)?)
+            .event()
+            .max_notifiers(2)
+            .max_listeners(clients + 1)
+            .max_nodes(nodes)
+            .create()
+            .map_err(bus("create wake/clients"))?;
+        Ok(Ports {
+            control_sub: control_req.subscriber_builder().create().map_err(bus("control subscriber"))?,
+            control_pub: control_rep.publisher_builder().create().map_err(bus("control publisher"))?,
+            wheel_sub: wheel.subscriber_builder().create().map_err(bus("wheel subscriber"))?,
+            contact_sub: contacts.subscriber_builder().create().map_err(bus("contact subscriber"))?,
+            patch_pub: patch
+                .publisher_builder()
+                .initial_max_slice_len(MAX_PATCH_NODES)
+                .create()
+                .map_err(bus("patch publisher"))?,
+            energy_pub: energy.publisher_builder().max_loaned_samples(4).create().map_err(bus("energy publisher"))?,
+            listener: wake_daemon.listener_builder().create().map_err(bus("listener"))?,
+            notifier: wake_clients.notifier_builder().create().map_err(bus("notifier"))?,
+        })
+    }
+
+    /// Wakes every client (after anything is published to them).
+    pub fn wake_clients(&self) {
+        let _ = self.notifier.notify();
+    }
+
+    /// Sends a control reply (or notice) and wakes the clients.
+    pub fn send_reply(&self, r: ControlReply) {
+        if let Err(e) = self.control_pub.send_copy(r) {
+            tracing::error!("control reply: {e:?}");
+        }
+        self.wake_clients();
+    }
+}
