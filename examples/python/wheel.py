@@ -15,7 +15,7 @@ import time
 
 import iceoryx2 as iox2
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 TOTAL_WHEEL_ID = 0xFFFFFFFF
 
 
@@ -110,6 +110,8 @@ class Daemon:
                 time.sleep(0.05)
 
     def _open(self, instance):
+        self.instance = instance
+
         def ps(topic, payload, header=None):
             b = self.node.service_builder(iox2.ServiceName.new(f"vti/{instance}/{topic}")).publish_subscribe(payload)
             if header is not None:
@@ -124,9 +126,13 @@ class Daemon:
         self.state = ps("wheel_state", WheelState).publisher_builder().create()
         self.contacts = (ps("contacts", iox2.Slice[ContactPoint], ContactHeader)
                          .publisher_builder().initial_max_slice_len(4096).create())
-        self.patch = ps("patch", iox2.Slice[PatchNode], PatchHeader).subscriber_builder().create()
         self.energy = ps("energy", SoilEnergy).subscriber_builder().create()
         self.wake = ev("wake/daemon").notifier_builder().create()
+        self.ps = ps
+
+    def open_patch(self, wheel):
+        """Each wheel's patches come on its own service, patch/<wheel_id>."""
+        self.patch = self.ps(f"patch/{wheel}", iox2.Slice[PatchNode], PatchHeader).subscriber_builder().create()
 
     def node_id(self):
         v = self.node.id.value
@@ -147,12 +153,12 @@ class Daemon:
                 continue
             p = s.payload().contents
             mine = (p.node_id[0], p.node_id[1]) == self.node_id() and p.request_id == request_id
-            status, wheel_id, msg = p.status, p.wheel_id, bytes(p.message).split(b"\0")[0].decode()
+            status, wheel_id, tick, msg = p.status, p.wheel_id, p.tick, bytes(p.message).split(b"\0")[0].decode()
             s.delete()
             if mine:
                 if status != 0:
                     fail(f"the daemon refused request {kind}: status {status}: {msg}")
-                return wheel_id
+                return wheel_id, tick
         fail(f"no reply to request {kind} within {timeout_s} s")
 
     def wait(self, sub, accept, what, timeout_s=10.0):
@@ -182,10 +188,12 @@ def main():
             fail(f"{t.__name__} is {ctypes.sizeof(t)} bytes, the protocol says {n}")
 
     d = Daemon(a.instance, a.connect_timeout_s)
-    wheel = d.request(1, TOTAL_WHEEL_ID, 1)  # Register, any free wheel
+    # Register, any free wheel; the reply's tick is the first tick this wheel takes part in.
+    wheel, start = d.request(1, TOTAL_WHEEL_ID, 1)
+    d.open_patch(wheel)
     total, sinkage = 0.0, 0.0
-    for k in range(a.ticks):
-        x, y = a.x0 + 0.002 * k, a.y0
+    for k in range(start, start + a.ticks):
+        x, y = a.x0 + 0.002 * (k - start), a.y0
         ws = WheelState(version=PROTOCOL_VERSION, wheel_id=wheel, tick=k, sim_time_s=0.05 * k, radius_m=0.3, width_m=0.2)
         ws.position_m[0], ws.position_m[1], ws.position_m[2] = x, y, 0.3
         ws.orientation_wxyz[0] = 1.0
@@ -208,7 +216,7 @@ def main():
         height, stiffness, uscs = d.wait(d.patch, patch_of, f"the patch of tick {k}")
         if stiffness <= 0.0 or uscs != 10:
             fail(f"tick {k}: odd patch node: stiffness {stiffness}, uscs {uscs}")
-        if k > 10 and height > -0.5 * sinkage:
+        if k - start > 10 and height > -0.5 * sinkage:
             fail(f"tick {k}: the surface under the wheel did not sink ({height} m after {sinkage} m)")
 
         sample = d.contacts.loan_slice_uninit(16)

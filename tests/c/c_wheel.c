@@ -31,9 +31,15 @@ int main(int argc, char **argv) {
     }
     int32_t wheel = vti_register_wheel(c, -1, 10.0);
     CHECK(wheel);
+    /* A daemon that has stepped before is not at tick 0: start where it says. */
+    uint64_t start = vti_wheel_start_tick(c, (uint32_t)wheel);
+    if (start == UINT64_MAX) {
+        fprintf(stderr, "c_wheel: no start tick for wheel %d\n", wheel);
+        return 1;
+    }
     double last_total = 0.0, sinkage = 0.0;
-    for (long k = 0; k < ticks; k++) {
-        double x = 0.3 + 0.004 * (double)k, y = 0.5;
+    for (long k = (long)start; k < (long)start + ticks; k++) {
+        double x = 0.3 + 0.004 * (double)(k - (long)start), y = 0.5;
         VtiWheelState s;
         memset(&s, 0, sizeof s);
         s.wheel_id = (uint32_t)wheel;

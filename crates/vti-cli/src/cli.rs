@@ -98,9 +98,13 @@ pub struct DriveArgs {
     /// Daemon instance.
     #[arg(long, default_value = "default")]
     pub instance: String,
-    /// Wheel id to register (default: any free one).
+    /// Wheel id to register (default: any free one); with --wheels N, the first of N ids.
     #[arg(long)]
     pub wheel: Option<u32>,
+    /// Wheels this one process drives, each tick all together (1–32). Wheel i drives the
+    /// path from (x0 + 0.6·(i mod 8), y0 + 0.3·(i div 8)).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=32))]
+    pub wheels: u32,
     /// Ticks to drive.
     #[arg(long, default_value_t = 100)]
     pub ticks: u64,
@@ -118,6 +122,9 @@ pub struct DriveArgs {
     /// How long to wait for a patch or energy message, s.
     #[arg(long, default_value_t = 10.0)]
     pub step_timeout_s: f64,
+    /// Exit without releasing the wheels (for tests of the daemon).
+    #[arg(long, hide = true)]
+    pub abandon: bool,
 }
 
 /// Which soil-step backend to use.

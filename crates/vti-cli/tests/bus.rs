@@ -137,6 +137,164 @@ fn drive(d: &Path, instance: &str, w: usize, ticks: u64) -> Proc {
     )
 }
 
+/// `vti drive --wheels n` from (x0, y0): wheels `first..first + n`.
+fn drive_many(d: &Path, instance: &str, first: u32, n: u32, ticks: u64, y0: f64, name: &str) -> Proc {
+    let args = [
+        "drive",
+        "--instance",
+        instance,
+        "--wheel",
+        &first.to_string(),
+        "--wheels",
+        &n.to_string(),
+        "--ticks",
+        &ticks.to_string(),
+        "--x0",
+        "0.1",
+        "--y0",
+        &y0.to_string(),
+        "--name",
+        name,
+        "--connect-timeout-s",
+        "30",
+        "--step-timeout-s",
+        "30",
+    ];
+    Proc::spawn(name, &args.iter().map(|s| s.as_ref()).collect::<Vec<&str>>(), &d.join(format!("{name}.log")))
+}
+
+/// A terrain for many wheels: 5 m × 1.5 m at 5 cm, shallow (the bus is under test, not the soil).
+fn wide_config(instance: &str, min_wheels: usize) -> ServerConfig {
+    let mut cfg = config(instance, min_wheels);
+    cfg.terrain.columns = [100, 30];
+    cfg.terrain.spacing_m = 0.05;
+    cfg.terrain.layer_thickness_m = 0.05;
+    cfg.terrain.layers = 4;
+    cfg.terrain.influence_radius_m = 0.15;
+    cfg
+}
+
+/// Drives `procs` processes of `per` wheels each in lock-step for `ticks` and checks that
+/// nothing was lost on either side: every client got one patch and one energy message per
+/// wheel and tick, and the daemon read and sent exactly that many.
+fn no_message_lost(test: &str, procs: u32, per: u32, ticks: u64) {
+    let _one = serial();
+    let d = dir(test);
+    let instance = format!("{test}-{}", std::process::id());
+    let wheels = (procs * per) as usize;
+    let path = write_config(&d, &wide_config(&instance, wheels));
+    let mut daemon = Proc::spawn("daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("daemon.log"));
+    let mut clients: Vec<Proc> =
+        (0..procs).map(|p| drive_many(&d, &instance, p * per, per, ticks, 0.15 + 0.3 * p as f64, &format!("c{p}"))).collect();
+    for (p, c) in clients.iter_mut().enumerate() {
+        let s = c.wait(DEADLINE);
+        let out = log(&d, &format!("c{p}.log"));
+        assert!(s.success(), "client {p}: {out}\ndaemon: {}", log(&d, "daemon.log"));
+        let n = ticks * per as u64;
+        assert!(out.contains(&format!("received {n} of {n} patches, {n} of {n} energy messages")), "client {p}: {out}");
+    }
+    let mut c = Client::<ipc::Service>::connect(&instance, "test", Duration::from_secs(10)).unwrap();
+    let t = Duration::from_secs(10);
+    let steps = c.request(RequestKind::Stats, 0, "", t).unwrap().values;
+    let counts = c.request(RequestKind::Stats, 1, "", t).unwrap().values;
+    drop(c);
+    let n = (ticks * wheels as u64) as f64;
+    assert_eq!(steps[0], ticks as f64, "ticks stepped");
+    assert_eq!(steps[3], 0.0, "nothing rejected");
+    assert_eq!(counts, [n, n, n, (ticks * (wheels as u64 + 1)) as f64], "states and contacts read, patches and energy sent");
+    daemon.signal("-TERM");
+    assert!(daemon.wait(Duration::from_secs(30)).success());
+}
+
+#[test]
+fn sixteen_wheels_from_four_processes_lose_no_message() {
+    no_message_lost("w16", 4, 4, 2000);
+}
+
+#[test]
+fn thirty_two_wheels_from_one_process_lose_no_message() {
+    no_message_lost("w32", 1, 32, 2000);
+}
+
+/// Waits until `f` holds, polling every 20 ms; fails after `limit` with `what`.
+fn eventually(limit: Duration, what: impl Fn() -> String, f: impl Fn() -> bool) {
+    let start = Instant::now();
+    while !f() {
+        assert!(start.elapsed() < limit, "{}", what());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn a_client_that_exits_without_releasing_frees_its_wheel_and_the_next_starts_at_the_daemons_tick() {
+    let _one = serial();
+    let d = dir("abandon");
+    let instance = format!("e2ea-{}", std::process::id());
+    let path = write_config(&d, &config(&instance, 1));
+    let _daemon = Proc::spawn("daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("daemon.log"));
+    let mut first = Proc::spawn(
+        "first",
+        &[
+            "drive",
+            "--instance",
+            &instance,
+            "--wheel",
+            "0",
+            "--ticks",
+            "7",
+            "--name",
+            "first",
+            "--connect-timeout-s",
+            "30",
+            "--abandon",
+        ],
+        &d.join("first.log"),
+    );
+    assert!(first.wait(DEADLINE).success(), "{}", log(&d, "first.log"));
+    // Its node closed normally without a Release: the daemon must notice and free wheel 0.
+    eventually(
+        Duration::from_secs(20),
+        || log(&d, "daemon.log"),
+        || log(&d, "daemon.log").contains("left without releasing it: wheel 0 released"),
+    );
+    let mut second = Proc::spawn(
+        "second",
+        &["drive", "--instance", &instance, "--wheel", "0", "--ticks", "5", "--name", "second", "--connect-timeout-s", "30"],
+        &d.join("second.log"),
+    );
+    assert!(second.wait(DEADLINE).success(), "{}\ndaemon: {}", log(&d, "second.log"), log(&d, "daemon.log"));
+    assert!(
+        log(&d, "second.log").contains("5 ticks from tick 7"),
+        "the new wheel starts where the daemon is: {}",
+        log(&d, "second.log")
+    );
+}
+
+#[test]
+fn a_silent_wheel_is_released_after_the_timeout_and_the_other_wheel_goes_on() {
+    let _one = serial();
+    let d = dir("silent");
+    let instance = format!("e2es-{}", std::process::id());
+    let mut cfg = config(&instance, 2);
+    cfg.lock_step_timeout_s = 0.5;
+    let path = write_config(&d, &cfg);
+    let _daemon = Proc::spawn("daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("daemon.log"));
+    let mut stuck = drive(&d, &instance, 1, 100_000);
+    let mut good = drive(&d, &instance, 0, 300);
+    // Stop the second wheel's process mid-run (as a debugger would): alive, but silent.
+    eventually(Duration::from_secs(30), || log(&d, "daemon.log"), || log(&d, "daemon.log").contains("registered wheel 1"));
+    std::thread::sleep(Duration::from_millis(300));
+    stuck.signal("-STOP");
+    let s = good.wait(DEADLINE);
+    stuck.signal("-CONT");
+    assert!(s.success(), "the other wheel must finish: {}\ndaemon: {}", log(&d, "wheel0.log"), log(&d, "daemon.log"));
+    let daemon_log = log(&d, "daemon.log");
+    assert!(daemon_log.contains("lock-step: releasing silent client 'wheel1'"), "{daemon_log}");
+    // Woken up, the stuck client learns that its wheel was released and stops with that error.
+    assert!(!stuck.wait(DEADLINE).success());
+    assert!(log(&d, "wheel1.log").contains("wheel 1 released: no contacts for tick"), "{}", log(&d, "wheel1.log"));
+}
+
 fn log(d: &Path, name: &str) -> String {
     std::fs::read_to_string(d.join(name)).unwrap_or_default()
 }

@@ -15,7 +15,7 @@
 extern "C" {
 #endif
 
-#define VTI_PROTOCOL_VERSION 1u
+#define VTI_PROTOCOL_VERSION 2u
 #define VTI_MAX_CONTACTS 4096u
 #define VTI_TOTAL_WHEEL_ID 0xFFFFFFFFu
 
@@ -69,6 +69,8 @@ const char *vti_last_error(void);
 VtiClient *vti_connect(const char *instance, const char *name, double timeout_s);
 void vti_disconnect(VtiClient *client);
 int32_t vti_register_wheel(VtiClient *client, int32_t wanted /* <0: any */, double timeout_s);
+/* The tick a registered wheel starts at (UINT64_MAX if this client holds no such wheel). */
+uint64_t vti_wheel_start_tick(VtiClient *client, uint32_t wheel);
 int vti_release_wheel(VtiClient *client, uint32_t wheel, double timeout_s);
 int vti_send_wheel_state(VtiClient *client, const VtiWheelState *state);
 int vti_send_contacts(VtiClient *client, uint32_t wheel, uint64_t tick, const VtiContactPoint *points, uint32_t n);

@@ -116,6 +116,20 @@ pub unsafe extern "C" fn vti_register_wheel(c: *mut VtiClient, wanted: i32, time
     }
 }
 
+/// The tick a wheel this client registered starts at (its first wheel state and contacts
+/// are for that tick), or `UINT64_MAX` when the wheel is not registered by this client.
+///
+/// # Safety
+/// `c` is a live handle.
+#[no_mangle]
+pub unsafe extern "C" fn vti_wheel_start_tick(c: *mut VtiClient, wheel: u32) -> u64 {
+    // SAFETY: forwarded.
+    match unsafe { client(c) } {
+        Ok(c) => c.start_tick(wheel).unwrap_or(u64::MAX),
+        Err(_) => u64::MAX,
+    }
+}
+
 /// Releases a wheel.
 ///
 /// # Safety

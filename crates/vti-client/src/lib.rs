@@ -134,18 +134,44 @@ impl Patch {
     }
 }
 
-/// A connection to one daemon instance.
+/// Messages a client received for its own wheels since it connected (every sample counted,
+/// not only the latest): with lock-step, one patch and one energy message per wheel per tick.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Received {
+    pub patches: u64,
+    pub energy: u64,
+}
+
+/// What the daemon answered to a registration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Registration {
+    /// The wheel's id.
+    pub wheel_id: u32,
+    /// The first tick the wheel takes part in (lock-step: the tick the daemon steps next).
+    pub start_tick: u64,
+    /// The terrain's column spacing (the patch node spacing), m.
+    pub spacing_m: f64,
+}
+
+/// A connection to one daemon instance. Dropping it releases every wheel it still holds
+/// (without waiting for the replies; the daemon also releases the wheels of a client that
+/// left without a word).
 pub struct Client<S: Service> {
     node: Node<S>,
     control_pub: Publisher<S, ControlRequest, ()>,
     control_sub: Subscriber<S, ControlReply, ()>,
     wheel_pub: Publisher<S, WheelState, ()>,
     contact_pub: Publisher<S, [ContactPoint], ContactHeader>,
-    patch_sub: Subscriber<S, [PatchNode], PatchHeader>,
+    /// The patch subscriber of each wheel this client registered (`patch/<wheel_id>`).
+    patch_subs: Vec<Option<Subscriber<S, [PatchNode], PatchHeader>>>,
+    /// The tick each registered wheel started at.
+    start_ticks: Vec<Option<u64>>,
     energy_sub: Subscriber<S, SoilEnergy, ()>,
     notifier: Notifier<S>,
     listener: Listener<S>,
+    instance: String,
     name: String,
+    received: Received,
     next_request: u64,
     patches: Vec<Option<Patch>>,
     energy: Vec<Option<SoilEnergy>>,
@@ -164,7 +190,6 @@ type Opened<S> = (
     Subscriber<S, ControlReply, ()>,
     Publisher<S, WheelState, ()>,
     Publisher<S, [ContactPoint], ContactHeader>,
-    Subscriber<S, [PatchNode], PatchHeader>,
     Subscriber<S, SoilEnergy, ()>,
     Notifier<S>,
     Listener<S>,
@@ -183,12 +208,6 @@ fn open_all<S: Service>(node: &Node<S>, instance: &str) -> Result<Opened<S>, Str
         .user_header::<ContactHeader>()
         .open()
         .map_err(|x| e(&x))?;
-    let patch = node
-        .service_builder(&n(topic::PATCH)?)
-        .publish_subscribe::<[PatchNode]>()
-        .user_header::<PatchHeader>()
-        .open()
-        .map_err(|x| e(&x))?;
     let energy = node.service_builder(&n(topic::ENERGY)?).publish_subscribe::<SoilEnergy>().open().map_err(|x| e(&x))?;
     let wake_d = node.service_builder(&n(topic::WAKE_DAEMON)?).event().open().map_err(|x| e(&x))?;
     let wake_c = node.service_builder(&n(topic::WAKE_CLIENTS)?).event().open().map_err(|x| e(&x))?;
@@ -196,8 +215,12 @@ fn open_all<S: Service>(node: &Node<S>, instance: &str) -> Result<Opened<S>, Str
         req.publisher_builder().create().map_err(|x| e(&x))?,
         rep.subscriber_builder().create().map_err(|x| e(&x))?,
         wheel.publisher_builder().create().map_err(|x| e(&x))?,
-        contacts.publisher_builder().initial_max_slice_len(MAX_CONTACTS).create().map_err(|x| e(&x))?,
-        patch.subscriber_builder().create().map_err(|x| e(&x))?,
+        contacts
+            .publisher_builder()
+            .initial_max_slice_len(qos::INITIAL_CONTACT_POINTS)
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .create()
+            .map_err(|x| e(&x))?,
         energy.subscriber_builder().create().map_err(|x| e(&x))?,
         wake_d.notifier_builder().create().map_err(|x| e(&x))?,
         wake_c.listener_builder().create().map_err(|x| e(&x))?,
@@ -233,18 +256,21 @@ impl<S: Service> Client<S> {
                 }
             }
         };
-        let (control_pub, control_sub, wheel_pub, contact_pub, patch_sub, energy_sub, notifier, listener) = ports;
+        let (control_pub, control_sub, wheel_pub, contact_pub, energy_sub, notifier, listener) = ports;
         Ok(Client {
             node,
             control_pub,
             control_sub,
             wheel_pub,
             contact_pub,
-            patch_sub,
+            patch_subs: (0..MAX_WHEELS).map(|_| None).collect(),
+            start_ticks: vec![None; MAX_WHEELS],
             energy_sub,
             notifier,
             listener,
+            instance: instance.to_string(),
             name: name.to_string(),
+            received: Received::default(),
             next_request: 1,
             patches: (0..MAX_WHEELS).map(|_| None).collect(),
             energy: vec![None; MAX_WHEELS],
@@ -302,14 +328,56 @@ impl<S: Service> Client<S> {
         }
     }
 
-    /// Registers a wheel: `wanted` id or any free one. Returns the id.
+    /// Registers a wheel: `wanted` id or any free one. Returns the id; [`Client::register`]
+    /// also gives the tick the wheel starts at.
     pub fn register_wheel(&mut self, wanted: Option<u32>, timeout: Duration) -> Result<u32, ClientError> {
-        Ok(self.request(RequestKind::Register, wanted.unwrap_or(u32::MAX), "", timeout)?.wheel_id)
+        Ok(self.register(wanted, timeout)?.wheel_id)
+    }
+
+    /// Registers a wheel (`wanted` id or any free one) and subscribes to its patches. The
+    /// wheel takes part from [`Registration::start_tick`] on: in lock-step its first wheel
+    /// state and contacts are for that tick (a daemon that has run for a while is not at 0).
+    pub fn register(&mut self, wanted: Option<u32>, timeout: Duration) -> Result<Registration, ClientError> {
+        let r = self.request(RequestKind::Register, wanted.unwrap_or(u32::MAX), "", timeout)?;
+        let id = r.wheel_id;
+        let Some(slot) = self.patch_subs.get_mut(id as usize) else {
+            return Err(ClientError::Bus(format!("the daemon gave wheel id {id}, beyond {MAX_WHEELS}")));
+        };
+        let service = ServiceName::new(&service_name(&self.instance, &topic::patch(id))).map_err(bus("patch service name"))?;
+        let sub = self
+            .node
+            .service_builder(&service)
+            .publish_subscribe::<[PatchNode]>()
+            .user_header::<PatchHeader>()
+            .open()
+            .map_err(bus("open patch/<wheel>"))?
+            .subscriber_builder()
+            .create()
+            .map_err(bus("patch subscriber"))?;
+        *slot = Some(sub);
+        self.start_ticks[id as usize] = Some(r.tick);
+        self.patches[id as usize] = None;
+        self.energy[id as usize] = None;
+        Ok(Registration { wheel_id: id, start_tick: r.tick, spacing_m: r.values[0] })
+    }
+
+    /// The tick a wheel this client registered started at.
+    pub fn start_tick(&self, wheel_id: u32) -> Option<u64> {
+        self.start_ticks.get(wheel_id as usize).copied().flatten()
     }
 
     /// Releases a wheel this client registered.
     pub fn release_wheel(&mut self, wheel_id: u32, timeout: Duration) -> Result<(), ClientError> {
-        self.request(RequestKind::Release, wheel_id, "", timeout).map(|_| ())
+        self.request(RequestKind::Release, wheel_id, "", timeout)?;
+        self.forget(wheel_id);
+        Ok(())
+    }
+
+    fn forget(&mut self, wheel_id: u32) {
+        if let Some(slot) = self.patch_subs.get_mut(wheel_id as usize) {
+            *slot = None;
+            self.start_ticks[wheel_id as usize] = None;
+        }
     }
 
     /// Sends a wheel state (the daemon answers with a patch).
@@ -371,6 +439,13 @@ impl<S: Service> Client<S> {
         Ok(())
     }
 
+    /// Closes the connection without releasing its wheels (the node closes normally): for
+    /// tests of the daemon's handling of clients that leave without a word.
+    #[doc(hidden)]
+    pub fn abandon(mut self) {
+        self.start_ticks.iter_mut().for_each(|t| *t = None);
+    }
+
     /// This client's node id, as the wire carries it.
     pub fn wire_node_id(&self) -> [u64; 2] {
         self.node_id()
@@ -378,9 +453,11 @@ impl<S: Service> Client<S> {
 
     /// Takes whatever patches and energy messages have arrived.
     pub fn poll(&mut self) -> Result<(), ClientError> {
-        while let Some(s) = self.patch_sub.receive().map_err(bus("receive patch"))? {
-            let h = *s.user_header();
-            if let Some(slot) = self.patches.get_mut(h.wheel_id as usize) {
+        for (sub, slot) in self.patch_subs.iter().zip(self.patches.iter_mut()) {
+            let Some(sub) = sub else { continue };
+            while let Some(s) = sub.receive().map_err(bus("receive patch"))? {
+                self.received.patches += 1;
+                let h = *s.user_header();
                 match slot {
                     Some(p) => {
                         p.header = h;
@@ -396,10 +473,18 @@ impl<S: Service> Client<S> {
             if e.wheel_id == TOTAL_WHEEL_ID {
                 self.total_energy = Some(e);
             } else if let Some(slot) = self.energy.get_mut(e.wheel_id as usize) {
+                if self.start_ticks[e.wheel_id as usize].is_some() {
+                    self.received.energy += 1;
+                }
                 *slot = Some(e);
             }
         }
         Ok(())
+    }
+
+    /// Patches and energy messages received for this client's wheels so far.
+    pub fn received(&self) -> Received {
+        self.received
     }
 
     /// The latest patch of a wheel, if any.
@@ -454,6 +539,26 @@ impl<S: Service> Client<S> {
             timeout,
         )?;
         Ok(self.energy(wheel_id).expect("waited for it"))
+    }
+}
+
+impl<S: Service> Drop for Client<S> {
+    fn drop(&mut self) {
+        let held: Vec<u32> = (0..MAX_WHEELS as u32).filter(|&w| self.start_tick(w).is_some()).collect();
+        for wheel_id in held {
+            let mut req = ControlRequest {
+                kind: RequestKind::Release as u32,
+                request_id: self.next_request,
+                node_id: self.node_id(),
+                pid: std::process::id(),
+                wheel_id,
+                ..ControlRequest::default()
+            };
+            self.next_request += 1;
+            write_str(&mut req.client_name, &self.name);
+            let _ = self.control_pub.send_copy(req);
+        }
+        let _ = self.notifier.notify();
     }
 }
 

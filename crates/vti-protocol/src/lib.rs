@@ -10,7 +10,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of this contract. Every message carries it; the daemon refuses other versions.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Most wheels one daemon serves.
 pub const MAX_WHEELS: usize = 32;
@@ -31,7 +31,8 @@ pub mod topic {
     pub const CONTROL_REPLY: &str = "control/reply";
     /// Client → daemon: [`crate::WheelState`].
     pub const WHEEL_STATE: &str = "wheel_state";
-    /// Daemon → clients: `[PatchNode]` with a [`crate::PatchHeader`].
+    /// Daemon → the owner of a wheel: `[PatchNode]` with a [`crate::PatchHeader`], one service
+    /// per wheel id, `patch/<wheel_id>` ([`patch`]).
     pub const PATCH: &str = "patch";
     /// Client → daemon: `[ContactPoint]` with a [`crate::ContactHeader`].
     pub const CONTACTS: &str = "contacts";
@@ -41,6 +42,11 @@ pub mod topic {
     pub const WAKE_DAEMON: &str = "wake/daemon";
     /// Event service the daemon notifies after publishing (wakes clients).
     pub const WAKE_CLIENTS: &str = "wake/clients";
+
+    /// The patch topic of one wheel: `patch/<wheel_id>`.
+    pub fn patch(wheel_id: u32) -> String {
+        format!("{PATCH}/{wheel_id}")
+    }
 }
 
 /// `vti/<instance>/<topic>`.
@@ -50,15 +56,34 @@ pub fn service_name(instance: &str, topic: &str) -> String {
 
 /// The quality of service the daemon creates every service with. Clients open with defaults
 /// (which only set minimums), so these are the contract.
+///
+/// Every buffer is sized from the limits so that no message is lost by design: a client with
+/// all [`crate::MAX_WHEELS`] wheels may have two ticks of wheel states and contacts in flight,
+/// and every client may fall one tick behind on energy and replies.
 pub mod qos {
-    /// Subscriber buffer of the daemon's inputs (per publisher): samples a client may send
-    /// before the daemon reads them.
-    pub const DAEMON_INPUT_BUFFER: usize = 8;
-    /// Subscriber buffer of clients' inputs: energy and replies waiting to be read.
-    pub const CLIENT_INPUT_BUFFER: usize = 8;
-    /// Subscriber buffer of patches (large samples: kept small so shared memory stays modest,
-    /// ~16 MB for the patch service; a client reads its patch every tick).
+    use crate::MAX_WHEELS;
+
+    /// Subscriber buffer of the daemon's inputs, per publisher (per client): wheel states and
+    /// contacts of two ticks of every wheel one client may hold.
+    pub const DAEMON_INPUT_BUFFER: usize = 2 * MAX_WHEELS;
+    /// Subscriber buffer of control requests, per client (a client waits for each reply).
+    pub const CONTROL_INPUT_BUFFER: usize = 8;
+    /// Subscriber buffer of clients' inputs, energy and control replies (both broadcast to every
+    /// client): two ticks of every wheel's energy message and the total, or a notice to every
+    /// wheel twice.
+    pub const CLIENT_INPUT_BUFFER: usize = 2 * (MAX_WHEELS + 1);
+    /// Subscriber buffer of a wheel's patch service: the owner receives at most two patches per
+    /// tick (the answer and a deferred one), so four leaves two ticks of slack.
     pub const PATCH_BUFFER: usize = 4;
+    /// Subscribers of one wheel's patch service: its owner and one observer (a viewer).
+    pub const PATCH_SUBSCRIBERS: usize = 2;
+    /// Slice lengths the patch and contact publishers start with (nodes, points); they grow
+    /// (power of two) up to the limits when a larger one is sent, so shared memory follows
+    /// what is used.
+    pub const INITIAL_PATCH_NODES: usize = 1024;
+    pub const INITIAL_CONTACT_POINTS: usize = 512;
+    /// Samples a subscriber may hold at once (every reader here copies and releases at once).
+    pub const SUBSCRIBER_BORROWED: usize = 2;
     /// Every service keeps safe overflow on: a slow reader loses its oldest sample instead of
     /// blocking the writer (each message carries its tick, so a reader can tell).
     pub const SAFE_OVERFLOW: bool = true;
@@ -342,6 +367,10 @@ pub fn split_node_id(v: u128) -> [u64; 2] {
 pub fn join_node_id(w: [u64; 2]) -> u128 {
     (w[0] as u128) | ((w[1] as u128) << 64)
 }
+
+// The buffers hold what the limits allow in flight (see `qos`).
+const _: () = assert!(qos::DAEMON_INPUT_BUFFER >= 2 * MAX_WHEELS);
+const _: () = assert!(qos::CLIENT_INPUT_BUFFER >= 2 * (MAX_WHEELS + 1));
 
 // Compile-time size checks: the sizes docs/PROTOCOL.md states.
 const _: () = assert!(size_of::<WheelState>() == 144);

@@ -119,3 +119,40 @@ fn type_names_are_stable() {
         ]
     );
 }
+
+/// The cells of the QoS table row of `topic` in docs/PROTOCOL.md.
+fn qos_row(doc: &str, topic: &str) -> Vec<String> {
+    let line = doc
+        .lines()
+        .find(|l| l.starts_with(&format!("| `{topic}` |")))
+        .unwrap_or_else(|| panic!("docs/PROTOCOL.md has no QoS row for {topic}"));
+    line.trim_matches('|').split('|').map(|c| c.trim().to_string()).collect()
+}
+
+fn leading_number(cell: &str) -> usize {
+    let digits: String = cell.chars().take_while(|c| c.is_ascii_digit()).collect();
+    digits.parse().unwrap_or_else(|_| panic!("not a number: {cell:?}"))
+}
+
+#[test]
+fn protocol_md_states_this_version_and_these_buffers() {
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/PROTOCOL.md")).unwrap();
+    assert!(doc.starts_with(&format!("# VTI wire protocol (version {PROTOCOL_VERSION})")), "title names another version");
+    // Columns: topic, pattern, payload, header, publishers, subscribers, buffer, history, …
+    for (topic, publishers, subscribers, buffer) in [
+        ("control/request", MAX_CLIENTS, 1, qos::CONTROL_INPUT_BUFFER),
+        ("control/reply", 2, MAX_CLIENTS, qos::CLIENT_INPUT_BUFFER),
+        ("wheel_state", MAX_CLIENTS, 1, qos::DAEMON_INPUT_BUFFER),
+        ("patch/<wheel_id>", 1, qos::PATCH_SUBSCRIBERS, qos::PATCH_BUFFER),
+        ("contacts", MAX_CLIENTS, 1, qos::DAEMON_INPUT_BUFFER),
+        ("energy", 2, MAX_CLIENTS, qos::CLIENT_INPUT_BUFFER),
+    ] {
+        let row = qos_row(&doc, topic);
+        assert_eq!(
+            [leading_number(&row[4]), leading_number(&row[5]), leading_number(&row[6]), leading_number(&row[7])],
+            [publishers, subscribers, buffer, qos::HISTORY],
+            "{topic}: publishers, subscribers, buffer, history"
+        );
+    }
+    assert_eq!(topic::patch(7), "patch/7");
+}

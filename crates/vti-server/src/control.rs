@@ -74,15 +74,16 @@ impl State {
                 Err(e) => self.reply(p, req, Status::Failed, 0, [0.0; 4], &e.to_string()),
             },
             Some(RequestKind::Snapshot) => self.snapshot(p, req, &who),
-            Some(RequestKind::Stats) => {
-                let (p50, p99) = self.stats.percentiles();
-                let values = [self.stats.ticks as f64, p50, p99, self.stats.rejected_total() as f64];
-                let msg = format!(
-                    "deadline misses {}, lock-step timeouts {}",
-                    self.stats.deadline_misses, self.stats.lock_step_timeouts
-                );
-                self.reply(p, req, Status::Ok, 0, values, &msg);
-            }
+            Some(RequestKind::Stats) => match self.stats.page(req.wheel_id) {
+                Some(values) => {
+                    let msg = format!(
+                        "deadline misses {}, lock-step timeouts {}",
+                        self.stats.deadline_misses, self.stats.lock_step_timeouts
+                    );
+                    self.reply(p, req, Status::Ok, req.wheel_id, values, &msg);
+                }
+                None => self.reply(p, req, Status::BadRequest, req.wheel_id, [0.0; 4], "stats pages are 0, 1 and 2"),
+            },
             None => {
                 self.reject_control(&who, Reject::Malformed { detail: format!("unknown request kind {}", req.kind) });
                 self.reply(p, req, Status::BadRequest, 0, [0.0; 4], "unknown request kind");

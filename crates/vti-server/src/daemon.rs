@@ -81,7 +81,7 @@ impl<S: Service> Daemon<S> {
             .name(&NodeName::new(&format!("vti-daemon-{}", cfg.instance)).map_err(bus("node name"))?)
             .create::<S>()
             .map_err(bus("node"))?;
-        let ports = Ports::create(&node, &cfg.instance)?;
+        let ports = Ports::create(&node, &cfg.instance, cfg.max_wheels)?;
         tracing::info!(instance = %cfg.instance, mode = ?cfg.mode, backend = %backend.name(), "daemon up: services vti/{}/*", cfg.instance);
         let state = State {
             seq: Sequencer::new(cfg.max_wheels, cfg.mode, cfg.lock_step_min_wheels),
@@ -253,11 +253,13 @@ impl State {
             self.control(p, &req, sender);
         }
         while let Ok(Some(s)) = p.wheel_sub.receive() {
+            self.stats.states_received += 1;
             let sender = s.header().node_id().value();
             let s = *s.payload();
             self.wheel_state(p, &s, sender);
         }
         while let Ok(Some(sample)) = p.contact_sub.receive() {
+            self.stats.contacts_received += 1;
             let sender = sample.header().node_id().value();
             let header = *sample.user_header();
             self.contacts(p, &header, sample.payload(), sender);
@@ -285,12 +287,14 @@ impl State {
         }
         let patch = &self.patch;
         let n = patch.nodes.len().min(MAX_PATCH_NODES);
-        match p.patch_pub.loan_slice_uninit(n) {
+        let Some(publisher) = p.patch_pubs.get(s.wheel_id as usize) else { return };
+        match publisher.loan_slice_uninit(n) {
             Ok(mut sample) => {
                 *sample.user_header_mut() = wire_header(s.wheel_id, patch);
                 let sample = sample.write_from_fn(|i| wire_node(&patch.nodes[i]));
-                if let Err(e) = sample.send() {
-                    tracing::error!("patch send: {e:?}");
+                match sample.send() {
+                    Ok(_) => self.stats.patches_sent += 1,
+                    Err(e) => tracing::error!("patch send: {e:?}"),
                 }
                 p.wake_clients();
             }
@@ -328,13 +332,12 @@ impl State {
         match self.backend.step(&self.scratch, dt) {
             Ok(report) => {
                 let shares = load_shares(&self.loads_n);
-                for (i, _) in self.seq.wheels().filter(|(i, _)| self.seq.had_contacts(*i)) {
-                    if let Err(err) = p.energy_pub.send_copy(energy_message(i, tick, &report, shares[i as usize])) {
-                        tracing::error!("energy send: {err:?}");
+                let wheels = self.seq.wheels().filter(|(i, _)| self.seq.had_contacts(*i));
+                for (i, share) in wheels.map(|(i, _)| (i, shares[i as usize])).chain([(TOTAL_WHEEL_ID, 1.0)]) {
+                    match p.energy_pub.send_copy(energy_message(i, tick, &report, share)) {
+                        Ok(_) => self.stats.energy_sent += 1,
+                        Err(err) => tracing::error!("energy send: {err:?}"),
                     }
-                }
-                if let Err(err) = p.energy_pub.send_copy(energy_message(TOTAL_WHEEL_ID, tick, &report, 1.0)) {
-                    tracing::error!("energy send: {err:?}");
                 }
                 p.wake_clients();
             }

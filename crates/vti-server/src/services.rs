@@ -16,7 +16,8 @@ pub(crate) struct Ports<S: Service> {
     pub control_pub: Publisher<S, ControlReply, ()>,
     pub wheel_sub: Subscriber<S, WheelState, ()>,
     pub contact_sub: Subscriber<S, [ContactPoint], ContactHeader>,
-    pub patch_pub: Publisher<S, [PatchNode], PatchHeader>,
+    /// One per wheel id: `patch/<wheel_id>`, read by the wheel's owner.
+    pub patch_pubs: Vec<Publisher<S, [PatchNode], PatchHeader>>,
     pub energy_pub: Publisher<S, SoilEnergy, ()>,
     pub listener: Listener<S>,
     pub notifier: Notifier<S>,
@@ -33,35 +34,46 @@ fn name(instance: &str, topic: &str) -> Result<ServiceName, ServeError> {
 impl<S: Service> Ports<S> {
     /// Creates every service of `instance` on `node` and the daemon's ports on them. Fails if
     /// another daemon already serves the instance.
-    pub fn create(node: &Node<S>, instance: &str) -> Result<Ports<S>, ServeError> {
+    pub fn create(node: &Node<S>, instance: &str, max_wheels: usize) -> Result<Ports<S>, ServeError> {
         let clients = MAX_CLIENTS;
         let nodes = clients + 2;
         // Every pub/sub service: explicit publisher/subscriber counts and buffer, no history,
         // safe overflow.
         macro_rules! pubsub {
             ($topic:expr, $payload:ty $(, header $h:ty)?; $pubs:expr, $subs:expr, $buffer:expr, $what:literal) => {
-                node.service_builder(&name(instance, $topic)?)
+                node.service_builder(&name(instance, &$topic)?)
                     .publish_subscribe::<$payload>()
                     $(.user_header::<$h>())?
                     .max_publishers($pubs)
                     .max_subscribers($subs)
                     .max_nodes(nodes)
                     .subscriber_max_buffer_size($buffer)
+                    .subscriber_max_borrowed_samples(qos::SUBSCRIBER_BORROWED)
                     .history_size(qos::HISTORY)
                     .enable_safe_overflow(qos::SAFE_OVERFLOW)
                     .create()
                     .map_err(bus($what))?
             };
         }
-        let control_req = pubsub!(topic::CONTROL_REQUEST, ControlRequest; clients, 2, qos::DAEMON_INPUT_BUFFER,
+        let control_req = pubsub!(topic::CONTROL_REQUEST, ControlRequest; clients, 1, qos::CONTROL_INPUT_BUFFER,
             "create control/request (is another daemon serving this instance?)");
         let control_rep =
             pubsub!(topic::CONTROL_REPLY, ControlReply; 2, clients, qos::CLIENT_INPUT_BUFFER, "create control/reply");
-        let wheel = pubsub!(topic::WHEEL_STATE, WheelState; clients, 2, qos::DAEMON_INPUT_BUFFER, "create wheel_state");
-        let contacts = pubsub!(topic::CONTACTS, [ContactPoint], header ContactHeader; clients, 2, qos::DAEMON_INPUT_BUFFER, "create contacts");
-        let patch = pubsub!(topic::PATCH, [PatchNode], header PatchHeader; 2, clients, qos::PATCH_BUFFER, "create patch");
-        let energy =
-            pubsub!(topic::ENERGY, SoilEnergy; 2, clients, qos::CLIENT_INPUT_BUFFER.max(MAX_WHEELS + 1), "create energy");
+        let wheel = pubsub!(topic::WHEEL_STATE, WheelState; clients, 1, qos::DAEMON_INPUT_BUFFER, "create wheel_state");
+        let contacts = pubsub!(topic::CONTACTS, [ContactPoint], header ContactHeader; clients, 1, qos::DAEMON_INPUT_BUFFER, "create contacts");
+        let mut patch_pubs = Vec::with_capacity(max_wheels);
+        for w in 0..max_wheels as u32 {
+            let patch = pubsub!(topic::patch(w), [PatchNode], header PatchHeader; 1, qos::PATCH_SUBSCRIBERS, qos::PATCH_BUFFER, "create patch/<wheel>");
+            patch_pubs.push(
+                patch
+                    .publisher_builder()
+                    .initial_max_slice_len(qos::INITIAL_PATCH_NODES)
+                    .allocation_strategy(AllocationStrategy::PowerOfTwo)
+                    .create()
+                    .map_err(bus("patch publisher"))?,
+            );
+        }
+        let energy = pubsub!(topic::ENERGY, SoilEnergy; 2, clients, qos::CLIENT_INPUT_BUFFER, "create energy");
         let wake_daemon = node
             .service_builder(&name(instance, topic::WAKE_DAEMON)?)
             .event()
@@ -83,11 +95,7 @@ impl<S: Service> Ports<S> {
             control_pub: control_rep.publisher_builder().create().map_err(bus("control publisher"))?,
             wheel_sub: wheel.subscriber_builder().create().map_err(bus("wheel subscriber"))?,
             contact_sub: contacts.subscriber_builder().create().map_err(bus("contact subscriber"))?,
-            patch_pub: patch
-                .publisher_builder()
-                .initial_max_slice_len(MAX_PATCH_NODES)
-                .create()
-                .map_err(bus("patch publisher"))?,
+            patch_pubs,
             energy_pub: energy.publisher_builder().max_loaned_samples(4).create().map_err(bus("energy publisher"))?,
             listener: wake_daemon.listener_builder().create().map_err(bus("listener"))?,
             notifier: wake_clients.notifier_builder().create().map_err(bus("notifier"))?,

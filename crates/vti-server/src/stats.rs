@@ -22,6 +22,12 @@ pub struct Stats {
     pub released_silent: u64,
     /// Soil steps the backend refused (an internal fault; the tick was still resolved).
     pub failed_steps: u64,
+    /// Messages read from the bus (accepted or not) and published, by kind: what a client's
+    /// own counts are compared with to show nothing was lost.
+    pub states_received: u64,
+    pub contacts_received: u64,
+    pub patches_sent: u64,
+    pub energy_sent: u64,
     /// Ring of the last [`STEP_WINDOW`] tick times, ms (allocated once).
     step_ms: Vec<f64>,
     next: usize,
@@ -50,6 +56,23 @@ impl Stats {
         v.sort_by(f64::total_cmp);
         let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
         (at(0.5), at(0.99))
+    }
+
+    /// Page `page` of the Stats reply's four values (docs/PROTOCOL.md): 0 ticks, p50 and p99
+    /// tick ms, inputs rejected; 1 wheel states and contact messages received, patches and
+    /// energy messages sent; 2 deadline misses, lock-step timeouts, wheels released because
+    /// their client left, and because they were silent.
+    pub fn page(&self, page: u32) -> Option<[f64; 4]> {
+        let f = |v: u64| v as f64;
+        match page {
+            0 => {
+                let (p50, p99) = self.percentiles();
+                Some([f(self.ticks), p50, p99, f(self.rejected_total())])
+            }
+            1 => Some([f(self.states_received), f(self.contacts_received), f(self.patches_sent), f(self.energy_sent)]),
+            2 => Some([f(self.deadline_misses), f(self.lock_step_timeouts), f(self.released_dead), f(self.released_silent)]),
+            _ => None,
+        }
     }
 
     /// Inputs rejected, all kinds.

@@ -249,3 +249,60 @@ fn control_requests_register_release_stats_and_refuse_taken_wheels() {
         assert_eq!(stats.values[0], 0.0, "no ticks yet");
     });
 }
+
+#[test]
+fn contacts_for_another_clients_wheel_are_rejected_and_the_owner_goes_on() {
+    // B presses 90 N per point under A's wheel (id 0) at A's tick: refused, told to B only.
+    check("impostor", |c, _, k| bad_only(c.send_contacts(0, k, &scripted::contacts(k, 0.1, 0.2))), "not_owner", true);
+}
+
+#[test]
+fn a_wheel_state_for_another_clients_wheel_is_rejected() {
+    check("impostor-state", |c, _, k| bad_only(c.send_wheel_state(&scripted::wheel_state(0, k, 0.1, 0.2))), "not_owner", true);
+}
+
+#[test]
+fn reset_and_snapshot_need_a_wheel_and_snapshots_stay_in_their_folder() {
+    let name = format!("authority-{}", std::process::id());
+    let dir = std::env::temp_dir().join(format!("vti-authority-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut cfg = config(&name);
+    cfg.snapshot_dir = dir.clone();
+    cfg.admin_clients = vec!["operator".into()];
+    let ((), ()) = common::with_daemon(
+        cfg,
+        |_| (),
+        || {
+            let mut stranger = Client::<local::Service>::connect(&name, "stranger", T).unwrap();
+            let mut owner = Client::<local::Service>::connect(&name, "owner", T).unwrap();
+            let mut operator = Client::<local::Service>::connect(&name, "operator", T).unwrap();
+            for kind in [RequestKind::Reset, RequestKind::Snapshot] {
+                match stranger.request(kind, 0, "s.snap", T).unwrap_err() {
+                    ClientError::Refused { status, message } => {
+                        assert_eq!(status, vti_client::Status::NotOwner, "{kind:?}: {message}")
+                    }
+                    e => panic!("{kind:?}: {e}"),
+                }
+            }
+            owner.register_wheel(None, T).unwrap();
+            for bad in ["../escape.snap", "/tmp/abs.snap", "a/b.snap", ".hidden"] {
+                let err = owner.request(RequestKind::Snapshot, 0, bad, T).unwrap_err();
+                assert!(matches!(err, ClientError::Refused { status: vti_client::Status::BadRequest, .. }), "{bad}: {err}");
+            }
+            assert!(!dir.parent().unwrap().join("escape.snap").exists());
+            std::fs::create_dir_all(&dir).unwrap();
+            std::fs::write(dir.join("notes.txt"), b"keep").unwrap();
+            let err = owner.request(RequestKind::Snapshot, 0, "notes.txt", T).unwrap_err();
+            assert!(err.to_string().contains("not a VTI snapshot"), "{err}");
+            assert_eq!(std::fs::read(dir.join("notes.txt")).unwrap(), b"keep");
+            let ok = owner.request(RequestKind::Snapshot, 0, "s.snap", T).unwrap();
+            assert_eq!(vti_client::read_str(&ok.message), dir.join("s.snap").display().to_string());
+            assert!(Snapshot::read(&dir.join("s.snap")).is_ok());
+            operator.request(RequestKind::Reset, 0, "", T).unwrap();
+            operator.request(RequestKind::Snapshot, 0, "by-operator.snap", T).unwrap();
+            let counts = stranger.request(RequestKind::Stats, 0, "", T).unwrap();
+            assert_eq!(counts.values[3], 2.0 + 4.0 + 1.0, "two not_owner, four malformed names, one foreign file");
+        },
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
