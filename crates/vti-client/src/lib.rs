@@ -282,14 +282,8 @@ impl<S: Service> Client<S> {
         split_node_id(self.node.id().value())
     }
 
-    /// Sends a control request and waits for its reply.
-    pub fn request(
-        &mut self,
-        kind: RequestKind,
-        wheel_id: u32,
-        path: &str,
-        timeout: Duration,
-    ) -> Result<ControlReply, ClientError> {
+    /// A request of this client with the next request id.
+    fn next_request(&mut self, kind: RequestKind, wheel_id: u32, path: &str) -> ControlRequest {
         let mut req = ControlRequest {
             kind: kind as u32,
             request_id: self.next_request,
@@ -301,6 +295,18 @@ impl<S: Service> Client<S> {
         self.next_request += 1;
         write_str(&mut req.client_name, &self.name);
         write_str(&mut req.path, path);
+        req
+    }
+
+    /// Sends a control request and waits for its reply.
+    pub fn request(
+        &mut self,
+        kind: RequestKind,
+        wheel_id: u32,
+        path: &str,
+        timeout: Duration,
+    ) -> Result<ControlReply, ClientError> {
+        let req = self.next_request(kind, wheel_id, path);
         self.control_pub.send_copy(req).map_err(bus("send request"))?;
         let _ = self.notifier.notify();
         let start = Instant::now();
@@ -546,16 +552,7 @@ impl<S: Service> Drop for Client<S> {
     fn drop(&mut self) {
         let held: Vec<u32> = (0..MAX_WHEELS as u32).filter(|&w| self.start_tick(w).is_some()).collect();
         for wheel_id in held {
-            let mut req = ControlRequest {
-                kind: RequestKind::Release as u32,
-                request_id: self.next_request,
-                node_id: self.node_id(),
-                pid: std::process::id(),
-                wheel_id,
-                ..ControlRequest::default()
-            };
-            self.next_request += 1;
-            write_str(&mut req.client_name, &self.name);
+            let req = self.next_request(RequestKind::Release, wheel_id, "");
             let _ = self.control_pub.send_copy(req);
         }
         let _ = self.notifier.notify();

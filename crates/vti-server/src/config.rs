@@ -65,6 +65,9 @@ pub struct ServerConfig {
     pub lock_step_min_wheels: usize,
     /// Largest force one contact point may carry, N; larger ones are rejected.
     pub max_contact_force_n: f64,
+    /// Largest sum of force magnitudes one wheel's contacts may carry in a tick, N (a heavy
+    /// truck wheel carries ~50 kN static); a message over it is rejected whole.
+    pub max_wheel_force_n: f64,
     /// Most wheels registered at once.
     pub max_wheels: usize,
     /// Margin added around a wheel (radius along x, half width along y) to size its patch, m.
@@ -101,6 +104,7 @@ impl Default for ServerConfig {
             on_wheel_timeout: TimeoutPolicy::Release,
             lock_step_min_wheels: 1,
             max_contact_force_n: 1.0e5,
+            max_wheel_force_n: 5.0e5,
             max_wheels: vti_protocol::MAX_WHEELS,
             patch_margin_m: 0.1,
             dead_client_check_s: 0.5,
@@ -152,6 +156,7 @@ impl ServerConfig {
             ("dt_s", self.dt_s, 1e-5, 10.0, "1e-5 ≤ dt_s ≤ 10"),
             ("lock_step_timeout_s", self.lock_step_timeout_s, 0.01, 3600.0, "0.01 ≤ lock_step_timeout_s ≤ 3600"),
             ("max_contact_force_n", self.max_contact_force_n, 1e-3, 1e9, "0.001 ≤ max_contact_force_n ≤ 1e9"),
+            ("max_wheel_force_n", self.max_wheel_force_n, 1e-3, 1e10, "0.001 ≤ max_wheel_force_n ≤ 1e10"),
             ("patch_margin_m", self.patch_margin_m, 0.0, 100.0, "0 ≤ patch_margin_m ≤ 100"),
             ("dead_client_check_s", self.dead_client_check_s, 0.001, 60.0, "0.001 ≤ dead_client_check_s ≤ 60"),
             ("stats_period_s", self.stats_period_s, 0.1, 86_400.0, "0.1 ≤ stats_period_s ≤ 86400"),
@@ -185,6 +190,9 @@ mod tests {
         let defaults: toml::Table = toml::from_str(&toml::to_string(&ServerConfig::default()).unwrap()).unwrap();
         let missing: Vec<&String> = defaults.keys().filter(|k| !file.contains_key(*k)).collect();
         assert!(missing.is_empty(), "config/default.toml lacks {missing:?}");
+        let (file_t, defaults_t) = (file["terrain"].as_table().unwrap(), defaults["terrain"].as_table().unwrap());
+        let missing: Vec<&String> = defaults_t.keys().filter(|k| !file_t.contains_key(*k)).collect();
+        assert!(missing.is_empty(), "config/default.toml's [terrain] lacks {missing:?}");
     }
 
     #[test]

@@ -16,7 +16,7 @@ use crate::sequencer::{Sequencer, StateAction};
 use crate::services::{bus, Ports};
 use crate::snapshot::Snapshot;
 use crate::stats::Stats;
-use crate::validate::{check_contacts, check_wheel_state, Reject};
+use crate::validate::{check_contacts, check_wheel_state, ForceLimits, Reject};
 use crate::wire::{energy_message, load_shares, patch_request, wire_header, wire_node};
 use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::Listener;
@@ -310,7 +310,8 @@ impl State {
             return self.reject(p, h.wheel_id, sender, r);
         }
         self.scratch.clear();
-        if let Err(r) = check_contacts(&self.cfg.terrain, h, points, self.cfg.max_contact_force_n, &mut self.scratch) {
+        let limits = ForceLimits { point_n: self.cfg.max_contact_force_n, wheel_n: self.cfg.max_wheel_force_n };
+        if let Err(r) = check_contacts(&self.cfg.terrain, h, points, limits, &mut self.scratch) {
             return self.reject(p, h.wheel_id, sender, r);
         }
         self.seq.store_contacts(h.wheel_id, h.tick, &self.scratch);

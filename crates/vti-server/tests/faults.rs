@@ -22,6 +22,7 @@ fn config(instance: &str) -> ServerConfig {
         backend: BackendKind::Cpu,
         lock_step_min_wheels: 2,
         max_contact_force_n: 500.0,
+        max_wheel_force_n: 10_000.0,
         ..Default::default()
     };
     cfg.terrain.columns = [30, 30];
@@ -122,6 +123,40 @@ fn contact_outside_the_terrain_is_rejected() {
 #[test]
 fn force_over_the_limit_is_rejected() {
     check("force", |c, w, k| bad_only(c.send_contacts(w, k, &bad_points(|p| p.force_n[2] = -1e4))), "force_limit", true);
+}
+
+#[test]
+fn a_wheel_whose_forces_sum_over_its_limit_is_rejected() {
+    // 36 points of 450 N: each under the 500 N point limit, 16.2 kN in all over the 10 kN limit.
+    check(
+        "wheel-force",
+        |c, w, k| {
+            let mut pts = scripted::contacts(k, 0.1, 0.5);
+            pts.iter_mut().for_each(|p| p.force_n = [0.0, 0.0, -450.0]);
+            bad_only(c.send_contacts(w, k, &pts))
+        },
+        "force_limit",
+        true,
+    );
+}
+
+#[test]
+fn more_points_than_the_protocol_allows_are_rejected() {
+    check(
+        "many",
+        |c, w, k| {
+            let pts = vec![scripted::contact(0, k, 0.1, 0.5); 20_000];
+            let h = ContactHeader { version: PROTOCOL_VERSION, wheel_id: w, tick: k, count: 20_000, _pad: 0 };
+            bad_only(c.send_raw_contacts(h, &pts))
+        },
+        "malformed",
+        true,
+    );
+}
+
+#[test]
+fn a_force_pulling_the_soil_up_is_rejected() {
+    check("pull", |c, w, k| bad_only(c.send_contacts(w, k, &bad_points(|p| p.force_n[2] = 20.0))), "malformed", true);
 }
 
 #[test]

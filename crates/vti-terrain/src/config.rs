@@ -52,10 +52,10 @@ impl Surface {
 
     /// The surface as a height function: analytic ones as they are, a heightmap read from its
     /// file (errors name the file, the line and the problem).
-    pub fn resolve(&self) -> Result<ResolvedSurface, ConfigError> {
+    pub fn resolve(&self, budget: crate::heightmap::Budget) -> Result<ResolvedSurface, ConfigError> {
         match self {
             Surface::Heightmap { path, offset_m, raster_cell_m } => {
-                let map = crate::heightmap::read_any(path, raster_cell_m.unwrap_or(DEFAULT_RASTER_CELL_M))
+                let map = crate::heightmap::read_any(path, raster_cell_m.unwrap_or(DEFAULT_RASTER_CELL_M), budget)
                     .map_err(|e| ConfigError::Heightmap(e.to_string()))?;
                 Ok(ResolvedSurface::Map(map, *offset_m))
             }
@@ -119,7 +119,16 @@ pub struct TerrainConfig {
     /// Store the terrain in tiles created on first touch, evicted to disk beyond a memory
     /// budget (`columns` is then the world's extent). CPU backend only.
     pub tiles: Option<crate::tiles::TileConfig>,
+    /// Memory the terrain and its input files may take, MiB: the grid's state, and what a
+    /// heightmap or soil raster declares (or a rasterised road or mesh needs), are checked
+    /// against it before anything is allocated.
+    pub memory_budget_mib: u64,
 }
+
+/// Bytes of state per soil element (six f32 arrays and a u16 soil index) and per column
+/// (five f64 arrays), as `Terrain` holds them.
+pub const ELEMENT_BYTES: u64 = 26;
+pub const COLUMN_BYTES: u64 = 40;
 
 impl Default for TerrainConfig {
     fn default() -> Self {
@@ -138,6 +147,7 @@ impl Default for TerrainConfig {
             detail: Vec::new(),
             soil_map: None,
             tiles: None,
+            memory_budget_mib: crate::heightmap::Budget::DEFAULT_MIB,
         }
     }
 }
@@ -163,12 +173,20 @@ pub enum ConfigError {
     /// Bad tiling.
     #[error("terrain `tiles`: {0}")]
     Tiles(String),
+    /// The terrain would take more memory than `memory_budget_mib`.
+    #[error("{0}")]
+    Budget(String),
 }
 
 /// Most layers a column may have (the CPU step keeps one column's stresses on the stack).
 pub const MAX_LAYERS: usize = 256;
 
 impl TerrainConfig {
+    /// The memory budget readers and the grid are checked against.
+    pub fn budget(&self) -> crate::heightmap::Budget {
+        crate::heightmap::Budget::mib(self.memory_budget_mib)
+    }
+
     /// Makes a relative heightmap path relative to `dir` (the directory of the file that named
     /// it), so configs can sit next to their data.
     pub fn anchor_paths(&mut self, dir: &std::path::Path) {
@@ -212,6 +230,14 @@ impl TerrainConfig {
             t.validate()?;
         }
         range("layers", self.layers as f64, (1..=MAX_LAYERS).contains(&self.layers), "1 ≤ layers ≤ 256")?;
+        range("memory_budget_mib", self.memory_budget_mib as f64, self.memory_budget_mib >= 1, "memory_budget_mib ≥ 1")?;
+        if self.tiles.is_none() {
+            let cells = (nx * ny) as u128;
+            let bytes = cells * (self.layers as u128 * ELEMENT_BYTES as u128 + COLUMN_BYTES as u128);
+            self.budget()
+                .check(|| format!("terrain `columns` {nx} × {ny} × {} layers", self.layers), bytes, 1)
+                .map_err(ConfigError::Budget)?;
+        }
         let nu = self.concentration_nu;
         range("concentration_nu", nu, vti_soil::check_concentration_factor(nu).is_ok(), "2 ≤ concentration_nu ≤ 10")?;
         let r = self.influence_radius_m;

@@ -12,7 +12,7 @@
 //! move the road's start to the origin at heading 0) are not applied, and files that carry a
 //! `$ROAD_CRG_MODS` block are refused rather than half-understood.
 
-use crate::heightmap::{Heightmap, HeightmapError, MAX_CELLS};
+use crate::heightmap::{Budget, Heightmap, HeightmapError, MAX_CELLS};
 use std::path::Path;
 
 /// A road surface read from a CRG file.
@@ -486,7 +486,7 @@ impl CrgRoad {
     /// Rasterises the road onto a grid of `cell_m` cells covering it (NaN off the road). Each
     /// cell centre takes the elevation of the quad it falls in (inverse bilinear map), the
     /// highest where quads overlap.
-    pub fn to_heightmap(&self, cell_m: f64) -> Result<Heightmap, String> {
+    pub fn to_heightmap(&self, cell_m: f64, budget: Budget) -> Result<Heightmap, String> {
         if !(cell_m.is_finite() && cell_m > 0.0) {
             return Err(format!("raster cell {cell_m} m must be > 0"));
         }
@@ -508,6 +508,7 @@ impl CrgRoad {
         if size[0].saturating_mul(size[1]) > MAX_CELLS {
             return Err(format!("a {} × {} raster at {cell_m} m is too large", size[0], size[1]));
         }
+        budget.check(|| format!("the road's {} × {} raster at {cell_m} m", size[0], size[1]), (size[0] * size[1]) as u128, 8)?;
         let mut heights = vec![f64::NAN; size[0] * size[1]];
         for i in 0..nu - 1 {
             for j in 0..nv - 1 {
@@ -712,7 +713,7 @@ mod tests {
     fn straight_road_rasterises_to_its_own_bilinear_heights() {
         let mut r = road();
         r.phi_rad = vec![0.4; 5];
-        let map = r.to_heightmap(0.05).unwrap();
+        let map = r.to_heightmap(0.05, Budget::default()).unwrap();
         // On a straight road every quad is a rectangle: raster cell centres carry uv_to_z exactly.
         let (c, s) = (0.4f64.cos(), 0.4f64.sin());
         let mut checked = 0;

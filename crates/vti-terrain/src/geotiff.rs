@@ -2,7 +2,7 @@
 //! here is the georeferencing: `ModelPixelScaleTag` and `ModelTiepointTag`, with square,
 //! north-up pixels, "pixel is area", and GDAL's no-data tag).
 
-use crate::heightmap::{Heightmap, HeightmapError, MAX_CELLS};
+use crate::heightmap::{Budget, Heightmap, HeightmapError, MAX_CELLS};
 use std::io::Cursor;
 use std::path::Path;
 use tiff::decoder::{Decoder, DecodingResult, Limits};
@@ -18,30 +18,34 @@ fn fail(path: &Path, offset: Option<u64>, problem: impl Into<String>) -> Heightm
 }
 
 /// Reads a single-band GeoTIFF of heights (any integer or float sample type).
-pub fn read_geotiff(path: &Path) -> Result<Heightmap, HeightmapError> {
+pub fn read_geotiff(path: &Path, budget: Budget) -> Result<Heightmap, HeightmapError> {
     let bytes = std::fs::read(path).map_err(|e| fail(path, None, format!("cannot read: {e}")))?;
-    parse_geotiff(path, &bytes)
+    parse_geotiff(path, &bytes, budget)
 }
 
 /// Parses GeoTIFF bytes (see [`read_geotiff`]); `path` names them in errors. A decoder panic
 /// (a bug in the TIFF library on hostile input) is turned into an error too.
-pub fn parse_geotiff(path: &Path, bytes: &[u8]) -> Result<Heightmap, HeightmapError> {
-    match std::panic::catch_unwind(|| parse_inner(path, bytes)) {
+/// The decoded pixels, their conversion and the grid are checked against `budget` before the
+/// decoder runs (a small deflated file can declare gigabytes).
+pub fn parse_geotiff(path: &Path, bytes: &[u8], budget: Budget) -> Result<Heightmap, HeightmapError> {
+    match std::panic::catch_unwind(|| parse_inner(path, bytes, budget)) {
         Ok(r) => r,
         Err(_) => Err(fail(path, None, "the TIFF decoder failed on this file (corrupt TIFF)")),
     }
 }
 
-fn parse_inner(path: &Path, bytes: &[u8]) -> Result<Heightmap, HeightmapError> {
+fn parse_inner(path: &Path, bytes: &[u8], budget: Budget) -> Result<Heightmap, HeightmapError> {
     let tiff_err = |what: &str, e: tiff::TiffError| fail(path, None, format!("{what}: {e}"));
     let mut limits = Limits::default();
-    limits.decoding_buffer_size = MAX_CELLS * 8;
+    limits.decoding_buffer_size = (MAX_CELLS * 8).min(usize::try_from(budget.bytes() / 3).unwrap_or(usize::MAX));
     let mut d = Decoder::new(Cursor::new(bytes)).map_err(|e| tiff_err("not a TIFF file", e))?.with_limits(limits);
     let (w, h) = d.dimensions().map_err(|e| tiff_err("image size", e))?;
     let (nx, ny) = (w as usize, h as usize);
     if nx == 0 || ny == 0 || nx.saturating_mul(ny) > MAX_CELLS {
         return Err(fail(path, None, format!("{nx} × {ny} pixels: need at least 1 and at most {MAX_CELLS}")));
     }
+    // Decoded samples (up to 8 bytes), their f64 copy and the grid.
+    budget.check(|| format!("a {nx} × {ny} pixel image"), (nx * ny) as u128, 24).map_err(|e| fail(path, None, e))?;
     match d.colortype().map_err(|e| tiff_err("colour type", e))? {
         tiff::ColorType::Gray(_) => {}
         other => return Err(fail(path, None, format!("a heightmap has one band (grey); this file is {other:?}"))),
@@ -163,7 +167,7 @@ mod tests {
     #[test]
     fn round_trip_keeps_heights_georeference_and_no_data() {
         let h = sample();
-        let back = parse_geotiff(Path::new("rt.tif"), &geotiff_bytes(&h).unwrap()).unwrap();
+        let back = parse_geotiff(Path::new("rt.tif"), &geotiff_bytes(&h).unwrap(), Budget::default()).unwrap();
         assert_eq!((back.size, back.cell_m, back.corner_m), (h.size, h.cell_m, h.corner_m));
         for (a, b) in h.heights_m.iter().zip(&back.heights_m) {
             assert!(a == b || (a.is_nan() && b.is_nan()), "{a} vs {b}");
@@ -179,16 +183,16 @@ mod tests {
             .unwrap()
             .write_image::<tiff::encoder::colortype::Gray32Float>(2, 2, &[1.0, 2.0, 3.0, 4.0])
             .unwrap();
-        let msg = parse_geotiff(Path::new("plain.tif"), out.get_ref()).unwrap_err().to_string();
+        let msg = parse_geotiff(Path::new("plain.tif"), out.get_ref(), Budget::default()).unwrap_err().to_string();
         assert!(msg.contains("plain.tif") && msg.contains("ModelPixelScaleTag"), "{msg}");
         let mut out = Cursor::new(Vec::new());
         tiff::encoder::TiffEncoder::new(&mut out)
             .unwrap()
             .write_image::<tiff::encoder::colortype::RGB8>(1, 1, &[1, 2, 3])
             .unwrap();
-        let msg = parse_geotiff(Path::new("rgb.tif"), out.get_ref()).unwrap_err().to_string();
+        let msg = parse_geotiff(Path::new("rgb.tif"), out.get_ref(), Budget::default()).unwrap_err().to_string();
         assert!(msg.contains("one band"), "{msg}");
-        let msg = parse_geotiff(Path::new("x.tif"), b"P6 not a tiff").unwrap_err().to_string();
+        let msg = parse_geotiff(Path::new("x.tif"), b"P6 not a tiff", Budget::default()).unwrap_err().to_string();
         assert!(msg.contains("not a TIFF"), "{msg}");
     }
 
@@ -196,7 +200,10 @@ mod tests {
     fn truncated_and_mutated_files_give_errors_not_panics() {
         let good = geotiff_bytes(&sample()).unwrap();
         for cut in 0..good.len() {
-            assert!(parse_geotiff(Path::new("t.tif"), &good[..cut]).is_err(), "truncated at {cut} was accepted");
+            assert!(
+                parse_geotiff(Path::new("t.tif"), &good[..cut], Budget::default()).is_err(),
+                "truncated at {cut} was accepted"
+            );
         }
         let mut next = crate::fuzz_rng(0x2545f4914f6cdd1du64);
         for _ in 0..2000 {
@@ -205,7 +212,7 @@ mod tests {
                 let i = (next() as usize) % b.len();
                 b[i] = next() as u8;
             }
-            if let Ok(h) = parse_geotiff(Path::new("m.tif"), &b) {
+            if let Ok(h) = parse_geotiff(Path::new("m.tif"), &b, Budget::default()) {
                 assert_eq!(h.heights_m.len(), h.size[0] * h.size[1]);
             }
         }

@@ -43,6 +43,51 @@ impl std::error::Error for HeightmapError {}
 /// Most cells a heightmap may have (a guard against hostile headers).
 pub const MAX_CELLS: usize = 200_000_000;
 
+/// A memory budget the readers, the rasterisers and the terrain check before they allocate:
+/// what a file declares (or a raster would need) is compared with it first, so a small
+/// hostile file is refused with an error instead of a multi-GB allocation or an abort.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Budget {
+    bytes: u64,
+}
+
+impl Budget {
+    /// The default, MiB (`terrain.memory_budget_mib`).
+    pub const DEFAULT_MIB: u64 = 4096;
+
+    /// A budget of `mib` MiB.
+    pub fn mib(mib: u64) -> Budget {
+        Budget { bytes: mib.saturating_mul(1 << 20) }
+    }
+
+    /// The budget, bytes.
+    pub fn bytes(&self) -> u64 {
+        self.bytes
+    }
+
+    /// Whether `count` items of `item_bytes` each fit; the error names `what`, the size and
+    /// the budget.
+    pub fn check(&self, what: impl FnOnce() -> String, count: u128, item_bytes: u64) -> Result<(), String> {
+        let need = count.saturating_mul(item_bytes as u128);
+        if need <= self.bytes as u128 {
+            return Ok(());
+        }
+        let mib = |b: u128| b as f64 / (1u64 << 20) as f64;
+        Err(format!(
+            "{} needs {:.0} MiB, over the memory budget of {:.0} MiB (terrain.memory_budget_mib)",
+            what(),
+            mib(need),
+            mib(self.bytes as u128)
+        ))
+    }
+}
+
+impl Default for Budget {
+    fn default() -> Self {
+        Budget::mib(Budget::DEFAULT_MIB)
+    }
+}
+
 impl Heightmap {
     /// Height at world (x, y), bilinear between cell centres (clamped at the outer half cells);
     /// `None` outside the grid or next to a no-data cell.
@@ -72,14 +117,15 @@ impl Heightmap {
 
 /// Reads a heightmap in the format its extension names (`.asc`, `.tif`/`.tiff`, `.crg`,
 /// `.flt`); formats that are not grids are rasterised at `raster_cell_m`.
-pub fn read_any(path: &Path, raster_cell_m: f64) -> Result<Heightmap, HeightmapError> {
+/// Every allocation that follows from the file's contents is checked against `budget` first.
+pub fn read_any(path: &Path, raster_cell_m: f64, budget: Budget) -> Result<Heightmap, HeightmapError> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     let raster = |r: Result<Heightmap, String>| r.map_err(|e| fail(path, None, e));
     match ext.as_str() {
-        "asc" => read_esri_ascii(path),
-        "tif" | "tiff" => crate::geotiff::read_geotiff(path),
-        "crg" => raster(crate::crg::read_crg(path)?.to_heightmap(raster_cell_m)),
-        "flt" => raster(crate::openflight::read_openflight(path)?.to_heightmap(raster_cell_m)),
+        "asc" => read_esri_ascii(path, budget),
+        "tif" | "tiff" => crate::geotiff::read_geotiff(path, budget),
+        "crg" => raster(crate::crg::read_crg(path)?.to_heightmap(raster_cell_m, budget)),
+        "flt" => raster(crate::openflight::read_openflight(path)?.to_heightmap(raster_cell_m, budget)),
         other => Err(fail(path, None, format!("unknown heightmap extension `.{other}`: use .asc, .tif, .crg or .flt"))),
     }
 }
@@ -91,14 +137,14 @@ fn fail(path: &Path, line: Option<usize>, problem: impl Into<String>) -> Heightm
 /// Reads an ESRI ASCII grid: header lines `ncols`, `nrows`, `xllcorner`|`xllcenter`,
 /// `yllcorner`|`yllcenter`, `cellsize`, optional `NODATA_value`, then `nrows` rows of `ncols`
 /// numbers, the northernmost row first.
-pub fn read_esri_ascii(path: &Path) -> Result<Heightmap, HeightmapError> {
+pub fn read_esri_ascii(path: &Path, budget: Budget) -> Result<Heightmap, HeightmapError> {
     let bytes = std::fs::read(path).map_err(|e| fail(path, None, format!("cannot read: {e}")))?;
     let text = std::str::from_utf8(&bytes).map_err(|e| fail(path, None, format!("not a text file ({e})")))?;
-    parse_esri_ascii(path, text)
+    parse_esri_ascii(path, text, budget)
 }
 
 /// Parses ESRI ASCII grid text (see [`read_esri_ascii`]); `path` names it in errors.
-pub fn parse_esri_ascii(path: &Path, text: &str) -> Result<Heightmap, HeightmapError> {
+pub fn parse_esri_ascii(path: &Path, text: &str, budget: Budget) -> Result<Heightmap, HeightmapError> {
     let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l)).filter(|(_, l)| !l.trim().is_empty()).peekable();
     let (mut ncols, mut nrows, mut cell) = (None, None, None);
     let (mut x, mut y, mut centre) = (None, None, (false, false));
@@ -164,6 +210,16 @@ pub fn parse_esri_ascii(path: &Path, text: &str) -> Result<Heightmap, HeightmapE
     if nx.checked_mul(ny).is_none_or(|c| c > MAX_CELLS) {
         return Err(fail(path, None, format!("{nx} × {ny} cells is more than the {MAX_CELLS} this reader takes")));
     }
+    // Each value takes at least two bytes of text ("0 "): a header that declares more values
+    // than the file can hold is refused before anything is allocated for them.
+    if (nx * ny) as u128 > (text.len() as u128).div_ceil(2) {
+        return Err(fail(
+            path,
+            None,
+            format!("the header declares {nx} × {ny} values, more than a file of {} bytes can hold (truncated?)", text.len()),
+        ));
+    }
+    budget.check(|| format!("a {nx} × {ny} grid"), (nx * ny) as u128, 8).map_err(|e| fail(path, None, e))?;
     let mut heights = vec![f64::NAN; nx * ny];
     let mut row = 0;
     for (n, l) in lines {
@@ -223,14 +279,18 @@ mod tests {
     #[test]
     fn parses_corner_and_centre_headers_north_row_first() {
         let t = "ncols 3\nnrows 2\nxllcorner 10\nyllcorner 20\ncellsize 0.5\nNODATA_value -9999\n1 2 3\n4 5 -9999\n";
-        let h = parse_esri_ascii(p(), t).unwrap();
+        let h = parse_esri_ascii(p(), t, Budget::default()).unwrap();
         assert_eq!((h.size, h.corner_m, h.cell_m), ([3, 2], [10.0, 20.0], 0.5));
         // The southern row comes last in the file; its NODATA cell is NaN.
         assert_eq!(&h.heights_m[..2], &[4.0, 5.0]);
         assert!(h.heights_m[2].is_nan());
         assert_eq!(&h.heights_m[3..], &[1.0, 2.0, 3.0]);
-        let c = parse_esri_ascii(p(), &t.replace("xllcorner 10", "xllcenter 10.25").replace("yllcorner 20", "yllcenter 20.25"))
-            .unwrap();
+        let c = parse_esri_ascii(
+            p(),
+            &t.replace("xllcorner 10", "xllcenter 10.25").replace("yllcorner 20", "yllcenter 20.25"),
+            Budget::default(),
+        )
+        .unwrap();
         assert_eq!(c.corner_m, [10.0, 20.0]);
     }
 
@@ -258,7 +318,7 @@ mod tests {
             heights_m: vec![0.1, -2.5, 3.0, 1e-3, 5.0, 6.125, f64::NAN, 8.0, 9.0, 10.0, 11.0, 12.5],
         };
         write_esri_ascii(&path, &h).unwrap();
-        let back = read_esri_ascii(&path).unwrap();
+        let back = read_esri_ascii(&path, Budget::default()).unwrap();
         assert_eq!((back.corner_m, back.cell_m, back.size), (h.corner_m, h.cell_m, h.size));
         for (a, b) in h.heights_m.iter().zip(&back.heights_m) {
             assert!(a == b || (a.is_nan() && b.is_nan()), "{a} vs {b}");
@@ -280,9 +340,9 @@ mod tests {
             ("ncols 2\nnrows 1\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2\n3 4\n", "more than the 1 rows"),
             ("ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 inf\n3 4\n", "not a finite height"),
         ];
-        assert!(parse_esri_ascii(p(), good).is_ok());
+        assert!(parse_esri_ascii(p(), good, Budget::default()).is_ok());
         for (text, expect) in cases {
-            let msg = parse_esri_ascii(p(), text).unwrap_err().to_string();
+            let msg = parse_esri_ascii(p(), text, Budget::default()).unwrap_err().to_string();
             assert!(msg.contains(expect), "expected {expect:?} in {msg:?}");
         }
     }
@@ -308,7 +368,7 @@ mod tests {
                 }
             }
             let text = String::from_utf8_lossy(&b);
-            let _ = parse_esri_ascii(p(), &text);
+            let _ = parse_esri_ascii(p(), &text, Budget::default());
         }
     }
 }

@@ -8,7 +8,7 @@
 //! geometry silently), external references (63, refused), textures, materials and colours
 //! (skipped: they do not change the surface).
 
-use crate::heightmap::{Heightmap, HeightmapError, MAX_CELLS};
+use crate::heightmap::{Budget, Heightmap, HeightmapError, MAX_CELLS};
 use std::path::Path;
 
 /// The triangles of a database, world coordinates in metres.
@@ -202,7 +202,7 @@ pub fn parse_openflight(path: &Path, b: &[u8]) -> Result<FltMesh, HeightmapError
 impl FltMesh {
     /// Rasterises the highest surface at `cell_m` cells over the mesh's extent (NaN where no
     /// face lies above a cell centre).
-    pub fn to_heightmap(&self, cell_m: f64) -> Result<Heightmap, String> {
+    pub fn to_heightmap(&self, cell_m: f64, budget: Budget) -> Result<Heightmap, String> {
         if !(cell_m.is_finite() && cell_m > 0.0) {
             return Err(format!("raster cell {cell_m} m must be > 0"));
         }
@@ -220,6 +220,7 @@ impl FltMesh {
         if size[0] * size[1] > MAX_CELLS as f64 {
             return Err(format!("a {} × {} raster at {cell_m} m is too large", size[0], size[1]));
         }
+        budget.check(|| format!("the mesh's {} × {} raster at {cell_m} m", size[0], size[1]), (size[0] * size[1]) as u128, 8)?;
         let size = [size[0] as usize, size[1] as usize];
         let mut heights = vec![f64::NAN; size[0] * size[1]];
         for t in &self.triangles {
@@ -328,7 +329,7 @@ mod tests {
         let h = map();
         let mesh = parse_openflight(Path::new("rt.flt"), &openflight_bytes(&h)).unwrap();
         assert_eq!(mesh.triangles.len(), 2 * 8 * 6);
-        let back = mesh.to_heightmap(0.5).unwrap();
+        let back = mesh.to_heightmap(0.5, Budget::default()).unwrap();
         assert_eq!((back.corner_m, back.size), (h.corner_m, h.size));
         for (a, b) in h.heights_m.iter().zip(&back.heights_m) {
             assert!((a - b).abs() < 1e-12, "{a} vs {b}");
@@ -339,7 +340,7 @@ mod tests {
     fn highest_surface_wins_and_matrices_and_units_apply() {
         let tri = |z: f64| [[0.0, 0.0, z], [4.0, 0.0, z], [0.0, 4.0, z]];
         let m = FltMesh { triangles: vec![tri(1.0), tri(3.0), tri(2.0)] };
-        let r = m.to_heightmap(1.0).unwrap();
+        let r = m.to_heightmap(1.0, Budget::default()).unwrap();
         assert_eq!(r.heights_m[0], 3.0);
         assert!(r.heights_m[r.size[0] * r.size[1] - 1].is_nan()); // beyond the hypotenuse
                                                                   // Units: feet scale vertices by 0.3048.

@@ -124,7 +124,7 @@ impl SoilMapConfig {
 
     /// Checks the map and derives every soil's parameters; errors name the profile, layer,
     /// polygon or code.
-    pub fn resolve(&self) -> Result<SoilMap, String> {
+    pub fn resolve(&self, budget: crate::heightmap::Budget) -> Result<SoilMap, String> {
         let mut specs: Vec<SoilParams> = Vec::new();
         let mut soils: Vec<SoilModel> = Vec::new();
         let names: Vec<&String> = self.profiles.keys().collect();
@@ -179,7 +179,7 @@ impl SoilMapConfig {
         }
         let raster = match &self.raster {
             Some(r) => {
-                let map = read_esri_ascii(&r.path).map_err(|e| format!("soil raster: {e}"))?;
+                let map = read_esri_ascii(&r.path, budget).map_err(|e| format!("soil raster: {e}"))?;
                 let mut codes = BTreeMap::new();
                 for (code, profile) in &r.codes {
                     let c: i64 = code.trim().parse().map_err(|_| format!("soil raster code `{code}` is not a whole number"))?;
@@ -242,6 +242,7 @@ impl SoilMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::heightmap::Budget;
 
     fn config() -> SoilMapConfig {
         toml::from_str(
@@ -264,7 +265,7 @@ mod tests {
 
     #[test]
     fn queries_follow_polygons_then_default_and_layers_in_depth() {
-        let m = config().resolve().unwrap();
+        let m = config().resolve(Budget::default()).unwrap();
         assert_eq!(m.soils.len(), 3);
         let uscs = |x: f64, y: f64, d: f64| m.soils[m.soil_at(x, y, d) as usize].params().uscs.symbol();
         assert_eq!(uscs(1.0, 0.5, 0.0), "SM");
@@ -289,21 +290,21 @@ mod tests {
         c.raster =
             Some(Raster { path: "s.asc".into(), codes: [("1".into(), "clay".into()), ("2".into(), "sand".into())].into() });
         c.anchor(&dir);
-        let m = c.resolve().unwrap();
+        let m = c.resolve(Budget::default()).unwrap();
         let at = |x| m.soils[m.soil_at(x, 0.5, 0.0) as usize].params().uscs.symbol();
         assert_eq!((at(10.5), at(11.5), at(20.0)), ("CL", "SM", "CL"));
         c.raster.as_mut().unwrap().codes.remove("2");
-        assert!(c.resolve().unwrap_err().contains("code 2"));
+        assert!(c.resolve(Budget::default()).unwrap_err().contains("code 2"));
     }
 
     #[test]
     fn bad_maps_are_named() {
         let mut c = config();
         c.default = "loam".into();
-        assert!(c.resolve().unwrap_err().contains("`loam`"));
+        assert!(c.resolve(Budget::default()).unwrap_err().contains("`loam`"));
         let mut c = config();
         c.polygons[0].profile = "x".into();
-        assert!(c.resolve().unwrap_err().contains("polygon 0"));
+        assert!(c.resolve(Budget::default()).unwrap_err().contains("polygon 0"));
         let mut c = config();
         if let Some(l) = c.profiles.get_mut("sand") {
             l[0].soil = SoilSpec::Measured {
@@ -315,7 +316,7 @@ mod tests {
                 particle_density_kg_m3: 2650.0,
             };
         }
-        let e = c.resolve().unwrap_err();
+        let e = c.resolve(Budget::default()).unwrap_err();
         assert!(e.contains("profile `sand` layer 0") && e.contains("bulk"), "{e}");
     }
 }

@@ -336,11 +336,11 @@ impl Ground {
     /// Reads the heightmap, the detail and the soil map a configuration names.
     pub fn resolve(config: &TerrainConfig) -> Result<Ground, ConfigError> {
         config.validate()?;
-        let surface = config.surface.resolve()?;
+        let surface = config.surface.resolve(config.budget())?;
         let details = config.detail.iter().map(|d| d.resolve().map_err(ConfigError::Detail)).collect::<Result<Vec<_>, _>>()?;
         let (soils, map) = match &config.soil_map {
             Some(m) => {
-                let map = m.resolve().map_err(ConfigError::SoilMap)?;
+                let map = m.resolve(config.budget()).map_err(ConfigError::SoilMap)?;
                 (map.soils.clone(), Some(map))
             }
             None => (vec![SoilModel::new(&config.soil)?], None),

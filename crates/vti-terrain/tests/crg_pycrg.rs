@@ -49,7 +49,7 @@ fn reads_what_the_opencrg_library_writes_and_writes_what_it_reads() {
     let (mut worst_z, mut worst_xy, mut worst_raster) = (0.0f64, 0.0f64, 0.0f64);
     for fmt in ["KRBI", "LDFI"] {
         let road = read_crg(&dir.join(format!("ref_{fmt}.crg"))).unwrap();
-        let raster = road.to_heightmap(0.02).unwrap();
+        let raster = road.to_heightmap(0.02, vti_terrain::heightmap::Budget::default()).unwrap();
         for (kind, [u, v, x, y, z]) in &reference {
             match kind.as_str() {
                 "uv" => {
