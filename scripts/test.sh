@@ -2,7 +2,8 @@
 # Runs every test of VTI on a fresh machine: installs what the tests need (Mesa's software
 # Vulkan driver, so the WGSL kernels run on lavapipe; OpenSceneGraph's osgconv, which writes
 # the OpenFlight files the reader is checked on; the iceoryx2 Python package for the Python
-# client example; pycrg and numpy, the OpenCRG reference), then format, lint, dependency-edge
+# client example; pycrg and numpy, the OpenCRG reference; rasterio, whose GDAL writes the
+# GeoTIFF reference files), then format, lint, dependency-edge
 # check and the workspace's tests. CI runs exactly this (.ci/run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -31,6 +32,10 @@ fi
 if ! python3 -c 'import pycrg, numpy' 2>/dev/null; then
   echo "== installing pycrg and numpy (the OpenCRG reference for the CRG reader's test)"
   python3 -m pip install --quiet --disable-pip-version-check pycrg==2.2.0 numpy
+fi
+if ! python3 -c 'import rasterio' 2>/dev/null; then
+  echo "== installing rasterio (its bundled GDAL writes the GeoTIFFs the GeoTIFF reader is checked on)"
+  python3 -m pip install --quiet --disable-pip-version-check rasterio==1.4.4
 fi
 
 echo "== shared memory for the bus tests: $(df -h /dev/shm 2>/dev/null | awk 'NR==2 {print $2" total, "$4" free"}')"

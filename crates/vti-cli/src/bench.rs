@@ -82,9 +82,9 @@ fn run_all(
             }
         }
         let (exact, rest) = backends.split_first_mut().expect("the exact backend comes first");
-        let e = exact.whole_terrain().expect("an untiled terrain");
+        let e = exact.snapshot()?;
         for (b, r) in rest.iter_mut().zip(runs.iter_mut().skip(1)) {
-            let a = b.whole_terrain().expect("an untiled terrain");
+            let a = b.snapshot()?;
             let add = |acc: &mut (f64, f64), x: &[f32], y: &[f32], base: f32| {
                 for (p, q) in x.iter().zip(y) {
                     acc.0 += ((p - q) as f64).powi(2);

@@ -146,7 +146,7 @@ pub fn run(args: &PlateArgs) -> Result<()> {
         let contacts = if p > 0.0 { contacts_at(p) } else { Vec::new() };
         let report = backend.step(&contacts, dt)?;
         step_time += report.elapsed;
-        let t = backend.whole_terrain().expect("an untiled terrain");
+        let t = backend.snapshot()?;
         let mean = under_plate.iter().map(|&(i, j)| t.sinkage(i, j)).sum::<f64>() / under_plate.len() as f64;
         samples.push(Sample {
             time_s: (k + 1) as f64 * dt,
@@ -167,7 +167,7 @@ pub fn run(args: &PlateArgs) -> Result<()> {
         }
     }
     let wall = started.elapsed();
-    let final_t = backend.whole_terrain().expect("an untiled terrain");
+    let final_t = backend.snapshot()?;
     let (peak_t, peak_stress) = peak.expect("the schedule reaches the peak");
     let profile: Vec<ProfileRow> = (0..layers)
         .map(|k| ProfileRow {

@@ -202,7 +202,7 @@ impl Link for Local {
     }
 
     fn terrain(&mut self) -> Result<Terrain> {
-        self.backend.whole_terrain().cloned().context("a tiled world has no single terrain to write out")
+        Ok(self.backend.snapshot()?.clone())
     }
 
     fn describe(&self) -> String {

@@ -11,7 +11,7 @@ use vti_terrain::cpu::Region;
 use vti_terrain::loads::{validate, StepError};
 use vti_terrain::patch::{node_range, patch_datum, PatchError};
 use vti_terrain::terrain::GRAVITY_M_S2;
-use vti_terrain::{ContactForce, Patch, PatchNode, PatchRequest, SoilBackend, StepReport, Terrain};
+use vti_terrain::{ContactForce, Patch, PatchNode, PatchRequest, SoilBackend, StateError, StepReport, Terrain};
 
 const COMMON: &str = include_str!("../../../shaders/common.wgsl");
 /// The stage shaders, in pipeline order, with their file names.
@@ -88,11 +88,11 @@ fn extent(r: Option<Region>) -> (u32, u32, u32, u32) {
 
 impl GpuBackend {
     /// The current state, read back from the GPU when it changed.
-    pub fn terrain(&mut self) -> &Terrain {
+    pub fn terrain(&mut self) -> Result<&Terrain, GpuError> {
         if self.dirty {
-            self.download().expect("GPU state read-back");
+            self.download()?;
         }
-        &self.shadow
+        Ok(&self.shadow)
     }
 
     /// Uploads `terrain` and builds the pipelines (once).
@@ -103,7 +103,11 @@ impl GpuBackend {
         let max = ctx.limits.max_storage_buffer_binding_size;
         let elem_bytes = 7 * n as u64 * 4;
         let table_bytes = terrain.tables().raw().len() as u64 * 4;
-        for (what, bytes) in [("element state", elem_bytes), ("influence tables", table_bytes)] {
+        // The step's work buffer at its largest (every column loaded and in the region): a
+        // header, 3 traction words per loaded cell, 8 per region element (6 stresses, driver
+        // change, advanced flag) and 3 per column.
+        let work_bytes = (4 + 3 * m as u64 + 8 * n as u64 + 3 * m as u64) * 4;
+        for (what, bytes) in [("element state", elem_bytes), ("influence tables", table_bytes), ("work buffer", work_bytes)] {
             if bytes > max {
                 return Err(GpuError::TooLarge(format!("{what} need {bytes} bytes, the adapter binds at most {max}")));
             }
@@ -388,7 +392,9 @@ impl SoilBackend for GpuBackend {
         let mut window: Option<Region> = None;
         self.contacts.clear();
         for c in contacts {
-            let (gu, gv) = self.shadow.grid_coords(c.position_m[0], c.position_m[1]).expect("validated");
+            let Some((gu, gv)) = self.shadow.grid_coords(c.position_m[0], c.position_m[1]) else {
+                unreachable!("validate() refused contacts outside the grid")
+            };
             let ([i0, i1], [j0, j1], _, _) = self.shadow.bilinear_stencil(gu, gv);
             window = union(window, Some(Region { i0, i1, j0, j1 }));
             self.contacts.push(Contact {
@@ -429,9 +435,11 @@ impl SoilBackend for GpuBackend {
         p.off_col_adv = p.off_col_sink + ccells;
         let words = p.off_col_adv + ccells;
         let cbytes = (self.contacts.len().max(1) * size_of::<Contact>()) as u64;
-        // Limits are checked when the terrain is uploaded; a region always fits the element buffer.
-        self.ensure(|b| &mut b.contacts, cbytes, "contacts").expect("contact list fits the adapter");
-        self.ensure(|b| &mut b.work, words as u64 * 4, "work").expect("work buffer fits the adapter");
+        // The work buffer's largest size is checked when the terrain is uploaded; the contact
+        // list can still be too long for a small adapter, which refuses the step untouched.
+        let device = |e: GpuError| StepError::Device(e.to_string());
+        self.ensure(|b| &mut b.contacts, cbytes, "contacts").map_err(device)?;
+        self.ensure(|b| &mut b.work, words as u64 * 4, "work").map_err(device)?;
         if !self.contacts.is_empty() {
             self.ctx.queue.write_buffer(&self.buf.contacts, 0, bytemuck::cast_slice(&self.contacts));
         }
@@ -446,7 +454,7 @@ impl SoilBackend for GpuBackend {
         stages.push((3, ccells));
         stages.push((4, 1));
         self.run(&p, &stages, Some((&self.buf.work, 0, &self.buf.report, 16)));
-        let raw = self.read(&self.buf.report, 16).expect("GPU report read-back");
+        let raw = self.read(&self.buf.report, 16).map_err(device)?;
         let r: &[f32] = bytemuck::cast_slice(&raw);
         let (energy, peak, touched) = (r[0] as f64, r[1] as f64, r[2] as usize);
         self.shadow.tick += 1;
@@ -470,7 +478,8 @@ impl SoilBackend for GpuBackend {
         let (pnx, pny) = (i1 - i0 + 1, j1 - j0 + 1);
         let nodes = pnx * pny;
         let bytes = (nodes * PATCH_NODE_FLOATS * 4) as u64;
-        self.ensure(|b| &mut b.patch_out, bytes, "patch").expect("patch fits the adapter");
+        let device = |e: GpuError| PatchError::Device(e.to_string());
+        self.ensure(|b| &mut b.patch_out, bytes, "patch").map_err(device)?;
         let mut p = self.base_params();
         (p.p_i0, p.p_j0, p.p_nx, p.p_ny) = (i0 as u32, j0 as u32, pnx as u32, pny as u32);
         p.footprint_m = request.footprint_half_size_m as f32;
@@ -478,7 +487,7 @@ impl SoilBackend for GpuBackend {
             self.buf.patch_staging = self.staging(bytes.next_power_of_two());
         }
         self.run(&p, &[(5, nodes as u32)], Some((&self.buf.patch_out, 0, &self.buf.patch_staging, bytes)));
-        let raw = self.read(&self.buf.patch_staging, bytes).expect("GPU patch read-back");
+        let raw = self.read(&self.buf.patch_staging, bytes).map_err(device)?;
         let v: &[f32] = bytemuck::cast_slice(&raw);
         let datum = patch_datum(&self.shadow, i0, i1, j0, j1);
         let shift = (self.datum - datum) as f32;
@@ -507,7 +516,7 @@ impl SoilBackend for GpuBackend {
         })
     }
 
-    fn whole_terrain(&mut self) -> Option<&Terrain> {
-        Some(self.terrain())
+    fn snapshot(&mut self) -> Result<&Terrain, StateError> {
+        self.terrain().map_err(|e| StateError::Device(e.to_string()))
     }
 }

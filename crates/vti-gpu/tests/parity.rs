@@ -78,7 +78,7 @@ fn compare(cfg: TerrainConfig, label: &str) {
             a.peak_sinkage_m,
             b.peak_sinkage_m
         );
-        let (tc, tg) = (cpu.terrain().clone(), gpu.terrain().clone());
+        let (tc, tg) = (cpu.terrain().clone(), gpu.terrain().unwrap().clone());
         let mut worst = 0.0f32;
         for (x, y) in tc.elements.rho_kg_m3.iter().zip(&tg.elements.rho_kg_m3) {
             worst = worst.max((x - y).abs() / x);
@@ -144,12 +144,12 @@ fn gpu_rejects_bad_input_and_keeps_its_state() {
     let mut g =
         GpuBackend::new(ctx, Terrain::new(TerrainConfig { columns: [8, 8], layers: 4, ..Default::default() }).unwrap()).unwrap();
     g.step(&patch(0.1, 0.1, 0.03, 3, 2000.0, 0.0, 0.0), 0.05).unwrap();
-    let before = g.terrain().elements.clone();
+    let before = g.terrain().unwrap().elements.clone();
     let mut bad = patch(0.1, 0.1, 0.03, 3, 2000.0, 0.0, 0.0);
     bad[2].force_n[0] = f64::NAN;
     assert!(g.step(&bad, 0.05).is_err());
-    assert_eq!(g.terrain().elements, before);
-    assert_eq!(g.terrain().tick, 1);
+    assert_eq!(g.terrain().unwrap().elements, before);
+    assert_eq!(g.terrain().unwrap().tick, 1);
 }
 
 #[test]

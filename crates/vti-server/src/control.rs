@@ -104,8 +104,9 @@ impl State {
                 return self.reply(p, req, Status::BadRequest, 0, [0.0; 4], &e.to_string());
             }
         };
-        let Some(terrain) = self.backend.whole_terrain() else {
-            return self.reply(p, req, Status::Failed, 0, [0.0; 4], "a tiled world has no single snapshot");
+        let terrain = match self.backend.snapshot() {
+            Ok(t) => t,
+            Err(e) => return self.reply(p, req, Status::Failed, 0, [0.0; 4], &e.to_string()),
         };
         let snap = Snapshot::of(terrain);
         match snap.write(&path) {

@@ -24,7 +24,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::header::payload_header::PayloadHeader;
 use std::time::{Duration, Instant};
 use vti_protocol::*;
-use vti_terrain::{ContactForce, SoilBackend, Terrain};
+use vti_terrain::{ContactForce, SoilBackend, StateError, Terrain};
 
 /// Why the daemon could not start or run.
 #[derive(Debug, thiserror::Error)]
@@ -113,9 +113,10 @@ impl<S: Service> Daemon<S> {
         &self.state.stats
     }
 
-    /// The terrain now (reads it back from a GPU backend); `None` for a tiled world.
-    pub fn terrain(&mut self) -> Option<&Terrain> {
-        self.state.backend.whole_terrain()
+    /// The terrain now (read back from a GPU backend); an error for a tiled world or a failed
+    /// read-back.
+    pub fn terrain(&mut self) -> Result<&Terrain, StateError> {
+        self.state.backend.snapshot()
     }
 
     /// Wheels registered now.
@@ -187,12 +188,12 @@ impl<S: Service> Daemon<S> {
         });
         self.state.log_stats();
         if !self.state.cfg.snapshot_on_exit.as_os_str().is_empty() {
-            match self.state.backend.whole_terrain() {
-                Some(t) => match Snapshot::of(t).write(&self.state.cfg.snapshot_on_exit) {
+            match self.state.backend.snapshot() {
+                Ok(t) => match Snapshot::of(t).write(&self.state.cfg.snapshot_on_exit) {
                     Ok(()) => tracing::info!(path = %self.state.cfg.snapshot_on_exit.display(), "snapshot written on exit"),
                     Err(e) => tracing::error!("snapshot on exit: {e}"),
                 },
-                None => tracing::warn!("snapshot on exit: a tiled world has no single snapshot"),
+                Err(e) => tracing::warn!("snapshot on exit: {e}"),
             }
         }
         tracing::info!("daemon stopped");
@@ -282,8 +283,16 @@ impl State {
 
     fn publish_patch<S: Service>(&mut self, p: &Ports<S>, s: &WheelState, owner: u128) {
         let req = patch_request(s, self.cfg.patch_margin_m, self.cfg.terrain.spacing_m);
-        if let Err(e) = self.backend.patch_into(&req, &mut self.patch) {
-            return self.reject(p, s.wheel_id, owner, Reject::Malformed { detail: format!("patch: {e}") });
+        match self.backend.patch_into(&req, &mut self.patch) {
+            Ok(()) => {}
+            // The terrain could not give the columns (a tile that cannot come back): the
+            // client is told; no made-up patch is sent.
+            Err(e @ (vti_terrain::patch::PatchError::Unavailable { .. } | vti_terrain::patch::PatchError::Device(_))) => {
+                self.stats.failed_patches += 1;
+                tracing::error!(wheel = s.wheel_id, tick = s.tick, "no patch: {e}");
+                return self.notice_to(p, owner, s.wheel_id, &format!("no patch for tick {}: {e}", s.tick));
+            }
+            Err(e) => return self.reject(p, s.wheel_id, owner, Reject::Malformed { detail: format!("patch: {e}") }),
         }
         let patch = &self.patch;
         let n = patch.nodes.len().min(MAX_PATCH_NODES);

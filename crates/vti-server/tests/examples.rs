@@ -52,5 +52,5 @@ fn the_crg_soil_map_and_tiled_examples_build() {
     assert_eq!((at(0.3, 0.5, 0), at(0.3, 0.5, 10), at(0.9, 0.5, 0), at(1.5, 0.5, 0)), ("CL", "CH", "SC", "SM"));
     let cfg = load("tiled-example.toml");
     let mut b = make_backend(&cfg).unwrap();
-    assert!(b.whole_terrain().is_none() && b.name().contains("tiled"));
+    assert!(b.snapshot().is_err() && b.name().contains("tiled"));
 }

@@ -28,7 +28,7 @@ fn config(instance: &str, tiled: bool) -> ServerConfig {
 /// Heights of every patch node and the energy of every tick, for one wheel.
 fn drive(instance: &str, tiled: bool) -> (Vec<Vec<f32>>, Vec<f64>, bool) {
     let ((patches, energies), no_single_terrain) =
-        common::with_daemon(config(instance, tiled), |d| d.terrain().is_none(), || talk(instance));
+        common::with_daemon(config(instance, tiled), |d| d.terrain().is_err(), || talk(instance));
     (patches, energies, no_single_terrain)
 }
 

@@ -43,7 +43,18 @@ pub trait SoilBackend {
         *out = self.patch(request)?;
         Ok(())
     }
-    /// The whole current state as one terrain (a GPU backend reads it back first); `None` for
-    /// a tiled world, which has no single terrain.
-    fn whole_terrain(&mut self) -> Option<&Terrain>;
+    /// The whole current state as one terrain (a GPU backend reads it back first, which can
+    /// fail); a tiled world has no single terrain.
+    fn snapshot(&mut self) -> Result<&Terrain, StateError>;
+}
+
+/// Why a backend cannot give its state as one terrain.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StateError {
+    /// A tiled world: its state lives in tiles.
+    #[error("a tiled world has no single terrain (its state lives in tiles)")]
+    Tiled,
+    /// The device could not read the state back.
+    #[error("the device could not read the soil state back: {0}")]
+    Device(String),
 }

@@ -629,7 +629,7 @@ impl SoilBackend for CpuBackend {
         extract_into(&self.terrain, request, out)
     }
 
-    fn whole_terrain(&mut self) -> Option<&Terrain> {
-        Some(&self.terrain)
+    fn snapshot(&mut self) -> Result<&Terrain, crate::StateError> {
+        Ok(&self.terrain)
     }
 }

@@ -1,6 +1,8 @@
 //! Single-band GeoTIFF heightmaps (the `tiff` crate decodes the TIFF; the GeoTIFF part read
 //! here is the georeferencing: `ModelPixelScaleTag` and `ModelTiepointTag`, with square,
-//! north-up pixels, "pixel is area", and GDAL's no-data tag).
+//! north-up pixels, the raster type of the GeoKey directory — "pixel is area" (the tiepoint is
+//! a pixel's corner) or "pixel is point" (its centre, as GDAL writes `AREA_OR_POINT=Point`) —
+//! and GDAL's no-data tag).
 
 use crate::heightmap::{Budget, Heightmap, HeightmapError, MAX_CELLS};
 use std::io::Cursor;
@@ -84,8 +86,14 @@ fn parse_inner(path: &Path, bytes: &[u8], budget: Budget) -> Result<Heightmap, H
         return Err(fail(path, None, "the tiepoint is not finite"));
     }
     // Raster (I, J) → model (X, Y): X = tx + (I − ti)·sx, Y = ty − (J − tj)·sy; J grows south.
-    let west = tx - ti * sx;
-    let north = ty + tj * sy;
+    // PixelIsArea: integer (I, J) is a pixel's outer corner; PixelIsPoint: its centre, so the
+    // corner of the grid lies half a pixel further out.
+    let half = match raster_type(&mut d).map_err(|e| fail(path, None, e))? {
+        RasterType::Area => 0.0,
+        RasterType::Point => 0.5,
+    };
+    let west = tx - (ti + half) * sx;
+    let north = ty + (tj + half) * sy;
     let south = north - ny as f64 * sy;
     let nodata = match d.find_tag(Tag::GdalNodata) {
         Ok(Some(v)) => {
@@ -123,6 +131,39 @@ fn parse_inner(path: &Path, bytes: &[u8], budget: Budget) -> Result<Heightmap, H
     Ok(Heightmap { corner_m: [west, south], cell_m: sx, size: [nx, ny], heights_m: heights })
 }
 
+/// What integer raster coordinates stand for (GeoTIFF's GTRasterTypeGeoKey, 1025).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RasterType {
+    /// 1, the default: a pixel's corner.
+    Area,
+    /// 2: a pixel's centre.
+    Point,
+}
+
+/// The GTRasterTypeGeoKey of the GeoKey directory (34735): header (version, revision, minor,
+/// key count), then four u16 per key (id, location, count, value); absent: PixelIsArea.
+fn raster_type<R: std::io::Read + std::io::Seek>(d: &mut Decoder<R>) -> Result<RasterType, String> {
+    let Some(v) = d.find_tag(Tag::GeoKeyDirectoryTag).map_err(|e| format!("GeoKeyDirectoryTag (34735): {e}"))? else {
+        return Ok(RasterType::Area);
+    };
+    let keys = v.into_u16_vec().map_err(|e| format!("GeoKeyDirectoryTag (34735): {e}"))?;
+    let n = keys.get(3).copied().unwrap_or(0) as usize;
+    if keys.len() < 4 + 4 * n {
+        return Err(format!("GeoKeyDirectoryTag (34735) declares {n} keys but holds {} values", keys.len()));
+    }
+    for k in keys[4..4 + 4 * n].chunks_exact(4) {
+        if k[0] == 1025 {
+            return match (k[1], k[3]) {
+                (0, 1) => Ok(RasterType::Area),
+                (0, 2) => Ok(RasterType::Point),
+                (0, other) => Err(format!("GTRasterTypeGeoKey (1025) = {other}: 1 (PixelIsArea) or 2 (PixelIsPoint)")),
+                (loc, _) => Err(format!("GTRasterTypeGeoKey (1025) stored in tag {loc}: it is a short stored in place")),
+            };
+        }
+    }
+    Ok(RasterType::Area)
+}
+
 /// Writes a heightmap as a single-band float32 GeoTIFF (NaN cells are written as NaN and
 /// declared as GDAL no-data).
 pub fn write_geotiff(path: &Path, h: &Heightmap) -> Result<(), HeightmapError> {
@@ -130,8 +171,14 @@ pub fn write_geotiff(path: &Path, h: &Heightmap) -> Result<(), HeightmapError> {
     std::fs::write(path, bytes).map_err(|e| fail(path, None, format!("cannot write: {e}")))
 }
 
-/// The bytes [`write_geotiff`] writes.
+/// The bytes [`write_geotiff`] writes (PixelIsArea).
 pub fn geotiff_bytes(h: &Heightmap) -> Result<Vec<u8>, tiff::TiffError> {
+    geotiff_bytes_as(h, RasterType::Area)
+}
+
+/// The bytes of `h` as a GeoTIFF of the given raster type: PixelIsPoint puts the tiepoint on
+/// the first pixel's centre, as GDAL does for `AREA_OR_POINT=Point`.
+pub fn geotiff_bytes_as(h: &Heightmap, raster: RasterType) -> Result<Vec<u8>, tiff::TiffError> {
     let [nx, ny] = h.size;
     let mut data = Vec::with_capacity(nx * ny);
     for r in 0..ny {
@@ -144,10 +191,14 @@ pub fn geotiff_bytes(h: &Heightmap) -> Result<Vec<u8>, tiff::TiffError> {
         let mut enc = tiff::encoder::TiffEncoder::new(&mut out)?;
         let mut img = enc.new_image::<tiff::encoder::colortype::Gray32Float>(nx as u32, ny as u32)?;
         img.encoder().write_tag(Tag::ModelPixelScaleTag, &[h.cell_m, h.cell_m, 0.0][..])?;
-        img.encoder().write_tag(Tag::ModelTiepointTag, &[0.0, 0.0, 0.0, h.corner_m[0], north, 0.0][..])?;
+        let (half, code) = match raster {
+            RasterType::Area => (0.0, 1u16),
+            RasterType::Point => (0.5 * h.cell_m, 2),
+        };
+        img.encoder().write_tag(Tag::ModelTiepointTag, &[0.0, 0.0, 0.0, h.corner_m[0] + half, north - half, 0.0][..])?;
         // GeoKeyDirectory: version 1.1.0, 2 keys: GTModelType = projected (1),
-        // GTRasterType = PixelIsArea (1).
-        img.encoder().write_tag(Tag::GeoKeyDirectoryTag, &[1u16, 1, 0, 2, 1024, 0, 1, 1, 1025, 0, 1, 1][..])?;
+        // GTRasterType = PixelIsArea (1) or PixelIsPoint (2).
+        img.encoder().write_tag(Tag::GeoKeyDirectoryTag, &[1u16, 1, 0, 2, 1024, 0, 1, 1, 1025, 0, 1, code][..])?;
         img.encoder().write_tag(Tag::GdalNodata, "nan")?;
         img.write_data(&data)?;
     }
@@ -162,6 +213,21 @@ mod tests {
         let (nx, ny) = (7, 5);
         let heights = (0..nx * ny).map(|k| if k == 9 { f64::NAN } else { (k as f32 * 0.37 - 3.0) as f64 }).collect();
         Heightmap { corner_m: [512_000.25, 6_000_100.5], cell_m: 0.5, size: [nx, ny], heights_m: heights }
+    }
+
+    #[test]
+    fn a_pixel_is_point_raster_is_placed_half_a_pixel_out_and_other_raster_types_are_refused() {
+        let h = sample();
+        let point = geotiff_bytes_as(&h, RasterType::Point).unwrap();
+        let back = parse_geotiff(Path::new("p.tif"), &point, Budget::default()).unwrap();
+        assert_eq!(back.corner_m, h.corner_m, "the same grid, whichever raster type names it");
+        // The same bytes with the raster type key patched to 3 are refused by name.
+        let key = [0x01u8, 0x04, 0, 0, 1, 0, 2, 0]; // 1025, location 0, count 1, value 2 (LE)
+        let at = point.windows(key.len()).position(|w| w == key).expect("the raster type key");
+        let mut bad = point.clone();
+        bad[at + 6] = 3;
+        let msg = parse_geotiff(Path::new("bad.tif"), &bad, Budget::default()).unwrap_err().to_string();
+        assert!(msg.contains("GTRasterTypeGeoKey") && msg.contains("= 3"), "{msg}");
     }
 
     #[test]

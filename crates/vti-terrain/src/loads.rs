@@ -45,6 +45,10 @@ pub enum StepError {
     /// A tile of a tiled terrain could not be created or brought back from disk.
     #[error("{0}")]
     Tile(String),
+    /// The device refused the step (a buffer over its limits, a failed read-back); the state
+    /// on the device is as it was before the step, or the backend is not to be used further.
+    #[error("device: {0}")]
+    Device(String),
 }
 
 /// Where a grid of columns lies: what loads need to know of a terrain (or of a tiled world).

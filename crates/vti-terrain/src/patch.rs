@@ -63,6 +63,13 @@ pub enum PatchError {
     /// The request does not overlap the terrain.
     #[error("patch around ({x:.3}, {y:.3}) m does not overlap the terrain")]
     Outside { x: f64, y: f64 },
+    /// A column the patch covers cannot be read (a tile that cannot come back from disk): no
+    /// patch rather than one with made-up nodes.
+    #[error("column ({i}, {j}) is unavailable: {reason}")]
+    Unavailable { i: usize, j: usize, reason: String },
+    /// The device could not cut or read the patch back.
+    #[error("device: {0}")]
+    Device(String),
 }
 
 impl Patch {
@@ -141,16 +148,16 @@ pub struct ColumnView {
 }
 
 /// A grid of columns patches are cut from: one terrain, or a tiled world (whose accessors may
-/// bring tiles in, hence `&mut`).
+/// bring tiles in, hence `&mut`, and may fail: a patch is then refused, never made up).
 pub trait ColumnSource {
     fn spacing(&self) -> f64;
     fn size(&self) -> [usize; 2];
     fn origin(&self) -> [f64; 2];
     fn tick(&self) -> u64;
     /// Current surface height of column (i, j).
-    fn height(&mut self, i: usize, j: usize) -> f64;
+    fn height(&mut self, i: usize, j: usize) -> Result<f64, PatchError>;
     /// The rest of what a node carries.
-    fn column(&mut self, i: usize, j: usize, footprint_half_size_m: f64) -> ColumnView;
+    fn column(&mut self, i: usize, j: usize, footprint_half_size_m: f64) -> Result<ColumnView, PatchError>;
 }
 
 impl ColumnSource for &Terrain {
@@ -166,22 +173,27 @@ impl ColumnSource for &Terrain {
     fn tick(&self) -> u64 {
         self.tick
     }
-    fn height(&mut self, i: usize, j: usize) -> f64 {
-        self.columns.height_m[self.column_index(i, j)]
+    fn height(&mut self, i: usize, j: usize) -> Result<f64, PatchError> {
+        Ok(self.columns.height_m[self.column_index(i, j)])
     }
-    fn column(&mut self, i: usize, j: usize, footprint_half_size_m: f64) -> ColumnView {
-        let top = self.soil_of(i, j, 0).params();
-        let c = self.column_index(i, j);
-        ColumnView {
-            undisturbed_m: self.columns.undisturbed_m[c],
-            stiffness_pa_m: self.contact_stiffness(i, j, footprint_half_size_m),
-            viscous_time_s: top.viscous_time_s,
-            cohesion_pa: top.cohesion_pa,
-            friction_angle_rad: top.friction_angle_rad,
-            janosi_k_m: top.janosi_k_m,
-            uscs: top.uscs.code(),
-            surface_stress_pa: self.elements.sigma_last_pa[c * self.layers()],
-        }
+    fn column(&mut self, i: usize, j: usize, footprint_half_size_m: f64) -> Result<ColumnView, PatchError> {
+        Ok(column_view(self, i, j, footprint_half_size_m))
+    }
+}
+
+/// What a patch node takes from column (i, j) of one terrain.
+pub fn column_view(t: &Terrain, i: usize, j: usize, footprint_half_size_m: f64) -> ColumnView {
+    let top = t.soil_of(i, j, 0).params();
+    let c = t.column_index(i, j);
+    ColumnView {
+        undisturbed_m: t.columns.undisturbed_m[c],
+        stiffness_pa_m: t.contact_stiffness(i, j, footprint_half_size_m),
+        viscous_time_s: top.viscous_time_s,
+        cohesion_pa: top.cohesion_pa,
+        friction_angle_rad: top.friction_angle_rad,
+        janosi_k_m: top.janosi_k_m,
+        uscs: top.uscs.code(),
+        surface_stress_pa: t.elements.sigma_last_pa[c * t.layers()],
     }
 }
 
@@ -189,7 +201,7 @@ impl ColumnSource for &Terrain {
 pub fn extract_from(src: &mut impl ColumnSource, req: &PatchRequest, out: &mut Patch) -> Result<(), PatchError> {
     let (s, [nx, ny], o) = (src.spacing(), src.size(), src.origin());
     let (i0, i1, j0, j1) = node_range_on(s, [nx, ny], o, req)?;
-    let datum = src.column((i0 + i1) / 2, (j0 + j1) / 2, req.footprint_half_size_m).undisturbed_m;
+    let datum = src.column((i0 + i1) / 2, (j0 + j1) / 2, req.footprint_half_size_m)?.undisturbed_m;
     let nodes = &mut out.nodes;
     nodes.clear();
     for j in j0..=j1 {
@@ -197,13 +209,13 @@ pub fn extract_from(src: &mut impl ColumnSource, req: &PatchRequest, out: &mut P
             // Central differences inside, one-sided at the terrain's edge.
             let (ia, ib) = (i.saturating_sub(1), (i + 1).min(nx - 1));
             let (ja, jb) = (j.saturating_sub(1), (j + 1).min(ny - 1));
-            let dzdx = (src.height(ib, j) - src.height(ia, j)) / ((ib - ia) as f64 * s);
-            let dzdy = (src.height(i, jb) - src.height(i, ja)) / ((jb - ja) as f64 * s);
+            let dzdx = (src.height(ib, j)? - src.height(ia, j)?) / ((ib - ia) as f64 * s);
+            let dzdy = (src.height(i, jb)? - src.height(i, ja)?) / ((jb - ja) as f64 * s);
             let n = normal_from_slopes(dzdx, dzdy);
-            let c = src.column(i, j, req.footprint_half_size_m);
+            let c = src.column(i, j, req.footprint_half_size_m)?;
             let k = c.stiffness_pa_m;
             nodes.push(PatchNode {
-                height_m: (src.height(i, j) - datum) as f32,
+                height_m: (src.height(i, j)? - datum) as f32,
                 normal: n.map(|v| v as f32),
                 stiffness_pa_m: k as f32,
                 damping_pa_s_m: (k * c.viscous_time_s) as f32,

@@ -13,7 +13,7 @@ use crate::backend::{SoilBackend, StepReport};
 use crate::config::{ConfigError, TerrainConfig};
 use crate::cpu::{step_region, Region, RowOut, StressMethod, StressScratch};
 use crate::loads::{validate_on, ContactForce, GridPlace, LoadGrid, StepError};
-use crate::patch::{extract_from, ColumnSource, ColumnView, Patch, PatchError, PatchRequest};
+use crate::patch::{column_view, extract_from, ColumnSource, ColumnView, Patch, PatchError, PatchRequest};
 use crate::terrain::{ColumnArrays, ElementArrays, Ground, Terrain};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -597,16 +597,15 @@ impl TiledTerrain {
 struct TiledView<'a>(&'a mut TiledTerrain);
 
 impl TiledView<'_> {
-    fn tile_of(&mut self, i: usize, j: usize) -> Option<(&Terrain, usize, usize)> {
+    /// The tile holding column (i, j), brought in if needed, and the column's place in it.
+    fn tile_of(&mut self, i: usize, j: usize) -> Result<(&Terrain, usize, usize), PatchError> {
         let t = self.0.tile_cfg.tile_columns;
         let idx = [(i / t) as u32, (j / t) as u32];
-        if let Err(e) = self.0.touch(idx) {
-            self.0.last_error = Some(e.to_string());
-            return None;
-        }
-        match &self.0.tiles.get(&idx)?.slot {
-            Slot::Resident(tile) => Some((&**tile, i % t, j % t)),
-            _ => None,
+        let unavailable = |reason: String| PatchError::Unavailable { i, j, reason };
+        self.0.touch(idx).map_err(|e| unavailable(e.to_string()))?;
+        match self.0.tiles.get(&idx).map(|t| &t.slot) {
+            Some(Slot::Resident(tile)) => Ok((&**tile, i % t, j % t)),
+            _ => Err(unavailable(format!("tile {idx:?} is not resident after being brought in"))),
         }
     }
 }
@@ -624,26 +623,13 @@ impl ColumnSource for TiledView<'_> {
     fn tick(&self) -> u64 {
         self.0.tick
     }
-    fn height(&mut self, i: usize, j: usize) -> f64 {
-        match self.tile_of(i, j) {
-            Some((tile, li, lj)) => tile.columns.height_m[tile.column_index(li, lj)],
-            None => f64::NAN, // a tile that cannot come back (its error is kept in last_error)
-        }
+    fn height(&mut self, i: usize, j: usize) -> Result<f64, PatchError> {
+        let (tile, li, lj) = self.tile_of(i, j)?;
+        Ok(tile.columns.height_m[tile.column_index(li, lj)])
     }
-    fn column(&mut self, i: usize, j: usize, footprint_half_size_m: f64) -> ColumnView {
-        match self.tile_of(i, j) {
-            Some((tile, li, lj)) => (&mut &*tile).column(li, lj, footprint_half_size_m),
-            None => ColumnView {
-                undisturbed_m: f64::NAN,
-                stiffness_pa_m: 0.0,
-                viscous_time_s: 0.0,
-                cohesion_pa: 0.0,
-                friction_angle_rad: 0.0,
-                janosi_k_m: 0.0,
-                uscs: 0,
-                surface_stress_pa: 0.0,
-            },
-        }
+    fn column(&mut self, i: usize, j: usize, footprint_half_size_m: f64) -> Result<ColumnView, PatchError> {
+        let (tile, li, lj) = self.tile_of(i, j)?;
+        Ok(column_view(tile, li, lj, footprint_half_size_m))
     }
 }
 
@@ -681,8 +667,8 @@ impl SoilBackend for TiledTerrain {
         extract_from(&mut TiledView(self), request, out)
     }
 
-    fn whole_terrain(&mut self) -> Option<&Terrain> {
-        None
+    fn snapshot(&mut self) -> Result<&Terrain, crate::StateError> {
+        Err(crate::StateError::Tiled)
     }
 }
 

@@ -150,6 +150,13 @@ fn tile_files_are_checked_when_they_come_back() {
     let err = t.step(&[ContactForce { position_m: centre, force_n: [0.0, 0.0, -800.0] }], 0.01).unwrap_err().to_string();
     assert!(err.contains(&name), "{err}");
     assert_eq!((t.tick, t.energy_total_j.to_bits()), (tick, energy.to_bits()));
+    // A patch over that tile is refused with the same reason: no NaN heights, no zero stiffness.
+    let req =
+        vti_terrain::PatchRequest { center_m: [centre[0], centre[1]], half_extent_m: [0.2, 0.2], footprint_half_size_m: 0.1 };
+    match t.patch(&req) {
+        Err(vti_terrain::patch::PatchError::Unavailable { reason, .. }) => assert!(reason.contains(&name), "{reason}"),
+        other => panic!("a patch over an unreadable tile must be refused, got {other:?}"),
+    }
     // A truncated one likewise.
     let other = spilled.iter().find(|p| *p != victim && p.exists()).expect("a second spilled tile");
     let b = std::fs::read(other).unwrap();
