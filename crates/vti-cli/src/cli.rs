@@ -90,6 +90,10 @@ pub struct ServeArgs {
     /// Print the default config as TOML and exit.
     #[arg(long)]
     pub print_default_config: bool,
+    /// Continue from a checkpoint or snapshot file, or `latest`: the instance's checkpoint in
+    /// the config's snapshot_dir. The clients go on at the checkpoint's tick.
+    #[arg(long, value_name = "FILE|latest")]
+    pub resume: Option<PathBuf>,
 }
 
 /// Flags of `vti drive`.

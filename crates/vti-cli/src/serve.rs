@@ -23,7 +23,23 @@ pub fn run(args: &ServeArgs) -> Result<()> {
         cfg.instance = i.clone();
     }
     cfg.validate()?;
-    let mut daemon = Daemon::<ipc::Service>::new(cfg)?;
+    let mut daemon = match &args.resume {
+        None => Daemon::<ipc::Service>::new(cfg)?,
+        Some(p) => {
+            let path = if p.as_os_str() == "latest" {
+                vti_server::snapshot::checkpoint_path(&cfg.snapshot_dir, &cfg.instance)
+            } else {
+                p.clone()
+            };
+            if !path.exists() {
+                anyhow::bail!(
+                    "--resume {}: no such file (checkpoints are written every checkpoint_every_s to snapshot_dir)",
+                    path.display()
+                );
+            }
+            Daemon::<ipc::Service>::resume(cfg, &path)?
+        }
+    };
     daemon.run()?;
     Ok(())
 }

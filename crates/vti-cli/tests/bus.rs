@@ -92,6 +92,9 @@ fn config(instance: &str, min_wheels: usize) -> ServerConfig {
         backend: vti_server::BackendKind::Cpu,
         lock_step_min_wheels: min_wheels,
         dead_client_check_s: 0.1,
+        // Checkpoints and snapshots stay in the test's folder.
+        snapshot_dir: std::env::temp_dir().join(format!("vti-bus-{}-snapshots-{instance}", std::process::id())),
+        admin_clients: vec!["test".into()],
         ..Default::default()
     };
     cfg.terrain.columns = [40, 40];
@@ -293,6 +296,80 @@ fn a_silent_wheel_is_released_after_the_timeout_and_the_other_wheel_goes_on() {
     // Woken up, the stuck client learns that its wheel was released and stops with that error.
     assert!(!stuck.wait(DEADLINE).success());
     assert!(log(&d, "wheel1.log").contains("wheel 1 released: no contacts for tick"), "{}", log(&d, "wheel1.log"));
+}
+
+/// Asks the daemon of `instance` for a snapshot named `name`; returns it read back.
+fn snapshot_of(instance: &str, cfg: &ServerConfig, name: &str) -> Snapshot {
+    let mut c = Client::<ipc::Service>::connect(instance, "test", Duration::from_secs(10)).unwrap();
+    c.request(RequestKind::Snapshot, 0, name, Duration::from_secs(30)).unwrap();
+    Snapshot::read(&cfg.snapshot_dir.join(name)).unwrap()
+}
+
+#[test]
+fn a_daemon_killed_with_sigkill_resumes_from_its_checkpoint_bitwise_while_an_old_client_is_attached() {
+    let _one = serial();
+    let d = dir("resume");
+    const TICKS: u64 = 400;
+    let drive_args = |instance: &str, ticks: u64, name: &str| -> Vec<String> {
+        ["drive", "--instance", instance, "--wheel", "0", "--ticks", &ticks.to_string(), "--x0", "0.1", "--y0", "0.4"]
+            .into_iter()
+            .map(String::from)
+            .chain(["--name", name, "--connect-timeout-s", "30", "--step-timeout-s", "30"].map(String::from))
+            .collect()
+    };
+    let spawn_drive = |instance: &str, ticks: u64, name: &str| {
+        let args = drive_args(instance, ticks, name);
+        Proc::spawn(name, &args.iter().map(String::as_str).collect::<Vec<_>>(), &d.join(format!("{name}.log")))
+    };
+
+    // The uninterrupted run.
+    let reference = format!("e2er-{}", std::process::id());
+    let ref_cfg = config(&reference, 1);
+    let path = write_config(&d, &ref_cfg);
+    let mut daemon = Proc::spawn("reference", &["serve", "--config", path.to_str().unwrap()], &d.join("reference.log"));
+    let mut w = spawn_drive(&reference, TICKS, "ref-wheel");
+    assert!(w.wait(DEADLINE).success(), "{}", log(&d, "ref-wheel.log"));
+    let expected = snapshot_of(&reference, &ref_cfg, "ref.snap");
+    daemon.signal("-TERM");
+    assert!(daemon.wait(Duration::from_secs(30)).success());
+    assert_eq!(expected.tick, TICKS);
+
+    // The same run, the daemon killed with -9 partway; its client stopped, still attached.
+    let instance = format!("e2ek9-{}", std::process::id());
+    let mut cfg = config(&instance, 1);
+    cfg.checkpoint_every_s = 0.2;
+    let path = d.join("k9.toml");
+    std::fs::write(&path, toml::to_string(&cfg).unwrap()).unwrap();
+    let mut first = Proc::spawn("first daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("first.log"));
+    let mut old_client = spawn_drive(&instance, TICKS, "old-wheel");
+    let checkpoint = vti_server::snapshot::checkpoint_path(&cfg.snapshot_dir, &instance);
+    eventually(Duration::from_secs(60), || log(&d, "first.log"), || Snapshot::read(&checkpoint).is_ok_and(|s| s.tick >= 40));
+    old_client.signal("-STOP");
+    first.signal("-KILL");
+    let _ = first.wait(Duration::from_secs(10));
+    let resumed_at = Snapshot::read(&checkpoint).unwrap().tick;
+    assert!(resumed_at > 0 && resumed_at < TICKS, "checkpoint at tick {resumed_at}");
+
+    // A new daemon continues from the checkpoint; a new client replays the ticks after it.
+    let mut second =
+        Proc::spawn("second daemon", &["serve", "--config", path.to_str().unwrap(), "--resume", "latest"], &d.join("second.log"));
+    let mut replay = spawn_drive(&instance, TICKS - resumed_at, "replay-wheel");
+    let s = replay.wait(DEADLINE);
+    assert!(s.success(), "{}\nsecond daemon: {}", log(&d, "replay-wheel.log"), log(&d, "second.log"));
+    assert!(log(&d, "replay-wheel.log").contains(&format!("from tick {resumed_at}")), "{}", log(&d, "replay-wheel.log"));
+    let got = snapshot_of(&instance, &cfg, "resumed.snap");
+    old_client.signal("-CONT");
+    let _ = old_client.wait(DEADLINE);
+    second.signal("-TERM");
+    assert!(second.wait(Duration::from_secs(30)).success(), "{}", log(&d, "second.log"));
+    assert!(log(&d, "second.log").contains("died before"), "the dead daemon's leftovers were cleaned: {}", log(&d, "second.log"));
+    assert_eq!(got.tick, TICKS);
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert!(bits(&got.elements.rho_kg_m3) == bits(&expected.elements.rho_kg_m3), "densities differ from the uninterrupted run");
+    assert!(bits(&got.elements.sigma_last_pa) == bits(&expected.elements.sigma_last_pa));
+    assert_eq!(got.columns, expected.columns, "heights, energy and power per column");
+    assert_eq!(got.energy_total_j.to_bits(), expected.energy_total_j.to_bits());
+    let _ = std::fs::remove_dir_all(&cfg.snapshot_dir);
 }
 
 fn log(d: &Path, name: &str) -> String {

@@ -10,6 +10,7 @@
 pub mod capi;
 pub mod scripted;
 
+use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -211,6 +212,11 @@ fn open_all<S: Service>(node: &Node<S>, instance: &str) -> Result<Opened<S>, Str
     let energy = node.service_builder(&n(topic::ENERGY)?).publish_subscribe::<SoilEnergy>().open().map_err(|x| e(&x))?;
     let wake_d = node.service_builder(&n(topic::WAKE_DAEMON)?).event().open().map_err(|x| e(&x))?;
     let wake_c = node.service_builder(&n(topic::WAKE_CLIENTS)?).event().open().map_err(|x| e(&x))?;
+    // The daemon creates its wake/clients notifier last: until it exists, a request could
+    // reach no subscriber of the daemon's (a daemon starting over its predecessor's services).
+    if wake_c.dynamic_config().number_of_notifiers() == 0 {
+        return Err(DAEMON_STARTING.into());
+    }
     Ok((
         req.publisher_builder().create().map_err(|x| e(&x))?,
         rep.subscriber_builder().create().map_err(|x| e(&x))?,
@@ -227,6 +233,24 @@ fn open_all<S: Service>(node: &Node<S>, instance: &str) -> Result<Opened<S>, Str
     ))
 }
 
+/// What `open_all` says while the daemon's ports are not all there yet.
+const DAEMON_STARTING: &str = "the daemon is starting";
+
+/// Whether a live node of the daemon of `instance` is listed (true where the node list is not
+/// available: it must then list this client's own node, which shows it works).
+fn daemon_alive<S: Service>(me: &Node<S>, instance: &str) -> bool {
+    let (name, own) = (format!("vti-daemon-{instance}"), me.id().value());
+    let (mut daemon, mut listed_self) = (false, false);
+    let _ = Node::<S>::list(me.config(), |state| {
+        if let NodeState::Alive(view) = state {
+            listed_self |= view.id().value() == own;
+            daemon |= view.details().as_ref().is_some_and(|d| d.name().as_str() == name);
+        }
+        CallbackProgression::Continue
+    });
+    daemon || !listed_self
+}
+
 impl<S: Service> Client<S> {
     /// Connects to the daemon serving `instance`, retrying until `timeout` (a client may start
     /// before the daemon). `name` appears in the daemon's logs.
@@ -238,12 +262,22 @@ impl<S: Service> Client<S> {
             .map_err(bus("node"))?;
         let start = Instant::now();
         let ports = loop {
+            // Services outlive a daemon killed with -9 while old clients hold them: opening
+            // them proves nothing, so the daemon's node must be alive too.
             match open_all(&node, instance) {
-                Ok(p) => break p,
+                Ok(p) if daemon_alive(&node, instance) => break p,
+                Ok(_) if start.elapsed() < timeout => std::thread::sleep(Duration::from_millis(20)),
+                Ok(_) => {
+                    return Err(ClientError::NoDaemon {
+                        instance: instance.to_string(),
+                        waited_s: start.elapsed().as_secs_f64(),
+                        detail: " (its services are left from a daemon that died)".into(),
+                    })
+                }
                 Err(_) if start.elapsed() < timeout => std::thread::sleep(Duration::from_millis(20)),
                 Err(e) => {
                     // A service that exists with other types means another protocol build.
-                    let detail = if e.contains("DoesNotExist") {
+                    let detail = if e.contains("DoesNotExist") || e == DAEMON_STARTING {
                         String::new()
                     } else {
                         format!(" (or it speaks another protocol build: opening failed with {e}; this client speaks version {PROTOCOL_VERSION})")

@@ -11,7 +11,7 @@ use vti_terrain::cpu::Region;
 use vti_terrain::loads::{validate, StepError};
 use vti_terrain::patch::{node_range, patch_datum, PatchError};
 use vti_terrain::terrain::GRAVITY_M_S2;
-use vti_terrain::{ContactForce, Patch, PatchNode, PatchRequest, SoilBackend, StateError, StepReport, Terrain};
+use vti_terrain::{ContactForce, Patch, PatchNode, PatchRequest, SoilBackend, StateError, StepMemory, StepReport, Terrain};
 
 const COMMON: &str = include_str!("../../../shaders/common.wgsl");
 /// The stage shaders, in pipeline order, with their file names.
@@ -518,5 +518,14 @@ impl SoilBackend for GpuBackend {
 
     fn snapshot(&mut self) -> Result<&Terrain, StateError> {
         self.terrain().map_err(|e| StateError::Device(e.to_string()))
+    }
+
+    fn step_memory(&self) -> StepMemory {
+        StepMemory { active: self.active.into_iter().collect(), updated: self.updated.into_iter().collect() }
+    }
+
+    fn set_step_memory(&mut self, memory: StepMemory) {
+        self.active = StepMemory::hull(&memory.active);
+        self.updated = StepMemory::hull(&memory.updated);
     }
 }

@@ -82,6 +82,10 @@ pub struct ServerConfig {
     pub threads: usize,
     /// Write a snapshot here on shutdown (empty: none).
     pub snapshot_on_exit: PathBuf,
+    /// Write a checkpoint (the soil state and what its next step needs, atomically) every
+    /// this long, s, to `snapshot_dir/checkpoint-<instance>.snap`; `vti serve --resume latest`
+    /// continues from it. 0: no checkpoints.
+    pub checkpoint_every_s: f64,
     /// Snapshot requests write here, by plain file name (relative paths are relative to the
     /// daemon's working directory; created when first needed).
     pub snapshot_dir: PathBuf,
@@ -112,6 +116,7 @@ impl Default for ServerConfig {
             backend: BackendKind::Auto,
             threads: 0,
             snapshot_on_exit: PathBuf::new(),
+            checkpoint_every_s: 60.0,
             snapshot_dir: PathBuf::from("snapshots"),
             admin_clients: Vec::new(),
             terrain: TerrainConfig::default(),
@@ -160,6 +165,7 @@ impl ServerConfig {
             ("patch_margin_m", self.patch_margin_m, 0.0, 100.0, "0 ≤ patch_margin_m ≤ 100"),
             ("dead_client_check_s", self.dead_client_check_s, 0.001, 60.0, "0.001 ≤ dead_client_check_s ≤ 60"),
             ("stats_period_s", self.stats_period_s, 0.1, 86_400.0, "0.1 ≤ stats_period_s ≤ 86400"),
+            ("checkpoint_every_s", self.checkpoint_every_s, 0.0, 86_400.0, "0 (off) ≤ checkpoint_every_s ≤ 86400"),
         ] {
             if !(v >= lo && v <= hi) {
                 return bad(field, v.to_string(), allowed);

@@ -38,6 +38,64 @@ pub enum ServeError {
     /// The soil-step backend could not be built.
     #[error(transparent)]
     Backend(#[from] BackendBuildError),
+    /// The checkpoint to resume from could not be read or does not fit the config.
+    #[error("resume: {0}")]
+    Resume(#[from] crate::snapshot::SnapshotError),
+    /// A tiled world cannot be resumed from a checkpoint (yet).
+    #[error(
+        "resume: tiled worlds have no checkpoint; their tiles persist in terrain.tiles.spill_dir only while the daemon runs"
+    )]
+    ResumeTiled,
+    /// Another daemon is alive on the instance.
+    #[error("another daemon serves instance '{instance}' (node '{node}', pid {pid}): stop it first")]
+    Taken { instance: String, node: String, pid: u32 },
+}
+
+/// Before a daemon starts: refuses when a live daemon serves `instance`; removes what dead
+/// nodes left behind (a daemon killed with -9, crashed clients). Returns whether a dead daemon
+/// of the instance was found, whose services live on while its old clients hold them: the new
+/// daemon then opens them (same QoS, same build) instead of creating them.
+fn clean_up_after_dead_daemon<S: Service>(instance: &str) -> Result<bool, ServeError> {
+    let name = format!("vti-daemon-{instance}");
+    let mut found_dead = false;
+    // Another process (a client's node creation) may be cleaning the same dead node: wait
+    // until the dead daemon is gone from the list, so its ports are gone before ours exist.
+    let start = Instant::now();
+    loop {
+        let (mut alive, mut dead) = (None, false);
+        let _ = Node::<S>::list(Config::global_config(), |state| {
+            match state {
+                NodeState::Alive(view) => {
+                    if let Some(d) = view.details().as_ref().filter(|d| d.name().as_str() == name) {
+                        let pid = view.id().pid::<S>().map(|p| p.value() as u32).unwrap_or(0);
+                        alive = Some((d.name().to_string(), pid));
+                    }
+                }
+                NodeState::Dead(view) => {
+                    dead |= view.details().as_ref().is_some_and(|d| d.name().as_str() == name);
+                    let _ = view.try_remove_stale_resources();
+                }
+                _ => {}
+            }
+            CallbackProgression::Continue
+        });
+        if let Some((node, pid)) = alive {
+            return Err(ServeError::Taken { instance: instance.to_string(), node, pid });
+        }
+        found_dead |= dead;
+        if !dead {
+            break;
+        }
+        if start.elapsed() > Duration::from_secs(10) {
+            tracing::warn!("the dead daemon of instance '{instance}' could not be cleaned up in 10 s; starting anyway");
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    if found_dead {
+        tracing::warn!("a daemon of instance '{instance}' died before: its stale resources were removed");
+    }
+    Ok(found_dead)
 }
 
 /// The daemon's state apart from its ports.
@@ -48,6 +106,8 @@ pub(crate) struct State {
     pub stats: Stats,
     /// The daemon's own node id (its presence in the node list shows the list is complete).
     pub own_node: u128,
+    /// When the last checkpoint was written.
+    last_checkpoint: Instant,
     /// Reused buffers of the tick: contacts gathered for the step, loads, the patch.
     scratch: Vec<ContactForce>,
     loads_n: [f64; MAX_WHEELS],
@@ -77,14 +137,40 @@ impl<S: Service> Daemon<S> {
     pub fn new(cfg: ServerConfig) -> Result<Daemon<S>, ServeError> {
         cfg.validate()?;
         let backend = make_backend(&cfg)?;
+        Daemon::with_backend(cfg, backend, 0)
+    }
+
+    /// As [`Daemon::new`], continuing from the checkpoint (or snapshot) at `path`: the soil
+    /// state, the backend's step memory, and the tick. The checkpoint must belong to the
+    /// config's terrain.
+    pub fn resume(cfg: ServerConfig, path: &std::path::Path) -> Result<Daemon<S>, ServeError> {
+        cfg.validate()?;
+        if cfg.terrain.tiles.is_some() {
+            return Err(ServeError::ResumeTiled);
+        }
+        let snap = Snapshot::read(path)?;
+        let mut terrain = Terrain::new(cfg.terrain.clone()).map_err(BackendBuildError::from)?;
+        snap.restore_into(path, &mut terrain)?;
+        let threads = (cfg.threads > 0).then_some(cfg.threads);
+        let mut backend = crate::backend::backend_over(terrain, cfg.backend, threads)?;
+        backend.set_step_memory(snap.memory.clone());
+        tracing::info!(path = %path.display(), tick = snap.tick, "resuming from a checkpoint: clients go on at tick {}", snap.tick);
+        Daemon::with_backend(cfg, backend, snap.tick)
+    }
+
+    fn with_backend(cfg: ServerConfig, backend: Box<dyn SoilBackend>, tick: u64) -> Result<Daemon<S>, ServeError> {
+        let reuse = clean_up_after_dead_daemon::<S>(&cfg.instance)?;
         let node = NodeBuilder::new()
             .name(&NodeName::new(&format!("vti-daemon-{}", cfg.instance)).map_err(bus("node name"))?)
             .create::<S>()
             .map_err(bus("node"))?;
-        let ports = Ports::create(&node, &cfg.instance, cfg.max_wheels)?;
+        let ports = Ports::create(&node, &cfg.instance, cfg.max_wheels, reuse)?;
         tracing::info!(instance = %cfg.instance, mode = ?cfg.mode, backend = %backend.name(), "daemon up: services vti/{}/*", cfg.instance);
+        let mut seq = Sequencer::new(cfg.max_wheels, cfg.mode, cfg.lock_step_min_wheels);
+        seq.resume_at(tick);
         let state = State {
-            seq: Sequencer::new(cfg.max_wheels, cfg.mode, cfg.lock_step_min_wheels),
+            seq,
+            last_checkpoint: Instant::now(),
             cfg,
             backend,
             stats: Stats::default(),
@@ -376,6 +462,7 @@ impl State {
     /// handled by the configured policy; a tick that became complete is stepped.
     fn housekeeping<S: Service>(&mut self, p: &Ports<S>) {
         self.release_departed::<S>();
+        self.checkpoint_if_due();
         if self.cfg.mode != Mode::LockStep {
             return;
         }
@@ -438,6 +525,28 @@ impl State {
             self.stats.released_dead += 1;
             let how = if dead.contains(&w.owner) { "died" } else { "left without releasing it" };
             tracing::warn!("client '{}' (pid {}) {how}: wheel {i} released", w.name, w.pid);
+        }
+    }
+
+    /// Writes the checkpoint when `checkpoint_every_s` has passed (between ticks, so the
+    /// state is consistent; the file is replaced atomically).
+    fn checkpoint_if_due(&mut self) {
+        let every = self.cfg.checkpoint_every_s;
+        if every <= 0.0 || self.last_checkpoint.elapsed().as_secs_f64() < every || self.cfg.terrain.tiles.is_some() {
+            return;
+        }
+        self.last_checkpoint = Instant::now();
+        let path = crate::snapshot::checkpoint_path(&self.cfg.snapshot_dir, &self.cfg.instance);
+        let written = Snapshot::of_backend(self.backend.as_mut()).map_err(|e| e.to_string()).and_then(|s| {
+            std::fs::create_dir_all(&self.cfg.snapshot_dir).map_err(|e| e.to_string())?;
+            s.write(&path).map(|_| s.tick).map_err(|e| e.to_string())
+        });
+        match written {
+            Ok(tick) => {
+                self.stats.checkpoints += 1;
+                tracing::debug!(path = %path.display(), tick, "checkpoint written");
+            }
+            Err(e) => tracing::error!(path = %path.display(), "checkpoint failed: {e}"),
         }
     }
 

@@ -81,6 +81,11 @@ impl Sequencer {
         }
     }
 
+    /// Continues at `tick` (a resumed terrain that has stepped that many ticks).
+    pub fn resume_at(&mut self, tick: u64) {
+        self.tick = tick;
+    }
+
     /// Lock-step: the tick to step next. Real-time: ticks stepped.
     pub fn tick(&self) -> u64 {
         self.tick

@@ -34,14 +34,17 @@ fn name(instance: &str, topic: &str) -> Result<ServiceName, ServeError> {
 impl<S: Service> Ports<S> {
     /// Creates every service of `instance` on `node` and the daemon's ports on them. Fails if
     /// another daemon already serves the instance.
-    pub fn create(node: &Node<S>, instance: &str, max_wheels: usize) -> Result<Ports<S>, ServeError> {
+    /// With `reuse` (a dead daemon's services are still held by its old clients) they are
+    /// opened if they exist, with the same QoS as a requirement.
+    pub fn create(node: &Node<S>, instance: &str, max_wheels: usize, reuse: bool) -> Result<Ports<S>, ServeError> {
         let clients = MAX_CLIENTS;
         let nodes = clients + 2;
         // Every pub/sub service: explicit publisher/subscriber counts and buffer, no history,
         // safe overflow.
         macro_rules! pubsub {
             ($topic:expr, $payload:ty $(, header $h:ty)?; $pubs:expr, $subs:expr, $buffer:expr, $what:literal) => {
-                node.service_builder(&name(instance, &$topic)?)
+                {
+                let b = node.service_builder(&name(instance, &$topic)?)
                     .publish_subscribe::<$payload>()
                     $(.user_header::<$h>())?
                     .max_publishers($pubs)
@@ -50,9 +53,9 @@ impl<S: Service> Ports<S> {
                     .subscriber_max_buffer_size($buffer)
                     .subscriber_max_borrowed_samples(qos::SUBSCRIBER_BORROWED)
                     .history_size(qos::HISTORY)
-                    .enable_safe_overflow(qos::SAFE_OVERFLOW)
-                    .create()
-                    .map_err(bus($what))?
+                    .enable_safe_overflow(qos::SAFE_OVERFLOW);
+                if reuse { b.open_or_create().map_err(bus($what))? } else { b.create().map_err(bus($what))? }
+                }
             };
         }
         let control_req = pubsub!(topic::CONTROL_REQUEST, ControlRequest; clients, 1, qos::CONTROL_INPUT_BUFFER,
@@ -79,17 +82,23 @@ impl<S: Service> Ports<S> {
             .event()
             .max_notifiers(clients + 1)
             .max_listeners(2)
-            .max_nodes(nodes)
-            .create()
-            .map_err(bus("create wake/daemon"))?;
+            .max_nodes(nodes);
+        let wake_daemon = if reuse {
+            wake_daemon.open_or_create().map_err(bus("open wake/daemon"))?
+        } else {
+            wake_daemon.create().map_err(bus("create wake/daemon"))?
+        };
         let wake_clients = node
             .service_builder(&name(instance, topic::WAKE_CLIENTS)?)
             .event()
             .max_notifiers(2)
             .max_listeners(clients + 1)
-            .max_nodes(nodes)
-            .create()
-            .map_err(bus("create wake/clients"))?;
+            .max_nodes(nodes);
+        let wake_clients = if reuse {
+            wake_clients.open_or_create().map_err(bus("open wake/clients"))?
+        } else {
+            wake_clients.create().map_err(bus("create wake/clients"))?
+        };
         Ok(Ports {
             control_sub: control_req.subscriber_builder().create().map_err(bus("control subscriber"))?,
             control_pub: control_rep.publisher_builder().create().map_err(bus("control publisher"))?,

@@ -1,22 +1,34 @@
-//! Soil-state snapshots (bincode 2, versioned).
+//! Soil-state snapshots and checkpoints: one file format (bincode 2, versioned,
+//! checksummed) for Snapshot requests, the snapshot on exit and the periodic checkpoints a
+//! daemon resumes from.
+//!
+//! File: `MAGIC (8) | format u32 | payload length u64 | CRC-32 of the payload u32 | payload`,
+//! little-endian; the payload is the bincode of [`Snapshot`]. A file whose magic, format,
+//! length or checksum does not match is refused by name.
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use vti_terrain::terrain::{ColumnArrays, ElementArrays};
-use vti_terrain::Terrain;
+use vti_terrain::{StepMemory, Terrain};
 
 /// Format version of the snapshot file.
-pub const SNAPSHOT_FORMAT: u32 = 1;
+pub const SNAPSHOT_FORMAT: u32 = 2;
 const MAGIC: [u8; 8] = *b"VTISNAP\0";
+const HEADER_LEN: usize = 8 + 4 + 8 + 4;
 
-/// A terrain's state at a tick.
+/// A terrain's state at a tick, with what its next step needs to go on exactly.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Snapshot {
     pub format: u32,
+    /// Steps taken: the tick a resumed daemon continues at.
     pub tick: u64,
     pub energy_total_j: f64,
     pub elements: ElementArrays,
     pub columns: ColumnArrays,
+    /// The backend's step memory (regions last loaded and updated).
+    pub memory: StepMemory,
+    /// The terrain config the state belongs to, as TOML (a resume checks it is the same).
+    pub terrain_toml: String,
 }
 
 /// Why a snapshot could not be written or read.
@@ -26,6 +38,9 @@ pub enum SnapshotError {
     Io { path: String, source: std::io::Error },
     #[error("snapshot {path}: {detail}")]
     Format { path: String, detail: String },
+    /// The snapshot belongs to another terrain than the one it is applied to.
+    #[error("snapshot {path}: {detail}")]
+    Mismatch { path: String, detail: String },
     /// A snapshot name that is not a plain file name.
     #[error("snapshot name {name:?}: {why}")]
     Name { name: String, why: &'static str },
@@ -93,7 +108,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 }
 
 impl Snapshot {
-    /// The state of `terrain`.
+    /// The state of `terrain` (no step memory: as after a step with no loads in reach).
     pub fn of(terrain: &Terrain) -> Snapshot {
         Snapshot {
             format: SNAPSHOT_FORMAT,
@@ -101,36 +116,86 @@ impl Snapshot {
             energy_total_j: terrain.energy_total_j,
             elements: terrain.elements.clone(),
             columns: terrain.columns.clone(),
+            memory: StepMemory::default(),
+            terrain_toml: toml::to_string(terrain.config()).unwrap_or_default(),
         }
     }
 
-    /// Writes `MAGIC | bincode(self)` to `path` ([`write_atomic`]).
+    /// The state of a backend, with its step memory: what a checkpoint keeps.
+    pub fn of_backend(backend: &mut dyn vti_terrain::SoilBackend) -> Result<Snapshot, vti_terrain::StateError> {
+        let memory = backend.step_memory();
+        Ok(Snapshot { memory, ..Snapshot::of(backend.snapshot()?) })
+    }
+
+    /// Puts this state into `terrain` (built from the same config), checking that it fits.
+    pub fn restore_into(&self, path: &Path, terrain: &mut Terrain) -> Result<(), SnapshotError> {
+        let mismatch = |detail: String| SnapshotError::Mismatch { path: path.display().to_string(), detail };
+        let here = toml::to_string(terrain.config()).unwrap_or_default();
+        if here != self.terrain_toml {
+            return Err(mismatch("it was written for another terrain config (grid, soil or surface differ)".into()));
+        }
+        let (n, m) = (terrain.elements.rho_kg_m3.len(), terrain.columns.height_m.len());
+        if self.elements.rho_kg_m3.len() != n || self.columns.height_m.len() != m {
+            return Err(mismatch(format!(
+                "{} elements and {} columns, the terrain has {n} and {m}",
+                self.elements.rho_kg_m3.len(),
+                self.columns.height_m.len()
+            )));
+        }
+        terrain.elements = self.elements.clone();
+        terrain.columns = self.columns.clone();
+        terrain.tick = self.tick;
+        terrain.energy_total_j = self.energy_total_j;
+        Ok(())
+    }
+
+    /// Writes the file ([`write_atomic`]: a crash leaves the old file or the new one).
     pub fn write(&self, path: &Path) -> Result<(), SnapshotError> {
         let p = path.display().to_string();
         let body = bincode::serde::encode_to_vec(self, bincode::config::standard())
             .map_err(|e| SnapshotError::Format { path: p.clone(), detail: e.to_string() })?;
-        let mut bytes = MAGIC.to_vec();
+        let mut bytes = Vec::with_capacity(HEADER_LEN + body.len());
+        bytes.extend_from_slice(&MAGIC);
+        bytes.extend_from_slice(&SNAPSHOT_FORMAT.to_le_bytes());
+        bytes.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&crc32fast::hash(&body).to_le_bytes());
         bytes.extend_from_slice(&body);
         write_atomic(path, &bytes).map_err(|source| SnapshotError::Io { path: p, source })
     }
 
-    /// Reads a snapshot, refusing other formats and truncated or foreign files.
+    /// Reads a snapshot, refusing other formats and truncated, corrupted or foreign files.
     pub fn read(path: &Path) -> Result<Snapshot, SnapshotError> {
         let p = path.display().to_string();
         let bytes = std::fs::read(path).map_err(|source| SnapshotError::Io { path: p.clone(), source })?;
+        let bad = |detail: String| SnapshotError::Format { path: p.clone(), detail };
         if bytes.len() < MAGIC.len() || bytes[..MAGIC.len()] != MAGIC {
-            return Err(SnapshotError::Format { path: p, detail: "not a VTI snapshot (bad magic)".into() });
+            return Err(bad("not a VTI snapshot (bad magic)".into()));
         }
-        let (s, _): (Snapshot, usize) = bincode::serde::decode_from_slice(&bytes[MAGIC.len()..], bincode::config::standard())
-            .map_err(|e| SnapshotError::Format { path: p.clone(), detail: e.to_string() })?;
-        if s.format != SNAPSHOT_FORMAT {
-            return Err(SnapshotError::Format {
-                path: p,
-                detail: format!("format {} (this build reads {SNAPSHOT_FORMAT})", s.format),
-            });
+        if bytes.len() < HEADER_LEN {
+            return Err(bad(format!("truncated: {} bytes, the header alone is {HEADER_LEN}", bytes.len())));
         }
+        let word = |at: usize, n: usize| bytes[at..at + n].iter().rev().fold(0u64, |v, b| (v << 8) | *b as u64);
+        let format = word(8, 4) as u32;
+        if format != SNAPSHOT_FORMAT {
+            return Err(bad(format!("format {format} (this build reads {SNAPSHOT_FORMAT})")));
+        }
+        let (len, crc) = (word(12, 8), word(20, 4) as u32);
+        let body = &bytes[HEADER_LEN..];
+        if body.len() as u64 != len {
+            return Err(bad(format!("truncated or padded: {} payload bytes, the header says {len}", body.len())));
+        }
+        if crc32fast::hash(body) != crc {
+            return Err(bad("checksum mismatch: the file is corrupted".into()));
+        }
+        let (s, _): (Snapshot, usize) =
+            bincode::serde::decode_from_slice(body, bincode::config::standard()).map_err(|e| bad(e.to_string()))?;
         Ok(s)
     }
+}
+
+/// The checkpoint file of `instance` in `dir` (what `vti serve --resume latest` reads).
+pub fn checkpoint_path(dir: &Path, instance: &str) -> std::path::PathBuf {
+    dir.join(format!("checkpoint-{instance}.snap"))
 }
 
 #[cfg(test)]
@@ -147,12 +212,58 @@ mod tests {
         let s = Snapshot::of(&t);
         s.write(&path).unwrap();
         assert_eq!(Snapshot::read(&path).unwrap(), s);
-        let mut bytes = std::fs::read(&path).unwrap();
+        let good = std::fs::read(&path).unwrap();
+        let mut bytes = good.clone();
         bytes.truncate(bytes.len() / 2);
         std::fs::write(&path, &bytes).unwrap();
-        assert!(Snapshot::read(&path).unwrap_err().to_string().contains("a.bin"));
+        let msg = Snapshot::read(&path).unwrap_err().to_string();
+        assert!(msg.contains("a.bin") && msg.contains("truncated"), "{msg}");
+        let mut flipped = good.clone();
+        let at = flipped.len() - 9;
+        flipped[at] ^= 0x10;
+        std::fs::write(&path, &flipped).unwrap();
+        assert!(Snapshot::read(&path).unwrap_err().to_string().contains("checksum"));
+        // Restoring into another terrain is refused; into a fresh one of the same config it is
+        // the same state.
+        let mut other = Terrain::new(TerrainConfig { columns: [4, 4], layers: 2, ..Default::default() }).unwrap();
+        assert!(matches!(s.restore_into(&path, &mut other), Err(SnapshotError::Mismatch { .. })));
+        let mut same = Terrain::new(t.config().clone()).unwrap();
+        s.restore_into(&path, &mut same).unwrap();
+        assert_eq!(Snapshot::of(&same), s);
         std::fs::write(&path, b"hello").unwrap();
         assert!(Snapshot::read(&path).unwrap_err().to_string().contains("magic"));
+    }
+
+    /// A resumed backend steps bitwise like the uninterrupted one only with the step memory:
+    /// the columns loaded before the checkpoint are updated once more as the load moves away.
+    #[test]
+    fn a_backend_rebuilt_from_a_checkpoint_with_its_step_memory_steps_bitwise_like_the_original() {
+        use vti_terrain::{ContactForce, CpuBackend, SoilBackend};
+        let cfg = TerrainConfig { columns: [30, 12], layers: 4, spacing_m: 0.05, influence_radius_m: 0.2, ..Default::default() };
+        let press = |x: f64| [ContactForce { position_m: [x, 0.3, 0.0], force_n: [30.0, 0.0, -900.0] }];
+        let mut original = CpuBackend::new(Terrain::new(cfg.clone()).unwrap(), Some(1)).unwrap();
+        for _ in 0..5 {
+            original.step(&press(0.3), 0.05).unwrap();
+        }
+        let snap = Snapshot::of_backend(&mut original).unwrap();
+        assert!(!snap.memory.active.is_empty(), "the last step's loads are remembered");
+        let rebuild = |memory: bool| {
+            let mut t = Terrain::new(cfg.clone()).unwrap();
+            snap.restore_into(Path::new("ckpt"), &mut t).unwrap();
+            let mut b = CpuBackend::new(t, Some(1)).unwrap();
+            if memory {
+                b.set_step_memory(snap.memory.clone());
+            }
+            b
+        };
+        let (mut with, mut without) = (rebuild(true), rebuild(false));
+        // The wheel jumps far away: the columns it left recover elastically in this step.
+        for b in [&mut original as &mut dyn SoilBackend, &mut with, &mut without] {
+            b.step(&press(1.2), 0.05).unwrap();
+        }
+        let state = |b: &mut dyn SoilBackend| Snapshot::of(b.snapshot().unwrap());
+        assert_eq!(state(&mut with), state(&mut original), "with the step memory: bitwise the same");
+        assert_ne!(state(&mut without), state(&mut original), "without it the left-behind columns are not updated");
     }
 
     #[test]

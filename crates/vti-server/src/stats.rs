@@ -22,6 +22,8 @@ pub struct Stats {
     pub released_silent: u64,
     /// Soil steps the backend refused (an internal fault; the tick was still resolved).
     pub failed_steps: u64,
+    /// Checkpoints written.
+    pub checkpoints: u64,
     /// Patches the terrain could not cut (a column unavailable; the owner was told).
     pub failed_patches: u64,
     /// Messages read from the bus (accepted or not) and published, by kind: what a client's

@@ -1,5 +1,6 @@
 //! The soil-step interface every backend (CPU here, GPU in vti-gpu) implements, and its report.
 
+use crate::cpu::Region;
 use crate::loads::{ContactForce, StepError};
 use crate::patch::{Patch, PatchError, PatchRequest};
 use crate::terrain::Terrain;
@@ -46,6 +47,28 @@ pub trait SoilBackend {
     /// The whole current state as one terrain (a GPU backend reads it back first, which can
     /// fail); a tiled world has no single terrain.
     fn snapshot(&mut self) -> Result<&Terrain, StateError>;
+    /// What the next step needs besides the soil state ([`StepMemory`]).
+    fn step_memory(&self) -> StepMemory;
+    /// Takes over the step memory of a checkpoint (with the soil state the backend was built
+    /// over), so the next step is the one the checkpointed run would have made.
+    fn set_step_memory(&mut self, memory: StepMemory);
+}
+
+/// What a backend carries from one step to the next besides the soil state: the columns
+/// within reach of the last step's loads (updated once more as they unload) and those it
+/// updated (their power is cleared when they drop out). A checkpoint keeps it, so a resumed
+/// run steps bitwise like the uninterrupted one.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct StepMemory {
+    pub active: Vec<Region>,
+    pub updated: Vec<Region>,
+}
+
+impl StepMemory {
+    /// One region holding all of `regions` (backends that keep a single one), if any.
+    pub fn hull(regions: &[Region]) -> Option<Region> {
+        regions.iter().copied().reduce(Region::union)
+    }
 }
 
 /// Why a backend cannot give its state as one terrain.

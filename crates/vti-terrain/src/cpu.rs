@@ -130,7 +130,7 @@ impl StressSource<'_> {
 }
 
 /// An inclusive rectangle of columns.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Region {
     pub i0: usize,
     pub i1: usize,
@@ -631,5 +631,13 @@ impl SoilBackend for CpuBackend {
 
     fn snapshot(&mut self) -> Result<&Terrain, crate::StateError> {
         Ok(&self.terrain)
+    }
+
+    fn step_memory(&self) -> crate::StepMemory {
+        crate::StepMemory { active: self.active.clone(), updated: self.updated.clone() }
+    }
+
+    fn set_step_memory(&mut self, memory: crate::StepMemory) {
+        (self.active, self.updated) = (memory.active, memory.updated);
     }
 }

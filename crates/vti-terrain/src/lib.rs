@@ -41,7 +41,7 @@ pub(crate) fn fuzz_rng(mut seed: u64) -> impl FnMut() -> u64 {
     }
 }
 
-pub use backend::{SoilBackend, StateError, StepReport};
+pub use backend::{SoilBackend, StateError, StepMemory, StepReport};
 pub use config::{ConfigError, Surface, TerrainConfig};
 pub use cpu::{CpuBackend, StressMethod};
 pub use loads::{ContactForce, StepError};

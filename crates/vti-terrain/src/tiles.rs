@@ -670,6 +670,15 @@ impl SoilBackend for TiledTerrain {
     fn snapshot(&mut self) -> Result<&Terrain, crate::StateError> {
         Err(crate::StateError::Tiled)
     }
+
+    fn step_memory(&self) -> crate::StepMemory {
+        crate::StepMemory { active: self.active.into_iter().collect(), updated: self.updated.into_iter().collect() }
+    }
+
+    fn set_step_memory(&mut self, memory: crate::StepMemory) {
+        self.active = crate::StepMemory::hull(&memory.active);
+        self.updated = crate::StepMemory::hull(&memory.updated);
+    }
 }
 
 impl Drop for TiledTerrain {
