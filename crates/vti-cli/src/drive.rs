@@ -6,7 +6,7 @@ use crate::cli::DriveArgs;
 use anyhow::{bail, Result};
 use iceoryx2::prelude::ipc;
 use std::time::{Duration, Instant};
-use vti_client::{scripted, Client};
+use vti_client::{scripted, Client, ClientError};
 
 /// Where wheel `i` of a multi-wheel drive runs, relative to (x0, y0), m.
 pub fn offset(i: u32) -> [f64; 2] {
@@ -34,23 +34,41 @@ pub fn run(a: &DriveArgs) -> Result<()> {
     };
     let mut rtt = Vec::with_capacity(a.ticks as usize);
     let mut energy = 0.0;
-    for k in start..start + a.ticks {
+    let (end, mut k, mut reconnects) = (start + a.ticks, start, 0);
+    while k < end {
         let started = Instant::now();
-        for (i, &id) in ids.iter().enumerate() {
-            let (x0, y0) = place(i);
-            c.send_wheel_state(&scripted::wheel_state(id, k, x0, y0))?;
+        let tick = |c: &mut Client<ipc::Service>| -> Result<f64, ClientError> {
+            for (i, &id) in ids.iter().enumerate() {
+                let (x0, y0) = place(i);
+                c.send_wheel_state(&scripted::wheel_state(id, k, x0, y0))?;
+            }
+            for &id in &ids {
+                c.wait_patch(id, k, t)?;
+            }
+            for (i, &id) in ids.iter().enumerate() {
+                let (x0, y0) = place(i);
+                c.send_contacts_with(id, k, scripted::SIDE * scripted::SIDE, |p| scripted::contact(p, k, x0, y0))?;
+            }
+            let mut energy = 0.0;
+            for &id in &ids {
+                energy = c.wait_energy(id, k, t)?.energy_total_j;
+            }
+            Ok(energy)
+        };
+        match tick(&mut c) {
+            Ok(e) => {
+                energy = e;
+                rtt.push(started.elapsed().as_secs_f64() * 1e6);
+                k += 1;
+            }
+            // The daemon restarted (from a checkpoint): replay from where it is now.
+            Err(ClientError::Reconnected { start_tick, .. }) => {
+                reconnects += 1;
+                println!("reconnected: the daemon went on at tick {start_tick}, replaying from there (was at {k})");
+                k = start_tick;
+            }
+            Err(e) => return Err(e.into()),
         }
-        for &id in &ids {
-            c.wait_patch(id, k, t)?;
-        }
-        for (i, &id) in ids.iter().enumerate() {
-            let (x0, y0) = place(i);
-            c.send_contacts_with(id, k, scripted::SIDE * scripted::SIDE, |p| scripted::contact(p, k, x0, y0))?;
-        }
-        for &id in &ids {
-            energy = c.wait_energy(id, k, t)?.energy_total_j;
-        }
-        rtt.push(started.elapsed().as_secs_f64() * 1e6);
     }
     let received = c.received();
     if a.abandon {
@@ -75,7 +93,7 @@ pub fn run(a: &DriveArgs) -> Result<()> {
         received.patches,
         received.energy,
     );
-    if received.patches != expected || received.energy != expected {
+    if reconnects == 0 && (received.patches != expected || received.energy != expected) {
         bail!("messages lost: {} patches and {} energy messages of {expected} each", received.patches, received.energy);
     }
     Ok(())

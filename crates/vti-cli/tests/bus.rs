@@ -306,7 +306,7 @@ fn snapshot_of(instance: &str, cfg: &ServerConfig, name: &str) -> Snapshot {
 }
 
 #[test]
-fn a_daemon_killed_with_sigkill_resumes_from_its_checkpoint_bitwise_while_an_old_client_is_attached() {
+fn a_daemon_killed_with_sigkill_resumes_from_its_checkpoint_and_its_client_reconnects_and_replays_bitwise() {
     let _one = serial();
     let d = dir("resume");
     const TICKS: u64 = 400;
@@ -334,7 +334,8 @@ fn a_daemon_killed_with_sigkill_resumes_from_its_checkpoint_bitwise_while_an_old
     assert!(daemon.wait(Duration::from_secs(30)).success());
     assert_eq!(expected.tick, TICKS);
 
-    // The same run, the daemon killed with -9 partway; its client stopped, still attached.
+    // The same run, the daemon killed with -9 partway; its client stays attached, finds the
+    // daemon gone, waits for the next one and replays from the checkpoint's tick by itself.
     let instance = format!("e2ek9-{}", std::process::id());
     let mut cfg = config(&instance, 1);
     cfg.checkpoint_every_s = 0.2;
@@ -344,22 +345,20 @@ fn a_daemon_killed_with_sigkill_resumes_from_its_checkpoint_bitwise_while_an_old
     let mut old_client = spawn_drive(&instance, TICKS, "old-wheel");
     let checkpoint = vti_server::snapshot::checkpoint_path(&cfg.snapshot_dir, &instance);
     eventually(Duration::from_secs(60), || log(&d, "first.log"), || Snapshot::read(&checkpoint).is_ok_and(|s| s.tick >= 40));
-    old_client.signal("-STOP");
     first.signal("-KILL");
     let _ = first.wait(Duration::from_secs(10));
     let resumed_at = Snapshot::read(&checkpoint).unwrap().tick;
     assert!(resumed_at > 0 && resumed_at < TICKS, "checkpoint at tick {resumed_at}");
 
-    // A new daemon continues from the checkpoint; a new client replays the ticks after it.
+    // A new daemon continues from the checkpoint; the old client reconnects and replays.
     let mut second =
         Proc::spawn("second daemon", &["serve", "--config", path.to_str().unwrap(), "--resume", "latest"], &d.join("second.log"));
-    let mut replay = spawn_drive(&instance, TICKS - resumed_at, "replay-wheel");
-    let s = replay.wait(DEADLINE);
-    assert!(s.success(), "{}\nsecond daemon: {}", log(&d, "replay-wheel.log"), log(&d, "second.log"));
-    assert!(log(&d, "replay-wheel.log").contains(&format!("from tick {resumed_at}")), "{}", log(&d, "replay-wheel.log"));
+    let s = old_client.wait(DEADLINE);
+    let client_log = log(&d, "old-wheel.log");
+    assert!(s.success(), "{client_log}\nsecond daemon: {}", log(&d, "second.log"));
+    assert!(client_log.contains(&format!("the daemon went on at tick {resumed_at}")), "{client_log}");
+    assert!(client_log.contains("reconnected to the VTI daemon: wheels [0] registered again"), "{client_log}");
     let got = snapshot_of(&instance, &cfg, "resumed.snap");
-    old_client.signal("-CONT");
-    let _ = old_client.wait(DEADLINE);
     second.signal("-TERM");
     assert!(second.wait(Duration::from_secs(30)).success(), "{}", log(&d, "second.log"));
     assert!(log(&d, "second.log").contains("died before"), "the dead daemon's leftovers were cleaned: {}", log(&d, "second.log"));

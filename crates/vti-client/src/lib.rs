@@ -43,6 +43,11 @@ pub enum ClientError {
     /// An iceoryx2 failure.
     #[error("iceoryx2: {0}")]
     Bus(String),
+    /// The daemon went away while this client waited, and this client connected to the
+    /// daemon that took its place and registered its wheels again (same ids). A daemon that
+    /// resumed from a checkpoint is back at an earlier tick: go on from `start_tick`.
+    #[error("the daemon of instance '{instance}' restarted; reconnected, wheels {wheels:?} registered again, going on from tick {start_tick}")]
+    Reconnected { instance: String, start_tick: u64, wheels: Vec<u32> },
 }
 
 fn bus<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> ClientError {
@@ -173,6 +178,10 @@ pub struct Client<S: Service> {
     instance: String,
     name: String,
     received: Received,
+    /// How long to look for a new daemon when the one served goes away.
+    reconnect_timeout: Duration,
+    /// The node id of the daemon connected to (0 where the node list is not available).
+    daemon_node: Option<u128>,
     next_request: u64,
     patches: Vec<Option<Patch>>,
     energy: Vec<Option<SoilEnergy>>,
@@ -233,22 +242,32 @@ fn open_all<S: Service>(node: &Node<S>, instance: &str) -> Result<Opened<S>, Str
     ))
 }
 
+/// How often a waiting client looks whether its daemon is still alive.
+const DAEMON_CHECK: Duration = Duration::from_millis(250);
+
 /// What `open_all` says while the daemon's ports are not all there yet.
 const DAEMON_STARTING: &str = "the daemon is starting";
 
-/// Whether a live node of the daemon of `instance` is listed (true where the node list is not
-/// available: it must then list this client's own node, which shows it works).
-fn daemon_alive<S: Service>(me: &Node<S>, instance: &str) -> bool {
+/// The live daemon of `instance`: `Some(its node id)` when listed, `Some(0)` where the node
+/// list is not available (it must list this client's own node to count as working), `None`
+/// when no daemon of the instance is alive.
+fn live_daemon<S: Service>(me: &Node<S>, instance: &str) -> Option<u128> {
     let (name, own) = (format!("vti-daemon-{instance}"), me.id().value());
-    let (mut daemon, mut listed_self) = (false, false);
+    let (mut daemon, mut listed_self) = (None, false);
     let _ = Node::<S>::list(me.config(), |state| {
         if let NodeState::Alive(view) = state {
             listed_self |= view.id().value() == own;
-            daemon |= view.details().as_ref().is_some_and(|d| d.name().as_str() == name);
+            if view.details().as_ref().is_some_and(|d| d.name().as_str() == name) {
+                daemon = Some(view.id().value());
+            }
         }
         CallbackProgression::Continue
     });
-    daemon || !listed_self
+    if listed_self {
+        daemon
+    } else {
+        Some(0)
+    }
 }
 
 impl<S: Service> Client<S> {
@@ -265,7 +284,7 @@ impl<S: Service> Client<S> {
             // Services outlive a daemon killed with -9 while old clients hold them: opening
             // them proves nothing, so the daemon's node must be alive too.
             match open_all(&node, instance) {
-                Ok(p) if daemon_alive(&node, instance) => break p,
+                Ok(p) if live_daemon(&node, instance).is_some() => break p,
                 Ok(_) if start.elapsed() < timeout => std::thread::sleep(Duration::from_millis(20)),
                 Ok(_) => {
                     return Err(ClientError::NoDaemon {
@@ -291,6 +310,7 @@ impl<S: Service> Client<S> {
             }
         };
         let (control_pub, control_sub, wheel_pub, contact_pub, energy_sub, notifier, listener) = ports;
+        let daemon_node = live_daemon(&node, instance);
         Ok(Client {
             node,
             control_pub,
@@ -305,6 +325,8 @@ impl<S: Service> Client<S> {
             instance: instance.to_string(),
             name: name.to_string(),
             received: Received::default(),
+            reconnect_timeout: timeout,
+            daemon_node,
             next_request: 1,
             patches: (0..MAX_WHEELS).map(|_| None).collect(),
             energy: vec![None; MAX_WHEELS],
@@ -544,7 +566,16 @@ impl<S: Service> Client<S> {
     fn wait(&mut self, what: impl Fn(&Self) -> bool, label: impl Fn() -> String, timeout: Duration) -> Result<(), ClientError> {
         let start = Instant::now();
         let me = self.node_id();
+        let mut last_check = start;
         loop {
+            // A daemon killed mid-tick never answers: look for it now and then.
+            if last_check.elapsed() >= DAEMON_CHECK {
+                last_check = Instant::now();
+                // The daemon this client registered with (a new one of the same name is not it).
+                if live_daemon(&self.node, &self.instance) != self.daemon_node {
+                    return Err(self.reconnect()?);
+                }
+            }
             self.poll()?;
             while let Some(r) = self.control_sub.receive().map_err(bus("receive notice"))? {
                 if r.request_id == 0 && r.node_id == me {
@@ -559,6 +590,42 @@ impl<S: Service> Client<S> {
             }
             let _ = self.listener.timed_wait(|_| {}, Duration::from_millis(5));
         }
+    }
+
+    /// The daemon is gone: opens the services of the daemon that takes its place (waiting up
+    /// to the connect timeout) and registers every wheel this client held again, same ids.
+    /// Returns the [`ClientError::Reconnected`] to hand to the caller.
+    fn reconnect(&mut self) -> Result<ClientError, ClientError> {
+        let wheels: Vec<u32> = (0..MAX_WHEELS as u32).filter(|&w| self.start_tick(w).is_some()).collect();
+        tracing::warn!(instance = %self.instance, "the VTI daemon went away; waiting for it to come back (wheels {wheels:?})");
+        self.patch_subs.iter_mut().for_each(|s| *s = None);
+        self.start_ticks.iter_mut().for_each(|t| *t = None);
+        let start = Instant::now();
+        let ports = loop {
+            match open_all(&self.node, &self.instance) {
+                Ok(p) if live_daemon(&self.node, &self.instance).is_some() => break p,
+                _ if start.elapsed() < self.reconnect_timeout => std::thread::sleep(Duration::from_millis(20)),
+                _ => {
+                    return Err(ClientError::NoDaemon {
+                        instance: self.instance.clone(),
+                        waited_s: start.elapsed().as_secs_f64(),
+                        detail: " (it went away and did not come back)".into(),
+                    })
+                }
+            }
+        };
+        (self.control_pub, self.control_sub, self.wheel_pub, self.contact_pub, self.energy_sub, self.notifier, self.listener) =
+            ports;
+        self.daemon_node = live_daemon(&self.node, &self.instance);
+        self.patches.iter_mut().for_each(|p| *p = None);
+        self.energy.iter_mut().for_each(|e| *e = None);
+        self.total_energy = None;
+        let mut start_tick = 0;
+        for &w in &wheels {
+            start_tick = self.register(Some(w), self.reconnect_timeout)?.start_tick;
+        }
+        tracing::warn!(instance = %self.instance, "reconnected to the VTI daemon: wheels {wheels:?} registered again, going on from tick {start_tick}");
+        Ok(ClientError::Reconnected { instance: self.instance.clone(), start_tick, wheels })
     }
 
     /// Waits for a patch of `wheel_id` cut at terrain tick ≥ `tick`.
