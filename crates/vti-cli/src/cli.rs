@@ -35,6 +35,10 @@ pub enum Command {
     Drive(DriveArgs),
     /// Bus benchmark (WB): tick round trip through the daemon beside a bare iceoryx2 echo.
     BenchBus(BenchBusArgs),
+    /// Soak benchmark: 8 wheels over the bus for many lock-step ticks while clients are killed
+    /// and restarted, leave without releasing, send bad and impostor messages, and the daemon
+    /// is killed and resumed; then checks mass, energy, counters, memory and leftovers.
+    Soak(SoakArgs),
     /// The bare iceoryx2 echo of `bench-bus` (started by it).
     #[command(hide = true)]
     BenchPong(BenchPongArgs),
@@ -126,9 +130,23 @@ pub struct DriveArgs {
     /// How long to wait for a patch or energy message, s.
     #[arg(long, default_value_t = 10.0)]
     pub step_timeout_s: f64,
+    /// Wait this long in every tick before sending the contacts, ms: a slow tire model.
+    #[arg(long, default_value_t = 0.0)]
+    pub tick_delay_ms: f64,
     /// Exit without releasing the wheels (for tests of the daemon).
     #[arg(long, hide = true)]
     pub abandon: bool,
+}
+
+/// Flags of `vti soak`.
+#[derive(Debug, Clone, Args)]
+pub struct SoakArgs {
+    /// Lock-step ticks the injector's wheel drives (the run's length; at least 200).
+    #[arg(long, default_value_t = 100_000)]
+    pub ticks: u64,
+    /// Output folder (logs, config, snapshots; default out/soak).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// Which soil-step backend to use.

@@ -45,6 +45,9 @@ pub fn run(a: &DriveArgs) -> Result<()> {
             for &id in &ids {
                 c.wait_patch(id, k, t)?;
             }
+            if a.tick_delay_ms > 0.0 {
+                std::thread::sleep(Duration::from_secs_f64(a.tick_delay_ms / 1e3));
+            }
             for (i, &id) in ids.iter().enumerate() {
                 let (x0, y0) = place(i);
                 c.send_contacts_with(id, k, scripted::SIDE * scripted::SIDE, |p| scripted::contact(p, k, x0, y0))?;

@@ -12,6 +12,7 @@ mod plate;
 mod plot;
 mod run;
 mod serve;
+mod soak;
 
 use clap::Parser;
 use cli::{Cli, Command};
@@ -31,6 +32,7 @@ fn main() -> ExitCode {
         Command::Drive(args) => drive::run(args),
         Command::BenchBus(args) => benchbus::run(args),
         Command::BenchPong(args) => benchbus::pong(args),
+        Command::Soak(args) => soak::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

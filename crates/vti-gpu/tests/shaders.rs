@@ -5,8 +5,10 @@
 use vti_gpu::{layout, stage_source, STAGES};
 
 fn module(name: &str, src: &str) -> Result<(naga::Module, naga::valid::ModuleInfo), String> {
-    let module =
-        naga::front::wgsl::parse_str(&stage_source(src)).map_err(|e| format!("{name}: parse: {}", e.emit_to_string(src)))?;
+    // The stage is compiled with common.wgsl in front: errors are rendered against that same
+    // text, so their line numbers are the compiled ones (common.wgsl's lines first).
+    let full = stage_source(src);
+    let module = naga::front::wgsl::parse_str(&full).map_err(|e| format!("{name}: parse: {}", e.emit_to_string(&full)))?;
     let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
         .validate(&module)
         .map_err(|e| format!("{name}: validate: {e:?}"))?;
@@ -27,12 +29,18 @@ fn every_stage_parses_and_validates() {
 }
 
 #[test]
-fn every_stage_file_is_on_disk_and_embedded() {
+fn every_shader_file_is_a_stage_the_backend_runs() {
+    // No kernel on disk that the backend never compiles, and none compiled that is not there.
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shaders");
-    for (name, src) in STAGES {
-        let on_disk = std::fs::read_to_string(dir.join(name)).unwrap();
-        assert_eq!(on_disk, src, "{name} differs from the embedded copy");
-    }
+    let mut on_disk: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".wgsl") && n != "common.wgsl")
+        .collect();
+    on_disk.sort();
+    let mut stages: Vec<String> = STAGES.iter().map(|(n, _)| n.to_string()).collect();
+    stages.sort();
+    assert_eq!(on_disk, stages, "shaders/ and vti_gpu::STAGES disagree");
 }
 
 #[test]

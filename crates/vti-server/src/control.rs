@@ -82,7 +82,7 @@ impl State {
                     );
                     self.reply(p, req, Status::Ok, req.wheel_id, values, &msg);
                 }
-                None => self.reply(p, req, Status::BadRequest, req.wheel_id, [0.0; 4], "stats pages are 0, 1 and 2"),
+                None => self.reply(p, req, Status::BadRequest, req.wheel_id, [0.0; 4], "stats pages are 0 to 5"),
             },
             None => {
                 self.reject_control(&who, Reject::Malformed { detail: format!("unknown request kind {}", req.kind) });

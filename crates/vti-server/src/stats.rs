@@ -65,7 +65,8 @@ impl Stats {
     /// Page `page` of the Stats reply's four values (docs/PROTOCOL.md): 0 ticks, p50 and p99
     /// tick ms, inputs rejected; 1 wheel states and contact messages received, patches and
     /// energy messages sent; 2 deadline misses, lock-step timeouts, wheels released because
-    /// their client left, and because they were silent.
+    /// their client left, and because they were silent; 3, 4, 5 the rejected inputs by kind,
+    /// in [`crate::validate::Reject::NAMES`] order, four a page.
     pub fn page(&self, page: u32) -> Option<[f64; 4]> {
         let f = |v: u64| v as f64;
         match page {
@@ -75,6 +76,11 @@ impl Stats {
             }
             1 => Some([f(self.states_received), f(self.contacts_received), f(self.patches_sent), f(self.energy_sent)]),
             2 => Some([f(self.deadline_misses), f(self.lock_step_timeouts), f(self.released_dead), f(self.released_silent)]),
+            // The rejection counters by kind, four a page (Reject::NAMES order).
+            3..=5 => {
+                let at = (page as usize - 3) * 4;
+                Some(std::array::from_fn(|i| self.rejected.get(at + i).map_or(0.0, |&v| f(v))))
+            }
             _ => None,
         }
     }

@@ -78,8 +78,9 @@ impl Terrain {
     pub fn with_ground_reach(config: TerrainConfig, ground: &Ground, reach: Option<usize>) -> Result<Terrain, ConfigError> {
         if config.tiles.is_some() {
             return Err(ConfigError::Tiles(
-                "a tiled world is a vti_terrain::tiles::TiledTerrain (CPU, `vti bench --world`); the daemon and \
-                 `vti run` hold whole terrains for now: remove the `tiles` section"
+                "a tiled world is a vti_terrain::tiles::TiledTerrain (CPU): `vti serve` serves it and \
+                 `vti bench-world --workload wl` drives one; `vti run` and a single Terrain hold whole \
+                 terrains: remove the `tiles` section"
                     .into(),
             ));
         }

@@ -1,0 +1,60 @@
+//! Property tests of the compaction law over random load histories (proptest): what must hold
+//! for every soil state and every driver stress, not only for the worked examples.
+//! - mass: an element keeps its dry mass, ρ·h = m, whatever it is loaded with;
+//! - monotone sinkage: a larger stress never leaves a less dense element;
+//! - memory: unloading never compacts, and reloading to the previous peak never goes past
+//!   the density that peak gave.
+
+use proptest::prelude::*;
+use vti_soil::{advance, Drive, ElementState, SoilModel, SoilParams};
+
+const H: f64 = 0.0254;
+
+fn soil() -> SoilModel {
+    SoilModel::new(&SoilParams { viscous_time_s: 0.0, ..SoilParams::paper_cl() }).unwrap()
+}
+
+fn step(m: &SoilModel, s: ElementState, sigma: f64) -> ElementState {
+    let mass = (ElementState::undisturbed(m, H).rho_kg_m3 as f64 * H) as f32;
+    advance(m, s, mass, Drive { sigma_pa: sigma, shear_ratio: 0.0 }, 0.05, H * H).state
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    #[test]
+    fn dry_mass_is_kept_through_any_load_history(history in prop::collection::vec(0.0f64..600e3, 1..40)) {
+        let m = soil();
+        let s0 = ElementState::undisturbed(&m, H);
+        let mass = s0.rho_kg_m3 as f64 * s0.thickness_m as f64;
+        let mut s = s0;
+        for sigma in history {
+            s = step(&m, s, sigma);
+            let rel = (s.rho_kg_m3 as f64 * s.thickness_m as f64 - mass).abs() / mass;
+            prop_assert!(rel < 1e-6, "ρh drifted by {rel:e} at σ = {sigma}");
+        }
+    }
+
+    #[test]
+    fn a_larger_stress_never_leaves_a_looser_element(a in 0.0f64..600e3, b in 0.0f64..600e3) {
+        let m = soil();
+        let s0 = ElementState::undisturbed(&m, H);
+        let (lo, hi) = if a <= b { (a, b) } else { (b, a) };
+        let (d_lo, d_hi) = (step(&m, s0, lo).rho_kg_m3, step(&m, s0, hi).rho_kg_m3);
+        prop_assert!(d_hi >= d_lo, "σ {hi} gave {d_hi} kg/m³, σ {lo} gave {d_lo}");
+    }
+
+    #[test]
+    fn unloading_never_compacts_and_reloading_to_the_peak_adds_no_plastic_density(
+        peak in 80e3f64..600e3, fraction in 0.0f64..1.0,
+    ) {
+        let m = soil();
+        let loaded = step(&m, ElementState::undisturbed(&m, H), peak);
+        let unloaded = step(&m, loaded, peak * fraction);
+        prop_assert!(unloaded.rho_kg_m3 <= loaded.rho_kg_m3);
+        prop_assert!(unloaded.rho_plastic_kg_m3 == loaded.rho_plastic_kg_m3, "unloading changed the plastic state");
+        let reloaded = step(&m, unloaded, peak);
+        prop_assert!((reloaded.rho_plastic_kg_m3 - loaded.rho_plastic_kg_m3).abs() <= 1e-3 * loaded.rho_plastic_kg_m3,
+            "reloading to the remembered peak is elastic");
+    }
+}
