@@ -104,11 +104,10 @@ impl State {
                 return self.reply(p, req, Status::BadRequest, 0, [0.0; 4], &e.to_string());
             }
         };
-        let terrain = match self.backend.snapshot() {
-            Ok(t) => t,
+        let snap = match Snapshot::of_backend(self.backend.as_mut()) {
+            Ok(s) => s,
             Err(e) => return self.reply(p, req, Status::Failed, 0, [0.0; 4], &e.to_string()),
         };
-        let snap = Snapshot::of(terrain);
         match snap.write(&path) {
             Ok(()) => {
                 tracing::info!(path = %path.display(), tick = snap.tick, "{who}: snapshot written");

@@ -41,11 +41,9 @@ pub enum ServeError {
     /// The checkpoint to resume from could not be read or does not fit the config.
     #[error("resume: {0}")]
     Resume(#[from] crate::snapshot::SnapshotError),
-    /// A tiled world cannot be resumed from a checkpoint (yet).
-    #[error(
-        "resume: tiled worlds have no checkpoint; their tiles persist in terrain.tiles.spill_dir only while the daemon runs"
-    )]
-    ResumeTiled,
+    /// A tiled checkpoint that does not fit the world.
+    #[error("resume: {0}")]
+    ResumeTiles(String),
     /// Another daemon is alive on the instance.
     #[error("another daemon serves instance '{instance}' (node '{node}', pid {pid}): stop it first")]
     Taken { instance: String, node: String, pid: u32 },
@@ -145,15 +143,27 @@ impl<S: Service> Daemon<S> {
     /// config's terrain.
     pub fn resume(cfg: ServerConfig, path: &std::path::Path) -> Result<Daemon<S>, ServeError> {
         cfg.validate()?;
-        if cfg.terrain.tiles.is_some() {
-            return Err(ServeError::ResumeTiled);
-        }
         let snap = Snapshot::read(path)?;
-        let mut terrain = Terrain::new(cfg.terrain.clone()).map_err(BackendBuildError::from)?;
-        snap.restore_into(path, &mut terrain)?;
+        snap.check_config(path, &cfg.terrain)?;
         let threads = (cfg.threads > 0).then_some(cfg.threads);
-        let mut backend = crate::backend::backend_over(terrain, cfg.backend, threads)?;
-        backend.set_step_memory(snap.memory.clone());
+        let backend: Box<dyn SoilBackend> = match &snap.tiles {
+            Some(state) => {
+                let mut world =
+                    vti_terrain::tiles::TiledTerrain::new(cfg.terrain.clone(), threads).map_err(BackendBuildError::from)?;
+                world.import_state(state.clone()).map_err(|e| ServeError::ResumeTiles(e.to_string()))?;
+                Box::new(world)
+            }
+            None if cfg.terrain.tiles.is_some() => {
+                return Err(ServeError::ResumeTiles("the checkpoint holds one terrain, the config a tiled world".into()))
+            }
+            None => {
+                let mut terrain = Terrain::new(cfg.terrain.clone()).map_err(BackendBuildError::from)?;
+                snap.restore_into(path, &mut terrain)?;
+                let mut backend = crate::backend::backend_over(terrain, cfg.backend, threads)?;
+                backend.set_step_memory(snap.memory.clone());
+                backend
+            }
+        };
         tracing::info!(path = %path.display(), tick = snap.tick, "resuming from a checkpoint: clients go on at tick {}", snap.tick);
         Daemon::with_backend(cfg, backend, snap.tick)
     }
@@ -532,7 +542,7 @@ impl State {
     /// state is consistent; the file is replaced atomically).
     fn checkpoint_if_due(&mut self) {
         let every = self.cfg.checkpoint_every_s;
-        if every <= 0.0 || self.last_checkpoint.elapsed().as_secs_f64() < every || self.cfg.terrain.tiles.is_some() {
+        if every <= 0.0 || self.last_checkpoint.elapsed().as_secs_f64() < every {
             return;
         }
         self.last_checkpoint = Instant::now();

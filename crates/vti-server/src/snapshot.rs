@@ -29,6 +29,8 @@ pub struct Snapshot {
     pub memory: StepMemory,
     /// The terrain config the state belongs to, as TOML (a resume checks it is the same).
     pub terrain_toml: String,
+    /// A tiled world's state, tile by tile (then `elements` and `columns` are empty).
+    pub tiles: Option<vti_terrain::tiles::TiledState>,
 }
 
 /// Why a snapshot could not be written or read.
@@ -118,22 +120,45 @@ impl Snapshot {
             columns: terrain.columns.clone(),
             memory: StepMemory::default(),
             terrain_toml: toml::to_string(terrain.config()).unwrap_or_default(),
+            tiles: None,
         }
     }
 
-    /// The state of a backend, with its step memory: what a checkpoint keeps.
+    /// The state of a backend, with its step memory: what a checkpoint keeps. A tiled world
+    /// gives every tile it has made (those on disk read back).
     pub fn of_backend(backend: &mut dyn vti_terrain::SoilBackend) -> Result<Snapshot, vti_terrain::StateError> {
+        if let Some(world) = backend.tiled() {
+            let state = world.export_state().map_err(|e| vti_terrain::StateError::Device(e.to_string()))?;
+            return Ok(Snapshot {
+                format: SNAPSHOT_FORMAT,
+                tick: state.tick,
+                energy_total_j: state.energy_total_j,
+                elements: Default::default(),
+                columns: Default::default(),
+                memory: state.memory.clone(),
+                terrain_toml: toml::to_string(world.config()).unwrap_or_default(),
+                tiles: Some(state),
+            });
+        }
         let memory = backend.step_memory();
         Ok(Snapshot { memory, ..Snapshot::of(backend.snapshot()?) })
+    }
+
+    /// Checks that this snapshot belongs to the terrain `config` describes.
+    pub fn check_config(&self, path: &Path, config: &vti_terrain::TerrainConfig) -> Result<(), SnapshotError> {
+        if toml::to_string(config).unwrap_or_default() != self.terrain_toml {
+            return Err(SnapshotError::Mismatch {
+                path: path.display().to_string(),
+                detail: "it was written for another terrain config (grid, soil or surface differ)".into(),
+            });
+        }
+        Ok(())
     }
 
     /// Puts this state into `terrain` (built from the same config), checking that it fits.
     pub fn restore_into(&self, path: &Path, terrain: &mut Terrain) -> Result<(), SnapshotError> {
         let mismatch = |detail: String| SnapshotError::Mismatch { path: path.display().to_string(), detail };
-        let here = toml::to_string(terrain.config()).unwrap_or_default();
-        if here != self.terrain_toml {
-            return Err(mismatch("it was written for another terrain config (grid, soil or surface differ)".into()));
-        }
+        self.check_config(path, terrain.config())?;
         let (n, m) = (terrain.elements.rho_kg_m3.len(), terrain.columns.height_m.len());
         if self.elements.rho_kg_m3.len() != n || self.columns.height_m.len() != m {
             return Err(mismatch(format!(

@@ -22,6 +22,7 @@ fn config(instance: &str, tiled: bool) -> ServerConfig {
     if tiled {
         cfg.terrain.tiles = Some(TileConfig { tile_columns: 16, budget_mib: 0.0, ..Default::default() });
     }
+    cfg.snapshot_dir = std::env::temp_dir().join(format!("vti-tiled-snaps-{}", std::process::id()));
     cfg
 }
 
@@ -34,17 +35,52 @@ fn drive(instance: &str, tiled: bool) -> (Vec<Vec<f32>>, Vec<f64>, bool) {
 
 /// One wheel's session: the patch heights and the energy of every tick.
 fn talk(instance: &str) -> (Vec<Vec<f32>>, Vec<f64>) {
+    talk_until(instance, TICKS, None)
+}
+
+/// The wheel from the daemon's tick to `end`, then a snapshot named `snapshot` if given.
+fn talk_until(instance: &str, end: u64, snapshot: Option<&str>) -> (Vec<Vec<f32>>, Vec<f64>) {
     let mut c = Client::<local::Service>::connect(instance, "tiled-test", T).unwrap();
-    let w = c.register_wheel(Some(0), T).unwrap();
+    let reg = c.register(Some(0), T).unwrap();
+    let w = reg.wheel_id;
     let (mut patches, mut energies) = (Vec::new(), Vec::new());
-    for k in 0..TICKS {
+    for k in reg.start_tick..end {
         c.send_wheel_state(&scripted::wheel_state(w, k, 0.4, 0.41)).unwrap();
         let p = c.wait_patch(w, k, T).unwrap();
         patches.push(p.nodes.iter().map(|n| p.header.height_datum_m as f32 + n.height_m).collect());
         c.send_contacts(w, k, &scripted::contacts(k, 0.4, 0.41)).unwrap();
         energies.push(c.wait_energy(w, k, T).unwrap().energy_step_j);
     }
+    if let Some(name) = snapshot {
+        c.request(vti_client::RequestKind::Snapshot, 0, name, T).unwrap();
+    }
     (patches, energies)
+}
+
+#[test]
+fn a_tiled_daemon_resumed_from_a_checkpoint_goes_on_bitwise() {
+    let pid = std::process::id();
+    let ((pw, ew), ()) = common::with_daemon(config(&format!("tiled-c-{pid}"), true), |_| (), || talk(&format!("tiled-c-{pid}")));
+    // Half the run, a checkpoint of every tile (most of them on disk: budget 0).
+    let cfg = config(&format!("tiled-d-{pid}"), true);
+    let _ = common::with_daemon(cfg.clone(), |_| (), || talk_until(&format!("tiled-d-{pid}"), TICKS / 2, Some("half.snap")));
+    let half = cfg.snapshot_dir.join("half.snap");
+    let snap = vti_server::snapshot::Snapshot::read(&half).unwrap();
+    assert_eq!(snap.tick, TICKS / 2);
+    assert!(snap.tiles.as_ref().is_some_and(|t| !t.tiles.is_empty()), "a tiled world's checkpoint holds its tiles");
+    // A new daemon on another instance goes on from it.
+    let cfg_e = config(&format!("tiled-e-{pid}"), true);
+    let ((pr, er), ()) =
+        common::with_daemon_from(cfg_e, Some(half), |_| (), || talk_until(&format!("tiled-e-{pid}"), TICKS, None));
+    let rest = (TICKS / 2) as usize;
+    assert_eq!(er.len(), TICKS as usize - rest, "the wheel went on at the checkpoint's tick");
+    for (k, (a, b)) in ew[rest..].iter().zip(&er).enumerate() {
+        assert_eq!(a.to_bits(), b.to_bits(), "tick {}: energy {a} vs {b}", k + rest);
+    }
+    for (a, b) in pw[rest..].iter().zip(&pr) {
+        assert_eq!(a, b, "patch heights");
+    }
+    let _ = std::fs::remove_dir_all(&cfg.snapshot_dir);
 }
 
 #[test]

@@ -47,6 +47,11 @@ pub trait SoilBackend {
     /// The whole current state as one terrain (a GPU backend reads it back first, which can
     /// fail); a tiled world has no single terrain.
     fn snapshot(&mut self) -> Result<&Terrain, StateError>;
+    /// The tiled world behind this backend, if it is one (its state is checkpointed tile by
+    /// tile: [`crate::tiles::TiledTerrain::export_state`]).
+    fn tiled(&mut self) -> Option<&mut crate::tiles::TiledTerrain> {
+        None
+    }
     /// What the next step needs besides the soil state ([`StepMemory`]).
     fn step_memory(&self) -> StepMemory;
     /// Takes over the step memory of a checkpoint (with the soil state the backend was built

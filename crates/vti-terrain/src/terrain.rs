@@ -11,7 +11,7 @@ pub const GRAVITY_M_S2: f64 = 9.80665;
 
 /// Per-element state, structure-of-arrays. Element `e` of column `c` is at index
 /// `c * layers + e` (columns contiguous, top element first); column `c = j * nx + i`.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ElementArrays {
     /// Bulk density, kg/m³.
     pub rho_kg_m3: Vec<f32>,
@@ -30,7 +30,7 @@ pub struct ElementArrays {
 }
 
 /// Per-column state.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ColumnArrays {
     /// Undisturbed surface height, m (world z).
     pub undisturbed_m: Vec<f64>,

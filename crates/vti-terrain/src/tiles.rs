@@ -55,14 +55,26 @@ pub const TILE_MAGIC: &[u8; 8] = b"VTITILE\0";
 /// Version of the tile file layout.
 pub const TILE_VERSION: u32 = 1;
 
-/// What goes to disk for one tile.
-#[derive(Debug, Serialize, Deserialize)]
-struct TileState {
-    index: [u32; 2],
-    elements: ElementArrays,
-    columns: ColumnArrays,
-    tick: u64,
-    energy_total_j: f64,
+/// What goes to disk for one tile (a tile file, or one tile of a world's checkpoint).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TileState {
+    pub index: [u32; 2],
+    pub elements: ElementArrays,
+    pub columns: ColumnArrays,
+    pub tick: u64,
+    pub energy_total_j: f64,
+}
+
+/// A tiled world's whole state: every tile made so far (resident, being written or on disk),
+/// the world's tick and energy, and what its next step needs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TiledState {
+    pub tick: u64,
+    pub energy_total_j: f64,
+    pub last_peak_m: f64,
+    pub memory: crate::StepMemory,
+    /// In tile-index order.
+    pub tiles: Vec<TileState>,
 }
 
 /// Why a tile could not be brought back.
@@ -327,6 +339,65 @@ impl TiledTerrain {
 
     fn spill_path(&self, idx: [u32; 2]) -> PathBuf {
         self.spill_dir.join(format!("tile_{}_{}.bin", idx[0], idx[1]))
+    }
+
+    /// The whole state (tiles on disk are read back, checked, for it; none is evicted or
+    /// changed). Memory: one copy of every tile made so far.
+    pub fn export_state(&mut self) -> Result<TiledState, TileError> {
+        self.drain(false);
+        let mut ids = self.tile_indices();
+        ids.sort();
+        let mut tiles = Vec::with_capacity(ids.len());
+        for idx in ids {
+            let state = match &self.tiles[&idx].slot {
+                Slot::Resident(t) => tile_state(idx, t),
+                Slot::Writing { tile, .. } => tile_state(idx, tile),
+                Slot::Spilled { path, len, crc } => read_tile(path, idx, *len, *crc)?,
+            };
+            tiles.push(state);
+        }
+        Ok(TiledState {
+            tick: self.tick,
+            energy_total_j: self.energy_total_j,
+            last_peak_m: self.last_peak_m,
+            memory: SoilBackend::step_memory(self),
+            tiles,
+        })
+    }
+
+    /// Takes over a state [`TiledTerrain::export_state`] gave, on a world of the same config
+    /// that has made no tile yet: the world then steps bitwise as the exported one would.
+    pub fn import_state(&mut self, state: TiledState) -> Result<(), TileError> {
+        if !self.tiles.is_empty() {
+            return Err(TileError::File {
+                path: self.spill_dir.clone(),
+                problem: "importing into a world that has tiles".into(),
+            });
+        }
+        for t in state.tiles {
+            let cfg = self.tile_config(t.index);
+            let [nx, ny] = cfg.columns;
+            if t.elements.rho_kg_m3.len() != nx * ny * cfg.layers || t.columns.height_m.len() != nx * ny {
+                return Err(TileError::File {
+                    path: self.spill_dir.clone(),
+                    problem: format!("checkpoint tile {:?} does not match the world's config", t.index),
+                });
+            }
+            let terrain = Terrain {
+                tables: self.ground.tables(&cfg, self.reach),
+                soils: self.ground.soils().to_vec(),
+                config: cfg,
+                elements: t.elements,
+                columns: t.columns,
+                tick: t.tick,
+                energy_total_j: t.energy_total_j,
+            };
+            self.clock += 1;
+            self.tiles.insert(t.index, TileEntry { slot: Slot::Resident(Box::new(terrain)), last_used: self.clock });
+        }
+        (self.tick, self.energy_total_j, self.last_peak_m) = (state.tick, state.energy_total_j, state.last_peak_m);
+        SoilBackend::set_step_memory(self, state.memory);
+        Ok(())
     }
 
     /// Makes tile `idx` resident (creating or reloading it) and marks it used.
@@ -671,6 +742,10 @@ impl SoilBackend for TiledTerrain {
         Err(crate::StateError::Tiled)
     }
 
+    fn tiled(&mut self) -> Option<&mut TiledTerrain> {
+        Some(self)
+    }
+
     fn step_memory(&self) -> crate::StepMemory {
         crate::StepMemory { active: self.active.into_iter().collect(), updated: self.updated.into_iter().collect() }
     }
@@ -699,6 +774,10 @@ impl Drop for TiledTerrain {
             }
         }
     }
+}
+
+fn tile_state(index: [u32; 2], t: &Terrain) -> TileState {
+    TileState { index, elements: t.elements.clone(), columns: t.columns.clone(), tick: t.tick, energy_total_j: t.energy_total_j }
 }
 
 /// [`TileState`] by reference, for writing without a copy (serialises identically).

@@ -187,3 +187,32 @@ fn resident_tiles_grow_with_the_area_driven() {
     assert!(growth.iter().all(|&g| (1..=4).contains(&g)), "{counts:?}");
     assert!(counts[3] < 20, "{counts:?}: only tiles near the path exist, not the world's {}", 25 * 3);
 }
+
+#[test]
+fn a_world_rebuilt_from_its_exported_state_steps_bitwise_like_the_original() {
+    // Budget 0: most tiles are on disk when the state is exported, so it reads them back.
+    let dir = format!("vti-tiles-export-{}", std::process::id());
+    let mut a = TiledTerrain::new(world(0.0, &dir), Some(2)).unwrap();
+    for k in 0..20 {
+        a.step(&contacts(k), 0.01).unwrap();
+    }
+    a.flush();
+    let state = a.export_state().unwrap();
+    assert!(!state.memory.active.is_empty(), "the wheels were loading the soil");
+    assert_eq!(state.tiles.len(), a.tile_indices().len());
+    let mut b = TiledTerrain::new(world(1e6, ""), Some(1)).unwrap();
+    b.import_state(state.clone()).unwrap();
+    let mut forgetful = TiledTerrain::new(world(1e6, ""), Some(1)).unwrap();
+    forgetful.import_state(vti_terrain::tiles::TiledState { memory: Default::default(), ..state }).unwrap();
+    // The wheels lift off for a tick (the soil they left recovers), then drive on.
+    for k in 20..TICKS {
+        let loads = if k == 20 { Vec::new() } else { contacts(k) };
+        for w in [&mut a, &mut b, &mut forgetful] {
+            w.step(&loads, 0.01).unwrap();
+        }
+    }
+    assert_same_world(&mut a, &mut b);
+    assert_eq!((a.tick, a.energy_total_j.to_bits()), (b.tick, b.energy_total_j.to_bits()));
+    assert_ne!(a.energy_total_j.to_bits(), forgetful.energy_total_j.to_bits(), "the step memory matters");
+    let _ = std::fs::remove_dir_all(std::env::temp_dir().join(&dir));
+}

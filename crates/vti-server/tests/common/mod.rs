@@ -13,11 +13,25 @@ pub fn with_daemon<R, T: Send + 'static>(
     finish: impl FnOnce(&mut Daemon<local::Service>) -> T + Send + 'static,
     f: impl FnOnce() -> R,
 ) -> (R, T) {
+    with_daemon_from(cfg, None, finish, f)
+}
+
+/// As [`with_daemon`], the daemon resumed from the checkpoint `resume` when given.
+#[allow(dead_code, reason = "not every test file that shares this module resumes")]
+pub fn with_daemon_from<R, T: Send + 'static>(
+    cfg: ServerConfig,
+    resume: Option<std::path::PathBuf>,
+    finish: impl FnOnce(&mut Daemon<local::Service>) -> T + Send + 'static,
+    f: impl FnOnce() -> R,
+) -> (R, T) {
     let stop = Arc::new(AtomicBool::new(false));
     let (tx, rx) = std::sync::mpsc::channel();
     let flag = stop.clone();
     let handle = std::thread::spawn(move || {
-        let mut d = Daemon::<local::Service>::new(cfg).expect("daemon");
+        let mut d = match resume {
+            Some(path) => Daemon::<local::Service>::resume(cfg, &path).expect("resumed daemon"),
+            None => Daemon::<local::Service>::new(cfg).expect("daemon"),
+        };
         tx.send(()).unwrap();
         while !flag.load(Ordering::Relaxed) {
             d.poll();
