@@ -375,29 +375,36 @@ impl TiledTerrain {
             });
         }
         for t in state.tiles {
-            let cfg = self.tile_config(t.index);
-            let [nx, ny] = cfg.columns;
-            if t.elements.rho_kg_m3.len() != nx * ny * cfg.layers || t.columns.height_m.len() != nx * ny {
-                return Err(TileError::File {
-                    path: self.spill_dir.clone(),
-                    problem: format!("checkpoint tile {:?} does not match the world's config", t.index),
-                });
-            }
-            let terrain = Terrain {
-                tables: self.ground.tables(&cfg, self.reach),
-                soils: self.ground.soils().to_vec(),
-                config: cfg,
-                elements: t.elements,
-                columns: t.columns,
-                tick: t.tick,
-                energy_total_j: t.energy_total_j,
-            };
+            let index = t.index;
+            let terrain = self.tile_from(t).ok_or_else(|| TileError::File {
+                path: self.spill_dir.clone(),
+                problem: format!("checkpoint tile {index:?} does not match the world's config"),
+            })?;
             self.clock += 1;
-            self.tiles.insert(t.index, TileEntry { slot: Slot::Resident(Box::new(terrain)), last_used: self.clock });
+            self.tiles.insert(index, TileEntry { slot: Slot::Resident(Box::new(terrain)), last_used: self.clock });
         }
         (self.tick, self.energy_total_j, self.last_peak_m) = (state.tick, state.energy_total_j, state.last_peak_m);
         SoilBackend::set_step_memory(self, state.memory);
         Ok(())
+    }
+
+    /// The tile a saved state describes: the state as it was, soils and tables the world's;
+    /// `None` when its size does not fit the world's config.
+    fn tile_from(&self, state: TileState) -> Option<Terrain> {
+        let cfg = self.tile_config(state.index);
+        let [nx, ny] = cfg.columns;
+        if state.elements.rho_kg_m3.len() != nx * ny * cfg.layers || state.columns.height_m.len() != nx * ny {
+            return None;
+        }
+        Some(Terrain {
+            tables: self.ground.tables(&cfg, self.reach),
+            soils: self.ground.soils().to_vec(),
+            config: cfg,
+            elements: state.elements,
+            columns: state.columns,
+            tick: state.tick,
+            energy_total_j: state.energy_total_j,
+        })
     }
 
     /// Makes tile `idx` resident (creating or reloading it) and marks it used.
@@ -429,20 +436,8 @@ impl TiledTerrain {
                 _ => unreachable!("checked above"),
             };
             let state = read_tile(&path, idx, len, crc)?;
-            let cfg = self.tile_config(idx);
-            let [nx, ny] = cfg.columns;
-            if state.elements.rho_kg_m3.len() != nx * ny * cfg.layers || state.columns.height_m.len() != nx * ny {
+            let Some(t) = self.tile_from(state) else {
                 return Err(TileError::File { path, problem: "the tile's size does not match the world's config".into() });
-            }
-            // The state as it was; soils and tables are the world's.
-            let t = Terrain {
-                tables: self.ground.tables(&cfg, self.reach),
-                soils: self.ground.soils().to_vec(),
-                config: cfg,
-                elements: state.elements,
-                columns: state.columns,
-                tick: state.tick,
-                energy_total_j: state.energy_total_j,
             };
             let _ = std::fs::remove_file(&path);
             self.stats.reloaded += 1;
