@@ -103,3 +103,71 @@ fn a_tiled_daemon_serves_what_an_untiled_one_does() {
     let (first, last) = (&pa[0], &pa[TICKS as usize - 1]);
     assert!(first.iter().zip(last).any(|(f, l)| l < &(f - 1e-5)));
 }
+
+#[test]
+fn a_step_that_fails_tells_the_waiting_wheel_and_the_tick_goes_on() {
+    let pid = std::process::id();
+    let instance = format!("tiled-f-{pid}");
+    let spill = std::env::temp_dir().join(format!("vti-tiled-fail-{pid}"));
+    let _ = std::fs::remove_dir_all(&spill);
+    let mut cfg = config(&instance, true);
+    cfg.terrain.tiles = Some(TileConfig { tile_columns: 16, budget_mib: 0.0, spill_dir: spill.clone() });
+    let ((told, failed_at), stats) = common::with_daemon(
+        cfg,
+        |d| d.stats().clone(),
+        || {
+            let mut c = Client::<local::Service>::connect(&instance, "tiled-test", T).unwrap();
+            let w = c.register_wheel(Some(0), T).unwrap();
+            let (near, far) = ((0.15, 0.15), (0.7, 0.7));
+            let tick = |c: &mut Client<local::Service>, k: u64, at: (f64, f64)| {
+                c.send_wheel_state(&scripted::wheel_state(w, k, far.0, far.1)).unwrap();
+                c.wait_patch(w, k, T).unwrap();
+                c.send_contacts(w, k, &scripted::contacts(k, at.0, at.1)).unwrap();
+                c.wait_energy(w, k, T)
+            };
+            for k in 0..3 {
+                tick(&mut c, k, near).unwrap();
+            }
+            // The load moves away: the tiles it pressed are updated once more as they unload
+            // (and the columns updated then cleared the tick after), then evicted (budget 0)
+            // to files ...
+            let mut k = 3;
+            let files = loop {
+                tick(&mut c, k, far).unwrap();
+                k += 1;
+                std::thread::sleep(Duration::from_millis(50));
+                let f: Vec<_> = std::fs::read_dir(&spill).map(|r| r.flatten().map(|e| e.path()).collect()).unwrap_or_default();
+                // The tile under `near` (columns 0–15 both ways) is on disk.
+                if spill.join("tile_0_0.bin").exists() || k > 12 {
+                    break f;
+                }
+            };
+            assert!(!files.is_empty(), "tiles were evicted to {}", spill.display());
+            // ... and, once one more tick has seen its writer done (until then the daemon would
+            // take the tile back from memory), that one is corrupted: pressing there again
+            // cannot bring it back.
+            tick(&mut c, k, far).unwrap();
+            k += 1;
+            for f in files.iter().chain([&spill.join("tile_0_0.bin")]).filter(|f| f.ends_with("tile_0_0.bin")).take(1) {
+                let mut b = std::fs::read(f).unwrap();
+                let n = b.len();
+                b[n / 2] ^= 0x40;
+                std::fs::write(f, b).unwrap();
+            }
+            let told = tick(&mut c, k, near);
+            // The tick was resolved: the next one goes on.
+            tick(&mut c, k + 1, far).unwrap();
+            (told, k)
+        },
+    );
+    match told {
+        Err(vti_client::ClientError::Rejected(m)) => {
+            assert!(m.contains(&format!("step {failed_at} failed")) && m.contains("checksum"), "{m}")
+        }
+        other => panic!("the waiting wheel must be told its step failed, got {other:?}"),
+    }
+    assert_eq!(stats.failed_steps, 1);
+    assert_eq!(stats.ticks, failed_at + 2, "the failed tick counts as resolved");
+    assert_eq!(stats.rejected_total(), 0, "no input of the client's was at fault");
+    let _ = std::fs::remove_dir_all(&spill);
+}
