@@ -320,46 +320,40 @@ fn tick(c: &mut Client<ipc::Service>, k: u64, every: u64, injected: &mut Injecte
     let good = scripted::contacts(k, 0.1, Y0);
     let mut sent_faults = 0;
     if k % every == every / 2 && k > 0 {
-        match (k / every) % 5 {
+        let header =
+            |count: u32| ContactHeader { version: vti_client::PROTOCOL_VERSION, wheel_id: WHEEL, tick: k, count, _pad: 0 };
+        let (kind, messages) = match (k / every) % 5 {
             0 => {
                 // A NaN burst.
+                let mut bad = good.clone();
+                bad[5].force_n[2] = f32::NAN;
                 for _ in 0..3 {
-                    let mut bad = good.clone();
-                    bad[5].force_n[2] = f32::NAN;
                     c.send_contacts(WHEEL, k, &bad)?;
-                    injected.add("non_finite");
-                    sent_faults += 1;
                 }
+                ("non_finite", 3)
             }
             1 => {
-                let many = vec![good[0]; 5000];
-                c.send_raw_contacts(
-                    ContactHeader { version: vti_client::PROTOCOL_VERSION, wheel_id: WHEEL, tick: k, count: 5000, _pad: 0 },
-                    &many,
-                )?;
-                injected.add("malformed");
-                sent_faults += 1;
+                c.send_raw_contacts(header(5000), &vec![good[0]; 5000])?;
+                ("malformed", 1)
             }
             2 => {
-                c.send_raw_contacts(
-                    ContactHeader { version: vti_client::PROTOCOL_VERSION, wheel_id: WHEEL, tick: k, count: 3, _pad: 0 },
-                    &good,
-                )?;
-                injected.add("malformed");
-                sent_faults += 1;
+                c.send_raw_contacts(header(3), &good)?;
+                ("malformed", 1)
             }
             3 => {
                 c.send_contacts(WHEEL, k - 1, &good)?;
-                injected.add("stale");
-                sent_faults += 1;
+                ("stale", 1)
             }
             _ => {
                 // Contacts under wheel 4 (client C's; registered the whole run).
                 c.send_contacts(4, k, &scripted::contacts(k, 0.1, 0.75))?;
-                injected.add("not_owner");
-                sent_faults += 1;
+                ("not_owner", 1)
             }
+        };
+        for _ in 0..messages {
+            injected.add(kind);
         }
+        sent_faults += messages;
     }
     c.send_contacts(WHEEL, k, &good)?;
     // Every bad message is answered by a notice, sent before the energy of the tick (and
