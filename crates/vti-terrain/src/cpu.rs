@@ -499,14 +499,19 @@ pub struct CpuBackend {
     scratch: StressScratch,
 }
 
+/// The step's worker pool: `threads` workers (`None`: one per core), named `vti-cpu-<i>`.
+pub(crate) fn worker_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, rayon::ThreadPoolBuildError> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        b = b.num_threads(n.max(1));
+    }
+    b.thread_name(|i| format!("vti-cpu-{i}")).build()
+}
+
 impl CpuBackend {
     /// A backend over `terrain` with `threads` worker threads (`None`: one per core).
     pub fn new(terrain: Terrain, threads: Option<usize>) -> Result<CpuBackend, rayon::ThreadPoolBuildError> {
-        let mut b = rayon::ThreadPoolBuilder::new();
-        if let Some(n) = threads {
-            b = b.num_threads(n.max(1));
-        }
-        let pool = b.thread_name(|i| format!("vti-cpu-{i}")).build()?;
+        let pool = worker_pool(threads)?;
         let threads = pool.current_num_threads();
         Ok(CpuBackend {
             terrain,

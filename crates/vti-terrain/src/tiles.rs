@@ -221,11 +221,7 @@ impl TiledTerrain {
         } else {
             (tile_cfg.spill_dir.clone(), false)
         };
-        let mut b = rayon::ThreadPoolBuilder::new();
-        if let Some(n) = threads {
-            b = b.num_threads(n.max(1));
-        }
-        let pool = b.build().map_err(|e| ConfigError::Tiles(format!("thread pool: {e}")))?;
+        let pool = crate::cpu::worker_pool(threads).map_err(|e| ConfigError::Tiles(format!("thread pool: {e}")))?;
         Ok(TiledTerrain {
             world: config,
             tile_cfg,
