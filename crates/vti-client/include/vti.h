@@ -67,7 +67,7 @@ typedef struct VtiRoadSample {
 
 const char *vti_last_error(void);
 VtiClient *vti_connect(const char *instance, const char *name, double timeout_s);
-void vti_disconnect(VtiClient *client);
+void vti_disconnect(VtiClient *client); /* releases every wheel it still holds */
 int32_t vti_register_wheel(VtiClient *client, int32_t wanted /* <0: any */, double timeout_s);
 /* The tick a registered wheel starts at (UINT64_MAX if this client holds no such wheel). */
 uint64_t vti_wheel_start_tick(VtiClient *client, uint32_t wheel);

@@ -56,7 +56,7 @@ impl Surface {
         match self {
             Surface::Heightmap { path, offset_m, raster_cell_m } => {
                 let map = crate::heightmap::read_any(path, raster_cell_m.unwrap_or(DEFAULT_RASTER_CELL_M), budget)
-                    .map_err(|e| ConfigError::Heightmap(e.to_string()))?;
+                    .map_err(ConfigError::Heightmap)?;
                 Ok(ResolvedSurface::Map(map, *offset_m))
             }
             other => Ok(ResolvedSurface::Analytic(other.clone())),
@@ -161,9 +161,13 @@ pub enum ConfigError {
     /// A bad soil.
     #[error("terrain `soil`: {0}")]
     Soil(#[from] vti_soil::ParamError),
-    /// A heightmap that cannot be read or does not cover the terrain.
+    /// A heightmap that cannot be read: the reader's error (file, line or offset, problem),
+    /// kept whole and shown in this message (not as a source, which would print it twice).
     #[error("terrain `surface`: {0}")]
-    Heightmap(String),
+    Heightmap(crate::heightmap::HeightmapError),
+    /// A heightmap that does not cover column (i, j) of the terrain.
+    #[error("terrain `surface`: the heightmap does not cover column ({i}, {j}) at ({x:.3}, {y:.3}) m (or has no data there)")]
+    NotCovered { i: usize, j: usize, x: f64, y: f64 },
     /// A detail layer that cannot be read or generated.
     #[error("terrain `detail`: {0}")]
     Detail(String),

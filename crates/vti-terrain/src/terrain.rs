@@ -127,11 +127,7 @@ impl Terrain {
         for j in 0..ny {
             for i in 0..nx {
                 let (x, y) = column_centre(&config, i, j);
-                let z = ground.height(x, y).ok_or_else(|| {
-                    ConfigError::Heightmap(format!(
-                        "the heightmap does not cover column ({i}, {j}) at ({x:.3}, {y:.3}) m (or has no data there)"
-                    ))
-                })?;
+                let z = ground.height(x, y).ok_or(ConfigError::NotCovered { i, j, x, y })?;
                 undisturbed.push(z);
                 for (k, s) in soils_here.iter_mut().enumerate() {
                     *s = ground.soil_at(x, y, (k as f64 + 0.5) * config.layer_thickness_m);
