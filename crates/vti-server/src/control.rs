@@ -34,9 +34,7 @@ impl State {
                         tracing::info!("{who} registered wheel {i}, starting at tick {}", self.seq.tick());
                         let s = self.cfg.terrain.spacing_m;
                         self.reply(p, req, Status::Ok, i, [s, self.seq.tick() as f64, 0.0, 0.0], "registered");
-                        if self.cfg.mode == crate::config::Mode::LockStep {
-                            self.try_step_lock_step(p);
-                        }
+                        self.try_step_lock_step(p);
                     }
                     Err(r) => {
                         let status = match r {

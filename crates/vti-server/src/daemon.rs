@@ -360,9 +360,7 @@ impl State {
             let sender = sample.header().node_id().value();
             let header = *sample.user_header();
             self.contacts(p, &header, sample.payload(), sender);
-            if self.cfg.mode == Mode::LockStep {
-                self.try_step_lock_step(p);
-            }
+            self.try_step_lock_step(p);
         }
     }
 

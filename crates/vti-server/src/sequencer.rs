@@ -243,9 +243,9 @@ impl Sequencer {
 
     /// Lock-step: whether the current tick is complete (every registered wheel has sent its
     /// contacts for it, and lock-step has begun). Starts the wait for the tick at `now` if it
-    /// had not begun.
+    /// had not begun. Never in real time, where the clock steps.
     pub fn ready(&mut self, now: Instant) -> bool {
-        if !self.started_or_ready() {
+        if self.mode != Mode::LockStep || !self.started_or_ready() {
             self.waiting_since = None;
             return false;
         }
@@ -412,6 +412,9 @@ mod tests {
         q.gather(&mut out, &mut loads);
         assert_eq!(out[0].force_n[2], -2.0, "the newest replaced the older");
         assert!(!q.ready(t0), "real time never waits for wheels");
+        // Not even when a wheel's own tick happens to equal the daemon's count.
+        q.store_contacts(0, 0, &load(-1.0));
+        assert!(!q.ready(t0), "in real time only the clock steps");
         assert_eq!(q.overdue(t0 + 100 * S, S), None);
     }
 
