@@ -183,7 +183,7 @@ impl Link for Local {
     fn patch(&mut self, s: &WheelState) -> Result<Patch> {
         let spacing = self.spacing_m;
         let p = self.backend.patch(&patch_request(s, self.margin_m, spacing))?;
-        Ok(Patch { header: wire_header(s.wheel_id, &p), nodes: p.nodes.iter().map(wire_node).collect() })
+        Ok(Patch { header: wire_header(s.wheel_id, p.tick, &p), nodes: p.nodes.iter().map(wire_node).collect() })
     }
 
     fn step(&mut self, tick: u64, contacts: &[ContactPoint]) -> Result<SoilEnergy> {

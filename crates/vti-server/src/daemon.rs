@@ -393,9 +393,7 @@ impl State {
         let Some(publisher) = p.patch_pubs.get(s.wheel_id as usize) else { return };
         match publisher.loan_slice_uninit(n) {
             Ok(mut sample) => {
-                // The daemon's tick, not the backend's: they differ after a step that failed
-                // (resolved without changing the soil), and clients wait for this one.
-                *sample.user_header_mut() = PatchHeader { tick: self.seq.tick(), ..wire_header(s.wheel_id, patch) };
+                *sample.user_header_mut() = wire_header(s.wheel_id, self.seq.tick(), patch);
                 let sample = sample.write_from_fn(|i| wire_node(&patch.nodes[i]));
                 match sample.send() {
                     Ok(_) => self.stats.patches_sent += 1,

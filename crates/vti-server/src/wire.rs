@@ -27,13 +27,14 @@ fn fit_patch(mut req: PatchRequest, spacing: f64) -> PatchRequest {
     req
 }
 
-/// A terrain patch's header as the wire carries it (its tick is the terrain's: steps so far).
+/// A terrain patch's header as the wire carries it, with the daemon's `tick` (ticks resolved;
+/// the backend's own count lags it after a step that failed).
 #[inline]
-pub fn wire_header(wheel_id: u32, p: &vti_terrain::Patch) -> PatchHeader {
+pub fn wire_header(wheel_id: u32, tick: u64, p: &vti_terrain::Patch) -> PatchHeader {
     PatchHeader {
         version: PROTOCOL_VERSION,
         wheel_id,
-        tick: p.tick,
+        tick,
         origin_m: p.origin_m,
         height_datum_m: p.height_datum_m,
         spacing_m: p.spacing_m,
