@@ -15,7 +15,7 @@ import time
 
 import iceoryx2 as iox2
 
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
 TOTAL_WHEEL_ID = 0xFFFFFFFF
 
 
@@ -52,7 +52,8 @@ class ContactPoint(ctypes.Structure):
 class PatchHeader(ctypes.Structure):
     _fields_ = [("version", ctypes.c_uint32), ("wheel_id", ctypes.c_uint32), ("tick", ctypes.c_uint64),
                 ("origin_m", ctypes.c_double * 2), ("height_datum_m", ctypes.c_double),
-                ("spacing_m", ctypes.c_double), ("nx", ctypes.c_uint32), ("ny", ctypes.c_uint32)]
+                ("spacing_m", ctypes.c_double), ("nx", ctypes.c_uint32), ("ny", ctypes.c_uint32),
+                ("soil_step", ctypes.c_uint64), ("contacts_tick", ctypes.c_uint64)]
 
 
 @wire("vti::PatchNode")
@@ -67,7 +68,8 @@ class PatchNode(ctypes.Structure):
 class SoilEnergy(ctypes.Structure):
     _fields_ = [("version", ctypes.c_uint32), ("wheel_id", ctypes.c_uint32), ("tick", ctypes.c_uint64),
                 ("energy_step_j", ctypes.c_double), ("energy_total_j", ctypes.c_double),
-                ("power_w", ctypes.c_double), ("peak_sinkage_m", ctypes.c_double)]
+                ("power_w", ctypes.c_double), ("peak_sinkage_m", ctypes.c_double),
+                ("soil_step", ctypes.c_uint64)]
 
 
 @wire("vti::ControlRequest")
@@ -84,8 +86,8 @@ class ControlReply(ctypes.Structure):
                 ("tick", ctypes.c_uint64), ("values", ctypes.c_double * 4), ("message", ctypes.c_uint8 * 120)]
 
 
-SIZES = {WheelState: 144, ContactHeader: 24, ContactPoint: 48, PatchHeader: 56, PatchNode: 44,
-         SoilEnergy: 48, ControlRequest: 200, ControlReply: 200}
+SIZES = {WheelState: 144, ContactHeader: 24, ContactPoint: 48, PatchHeader: 72, PatchNode: 44,
+         SoilEnergy: 56, ControlRequest: 200, ControlReply: 200}
 
 
 def fail(msg):

@@ -21,7 +21,7 @@ int main(int argc, char **argv) {
     }
     _Static_assert(sizeof(VtiWheelState) == 144, "wheel state layout");
     _Static_assert(sizeof(VtiContactPoint) == 48, "contact point layout");
-    _Static_assert(sizeof(VtiSoilEnergy) == 48, "soil energy layout");
+    _Static_assert(sizeof(VtiSoilEnergy) == 56, "soil energy layout");
     const char *instance = argv[1];
     long ticks = strtol(argv[2], NULL, 10);
     VtiClient *c = vti_connect(instance, "c_wheel", 20.0);

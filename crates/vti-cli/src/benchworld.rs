@@ -73,9 +73,19 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     writeln!(report, "|---|---|---|---|")?;
     // All backends side by side, tick by tick on the same inputs; the point-load sum (the
     // paper's method, ~50× slower) steps on every 10th tick only, with its own clock.
-    let methods = [StressMethod::PointLoads, StressMethod::Direct, StressMethod::Fft, StressMethod::Auto];
+    let mut methods = vec![StressMethod::PointLoads];
+    for m in &args.methods {
+        let m = match m.as_str() {
+            "point" => continue,
+            "direct" => StressMethod::Direct,
+            "fft" => StressMethod::Fft,
+            "auto" => StressMethod::Auto,
+            other => anyhow::bail!("unknown stress method `{other}`: use point, direct, fft and/or auto"),
+        };
+        methods.push(m);
+    }
     let mut backends = Vec::new();
-    for m in methods {
+    for &m in &methods {
         let terrain = Terrain::new(cfg.clone()).context("W4 terrain")?;
         backends.push(CpuBackend::new(terrain, Some(args.threads))?.with_method(m));
     }

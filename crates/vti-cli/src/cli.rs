@@ -205,6 +205,10 @@ pub struct BenchWorldArgs {
     /// CPU threads.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// W4: stress methods to time side by side (point, direct, fft, auto); the point-load
+    /// sum is the baseline the ratios are taken to, so it is always included.
+    #[arg(long, value_delimiter = ',', default_value = "point,direct,fft,auto")]
+    pub methods: Vec<String>,
     /// WL: distance to drive, m.
     #[arg(long, default_value_t = 1000.0)]
     pub distance_m: f64,

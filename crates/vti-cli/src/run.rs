@@ -10,7 +10,7 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use vti_client::{Client, ContactPoint, Patch, RequestKind, SoilEnergy, WheelState, PROTOCOL_VERSION};
+use vti_client::{Client, ContactPoint, Patch, RequestKind, SoilEnergy, WheelState, NO_TICK, PROTOCOL_VERSION};
 use vti_server::make_backend;
 use vti_server::snapshot::Snapshot;
 use vti_server::validate::contact_from_wire;
@@ -183,7 +183,10 @@ impl Link for Local {
     fn patch(&mut self, s: &WheelState) -> Result<Patch> {
         let spacing = self.spacing_m;
         let p = self.backend.patch(&patch_request(s, self.margin_m, spacing))?;
-        Ok(Patch { header: wire_header(s.wheel_id, p.tick, &p), nodes: p.nodes.iter().map(wire_node).collect() })
+        Ok(Patch {
+            header: wire_header(s.wheel_id, p.tick, p.tick.checked_sub(1).unwrap_or(NO_TICK), &p),
+            nodes: p.nodes.iter().map(wire_node).collect(),
+        })
     }
 
     fn step(&mut self, tick: u64, contacts: &[ContactPoint]) -> Result<SoilEnergy> {
@@ -198,6 +201,7 @@ impl Link for Local {
             energy_total_j: r.energy_total_j,
             power_w: r.power_w,
             peak_sinkage_m: r.peak_sinkage_m,
+            soil_step: r.tick,
         })
     }
 

@@ -15,7 +15,7 @@
 extern "C" {
 #endif
 
-#define VTI_PROTOCOL_VERSION 2u
+#define VTI_PROTOCOL_VERSION 3u
 #define VTI_MAX_CONTACTS 4096u
 #define VTI_TOTAL_WHEEL_ID 0xFFFFFFFFu
 
@@ -49,7 +49,8 @@ typedef struct VtiSoilEnergy {
     double energy_total_j;
     double power_w;
     double peak_sinkage_m;
-} VtiSoilEnergy; /* 48 bytes */
+    uint64_t soil_step; /* soil steps done (the soil steps at its own rate) */
+} VtiSoilEnergy; /* 56 bytes */
 
 typedef struct VtiRoadSample {
     double height_m;

@@ -105,6 +105,7 @@ mod tests {
             spacing_m: 0.1,
             nx: 4,
             ny: 3,
+            ..Default::default()
         };
         let mut nodes = Vec::new();
         for j in 0..3 {

@@ -10,7 +10,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of this contract. Every message carries it; the daemon refuses other versions.
-pub const PROTOCOL_VERSION: u32 = 2;
+pub const PROTOCOL_VERSION: u32 = 3;
 
 /// Most wheels one daemon serves.
 pub const MAX_WHEELS: usize = 32;
@@ -162,7 +162,16 @@ pub struct PatchHeader {
     /// Nodes along x and y; the slice holds nx·ny nodes, x fastest.
     pub nx: u32,
     pub ny: u32,
+    /// Soil steps the surface this patch was cut from has had (the soil steps at its own
+    /// rate: `soil_every_ticks`, `soil_rate_hz`).
+    pub soil_step: u64,
+    /// The newest tick of this wheel whose contacts that surface includes ([`NO_TICK`]:
+    /// none yet). `tick − contacts_tick` is how far the surface lags the wheel, in ticks.
+    pub contacts_tick: u64,
 }
+
+/// "No tick" in [`PatchHeader::contacts_tick`].
+pub const NO_TICK: u64 = u64::MAX;
 
 /// One patch node (a terrain column centre).
 #[repr(C)]
@@ -206,6 +215,11 @@ pub struct SoilEnergy {
     pub power_w: f64,
     /// Peak sinkage among the columns updated this tick, m.
     pub peak_sinkage_m: f64,
+    /// Soil steps done, this one included. Lock-step reports every vehicle tick: a tick
+    /// without a soil step (`soil_every_ticks` > 1) has zero step energy and power and the
+    /// running total. Real time reports each soil step once, `tick` being the wheel's newest
+    /// tick in it (the total's: the soil step).
+    pub soil_step: u64,
 }
 
 /// What a control request asks for.
@@ -376,9 +390,9 @@ const _: () = assert!(qos::CLIENT_INPUT_BUFFER >= 2 * (MAX_WHEELS + 1));
 const _: () = assert!(size_of::<WheelState>() == 144);
 const _: () = assert!(size_of::<ContactHeader>() == 24);
 const _: () = assert!(size_of::<ContactPoint>() == 48);
-const _: () = assert!(size_of::<PatchHeader>() == 56);
+const _: () = assert!(size_of::<PatchHeader>() == 72);
 const _: () = assert!(size_of::<PatchNode>() == 44);
-const _: () = assert!(size_of::<SoilEnergy>() == 48);
+const _: () = assert!(size_of::<SoilEnergy>() == 56);
 const _: () = assert!(size_of::<ControlRequest>() == 200);
 const _: () = assert!(size_of::<ControlReply>() == 200);
 

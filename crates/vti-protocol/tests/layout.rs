@@ -26,16 +26,18 @@ fn wire_layouts_match_protocol_md() {
         [offset_of!(ContactPoint, force_n), offset_of!(ContactPoint, area_m2), offset_of!(ContactPoint, slip_velocity_m_s)],
         [24, 36, 40]
     );
-    assert_eq!(size_of::<PatchHeader>(), 56);
+    assert_eq!(size_of::<PatchHeader>(), 72);
     assert_eq!(
         [
             offset_of!(PatchHeader, origin_m),
             offset_of!(PatchHeader, height_datum_m),
             offset_of!(PatchHeader, spacing_m),
             offset_of!(PatchHeader, nx),
-            offset_of!(PatchHeader, ny)
+            offset_of!(PatchHeader, ny),
+            offset_of!(PatchHeader, soil_step),
+            offset_of!(PatchHeader, contacts_tick)
         ],
-        [16, 32, 40, 48, 52]
+        [16, 32, 40, 48, 52, 56, 64]
     );
     assert_eq!(size_of::<PatchNode>(), 44);
     assert_eq!(offset_of!(PatchNode, surface_stress_pa), 40);
@@ -52,15 +54,16 @@ fn wire_layouts_match_protocol_md() {
         ],
         [4, 16, 20, 24, 28, 32, 36, 37]
     );
-    assert_eq!(size_of::<SoilEnergy>(), 48);
+    assert_eq!(size_of::<SoilEnergy>(), 56);
     assert_eq!(
         [
             offset_of!(SoilEnergy, energy_step_j),
             offset_of!(SoilEnergy, energy_total_j),
             offset_of!(SoilEnergy, power_w),
-            offset_of!(SoilEnergy, peak_sinkage_m)
+            offset_of!(SoilEnergy, peak_sinkage_m),
+            offset_of!(SoilEnergy, soil_step)
         ],
-        [16, 24, 32, 40]
+        [16, 24, 32, 40, 48]
     );
     assert_eq!(size_of::<ControlRequest>(), 200);
     assert_eq!(

@@ -51,10 +51,19 @@ pub struct ServerConfig {
     pub instance: String,
     /// Lock-step (the simulator drives time) or real-time (fixed rate).
     pub mode: Mode,
-    /// Tick rate of real-time mode, Hz; its step's dt is 1/rate.
+    /// Real time: the vehicle's tick rate, Hz (what the clients run at; the daemon answers
+    /// each wheel state at once, whatever the rate).
     pub tick_rate_hz: f64,
-    /// Time step of the soil step in lock-step mode, s (the paper's 50 ms).
+    /// Real time: the soil's step rate, Hz (at most `tick_rate_hz`). The soil steps on its own
+    /// thread with the time average of the contacts since its last step; patches come from
+    /// the newest surface. 100 Hz is within 1 % of stepping at 1 kHz (BENCHMARKS.md).
+    pub soil_rate_hz: f64,
+    /// Lock-step: the vehicle tick's time step, s (the paper's 50 ms).
     pub dt_s: f64,
+    /// Lock-step: the soil steps once every this many vehicle ticks (dt = soil_every_ticks ×
+    /// dt_s), with the time average of their contacts; patches between come from the last
+    /// soil step. Deterministic: the same run gives the same bits over the bus and in-process.
+    pub soil_every_ticks: u32,
     /// Lock-step: after waiting this long for a tick, the wheels that sent no contacts for it
     /// are handled by `on_wheel_timeout` (logged, and their owners told), s.
     pub lock_step_timeout_s: f64,
@@ -103,7 +112,9 @@ impl Default for ServerConfig {
             instance: "default".into(),
             mode: Mode::LockStep,
             tick_rate_hz: 1000.0,
+            soil_rate_hz: 100.0,
             dt_s: 0.05,
+            soil_every_ticks: 1,
             lock_step_timeout_s: 5.0,
             on_wheel_timeout: TimeoutPolicy::Release,
             lock_step_min_wheels: 1,
@@ -158,6 +169,7 @@ impl ServerConfig {
         }
         for (field, v, lo, hi, allowed) in [
             ("tick_rate_hz", self.tick_rate_hz, 1.0, 100_000.0, "1 ≤ tick_rate_hz ≤ 100000"),
+            ("soil_rate_hz", self.soil_rate_hz, 1.0, 100_000.0, "1 ≤ soil_rate_hz ≤ 100000"),
             ("dt_s", self.dt_s, 1e-5, 10.0, "1e-5 ≤ dt_s ≤ 10"),
             ("lock_step_timeout_s", self.lock_step_timeout_s, 0.01, 3600.0, "0.01 ≤ lock_step_timeout_s ≤ 3600"),
             ("max_contact_force_n", self.max_contact_force_n, 1e-3, 1e9, "0.001 ≤ max_contact_force_n ≤ 1e9"),
@@ -170,6 +182,16 @@ impl ServerConfig {
             if !(v >= lo && v <= hi) {
                 return bad(field, v.to_string(), allowed);
             }
+        }
+        if self.soil_rate_hz > self.tick_rate_hz {
+            return bad(
+                "soil_rate_hz",
+                self.soil_rate_hz.to_string(),
+                "at most tick_rate_hz: the soil needs no more steps than the vehicle has ticks",
+            );
+        }
+        if self.soil_every_ticks == 0 || self.soil_every_ticks > 10_000 {
+            return bad("soil_every_ticks", self.soil_every_ticks.to_string(), "1 ≤ soil_every_ticks ≤ 10000");
         }
         if self.lock_step_min_wheels == 0 || self.lock_step_min_wheels > self.max_wheels {
             return bad("lock_step_min_wheels", self.lock_step_min_wheels.to_string(), "1 ≤ lock_step_min_wheels ≤ max_wheels");

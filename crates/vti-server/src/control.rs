@@ -64,7 +64,9 @@ impl State {
             }
             Some(RequestKind::Reset) => match make_backend(&self.cfg) {
                 Ok(b) => {
-                    self.backend = b;
+                    *self.soil.backend() = b;
+                    self.rt.surfaces.iter_mut().for_each(|s| *s = None);
+                    self.last_report = Default::default();
                     self.seq.reset(now);
                     tracing::info!("{who} reset the terrain");
                     self.reply(p, req, Status::Ok, 0, [0.0; 4], "reset");
@@ -102,7 +104,7 @@ impl State {
                 return self.reply(p, req, Status::BadRequest, 0, [0.0; 4], &e.to_string());
             }
         };
-        let snap = match Snapshot::of_backend(self.backend.as_mut()) {
+        let snap = match Snapshot::of_backend(self.soil.backend().as_mut()) {
             Ok(s) => s,
             Err(e) => return self.reply(p, req, Status::Failed, 0, [0.0; 4], &e.to_string()),
         };

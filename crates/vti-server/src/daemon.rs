@@ -1,10 +1,12 @@
 //! The terrain daemon: one WaitSet loop on one thread. Each wake-up drains the inputs (control
-//! requests, wheel states, contacts), answers wheel states with patches, steps the soil when a
-//! lock-step tick is complete or the real-time clock fires, and does the periodic work
-//! (departed clients, overdue wheels, stats). The parts live beside it: [`crate::services`]
-//! (ports and QoS), [`crate::sequencer`] (the wheel table and the tick rules),
-//! [`crate::control`] (control requests), [`crate::clock`] (deadlines), [`crate::wire`]
-//! (conversions), [`crate::backend`] (the backend factory), [`crate::stats`].
+//! requests, wheel states, contacts), answers wheel states with patches, and does the periodic
+//! work (departed clients, overdue wheels, stats). In lock-step the soil steps on this thread
+//! when a tick is complete (every `soil_every_ticks` ticks); in real time it steps on the soil
+//! worker ([`crate::soil`]) at `soil_rate_hz`, and wheel states are answered at once from the
+//! newest surface. The parts live beside it: [`crate::services`] (ports and QoS),
+//! [`crate::sequencer`] (the wheel table and the tick rules), [`crate::control`] (control
+//! requests), [`crate::clock`] (deadlines), [`crate::wire`] (conversions), [`crate::backend`]
+//! (the backend factory), [`crate::stats`].
 //!
 //! Generic over the iceoryx2 transport: `ipc::Service` between processes, `local::Service`
 //! inside one (tests).
@@ -12,9 +14,10 @@
 use crate::backend::{make_backend, BackendBuildError};
 use crate::clock::DeadlineClock;
 use crate::config::{Mode, ServerConfig, ServerConfigError, TimeoutPolicy};
-use crate::sequencer::{Sequencer, StateAction};
+use crate::sequencer::{Sequencer, StateAction, Weight};
 use crate::services::{bus, Ports};
 use crate::snapshot::Snapshot;
+use crate::soil::{contacts_tick, covers, Job, SoilWorker, Surface, SurfaceWheel};
 use crate::stats::Stats;
 use crate::validate::{check_contacts, check_wheel_state, ForceLimits, Reject};
 use crate::wire::{energy_message, load_shares, patch_request, wire_header, wire_node};
@@ -24,7 +27,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::header::payload_header::PayloadHeader;
 use std::time::{Duration, Instant};
 use vti_protocol::*;
-use vti_terrain::{ContactForce, SoilBackend, StateError, Terrain};
+use vti_terrain::{ContactForce, SoilBackend, StateError, StepReport, Terrain};
 
 /// Why the daemon could not start or run.
 #[derive(Debug, thiserror::Error)]
@@ -96,10 +99,56 @@ fn clean_up_after_dead_daemon<S: Service>(instance: &str) -> Result<bool, ServeE
     Ok(found_dead)
 }
 
+/// Where the soil steps: on the tick thread (lock-step), or on the soil worker (real time).
+pub(crate) enum Soil {
+    Inline(Box<dyn SoilBackend>),
+    Worker(Box<SoilWorker>),
+}
+
+impl Soil {
+    /// The backend on this thread (a real-time worker lends it after its job in flight; it
+    /// goes back at the end of the wake-up: [`Soil::settle`]).
+    pub fn backend(&mut self) -> &mut Box<dyn SoilBackend> {
+        match self {
+            Soil::Inline(b) => b,
+            Soil::Worker(w) => w.backend(),
+        }
+    }
+
+    /// Returns a lent backend to the worker.
+    pub fn settle(&mut self) {
+        if let Soil::Worker(w) = self {
+            w.give_back();
+        }
+    }
+}
+
+/// Real time: the surfaces patches are cut from, and what the next soil step needs.
+#[derive(Default)]
+pub(crate) struct RealTime {
+    /// Each wheel's surface from the newest soil step (installed together).
+    pub(crate) surfaces: Vec<Option<Surface>>,
+    /// Each wheel's newest state (its next surface is cut ahead of it).
+    latest: Vec<Option<WheelState>>,
+    /// States no surface covered yet: answered when the next one comes.
+    waiting: Vec<Option<WheelState>>,
+    /// The job's buffers, back from the worker.
+    contacts: Vec<ContactForce>,
+    wheels: Vec<SurfaceWheel>,
+    spent: Vec<vti_terrain::Patch>,
+    /// The step in flight: each wheel's load and newest contacts tick (energy messages).
+    job_loads: [f64; MAX_WHEELS],
+    job_ticks: [Option<u64>; MAX_WHEELS],
+    last_handoff: Option<Instant>,
+}
+
 /// The daemon's state apart from its ports.
 pub(crate) struct State {
     pub cfg: ServerConfig,
-    pub backend: Box<dyn SoilBackend>,
+    pub soil: Soil,
+    pub rt: RealTime,
+    /// The last soil step's report (lock-step ticks without a soil step report its total).
+    pub(crate) last_report: StepReport,
     pub seq: Sequencer,
     pub stats: Stats,
     /// The daemon's own node id (its presence in the node list shows the list is complete).
@@ -168,6 +217,13 @@ impl<S: Service> Daemon<S> {
         Daemon::with_backend(cfg, backend, snap.tick)
     }
 
+    /// As [`Daemon::new`], over a backend of the caller's (one built with other settings, or
+    /// wrapped to observe it).
+    pub fn over(cfg: ServerConfig, backend: Box<dyn SoilBackend>) -> Result<Daemon<S>, ServeError> {
+        cfg.validate()?;
+        Daemon::with_backend(cfg, backend, 0)
+    }
+
     fn with_backend(cfg: ServerConfig, backend: Box<dyn SoilBackend>, tick: u64) -> Result<Daemon<S>, ServeError> {
         let reuse = clean_up_after_dead_daemon::<S>(&cfg.instance)?;
         let node = NodeBuilder::new()
@@ -176,13 +232,33 @@ impl<S: Service> Daemon<S> {
             .map_err(bus("node"))?;
         let ports = Ports::create(&node, &cfg.instance, cfg.max_wheels, reuse)?;
         tracing::info!(instance = %cfg.instance, mode = ?cfg.mode, backend = %backend.name(), "daemon up: services vti/{}/*", cfg.instance);
+        if cfg.mode == Mode::RealTime {
+            tracing::info!(
+                vehicle_hz = cfg.tick_rate_hz,
+                soil_hz = cfg.soil_rate_hz,
+                "real time: wheel states answered at once from the newest surface; the soil steps on its own thread"
+            );
+        }
         let mut seq = Sequencer::new(cfg.max_wheels, cfg.mode, cfg.lock_step_min_wheels);
         seq.resume_at(tick);
+        let soil = match cfg.mode {
+            Mode::LockStep => Soil::Inline(backend),
+            Mode::RealTime => Soil::Worker(Box::new(SoilWorker::start(backend, &cfg.terrain, cfg.patch_margin_m))),
+        };
+        let rt = RealTime {
+            surfaces: (0..MAX_WHEELS).map(|_| None).collect(),
+            latest: vec![None; MAX_WHEELS],
+            waiting: vec![None; MAX_WHEELS],
+            contacts: Vec::with_capacity(MAX_WHEELS * MAX_CONTACTS),
+            ..Default::default()
+        };
         let state = State {
             seq,
             last_checkpoint: Instant::now(),
             cfg,
-            backend,
+            soil,
+            rt,
+            last_report: StepReport { tick, ..Default::default() },
             stats: Stats::default(),
             own_node: node.id().value(),
             scratch: Vec::with_capacity(MAX_WHEELS * MAX_CONTACTS),
@@ -209,10 +285,12 @@ impl<S: Service> Daemon<S> {
         &self.state.stats
     }
 
-    /// The terrain now (read back from a GPU backend); an error for a tiled world or a failed
-    /// read-back.
-    pub fn terrain(&mut self) -> Result<&Terrain, StateError> {
-        self.state.backend.snapshot()
+    /// A copy of the terrain now (read back from a GPU backend; in real time after the soil
+    /// step in flight); an error for a tiled world or a failed read-back.
+    pub fn terrain(&mut self) -> Result<Terrain, StateError> {
+        let t = self.state.soil.backend().snapshot().cloned();
+        self.state.soil.settle();
+        t
     }
 
     /// Wheels registered now.
@@ -226,11 +304,13 @@ impl<S: Service> Daemon<S> {
     pub fn poll(&mut self) {
         let _ = self.ports.listener.try_wait(|_| {});
         self.state.drain(&self.ports);
+        self.state.poll_worker(&self.ports);
         let every = Duration::from_secs_f64(self.state.cfg.dead_client_check_s);
         if self.last_housekeeping.elapsed() >= every {
             self.last_housekeeping = Instant::now();
             self.state.housekeeping::<S>(&self.ports);
         }
+        self.state.soil.settle();
     }
 
     /// Runs the WaitSet loop until SIGINT/SIGTERM or the stop handle.
@@ -243,9 +323,9 @@ impl<S: Service> Daemon<S> {
         let housekeeping = waitset
             .attach_interval(Duration::from_secs_f64(self.state.cfg.dead_client_check_s))
             .map_err(bus("attach interval"))?;
-        let period = Duration::from_secs_f64(1.0 / self.state.cfg.tick_rate_hz);
+        let period = Duration::from_secs_f64(1.0 / self.state.cfg.soil_rate_hz);
         let rt_guard = if self.state.cfg.mode == Mode::RealTime {
-            Some(waitset.attach_interval(period).map_err(bus("attach tick"))?)
+            Some(waitset.attach_interval(period).map_err(bus("attach soil tick"))?)
         } else {
             None
         };
@@ -257,15 +337,22 @@ impl<S: Service> Daemon<S> {
                 let _ = ports.listener.try_wait(|_| {});
             }
             state.drain(ports);
+            state.poll_worker(ports);
             if let Some(g) = &rt_guard {
                 if id.has_event_from(g) {
+                    // A soil period that found the last step still running is a missed one
+                    // (the contacts wait for the next; no patch waits for either).
                     let mut missed = clock.fired(Instant::now());
-                    let started = Instant::now();
-                    state.step(ports, 1.0 / state.cfg.tick_rate_hz);
-                    missed += clock.overran(started.elapsed());
+                    if !state.soil_tick(ports) {
+                        missed += 1;
+                    }
                     state.stats.deadline_misses += missed;
                     if let Some(n) = clock.note(missed, Instant::now()) {
-                        tracing::warn!(missed = n, total = state.stats.deadline_misses, "real-time: missed tick deadlines");
+                        tracing::warn!(
+                            missed = n,
+                            total = state.stats.deadline_misses,
+                            "real time: soil periods missed (the soil step takes longer than 1/soil_rate_hz)"
+                        );
                     }
                 }
             }
@@ -276,6 +363,7 @@ impl<S: Service> Daemon<S> {
                     state.log_stats();
                 }
             }
+            state.soil.settle();
             if stop.load(std::sync::atomic::Ordering::Relaxed) {
                 CallbackProgression::Stop
             } else {
@@ -284,7 +372,7 @@ impl<S: Service> Daemon<S> {
         });
         self.state.log_stats();
         if !self.state.cfg.snapshot_on_exit.as_os_str().is_empty() {
-            match self.state.backend.snapshot() {
+            match self.state.soil.backend().snapshot() {
                 Ok(t) => match Snapshot::of(t).write(&self.state.cfg.snapshot_on_exit) {
                     Ok(()) => tracing::info!(path = %self.state.cfg.snapshot_on_exit.display(), "snapshot written on exit"),
                     Err(e) => tracing::error!("snapshot on exit: {e}"),
@@ -376,8 +464,11 @@ impl State {
     }
 
     fn publish_patch<S: Service>(&mut self, p: &Ports<S>, s: &WheelState, owner: u128) {
+        if matches!(self.soil, Soil::Worker(_)) {
+            return self.publish_from_surface(p, s, owner);
+        }
         let req = patch_request(s, self.cfg.patch_margin_m, self.cfg.terrain.spacing_m);
-        match self.backend.patch_into(&req, &mut self.patch) {
+        match self.soil.backend().patch_into(&req, &mut self.patch) {
             Ok(()) => {}
             // The terrain could not give the columns (a tile that cannot come back): the
             // client is told; no made-up patch is sent.
@@ -393,7 +484,8 @@ impl State {
         let Some(publisher) = p.patch_pubs.get(s.wheel_id as usize) else { return };
         match publisher.loan_slice_uninit(n) {
             Ok(mut sample) => {
-                *sample.user_header_mut() = wire_header(s.wheel_id, self.seq.tick(), patch);
+                let stepped = contacts_tick(self.seq.stepped_tick(s.wheel_id));
+                *sample.user_header_mut() = wire_header(s.wheel_id, s.tick, stepped, patch);
                 let sample = sample.write_from_fn(|i| wire_node(&patch.nodes[i]));
                 match sample.send() {
                     Ok(_) => self.stats.patches_sent += 1,
@@ -402,6 +494,161 @@ impl State {
                 p.wake_clients();
             }
             Err(e) => tracing::error!("patch loan: {e:?}"),
+        }
+    }
+
+    /// Real time: the patch cut from the wheel's surface at once, or, when the surface does not
+    /// cover it (a new wheel, one that jumped), the state waits for the next surface.
+    fn publish_from_surface<S: Service>(&mut self, p: &Ports<S>, s: &WheelState, owner: u128) {
+        let w = s.wheel_id as usize;
+        self.rt.latest[w] = Some(*s);
+        let Soil::Worker(worker) = &self.soil else { return };
+        let (i0, i1, j0, j1) = match worker.request(s) {
+            Ok(range) => range,
+            Err(e) => return self.reject(p, s.wheel_id, owner, Reject::Malformed { detail: format!("patch: {e}") }),
+        };
+        let Some(surface) = self.rt.surfaces[w].as_ref().filter(|f| covers(f.columns, (i0, i1, j0, j1))) else {
+            if self.rt.waiting[w].replace(*s).is_none() {
+                self.stats.patches_waited += 1;
+            }
+            return;
+        };
+        let Some(publisher) = p.patch_pubs.get(w) else { return };
+        let (nx, ny) = (i1 - i0 + 1, j1 - j0 + 1);
+        let src = &surface.patch;
+        let (di, dj, snx) = (i0 - surface.columns.0, j0 - surface.columns.2, src.size[0]);
+        match publisher.loan_slice_uninit(nx * ny) {
+            Ok(mut sample) => {
+                let sp = src.spacing_m;
+                *sample.user_header_mut() = PatchHeader {
+                    origin_m: [src.origin_m[0] + di as f64 * sp, src.origin_m[1] + dj as f64 * sp],
+                    nx: nx as u32,
+                    ny: ny as u32,
+                    ..wire_header(s.wheel_id, s.tick, surface.contacts_tick, src)
+                };
+                let sample = sample.write_from_fn(|k| wire_node(&src.nodes[(dj + k / nx) * snx + di + k % nx]));
+                match sample.send() {
+                    Ok(_) => self.stats.patches_sent += 1,
+                    Err(e) => tracing::error!("patch send: {e:?}"),
+                }
+                p.wake_clients();
+            }
+            Err(e) => tracing::error!("patch loan: {e:?}"),
+        }
+    }
+
+    /// Real time, at each soil period: hands the worker the time-averaged contacts since the
+    /// last step and the wheels to cut surfaces for. False when the last step still runs (the
+    /// contacts wait for the next period).
+    pub(crate) fn soil_tick<S: Service>(&mut self, p: &Ports<S>) -> bool {
+        self.poll_worker(p);
+        let Soil::Worker(worker) = &self.soil else { return true };
+        if worker.busy() {
+            return false;
+        }
+        let now = Instant::now();
+        let period = 1.0 / self.cfg.soil_rate_hz;
+        // The soil step spans the time since the last: its load is the mean over that time.
+        // Capped, so a stall (a checkpoint) does not make one huge step.
+        let dt = self.rt.last_handoff.map_or(period, |t| now.duration_since(t).as_secs_f64()).clamp(0.25 * period, 4.0 * period);
+        self.rt.last_handoff = Some(now);
+        for i in 0..MAX_WHEELS as u32 {
+            self.rt.job_ticks[i as usize] = self.seq.had_contacts(i).then(|| self.seq.newest_tick(i)).flatten();
+        }
+        let mut contacts = std::mem::take(&mut self.rt.contacts);
+        self.seq.take_loads(Weight::PerWheel, &mut contacts, &mut self.rt.job_loads);
+        let job = self.job(Some((contacts, dt)));
+        if let Soil::Worker(worker) = &mut self.soil {
+            worker.submit(job);
+        }
+        true
+    }
+
+    /// A job for the worker: every registered wheel with a state gets a surface.
+    fn job(&mut self, step: Option<(Vec<ContactForce>, f64)>) -> Job {
+        let mut wheels = std::mem::take(&mut self.rt.wheels);
+        wheels.clear();
+        for (i, _) in self.seq.wheels() {
+            if let Some(state) = self.rt.latest[i as usize] {
+                let newest = self.rt.job_ticks[i as usize].or(self.seq.stepped_tick(i));
+                wheels.push(SurfaceWheel { wheel: i, state, contacts_tick: contacts_tick(newest) });
+            }
+        }
+        // A surface must last until the next is installed: a soil period and two steps.
+        let (p50, _) = self.stats.percentiles();
+        let lead_s = (2.0 / self.cfg.soil_rate_hz + 2e-3 * p50).min(0.25);
+        Job { step, wheels, spent: std::mem::take(&mut self.rt.spent), lead_s }
+    }
+
+    /// Real time: takes the worker's finished job (energy messages, the new surfaces, the
+    /// states that waited for them); starts a cut-only job when states wait and it is idle.
+    pub(crate) fn poll_worker<S: Service>(&mut self, p: &Ports<S>) {
+        let Soil::Worker(worker) = &mut self.soil else { return };
+        if let Some(done) = worker.try_done() {
+            self.rt.wheels = done.wheels;
+            if let Some((result, contacts)) = done.step {
+                self.rt.contacts = contacts;
+                self.finish_soil_step(p, result, done.elapsed);
+            }
+            for s in done.surfaces {
+                let w = s.wheel as usize;
+                if let Some(old) = self.rt.surfaces[w].replace(s) {
+                    self.rt.spent.push(old.patch);
+                }
+            }
+            for (w, e) in done.failed {
+                self.stats.failed_patches += 1;
+                tracing::error!(wheel = w, "no surface: {e}");
+                if let Some(s) = self.rt.waiting[w as usize].take() {
+                    self.notice(p, w, &format!("no patch for tick {}: {e}", s.tick));
+                }
+            }
+            for w in 0..MAX_WHEELS {
+                if let Some(s) = self.rt.waiting[w].take() {
+                    if let Some(owner) = self.seq.wheel(w as u32).map(|x| x.owner) {
+                        self.publish_from_surface(p, &s, owner);
+                    }
+                }
+            }
+        }
+        let idle = matches!(&self.soil, Soil::Worker(w) if !w.busy());
+        if idle && self.rt.waiting.iter().any(Option::is_some) {
+            self.rt.job_ticks = [None; MAX_WHEELS];
+            let job = self.job(None);
+            if let Soil::Worker(worker) = &mut self.soil {
+                worker.submit(job);
+            }
+        }
+    }
+
+    /// Real time: a soil step's energy (per step: each wheel that loaded it, then the total).
+    fn finish_soil_step<S: Service>(&mut self, p: &Ports<S>, result: Result<StepReport, vti_terrain::StepError>, took: Duration) {
+        match result {
+            Ok(report) => {
+                self.stats.ticks += 1;
+                self.stats.soil_steps += 1;
+                self.stats.record(took.as_secs_f64() * 1e3);
+                self.seq.resume_at(report.tick);
+                let shares = load_shares(&self.rt.job_loads);
+                let wheels = (0..MAX_WHEELS).filter_map(|i| self.rt.job_ticks[i].map(|t| (i as u32, t, shares[i])));
+                for (i, tick, share) in wheels.chain([(TOTAL_WHEEL_ID, report.tick, 1.0)]) {
+                    match p.energy_pub.send_copy(energy_message(i, tick, &report, share)) {
+                        Ok(_) => self.stats.energy_sent += 1,
+                        Err(err) => tracing::error!("energy send: {err:?}"),
+                    }
+                }
+                self.last_report = report;
+                p.wake_clients();
+            }
+            Err(e) => {
+                self.stats.failed_steps += 1;
+                tracing::error!("soil step failed, the soil is unchanged: {e}");
+                for i in 0..MAX_WHEELS as u32 {
+                    if self.rt.job_ticks[i as usize].is_some() {
+                        self.notice(p, i, &format!("a soil step failed, the soil is unchanged: {e}"));
+                    }
+                }
+            }
         }
     }
 
@@ -426,15 +673,33 @@ impl State {
         }
     }
 
-    /// Steps with every wheel's waiting contacts (wheel-id order), publishes the energy, and
-    /// answers the wheel states that waited for this tick. A step the backend refuses still
-    /// resolves the tick: the waiting wheels are told, and the soil is as it was.
+    /// Lock-step: resolves the current vehicle tick. Every `soil_every_ticks`-th tick the soil
+    /// steps (dt = soil_every_ticks × `dt`) with the time average of the ticks' contacts
+    /// (wheel-id order, then tick order); the energy goes out every tick (zero between soil
+    /// steps); then the wheel states that waited for the next tick are answered. A step the
+    /// backend refuses still resolves the tick: the waiting wheels are told, and the soil is as
+    /// it was.
     fn step<S: Service>(&mut self, p: &Ports<S>, dt: f64) {
         let started = Instant::now();
-        self.seq.gather(&mut self.scratch, &mut self.loads_n);
         let tick = self.seq.tick();
-        match self.backend.step(&self.scratch, dt) {
+        let n = self.cfg.soil_every_ticks.max(1);
+        let report = if (tick + 1) % n as u64 == 0 {
+            for i in 0..MAX_WHEELS as u32 {
+                self.rt.job_ticks[i as usize] = self.seq.had_contacts(i).then_some(tick);
+            }
+            self.seq.take_loads(Weight::Ticks(n), &mut self.scratch, &mut self.loads_n);
+            let r = self.soil.backend().step(&self.scratch, dt * n as f64);
+            if r.is_ok() {
+                self.stats.soil_steps += 1;
+            }
+            r
+        } else {
+            self.loads_n.fill(0.0);
+            Ok(StepReport { energy_step_j: 0.0, power_w: 0.0, peak_sinkage_m: 0.0, contacts: 0, ..self.last_report })
+        };
+        match report {
             Ok(report) => {
+                self.last_report = report;
                 let shares = load_shares(&self.loads_n);
                 let wheels = self.seq.wheels().filter(|(i, _)| self.seq.had_contacts(*i));
                 for (i, share) in wheels.map(|(i, _)| (i, shares[i as usize])).chain([(TOTAL_WHEEL_ID, 1.0)]) {
@@ -543,9 +808,13 @@ impl State {
         if every <= 0.0 || self.last_checkpoint.elapsed().as_secs_f64() < every {
             return;
         }
+        // Lock-step: only between soil steps' intervals, so no combined load is half taken.
+        if self.cfg.mode == Mode::LockStep && self.seq.tick() % self.cfg.soil_every_ticks.max(1) as u64 != 0 {
+            return;
+        }
         self.last_checkpoint = Instant::now();
         let path = crate::snapshot::checkpoint_path(&self.cfg.snapshot_dir, &self.cfg.instance);
-        let written = Snapshot::of_backend(self.backend.as_mut()).map_err(|e| e.to_string()).and_then(|s| {
+        let written = Snapshot::of_backend(self.soil.backend().as_mut()).map_err(|e| e.to_string()).and_then(|s| {
             std::fs::create_dir_all(&self.cfg.snapshot_dir).map_err(|e| e.to_string())?;
             s.write(&path).map(|_| s.tick).map_err(|e| e.to_string())
         });

@@ -6,7 +6,9 @@
 //! boundary ([`validate`]) — a rejected input is counted and logged with the client's name and
 //! never touches the terrain — releases the wheels of clients that die or leave, answers
 //! control requests ([`control`]) and writes bincode snapshots ([`snapshot`]). The soil-step
-//! backend comes from one factory ([`backend`]), shared with the CLI.
+//! backend comes from one factory ([`backend`]), shared with the CLI. In real time the soil
+//! steps on its own thread ([`soil`]) and wheel states are answered at once from the newest
+//! surface.
 
 pub mod backend;
 pub mod clock;
@@ -16,6 +18,7 @@ pub mod daemon;
 pub mod sequencer;
 mod services;
 pub mod snapshot;
+pub mod soil;
 pub mod stats;
 pub mod validate;
 pub mod wire;

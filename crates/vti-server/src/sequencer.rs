@@ -18,11 +18,16 @@ pub struct Wheel {
     /// Process id and name the client gave (for logs).
     pub pid: u32,
     pub name: String,
-    /// Tick of the contacts waiting to be stepped, if any.
+    /// Tick of the newest contacts received, if any.
     pending: Option<u64>,
+    /// The contacts of every message since the last soil step, in arrival order.
     contacts: Vec<ContactForce>,
-    /// Σ|F_z| of the pending contacts (energy attribution).
+    /// How many messages `contacts` holds.
+    messages: u32,
+    /// Σ|F_z| of those messages (energy attribution).
     load_n: f64,
+    /// The newest tick whose contacts the last soil step took.
+    stepped: Option<u64>,
     last_state_tick: Option<u64>,
     /// Lock-step: a state for the tick after the daemon's; answered when the daemon gets there.
     deferred: Option<WheelState>,
@@ -51,6 +56,16 @@ pub enum StateAction {
     /// Lock-step: the state is for the next tick; it is kept and answered when the daemon
     /// gets there ([`Sequencer::take_due`]).
     Deferred,
+}
+
+/// How [`Sequencer::take_loads`] weighs the messages it combines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Weight {
+    /// Lock-step: the soil step spans this many vehicle ticks; each message is one of them.
+    Ticks(u32),
+    /// Real time: each wheel's messages are averaged (a wheel holds its load between its
+    /// messages, however many of them fell in the interval).
+    PerWheel,
 }
 
 /// The wheels and the tick.
@@ -142,7 +157,9 @@ impl Sequencer {
             name: name.to_string(),
             pending: None,
             contacts: Vec::with_capacity(MAX_CONTACTS.min(1024)),
+            messages: 0,
             load_n: 0.0,
+            stepped: None,
             last_state_tick: None,
             deferred: None,
         });
@@ -204,28 +221,30 @@ impl Sequencer {
     }
 
     /// The tick rules for a contact message from `sender` (its points are checked by
-    /// [`crate::validate::check_contacts`]): the owner only; in lock-step exactly the daemon's
-    /// tick, once; in real time never older than the contacts waiting.
+    /// [`crate::validate::check_contacts`]): the owner only, once per tick; in lock-step
+    /// exactly the daemon's tick; in real time newer than the wheel's last.
     pub fn accept_contacts(&self, h: &ContactHeader, sender: u128) -> Result<(), Reject> {
         let w = self.owned(h.wheel_id, sender)?;
         match self.mode {
             Mode::LockStep if h.tick < self.tick => Err(Reject::Stale { tick: h.tick, expected: self.tick }),
             Mode::LockStep if h.tick > self.tick => Err(Reject::OutOfOrder { tick: h.tick, expected: self.tick }),
             Mode::LockStep if w.pending == Some(h.tick) => Err(Reject::Duplicate { tick: h.tick }),
-            Mode::RealTime => match w.pending.filter(|t| h.tick < *t) {
-                Some(t) => Err(Reject::Stale { tick: h.tick, expected: t }),
-                None => Ok(()),
+            Mode::RealTime => match w.pending {
+                Some(t) if h.tick < t => Err(Reject::Stale { tick: h.tick, expected: t }),
+                Some(t) if h.tick == t => Err(Reject::Duplicate { tick: h.tick }),
+                _ => Ok(()),
             },
             Mode::LockStep => Ok(()),
         }
     }
 
-    /// Keeps accepted contacts of `wheel` for `tick` (replacing any waiting ones).
+    /// Keeps accepted contacts of `wheel` for `tick`, beside those of the other ticks since the
+    /// last soil step ([`Sequencer::take_loads`] combines them).
     pub fn store_contacts(&mut self, wheel: u32, tick: u64, contacts: &[ContactForce]) {
         let w = self.slots[wheel as usize].as_mut().expect("accepted contacts name a registered wheel");
-        w.contacts.clear();
         w.contacts.extend_from_slice(contacts);
-        w.load_n = contacts.iter().map(|c| c.force_n[2].abs()).sum();
+        w.messages += 1;
+        w.load_n += contacts.iter().map(|c| c.force_n[2].abs()).sum::<f64>();
         w.pending = Some(tick);
     }
 
@@ -265,30 +284,56 @@ impl Sequencer {
         (!missing.is_empty()).then_some((waited, missing))
     }
 
-    /// The contacts of every wheel that has some waiting, in wheel-id order, into `out`, and
-    /// each wheel's load into `loads_n` (zero for the others).
-    pub fn gather(&self, out: &mut Vec<ContactForce>, loads_n: &mut [f64; MAX_WHEELS]) {
+    /// The load of one soil step from the contacts of the vehicle ticks since the last one,
+    /// into `out` in wheel-id order (each wheel's messages in arrival order), with each wheel's
+    /// load (its mean Σ|F_z|) in `loads_n` (zero for the others); those contacts are consumed.
+    /// The forces are time averages ([`Weight`]): the soil step of the combined load over the
+    /// whole interval delivers the impulse the vehicle ticks did. A single message is taken as
+    /// it is (bit for bit).
+    pub fn take_loads(&mut self, weight: Weight, out: &mut Vec<ContactForce>, loads_n: &mut [f64; MAX_WHEELS]) {
         out.clear();
         loads_n.fill(0.0);
-        for (i, w) in self.wheels() {
-            if w.pending.is_some() {
+        for (i, w) in self.slots.iter_mut().enumerate() {
+            let Some(w) = w.as_mut().filter(|w| w.messages > 0) else { continue };
+            let scale = match weight {
+                Weight::Ticks(n) => 1.0 / n.max(1) as f64,
+                Weight::PerWheel => 1.0 / w.messages as f64,
+            };
+            if scale == 1.0 {
                 out.extend_from_slice(&w.contacts);
-                loads_n[i as usize] = w.load_n;
+            } else {
+                out.extend(w.contacts.iter().map(|c| ContactForce { force_n: c.force_n.map(|f| f * scale), ..*c }));
             }
+            loads_n[i] = w.load_n * scale;
+            w.contacts.clear();
+            w.messages = 0;
+            w.load_n = 0.0;
+            w.stepped = w.pending;
         }
     }
 
-    /// Whether wheel `i` had contacts in the tick being stepped (it gets an energy message).
+    /// Whether wheel `i` sent contacts for the current tick (lock-step), or since the last soil
+    /// step (real time): it gets an energy message.
     pub fn had_contacts(&self, i: u32) -> bool {
-        self.wheel(i).is_some_and(|w| w.pending.is_some())
+        self.wheel(i).is_some_and(|w| match self.mode {
+            Mode::LockStep => w.pending == Some(self.tick),
+            Mode::RealTime => w.messages > 0,
+        })
     }
 
-    /// The tick was stepped (or resolved without a step) at `now`: waiting contacts are
-    /// consumed and the daemon moves to the next tick.
+    /// The newest tick of wheel `i` whose contacts the last soil step took.
+    pub fn stepped_tick(&self, i: u32) -> Option<u64> {
+        self.wheel(i).and_then(|w| w.stepped)
+    }
+
+    /// The newest tick of wheel `i` whose contacts have arrived.
+    pub fn newest_tick(&self, i: u32) -> Option<u64> {
+        self.wheel(i).and_then(|w| w.pending)
+    }
+
+    /// The vehicle tick was resolved at `now` (its contacts wait for the next soil step): the
+    /// daemon moves to the next tick.
     pub fn finish_tick(&mut self, now: Instant) {
-        for w in self.slots.iter_mut().flatten() {
-            w.pending = None;
-        }
         self.tick += 1;
         self.waiting_since = None;
         self.begin_waiting(now);
@@ -306,6 +351,9 @@ impl Sequencer {
         for w in self.slots.iter_mut().flatten() {
             w.pending = None;
             w.contacts.clear();
+            w.messages = 0;
+            w.load_n = 0.0;
+            w.stepped = None;
             w.last_state_tick = None;
             w.deferred = None;
         }
@@ -355,7 +403,7 @@ mod tests {
         send(&mut q, 2, B, -30.0).unwrap();
         assert!(q.ready(t0));
         let (mut out, mut loads) = (Vec::new(), [0.0; MAX_WHEELS]);
-        q.gather(&mut out, &mut loads);
+        q.take_loads(Weight::Ticks(1), &mut out, &mut loads);
         assert_eq!(out.len(), 2);
         assert_eq!(out[0].force_n[2], -10.0, "wheel-id order");
         assert_eq!((loads[0], loads[1], loads[2]), (10.0, 0.0, 30.0));
@@ -399,7 +447,7 @@ mod tests {
     }
 
     #[test]
-    fn real_time_takes_the_newest_contacts_and_refuses_older_ones() {
+    fn real_time_averages_the_messages_since_the_last_soil_step_and_refuses_older_ones() {
         let t0 = Instant::now();
         let mut q = Sequencer::new(2, Mode::RealTime, 1);
         q.register(None, A, 1, "a", t0).unwrap();
@@ -408,9 +456,15 @@ mod tests {
         q.accept_contacts(&header(0, 7), A).unwrap();
         q.store_contacts(0, 7, &load(-2.0));
         assert_eq!(q.accept_contacts(&header(0, 6), A), Err(Reject::Stale { tick: 6, expected: 7 }));
+        assert_eq!(q.accept_contacts(&header(0, 7), A), Err(Reject::Duplicate { tick: 7 }));
+        assert!(q.had_contacts(0));
         let (mut out, mut loads) = (Vec::new(), [0.0; MAX_WHEELS]);
-        q.gather(&mut out, &mut loads);
-        assert_eq!(out[0].force_n[2], -2.0, "the newest replaced the older");
+        q.take_loads(Weight::PerWheel, &mut out, &mut loads);
+        let f: Vec<f64> = out.iter().map(|c| c.force_n[2]).collect();
+        assert_eq!(f, [-0.5, -1.0], "two messages, each half of the interval");
+        assert_eq!(loads[0], 1.5);
+        assert_eq!(q.stepped_tick(0), Some(7), "the surface now includes tick 7");
+        assert!(!q.had_contacts(0), "consumed");
         assert!(!q.ready(t0), "real time never waits for wheels");
         // Not even when a wheel's own tick happens to equal the daemon's count.
         q.store_contacts(0, 0, &load(-1.0));
@@ -508,5 +562,52 @@ mod tests {
         assert_eq!(q.tick(), 0);
         assert_eq!(q.registered(), 1);
         assert_eq!(q.accept_state(&state(0, 0), A), Ok(StateAction::Answer), "old ticks forgotten");
+    }
+
+    #[test]
+    fn combined_loads_deliver_the_impulse_of_the_vehicle_ticks() {
+        let t0 = Instant::now();
+        let mut q = Sequencer::new(4, Mode::LockStep, 1);
+        q.register(None, A, 1, "a", t0).unwrap();
+        q.register(None, B, 2, "b", t0).unwrap();
+        let (dt, n) = (1e-3, 4u32);
+        let mut impulse = [0.0f64; 2];
+        for k in 0..n {
+            for (w, owner) in [(0, A), (1, B)] {
+                let fz = -(100.0 + 10.0 * k as f64 + 1000.0 * w as f64);
+                send(&mut q, w, owner, fz).unwrap();
+                impulse[w as usize] += fz * dt;
+            }
+            assert!(q.ready(t0));
+            q.finish_tick(t0);
+        }
+        let (mut out, mut loads) = (Vec::new(), [0.0; MAX_WHEELS]);
+        q.take_loads(Weight::Ticks(n), &mut out, &mut loads);
+        assert_eq!(out.len(), 2 * n as usize, "every tick's contacts, wheel-id order");
+        let soil_dt = n as f64 * dt;
+        let wheel0: f64 = out[..n as usize].iter().map(|c| c.force_n[2] * soil_dt).sum();
+        let wheel1: f64 = out[n as usize..].iter().map(|c| c.force_n[2] * soil_dt).sum();
+        approx::assert_relative_eq!(wheel0, impulse[0], max_relative = 1e-14);
+        approx::assert_relative_eq!(wheel1, impulse[1], max_relative = 1e-14);
+        approx::assert_relative_eq!(loads[0], 115.0, max_relative = 1e-14);
+        assert_eq!(q.stepped_tick(1), Some(3));
+        q.take_loads(Weight::Ticks(n), &mut out, &mut loads);
+        assert!(out.is_empty(), "consumed once");
+    }
+
+    #[test]
+    fn a_wheel_that_joins_mid_interval_carries_only_its_own_ticks_in_lock_step() {
+        let t0 = Instant::now();
+        let mut q = Sequencer::new(4, Mode::LockStep, 1);
+        q.register(None, A, 1, "a", t0).unwrap();
+        send(&mut q, 0, A, -8.0).unwrap();
+        q.finish_tick(t0);
+        q.register(None, B, 2, "b", t0).unwrap();
+        send(&mut q, 0, A, -8.0).unwrap();
+        send(&mut q, 1, B, -8.0).unwrap();
+        q.finish_tick(t0);
+        let (mut out, mut loads) = (Vec::new(), [0.0; MAX_WHEELS]);
+        q.take_loads(Weight::Ticks(2), &mut out, &mut loads);
+        assert_eq!((loads[0], loads[1]), (8.0, 4.0), "wheel 1 pressed for one of the two ticks");
     }
 }

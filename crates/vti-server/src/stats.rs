@@ -8,8 +8,13 @@ pub const STEP_WINDOW: usize = 4096;
 /// Counters and timings.
 #[derive(Debug, Default, Clone)]
 pub struct Stats {
-    /// Soil steps done.
+    /// Ticks resolved: vehicle ticks in lock-step, soil steps in real time.
     pub ticks: u64,
+    /// Soil steps done (lock-step: one every `soil_every_ticks` ticks).
+    pub soil_steps: u64,
+    /// Real time: wheel states answered only when a new surface came (the wheel had none yet,
+    /// or had left the one it had), not at once.
+    pub patches_waited: u64,
     /// Inputs rejected, by [`crate::validate::Reject::kind`].
     pub rejected: [u64; REJECT_KINDS],
     /// Real-time ticks that started late or ran longer than the period.
@@ -66,7 +71,8 @@ impl Stats {
     /// tick ms, inputs rejected; 1 wheel states and contact messages received, patches and
     /// energy messages sent; 2 deadline misses, lock-step timeouts, wheels released because
     /// their client left, and because they were silent; 3, 4, 5 the rejected inputs by kind,
-    /// in [`crate::validate::Reject::NAMES`] order, four a page.
+    /// in [`crate::validate::Reject::NAMES`] order, four a page; 6 soil steps, patches that
+    /// waited for a surface (real time), patches the terrain could not cut, checkpoints.
     pub fn page(&self, page: u32) -> Option<[f64; 4]> {
         let f = |v: u64| v as f64;
         match page {
@@ -81,6 +87,7 @@ impl Stats {
                 let at = (page as usize - 3) * 4;
                 Some(std::array::from_fn(|i| self.rejected.get(at + i).map_or(0.0, |&v| f(v))))
             }
+            6 => Some([f(self.soil_steps), f(self.patches_waited), f(self.failed_patches), f(self.checkpoints)]),
             _ => None,
         }
     }

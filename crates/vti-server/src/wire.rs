@@ -27,10 +27,11 @@ fn fit_patch(mut req: PatchRequest, spacing: f64) -> PatchRequest {
     req
 }
 
-/// A terrain patch's header as the wire carries it, with the daemon's `tick` (ticks resolved;
-/// the backend's own count lags it after a step that failed).
+/// A terrain patch's header as the wire carries it: the `tick` of the state it answers, the
+/// newest tick of the wheel whose contacts the surface includes, and the surface's soil step
+/// (the patch's own `tick`: soil steps done).
 #[inline]
-pub fn wire_header(wheel_id: u32, tick: u64, p: &vti_terrain::Patch) -> PatchHeader {
+pub fn wire_header(wheel_id: u32, tick: u64, contacts_tick: u64, p: &vti_terrain::Patch) -> PatchHeader {
     PatchHeader {
         version: PROTOCOL_VERSION,
         wheel_id,
@@ -40,6 +41,8 @@ pub fn wire_header(wheel_id: u32, tick: u64, p: &vti_terrain::Patch) -> PatchHea
         spacing_m: p.spacing_m,
         nx: p.size[0] as u32,
         ny: p.size[1] as u32,
+        soil_step: p.tick,
+        contacts_tick,
     }
 }
 
@@ -72,6 +75,7 @@ pub fn energy_message(wheel_id: u32, tick: u64, report: &StepReport, share: f64)
         energy_total_j: report.energy_total_j,
         power_w: report.power_w * share,
         peak_sinkage_m: report.peak_sinkage_m,
+        soil_step: report.tick,
     }
 }
 

@@ -4,7 +4,7 @@
 
 use iceoryx2::prelude::local;
 use std::time::{Duration, Instant};
-use vti_client::{scripted, Client, RequestKind, TOTAL_WHEEL_ID};
+use vti_client::{scripted, Client, RequestKind, WheelState, NO_TICK, TOTAL_WHEEL_ID};
 use vti_server::{BackendKind, Daemon, Mode, ServerConfig};
 
 #[test]
@@ -56,4 +56,142 @@ fn real_time_mode_steps_on_its_clock_with_the_newest_contacts() {
     assert!(last_energy_tick.is_some(), "energy follows the ticks");
     assert!(energy > 0.0, "the newest contacts were applied");
     assert_eq!(daemon_stats.rejected_total(), 0);
+}
+
+/// A CPU backend whose loaded steps wait at a gate the test opens (it says when one is inside),
+/// keeping the terrain after every step.
+struct Gated {
+    inner: vti_terrain::CpuBackend,
+    entered: std::sync::mpsc::SyncSender<u64>,
+    gate: std::sync::mpsc::Receiver<()>,
+    after: std::sync::Arc<std::sync::Mutex<Vec<vti_terrain::Terrain>>>,
+}
+
+impl vti_terrain::SoilBackend for Gated {
+    fn name(&self) -> String {
+        "gated cpu".into()
+    }
+    fn step(
+        &mut self,
+        contacts: &[vti_terrain::ContactForce],
+        dt_s: f64,
+    ) -> Result<vti_terrain::StepReport, vti_terrain::StepError> {
+        if !contacts.is_empty() {
+            let _ = self.entered.send(contacts.len() as u64);
+            let _ = self.gate.recv();
+        }
+        let r = self.inner.step(contacts, dt_s);
+        self.after.lock().unwrap().push(self.inner.terrain().clone());
+        r
+    }
+    fn patch(&mut self, request: &vti_terrain::PatchRequest) -> Result<vti_terrain::Patch, vti_terrain::patch::PatchError> {
+        self.inner.patch(request)
+    }
+    fn snapshot(&mut self) -> Result<&vti_terrain::Terrain, vti_terrain::StateError> {
+        self.inner.snapshot()
+    }
+    fn step_memory(&self) -> vti_terrain::StepMemory {
+        self.inner.step_memory()
+    }
+    fn set_step_memory(&mut self, memory: vti_terrain::StepMemory) {
+        self.inner.set_step_memory(memory)
+    }
+}
+
+/// Patches never wait for the soil: while a soil step is held inside the backend, every wheel
+/// state is still answered, from the surface of the step before; once it ends, the next
+/// surface carries its rut, its step number and the contacts it took, and the patch cut from it
+/// is the one the terrain itself gives.
+#[test]
+fn patches_are_answered_while_the_soil_step_runs() {
+    let instance = format!("rt-gate-{}", std::process::id());
+    let mut cfg = ServerConfig {
+        instance: instance.clone(),
+        mode: Mode::RealTime,
+        tick_rate_hz: 1000.0,
+        soil_rate_hz: 100.0,
+        backend: BackendKind::Cpu,
+        ..Default::default()
+    };
+    cfg.terrain.columns = [30, 30];
+    cfg.terrain.layers = 6;
+    cfg.terrain.influence_radius_m = 0.2;
+    let terrain = vti_terrain::Terrain::new(cfg.terrain.clone()).unwrap();
+    let (entered_tx, entered) = std::sync::mpsc::sync_channel(8);
+    let (open, gate) = std::sync::mpsc::sync_channel(8);
+    let kept = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let inner = vti_terrain::CpuBackend::new(terrain, Some(1)).unwrap();
+    let gated = Gated { inner, entered: entered_tx, gate, after: kept.clone() };
+    let (tx, rx) = std::sync::mpsc::channel();
+    let run_cfg = cfg.clone();
+    let daemon = std::thread::spawn(move || {
+        let mut d = Daemon::<local::Service>::over(run_cfg, Box::new(gated)).expect("daemon");
+        tx.send(d.stop_handle()).unwrap();
+        d.run().expect("run");
+        d.stats().clone()
+    });
+    let stop = rx.recv_timeout(Duration::from_secs(10)).unwrap();
+    let t = Duration::from_secs(10);
+    let mut c = Client::<local::Service>::connect(&instance, "driver", t).unwrap();
+    let w = c.register_wheel(None, t).unwrap();
+    // A wheel standing still at (0.38, 0.38) m, pressing down.
+    let state = |k: u64| WheelState {
+        linear_velocity_m_s: [0.0; 3],
+        angular_velocity_rad_s: [0.0; 3],
+        ..scripted::wheel_state(w, k, 0.38, 0.38)
+    };
+    c.send_wheel_state(&state(0)).unwrap();
+    let first = c.wait_patch(w, 0, t).unwrap().clone();
+    assert_eq!(first.header.contacts_tick, NO_TICK);
+    c.send_contacts(w, 0, &scripted::contacts(40, 0.38, 0.38)).unwrap();
+    // The worker takes the contacts at its next period and stops inside the step.
+    entered.recv_timeout(t).expect("the soil step began");
+    // (Unloaded steps ran before: the soil steps at its rate, loads or not.)
+    let mut before = None;
+    for k in 1..=30 {
+        c.send_wheel_state(&state(k)).unwrap();
+        let p = c.wait_patch(w, k, t).expect("answered while the soil step is held");
+        let s0 = *before.get_or_insert(p.header.soil_step);
+        assert_eq!((p.header.tick, p.header.soil_step), (k, s0), "from the surface before the step");
+        assert_eq!(p.header.contacts_tick, NO_TICK);
+    }
+    let s0 = before.unwrap();
+    assert!(entered.try_recv().is_err(), "still the same single step");
+    open.send(()).unwrap();
+    // The next surface comes with the step's energy.
+    let e = c.wait_energy(w, 0, t).unwrap();
+    assert_eq!((e.tick, e.soil_step), (0, s0 + 1), "the wheel's share of the held step");
+    assert!(e.energy_step_j > 0.0);
+    let mut k = 31;
+    let after = loop {
+        c.send_wheel_state(&state(k)).unwrap();
+        let p = c.wait_patch(w, k, t).unwrap().clone();
+        if p.header.soil_step > s0 {
+            break p;
+        }
+        k += 1;
+        assert!(k < 10_000, "the new surface never came");
+    };
+    assert_eq!(after.header.contacts_tick, 0, "the surface includes the contacts of tick 0");
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    drop(open);
+    let stats = daemon.join().unwrap();
+    // The terrain of the surface's soil step.
+    let kept = kept.lock().unwrap();
+    let terrain = kept.iter().find(|t| t.tick == after.header.soil_step).expect("the terrain of that step");
+    assert!(stats.soil_steps > s0, "{} soil steps", stats.soil_steps);
+    assert_eq!(stats.rejected_total(), 0);
+    // The patch cut from the surface is the terrain's own patch around the wheel.
+    let req = vti_server::wire::patch_request(&state(k), cfg.patch_margin_m, cfg.terrain.spacing_m);
+    let direct = vti_terrain::patch::extract(terrain, &req).unwrap();
+    assert_eq!([after.header.nx as usize, after.header.ny as usize], direct.size);
+    assert_eq!(after.header.origin_m, direct.origin_m);
+    let mut deepest = 0.0f64;
+    for (a, b) in after.nodes.iter().zip(&direct.nodes) {
+        let (za, zb) = (after.header.height_datum_m + a.height_m as f64, direct.height_datum_m + b.height_m as f64);
+        assert!((za - zb).abs() < 1e-6, "world height {za} vs {zb}");
+        assert_eq!((a.stiffness_pa_m, a.normal, a.surface_stress_pa), (b.stiffness_pa_m, b.normal, b.surface_stress_pa));
+        deepest = deepest.min(za);
+    }
+    assert!(deepest < -1e-5, "the rut of the step is in the patch ({deepest} m)");
 }

@@ -32,7 +32,7 @@ pub struct StepReport {
 /// A soil step implementation. The contract (tested for each implementation): given the same
 /// terrain and inputs, `step` leaves the same state — bitwise for the CPU across thread
 /// counts, within the documented tolerance across backends; an `Err` leaves the state as it was.
-pub trait SoilBackend {
+pub trait SoilBackend: Send {
     /// A short name for logs and benchmarks ("cpu (2 threads)", "gpu: <adapter>").
     fn name(&self) -> String;
     /// Applies `contacts` for `dt_s` seconds.

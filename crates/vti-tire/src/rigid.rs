@@ -274,6 +274,7 @@ mod tests {
             spacing_m: 0.025,
             nx,
             ny,
+            ..Default::default()
         };
         let node = PatchNode {
             height_m: 0.0,
