@@ -20,6 +20,15 @@ const MASS_KG: f64 = 2400.0;
 /// pressure carrying a quarter of the weight, 20 % of it as traction toward −x; contacts at
 /// `pitch_m`.
 pub fn vehicle_contacts(x: f64, y_centre: f64, pitch_m: f64) -> Vec<ContactForce> {
+    let mut v = Vec::new();
+    for (ax, ay) in [(0.0, -0.5), (0.0, 0.5), (WHEELBASE_M, -0.5), (WHEELBASE_M, 0.5)] {
+        v.extend(wheel_contacts(x + ax, y_centre + ay * TRACK_M, pitch_m));
+    }
+    v
+}
+
+/// One wheel's contact patch centred at (x, y) (see [`vehicle_contacts`]).
+pub fn wheel_contacts(x: f64, y: f64, pitch_m: f64) -> Vec<ContactForce> {
     let (length, n_u, n_w) = (0.30, (0.30 / pitch_m).round().max(1.0) as usize, (WIDTH_M / pitch_m).round().max(1.0) as usize);
     let fz_wheel = MASS_KG * 9.80665 / 4.0;
     let mut weights = Vec::new();
@@ -31,17 +40,13 @@ pub fn vehicle_contacts(x: f64, y_centre: f64, pitch_m: f64) -> Vec<ContactForce
         }
     }
     let total: f64 = weights.iter().map(|w| w.2).sum();
-    let mut v = Vec::with_capacity(4 * weights.len());
-    for (ax, ay) in [(0.0, -0.5), (0.0, 0.5), (WHEELBASE_M, -0.5), (WHEELBASE_M, 0.5)] {
-        for &(u, w, p) in &weights {
+    weights
+        .iter()
+        .map(|&(u, w, p)| {
             let f = fz_wheel * p / total;
-            v.push(ContactForce {
-                position_m: [x + ax + u * length / 2.0, y_centre + ay * TRACK_M + w * WIDTH_M / 2.0, 0.0],
-                force_n: [-0.2 * f, 0.0, -f],
-            });
-        }
-    }
-    v
+            ContactForce { position_m: [x + u * length / 2.0, y + w * WIDTH_M / 2.0, 0.0], force_n: [-0.2 * f, 0.0, -f] }
+        })
+        .collect()
 }
 
 fn percentile(v: &mut [Duration], p: f64) -> f64 {
@@ -109,6 +114,75 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
         let name = b.name();
         eprintln!("W4 {name}: median {med:.2} ms, p99 {p99:.2} ms over {} ticks", t.len());
         writeln!(report, "| {name} | {med:.2} | {p99:.2} | {:.1}× |", base / med)?;
+    }
+    Ok(())
+}
+
+/// What the soil's rate costs in accuracy: the W4 vehicle drives 5 m at 5 m/s (1 kHz vehicle
+/// ticks) with the soil stepped at 1000, 500, 200, 100 and 50 Hz, each soil step taking the time
+/// average of its vehicle ticks' contacts (the daemon's own combination, by its sequencer);
+/// the rut along the left wheels' track and the energy, against the 1 kHz run.
+fn rates(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
+    use vti_server::sequencer::{Sequencer, Weight};
+    let cfg = TerrainConfig {
+        columns: [1000, 1000],
+        spacing_m: 0.05,
+        layers: 20,
+        layer_thickness_m: 0.05,
+        influence_radius_m: 1.0,
+        ..Default::default()
+    };
+    let (dt, speed, ticks) = (1e-3, 5.0, 1000u64);
+    writeln!(report, "\n## Soil rate against accuracy: W4 driving 5 m at 5 m/s, vehicle 1 kHz, {} threads", args.threads)?;
+    writeln!(report, "| soil Hz | soil steps | rut depth max mm | rut max deviation from 1 kHz | rut RMS deviation | energy J | energy vs 1 kHz | median soil step ms |")?;
+    writeln!(report, "|---|---|---|---|---|---|---|---|")?;
+    // The left wheels' track, x from 6 to 9 m (passed by the front and the rear wheel).
+    let track = |t: &Terrain| -> Vec<f64> {
+        let j = ((25.0 - 0.9) / 0.05) as usize;
+        (120..180).map(|i| t.columns.undisturbed_m[t.column_index(i, j)] - t.columns.height_m[t.column_index(i, j)]).collect()
+    };
+    let mut reference: Option<(Vec<f64>, f64)> = None;
+    for hz in [1000u64, 500, 200, 100, 50] {
+        let n = (1000 / hz) as u32;
+        let mut b = CpuBackend::new(Terrain::new(cfg.clone()).context("W4 terrain")?, Some(args.threads))?;
+        let now = Instant::now();
+        let mut seq = Sequencer::new(4, vti_server::Mode::LockStep, 1);
+        for _ in 0..4 {
+            seq.register(None, 1, 1, "w4", now).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        }
+        let (mut out, mut loads) = (Vec::new(), [0.0; vti_protocol::MAX_WHEELS]);
+        let mut times = Vec::new();
+        for k in 0..ticks {
+            let all = vehicle_contacts(5.0 + speed * dt * k as f64, 25.0, 0.025);
+            let per = all.len() / 4;
+            for w in 0..4u32 {
+                seq.store_contacts(w, k, &all[w as usize * per..(w as usize + 1) * per]);
+            }
+            seq.finish_tick(now);
+            if (k + 1) % n as u64 == 0 {
+                seq.take_loads(Weight::Ticks(n), &mut out, &mut loads);
+                let t0 = Instant::now();
+                b.step(&out, n as f64 * dt)?;
+                times.push(t0.elapsed());
+            }
+        }
+        let rut = track(b.terrain());
+        let energy = b.terrain().energy_total_j;
+        let (ref_rut, ref_energy) = reference.get_or_insert_with(|| (rut.clone(), energy)).clone();
+        let peak = ref_rut.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let max_dev = rut.iter().zip(&ref_rut).map(|(a, r)| (a - r).abs()).fold(0.0, f64::max) / peak;
+        let rms = (rut.iter().zip(&ref_rut).map(|(a, r)| (a - r).powi(2)).sum::<f64>() / rut.len() as f64).sqrt() / peak;
+        let steps = times.len();
+        let med = percentile(&mut times, 0.5);
+        let depth = rut.iter().fold(0.0f64, |a, v| a.max(*v)) * 1e3;
+        eprintln!("rates: soil {hz} Hz: rut {depth:.2} mm, max deviation {:.3} %, energy {energy:.2} J", 100.0 * max_dev);
+        writeln!(
+            report,
+            "| {hz} | {steps} | {depth:.2} | {:.2} % | {:.2} % | {energy:.2} | {:+.2} % | {med:.2} |",
+            100.0 * max_dev,
+            100.0 * rms,
+            100.0 * (energy / ref_energy - 1.0)
+        )?;
     }
     Ok(())
 }
@@ -188,8 +262,9 @@ pub fn run(args: &BenchWorldArgs) -> Result<()> {
     for w in &args.workload {
         match w.to_ascii_lowercase().as_str() {
             "w4" => w4(args, &mut report)?,
+            "rates" => rates(args, &mut report)?,
             "wl" => wl(args, &mut report, &mut csv)?,
-            other => anyhow::bail!("unknown workload `{other}`: use w4 and/or wl"),
+            other => anyhow::bail!("unknown workload `{other}`: use w4, rates and/or wl"),
         }
     }
     std::fs::write(args.out.join("world.csv"), csv)?;

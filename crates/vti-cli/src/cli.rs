@@ -35,6 +35,10 @@ pub enum Command {
     Drive(DriveArgs),
     /// Bus benchmark (WB): tick round trip through the daemon beside a bare iceoryx2 echo.
     BenchBus(BenchBusArgs),
+    /// Real-time benchmark (WR): a real-time daemon on the W4 terrain and wheel clients in
+    /// separate processes pacing themselves at 1 kHz: late ticks, patch latency, soil rate,
+    /// surface lag.
+    BenchRt(BenchRtArgs),
     /// Soak benchmark: 8 wheels over the bus for many lock-step ticks while clients are killed
     /// and restarted, leave without releasing, send bad and impostor messages, and the daemon
     /// is killed and resumed; then checks mass, energy, counters, memory and leftovers.
@@ -42,6 +46,35 @@ pub enum Command {
     /// The bare iceoryx2 echo of `bench-bus` (started by it).
     #[command(hide = true)]
     BenchPong(BenchPongArgs),
+}
+
+/// Flags of `vti bench-rt`.
+#[derive(Debug, Clone, Args)]
+pub struct BenchRtArgs {
+    /// Wheel counts to run, one run each (each wheel its own client process).
+    #[arg(long, value_delimiter = ',', default_value = "4,8")]
+    pub wheels: Vec<u32>,
+    /// Seconds each run drives.
+    #[arg(long, default_value_t = 60.0)]
+    pub seconds: f64,
+    /// The vehicle's tick rate, Hz.
+    #[arg(long, default_value_t = 1000.0)]
+    pub rate_hz: f64,
+    /// The soil's rate, Hz (the daemon's soil_rate_hz).
+    #[arg(long, default_value_t = 100.0)]
+    pub soil_rate_hz: f64,
+    /// Terrain: w4 (50 × 50 m at 0.05 m, 20 layers) or small (10 × 10 m, 10 layers: for tests).
+    #[arg(long, default_value = "w4")]
+    pub terrain: String,
+    /// Soil-step backend: cpu or gpu.
+    #[arg(long, default_value = "cpu")]
+    pub backend: String,
+    /// The daemon's CPU threads.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Output directory (logs, summaries, report).
+    #[arg(long, default_value = "out/bench-rt")]
+    pub out: PathBuf,
 }
 
 /// Flags of `vti bench-bus`.
@@ -136,6 +169,23 @@ pub struct DriveArgs {
     /// Exit without releasing the wheels (for tests of the daemon).
     #[arg(long, hide = true)]
     pub abandon: bool,
+    /// Real time: pace the ticks by the wall clock at --rate-hz for --seconds, driving straight
+    /// along +x at --speed-m-s with a W4 wheel's load (a daemon in `real_time` mode). Reports
+    /// late ticks, patch latency and the surface's lag; never waits for energy.
+    #[arg(long)]
+    pub real_time: bool,
+    /// Real time: the vehicle's tick rate, Hz.
+    #[arg(long, default_value_t = 1000.0)]
+    pub rate_hz: f64,
+    /// Real time: how long to drive, s.
+    #[arg(long, default_value_t = 10.0)]
+    pub seconds: f64,
+    /// Real time: driving speed, m/s.
+    #[arg(long, default_value_t = 5.0)]
+    pub speed_m_s: f64,
+    /// Real time: write the summary here (TOML).
+    #[arg(long)]
+    pub summary: Option<PathBuf>,
 }
 
 /// Flags of `vti soak`.

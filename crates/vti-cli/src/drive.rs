@@ -13,8 +13,12 @@ pub fn offset(i: u32) -> [f64; 2] {
     [0.6 * (i % 8) as f64, 0.3 * (i / 8) as f64]
 }
 
-/// Drives the wheels for `--ticks` ticks and prints a summary.
+/// Drives the wheels for `--ticks` ticks (or, with `--real-time`, for `--seconds` by the wall
+/// clock) and prints a summary.
 pub fn run(a: &DriveArgs) -> Result<()> {
+    if a.real_time {
+        return real_time(a);
+    }
     let t = Duration::from_secs_f64(a.step_timeout_s);
     let mut c = Client::<ipc::Service>::connect(&a.instance, &a.name, Duration::from_secs_f64(a.connect_timeout_s))?;
     let mut ids = Vec::with_capacity(a.wheels as usize);
@@ -98,6 +102,153 @@ pub fn run(a: &DriveArgs) -> Result<()> {
     );
     if reconnects == 0 && (received.patches != expected || received.energy != expected) {
         bail!("messages lost: {} patches and {} energy messages of {expected} each", received.patches, received.energy);
+    }
+    Ok(())
+}
+
+/// What a real-time drive measured (`--summary`).
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+pub struct RealTimeSummary {
+    pub wheels: u32,
+    pub rate_hz: f64,
+    pub seconds: f64,
+    /// Vehicle ticks sent (per wheel).
+    pub ticks: u64,
+    /// Ticks whose patches had not all arrived by the next tick's start (or never came).
+    pub late: u64,
+    /// Patches that never came (within 0.1 s).
+    pub missing: u64,
+    /// Patches received and expected (ticks × wheels).
+    pub patches: u64,
+    pub expected: u64,
+    /// Latency from sending a wheel state to holding its patch, µs.
+    pub latency_p50_us: f64,
+    pub latency_p99_us: f64,
+    pub latency_p999_us: f64,
+    /// Soil steps the surfaces advanced by per second.
+    pub soil_hz: f64,
+    /// How far the surface lagged the vehicle: (tick − contacts_tick) / rate, ms.
+    pub lag_p50_ms: f64,
+    pub lag_p99_ms: f64,
+    /// Total soil energy at the end, J.
+    pub energy_total_j: f64,
+}
+
+fn quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// One W4 wheel's contact patch at (x, y): 0.32 m wide, 0.30 m long, parabolic pressure of a
+/// quarter of 2400 kg, 20 % of it as traction, contacts at 2.5 cm.
+pub fn w4_wheel_contacts(x: f64, y: f64) -> Vec<vti_client::ContactPoint> {
+    crate::benchworld::wheel_contacts(x, y, 0.025)
+        .iter()
+        .map(|c| vti_client::ContactPoint {
+            position_m: c.position_m,
+            force_n: c.force_n.map(|f| f as f32),
+            area_m2: 0.025 * 0.025,
+            slip_velocity_m_s: [0.0; 2],
+        })
+        .collect()
+}
+
+/// `vti drive --real-time`: each wheel drives straight along +x from (x0 + offset, y0),
+/// ticks paced by the wall clock; each tick sends the states, waits for the patches (up to
+/// 0.1 s), then sends the contacts.
+fn real_time(a: &DriveArgs) -> Result<()> {
+    let t = Duration::from_secs_f64(a.step_timeout_s);
+    let mut c = Client::<ipc::Service>::connect(&a.instance, &a.name, Duration::from_secs_f64(a.connect_timeout_s))?;
+    let mut ids = Vec::with_capacity(a.wheels as usize);
+    for i in 0..a.wheels {
+        ids.push(c.register(a.wheel.map(|w| w + i), t)?.wheel_id);
+    }
+    let period = Duration::from_secs_f64(1.0 / a.rate_hz);
+    let ticks = (a.seconds * a.rate_hz).round() as u64;
+    let place = |i: usize, k: u64| {
+        let o = offset(i as u32);
+        [a.x0 + o[0] + a.speed_m_s * k as f64 / a.rate_hz, a.y0 + o[1]]
+    };
+    let (mut latency, mut lag) = (Vec::with_capacity((ticks as usize) * ids.len()), Vec::with_capacity(ticks as usize));
+    let (mut late, mut missing) = (0u64, 0u64);
+    let mut soil = (u64::MAX, 0u64);
+    let wait = Duration::from_millis(100);
+    let t0 = Instant::now();
+    for k in 0..ticks {
+        let due = t0 + period * k as u32;
+        if let Some(d) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(d);
+        }
+        let sent = Instant::now();
+        for (i, &id) in ids.iter().enumerate() {
+            let [x, y] = place(i, k);
+            let mut s = scripted::wheel_state(id, k, x, y);
+            s.position_m = [x, y, 0.47];
+            s.radius_m = 0.47;
+            s.width_m = 0.32;
+            s.linear_velocity_m_s = [a.speed_m_s, 0.0, 0.0];
+            s.angular_velocity_rad_s = [0.0, a.speed_m_s / 0.47, 0.0];
+            c.send_wheel_state(&s)?;
+        }
+        let mut on_time = true;
+        for &id in &ids {
+            match c.wait_patch(id, k, wait) {
+                Ok(p) => {
+                    let h = p.header;
+                    latency.push(sent.elapsed().as_secs_f64() * 1e6);
+                    soil = (soil.0.min(h.soil_step), soil.1.max(h.soil_step));
+                    if h.contacts_tick != vti_client::NO_TICK {
+                        lag.push(k.saturating_sub(h.contacts_tick) as f64 / a.rate_hz * 1e3);
+                    }
+                }
+                Err(ClientError::Timeout { .. }) => {
+                    missing += 1;
+                    on_time = false;
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
+        if !on_time || Instant::now() > due + period {
+            late += 1;
+        }
+        for (i, &id) in ids.iter().enumerate() {
+            let [x, y] = place(i, k);
+            c.send_contacts(id, k, &w4_wheel_contacts(x, y))?;
+        }
+    }
+    let seconds = t0.elapsed().as_secs_f64();
+    c.poll()?;
+    let energy_total_j = c.energy(vti_client::TOTAL_WHEEL_ID).map_or(0.0, |e| e.energy_total_j);
+    let received = c.received();
+    for &id in &ids {
+        c.release_wheel(id, t)?;
+    }
+    let s = RealTimeSummary {
+        wheels: ids.len() as u32,
+        rate_hz: a.rate_hz,
+        seconds,
+        ticks,
+        late,
+        missing,
+        patches: received.patches,
+        expected: ticks * ids.len() as u64,
+        latency_p50_us: quantile(&mut latency, 0.5),
+        latency_p99_us: quantile(&mut latency, 0.99),
+        latency_p999_us: quantile(&mut latency, 0.999),
+        soil_hz: if soil.0 == u64::MAX { 0.0 } else { (soil.1 - soil.0) as f64 / seconds },
+        lag_p50_ms: quantile(&mut lag, 0.5),
+        lag_p99_ms: quantile(&mut lag, 0.99),
+        energy_total_j,
+    };
+    println!(
+        "{} wheel(s) at {} Hz for {:.1} s: {} ticks, {} late, {} patches missing; patch latency p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs; soil {:.0} Hz; surface lag p50 {:.1} ms, p99 {:.1} ms; energy {:.1} J",
+        s.wheels, s.rate_hz, s.seconds, s.ticks, s.late, s.missing, s.latency_p50_us, s.latency_p99_us, s.latency_p999_us, s.soil_hz, s.lag_p50_ms, s.lag_p99_ms, s.energy_total_j
+    );
+    if let Some(path) = &a.summary {
+        std::fs::write(path, toml::to_string(&s)?)?;
     }
     Ok(())
 }

@@ -4,6 +4,7 @@
 
 mod bench;
 mod benchbus;
+mod benchrt;
 mod benchworld;
 mod cli;
 mod drive;
@@ -31,6 +32,7 @@ fn main() -> ExitCode {
         Command::Serve(args) => serve::run(args),
         Command::Drive(args) => drive::run(args),
         Command::BenchBus(args) => benchbus::run(args),
+        Command::BenchRt(args) => benchrt::run(args),
         Command::BenchPong(args) => benchbus::pong(args),
         Command::Soak(args) => soak::run(args),
     };

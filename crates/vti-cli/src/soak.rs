@@ -34,8 +34,8 @@ const Y0: f64 = 1.05;
 const FOREVER: u64 = 100_000_000;
 
 /// A child process, killed when dropped.
-struct Child2 {
-    child: Child,
+pub(crate) struct Child2 {
+    pub(crate) child: Child,
     name: &'static str,
 }
 
@@ -46,7 +46,7 @@ impl Drop for Child2 {
     }
 }
 
-fn spawn(name: &'static str, args: &[String], log: &Path) -> Result<Child2> {
+pub(crate) fn spawn(name: &'static str, args: &[String], log: &Path) -> Result<Child2> {
     let out = std::fs::File::create(log)?;
     let child = Command::new(std::env::current_exe()?)
         .args(args)
@@ -58,7 +58,7 @@ fn spawn(name: &'static str, args: &[String], log: &Path) -> Result<Child2> {
     Ok(Child2 { child, name })
 }
 
-fn signal(c: &Child2, sig: &str) {
+pub(crate) fn signal(c: &Child2, sig: &str) {
     let _ = Command::new("kill").args([sig, &c.child.id().to_string()]).status();
 }
 

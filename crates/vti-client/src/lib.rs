@@ -87,6 +87,8 @@ pub struct Client<S: Service> {
     contact_pub: Publisher<S, [ContactPoint], ContactHeader>,
     /// The patch subscriber of each wheel this client registered (`patch/<wheel_id>`).
     patch_subs: Vec<Option<Subscriber<S, [PatchNode], PatchHeader>>>,
+    /// Per registered wheel: woken when its patch is published.
+    wheel_listeners: Vec<Option<Listener<S>>>,
     /// The tick each registered wheel started at.
     start_ticks: Vec<Option<u64>>,
     energy_sub: Subscriber<S, SoilEnergy, ()>,
@@ -235,6 +237,7 @@ impl<S: Service> Client<S> {
             wheel_pub,
             contact_pub,
             patch_subs: (0..MAX_WHEELS).map(|_| None).collect(),
+            wheel_listeners: (0..MAX_WHEELS).map(|_| None).collect(),
             start_ticks: vec![None; MAX_WHEELS],
             energy_sub,
             notifier,
@@ -334,6 +337,17 @@ impl<S: Service> Client<S> {
             .create()
             .map_err(bus("patch subscriber"))?;
         *slot = Some(sub);
+        let wake = ServiceName::new(&service_name(&self.instance, &topic::wake_wheel(id))).map_err(bus("wake service name"))?;
+        let listener = self
+            .node
+            .service_builder(&wake)
+            .event()
+            .open()
+            .map_err(bus("open wake/wheel/<wheel>"))?
+            .listener_builder()
+            .create()
+            .map_err(bus("wheel listener"))?;
+        self.wheel_listeners[id as usize] = Some(listener);
         self.start_ticks[id as usize] = Some(r.tick);
         self.patches[id as usize] = None;
         self.energy[id as usize] = None;
@@ -355,6 +369,7 @@ impl<S: Service> Client<S> {
     fn forget(&mut self, wheel_id: u32) {
         if let Some(slot) = self.patch_subs.get_mut(wheel_id as usize) {
             *slot = None;
+            self.wheel_listeners[wheel_id as usize] = None;
             self.start_ticks[wheel_id as usize] = None;
         }
     }
@@ -481,6 +496,18 @@ impl<S: Service> Client<S> {
     }
 
     fn wait(&mut self, what: impl Fn(&Self) -> bool, label: impl Fn() -> String, timeout: Duration) -> Result<(), ClientError> {
+        self.wait_on(None, what, label, timeout)
+    }
+
+    /// As `wait`, sleeping on the wake-up of `wheel`'s patches when given (then only this
+    /// client wakes), else on the one every client shares.
+    fn wait_on(
+        &mut self,
+        wheel: Option<u32>,
+        what: impl Fn(&Self) -> bool,
+        label: impl Fn() -> String,
+        timeout: Duration,
+    ) -> Result<(), ClientError> {
         let start = Instant::now();
         let me = self.node_id();
         let mut last_check = start;
@@ -505,7 +532,8 @@ impl<S: Service> Client<S> {
             if start.elapsed() >= timeout {
                 return Err(ClientError::Timeout { what: label(), waited_s: start.elapsed().as_secs_f64() });
             }
-            let _ = self.listener.timed_wait(|_| {}, Duration::from_millis(5));
+            let own = wheel.and_then(|w| self.wheel_listeners.get(w as usize)).and_then(Option::as_ref);
+            let _ = own.unwrap_or(&self.listener).timed_wait(|_| {}, Duration::from_millis(5));
         }
     }
 
@@ -516,6 +544,7 @@ impl<S: Service> Client<S> {
         let wheels: Vec<u32> = (0..MAX_WHEELS as u32).filter(|&w| self.start_tick(w).is_some()).collect();
         tracing::warn!(instance = %self.instance, "the VTI daemon went away; waiting for it to come back (wheels {wheels:?})");
         self.patch_subs.iter_mut().for_each(|s| *s = None);
+        self.wheel_listeners.iter_mut().for_each(|s| *s = None);
         self.start_ticks.iter_mut().for_each(|t| *t = None);
         let start = Instant::now();
         let ports = loop {
@@ -547,7 +576,8 @@ impl<S: Service> Client<S> {
 
     /// Waits for a patch of `wheel_id` cut at terrain tick ≥ `tick`.
     pub fn wait_patch(&mut self, wheel_id: u32, tick: u64, timeout: Duration) -> Result<&Patch, ClientError> {
-        self.wait(
+        self.wait_on(
+            Some(wheel_id),
             |c| c.patch(wheel_id).is_some_and(|p| p.header.tick >= tick),
             || format!("the patch of wheel {wheel_id} for tick {tick}"),
             timeout,

@@ -47,6 +47,12 @@ pub mod topic {
     pub fn patch(wheel_id: u32) -> String {
         format!("{PATCH}/{wheel_id}")
     }
+
+    /// The event service the daemon notifies after publishing a patch of one wheel:
+    /// `wake/wheel/<wheel_id>` (only that wheel's owner wakes).
+    pub fn wake_wheel(wheel_id: u32) -> String {
+        format!("wake/wheel/{wheel_id}")
+    }
 }
 
 /// `vti/<instance>/<topic>`.

@@ -58,6 +58,10 @@ pub struct ServerConfig {
     /// thread with the time average of the contacts since its last step; patches come from
     /// the newest surface. 100 Hz is within 1 % of stepping at 1 kHz (BENCHMARKS.md).
     pub soil_rate_hz: f64,
+    /// Real time: the nice value of the soil's threads (0 to 19; 0: as the tick thread; 19:
+    /// also the idle scheduling class, SCHED_IDLE on Linux), so a soil step never holds the
+    /// thread that answers wheel states off a core (measured: `vti bench-rt`, BENCHMARKS.md).
+    pub soil_nice: i32,
     /// Lock-step: the vehicle tick's time step, s (the paper's 50 ms).
     pub dt_s: f64,
     /// Lock-step: the soil steps once every this many vehicle ticks (dt = soil_every_ticks ×
@@ -113,6 +117,7 @@ impl Default for ServerConfig {
             mode: Mode::LockStep,
             tick_rate_hz: 1000.0,
             soil_rate_hz: 100.0,
+            soil_nice: 19,
             dt_s: 0.05,
             soil_every_ticks: 1,
             lock_step_timeout_s: 5.0,
@@ -189,6 +194,9 @@ impl ServerConfig {
                 self.soil_rate_hz.to_string(),
                 "at most tick_rate_hz: the soil needs no more steps than the vehicle has ticks",
             );
+        }
+        if !(0..=19).contains(&self.soil_nice) {
+            return bad("soil_nice", self.soil_nice.to_string(), "0 ≤ soil_nice ≤ 19");
         }
         if self.soil_every_ticks == 0 || self.soil_every_ticks > 10_000 {
             return bad("soil_every_ticks", self.soil_every_ticks.to_string(), "1 ≤ soil_every_ticks ≤ 10000");

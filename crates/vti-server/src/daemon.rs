@@ -245,6 +245,10 @@ impl<S: Service> Daemon<S> {
             Mode::LockStep => Soil::Inline(backend),
             Mode::RealTime => Soil::Worker(Box::new(SoilWorker::start(backend, &cfg.terrain, cfg.patch_margin_m))),
         };
+        if cfg.mode == Mode::RealTime && cfg.soil_nice > 0 {
+            let n = crate::priority::renice_threads(&["vti-soil", "vti-cpu-"], cfg.soil_nice);
+            tracing::debug!(threads = n, nice = cfg.soil_nice, "soil threads below the tick thread's priority");
+        }
         let rt = RealTime {
             surfaces: (0..MAX_WHEELS).map(|_| None).collect(),
             latest: vec![None; MAX_WHEELS],
@@ -431,12 +435,10 @@ impl State {
         p.send_reply(n);
     }
 
+    /// Reads what has arrived: wheel states and contacts first, then control requests (a
+    /// client sends its last contacts and then its Release without waiting between them; it
+    /// waits for a Register's reply before sending states).
     fn drain<S: Service>(&mut self, p: &Ports<S>) {
-        while let Ok(Some(req)) = p.control_sub.receive() {
-            let sender = req.header().node_id().value();
-            let req = *req.payload();
-            self.control(p, &req, sender);
-        }
         while let Ok(Some(s)) = p.wheel_sub.receive() {
             self.stats.states_received += 1;
             let sender = s.header().node_id().value();
@@ -449,6 +451,11 @@ impl State {
             let header = *sample.user_header();
             self.contacts(p, &header, sample.payload(), sender);
             self.try_step_lock_step(p);
+        }
+        while let Ok(Some(req)) = p.control_sub.receive() {
+            let sender = req.header().node_id().value();
+            let req = *req.payload();
+            self.control(p, &req, sender);
         }
     }
 
@@ -491,7 +498,7 @@ impl State {
                     Ok(_) => self.stats.patches_sent += 1,
                     Err(e) => tracing::error!("patch send: {e:?}"),
                 }
-                p.wake_clients();
+                p.wake_wheel(s.wheel_id);
             }
             Err(e) => tracing::error!("patch loan: {e:?}"),
         }
@@ -531,7 +538,7 @@ impl State {
                     Ok(_) => self.stats.patches_sent += 1,
                     Err(e) => tracing::error!("patch send: {e:?}"),
                 }
-                p.wake_clients();
+                p.wake_wheel(s.wheel_id);
             }
             Err(e) => tracing::error!("patch loan: {e:?}"),
         }

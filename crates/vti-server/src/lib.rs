@@ -15,6 +15,7 @@ pub mod clock;
 pub mod config;
 mod control;
 pub mod daemon;
+pub mod priority;
 pub mod sequencer;
 mod services;
 pub mod snapshot;

@@ -21,6 +21,8 @@ pub(crate) struct Ports<S: Service> {
     pub energy_pub: Publisher<S, SoilEnergy, ()>,
     pub listener: Listener<S>,
     pub notifier: Notifier<S>,
+    /// One per wheel: wakes only the owner of a patch just published.
+    pub wake_wheels: Vec<Notifier<S>>,
 }
 
 pub(crate) fn bus<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> ServeError {
@@ -99,7 +101,23 @@ impl<S: Service> Ports<S> {
         } else {
             wake_clients.create().map_err(bus("create wake/clients"))?
         };
+        let mut wake_wheels = Vec::with_capacity(max_wheels);
+        for w in 0..max_wheels as u32 {
+            let b = node
+                .service_builder(&name(instance, &topic::wake_wheel(w))?)
+                .event()
+                .max_notifiers(1)
+                .max_listeners(qos::PATCH_SUBSCRIBERS)
+                .max_nodes(nodes);
+            let s = if reuse {
+                b.open_or_create().map_err(bus("open wake/wheel/<wheel>"))?
+            } else {
+                b.create().map_err(bus("create wake/wheel/<wheel>"))?
+            };
+            wake_wheels.push(s.notifier_builder().create().map_err(bus("wheel notifier"))?);
+        }
         Ok(Ports {
+            wake_wheels,
             control_sub: control_req.subscriber_builder().create().map_err(bus("control subscriber"))?,
             control_pub: control_rep.publisher_builder().create().map_err(bus("control publisher"))?,
             wheel_sub: wheel.subscriber_builder().create().map_err(bus("wheel subscriber"))?,
@@ -114,6 +132,13 @@ impl<S: Service> Ports<S> {
     /// Wakes every client (after anything is published to them).
     pub fn wake_clients(&self) {
         let _ = self.notifier.notify();
+    }
+
+    /// Wakes the owner of `wheel` (after its patch was published).
+    pub fn wake_wheel(&self, wheel: u32) {
+        if let Some(n) = self.wake_wheels.get(wheel as usize) {
+            let _ = n.notify();
+        }
     }
 
     /// Sends a control reply (or notice) and wakes the clients.

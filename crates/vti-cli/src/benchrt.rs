@@ -1,0 +1,214 @@
+//! `vti bench-rt` (WR): a real-time daemon (`vti serve`) on the W4 terrain and one
+//! `vti drive --real-time` process per wheel, each pacing itself by the wall clock at 1 kHz,
+//! driving straight along +x as the wheels of 4-wheel vehicles (track 1.8 m, wheelbase 3.3 m).
+//! Reports, per wheel count: ticks late, patch latency p50/p99/p99.9 (the worst client's),
+//! soil steps per second the daemon achieved, and the surface's lag behind the vehicle.
+
+use crate::cli::BenchRtArgs;
+use crate::drive::RealTimeSummary;
+use crate::soak::{signal, spawn};
+use anyhow::{bail, Context, Result};
+use iceoryx2::prelude::ipc;
+use std::fmt::Write as _;
+use std::time::{Duration, Instant};
+use vti_client::{Client, RequestKind};
+use vti_server::{BackendKind, Mode, ServerConfig};
+use vti_terrain::TerrainConfig;
+
+/// One run's outcome.
+#[derive(Debug, Clone)]
+pub struct RunOutcome {
+    pub clients: Vec<RealTimeSummary>,
+    /// The daemon's soil steps per second over the drive, and its missed soil periods.
+    pub soil_hz: f64,
+    pub soil_missed: f64,
+    /// Daemon soil step p50 / p99, ms.
+    pub step_p50_ms: f64,
+    pub step_p99_ms: f64,
+    /// States that waited for a surface, and inputs the daemon rejected.
+    pub waited: f64,
+    pub rejected: f64,
+}
+
+/// The terrain of a run and the (x, y) where the first vehicle's rear axle starts.
+fn terrain(name: &str) -> Result<(TerrainConfig, f64, f64)> {
+    Ok(match name {
+        "w4" => (
+            TerrainConfig {
+                columns: [1000, 1000],
+                spacing_m: 0.05,
+                layers: 20,
+                layer_thickness_m: 0.05,
+                influence_radius_m: 1.0,
+                ..Default::default()
+            },
+            50.0,
+            5.0,
+        ),
+        "small" => (
+            TerrainConfig {
+                columns: [200, 200],
+                spacing_m: 0.05,
+                layers: 10,
+                layer_thickness_m: 0.05,
+                influence_radius_m: 0.5,
+                ..Default::default()
+            },
+            10.0,
+            1.0,
+        ),
+        other => bail!("unknown --terrain `{other}`: use w4 or small"),
+    })
+}
+
+/// Where wheel i starts: vehicles of four wheels, side by side 5 m apart.
+fn wheel_start(i: u32, x0: f64, y_mid: f64) -> (f64, f64) {
+    let vehicle = (i / 4) as f64;
+    let (ax, ay) = [(0.0, -0.9), (0.0, 0.9), (3.3, -0.9), (3.3, 0.9)][(i % 4) as usize];
+    (x0 + ax, y_mid + ay + 5.0 * (vehicle - 0.5 * ((i / 4) as f64).min(1.0)))
+}
+
+/// Runs one wheel count.
+fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
+    let (terrain, side, x0) = terrain(&a.terrain)?;
+    let instance = format!("bench-rt-{}-{wheels}", std::process::id());
+    let dir = a.out.join(format!("{wheels}-wheels"));
+    std::fs::create_dir_all(&dir)?;
+    let cfg = ServerConfig {
+        instance: instance.clone(),
+        mode: Mode::RealTime,
+        tick_rate_hz: a.rate_hz,
+        soil_rate_hz: a.soil_rate_hz,
+        backend: match a.backend.as_str() {
+            "cpu" => BackendKind::Cpu,
+            "gpu" => BackendKind::Gpu,
+            other => bail!("unknown --backend `{other}`: use cpu or gpu"),
+        },
+        threads: a.threads,
+        checkpoint_every_s: 0.0,
+        snapshot_dir: dir.join("snapshots"),
+        terrain,
+        ..Default::default()
+    };
+    cfg.validate()?;
+    let config = dir.join("daemon.toml");
+    std::fs::write(&config, toml::to_string(&cfg)?)?;
+    let daemon = spawn("daemon", &["serve".into(), "--config".into(), config.display().to_string()], &dir.join("daemon.log"))?;
+    // Up when it answers a Stats request (building the W4 terrain takes a few seconds).
+    let mut probe = Client::<ipc::Service>::connect(&instance, "bench-rt", Duration::from_secs(120))
+        .with_context(|| format!("the daemon did not come up: see {}", dir.join("daemon.log").display()))?;
+    let t = Duration::from_secs(30);
+    // Straight along +x, staying on the terrain: at most 10 m/s.
+    let speed = ((side - x0 - 3.3 - 2.0) / a.seconds).min(10.0);
+    let mut clients = Vec::new();
+    for i in 0..wheels {
+        let (x, y) = wheel_start(i, x0, side / 2.0);
+        let args: Vec<String> = [
+            "drive",
+            "--real-time",
+            "--instance",
+            &instance,
+            "--wheel",
+            &i.to_string(),
+            "--name",
+            &format!("rt-wheel-{i}"),
+            "--x0",
+            &x.to_string(),
+            "--y0",
+            &y.to_string(),
+            "--rate-hz",
+            &a.rate_hz.to_string(),
+            "--seconds",
+            &a.seconds.to_string(),
+            "--speed-m-s",
+            &speed.to_string(),
+            "--connect-timeout-s",
+            "120",
+            "--summary",
+            &dir.join(format!("wheel-{i}.toml")).display().to_string(),
+        ]
+        .map(String::from)
+        .to_vec();
+        clients.push(spawn("wheel client", &args, &dir.join(format!("wheel-{i}.log")))?);
+    }
+    let before = (probe.request(RequestKind::Stats, 6, "", t)?.values, probe.request(RequestKind::Stats, 2, "", t)?.values);
+    let started = Instant::now();
+    let limit = Duration::from_secs_f64(a.seconds + 120.0);
+    for mut c in clients {
+        loop {
+            match c.child.try_wait()? {
+                Some(status) if status.success() => break,
+                Some(status) => bail!("a wheel client failed ({status}): see the logs in {}", dir.display()),
+                None if started.elapsed() > limit => bail!("a wheel client ran past {} s", limit.as_secs()),
+                None => std::thread::sleep(Duration::from_millis(50)),
+            }
+        }
+    }
+    let elapsed = started.elapsed().as_secs_f64();
+    let (p6, p2, p0) = (
+        probe.request(RequestKind::Stats, 6, "", t)?.values,
+        probe.request(RequestKind::Stats, 2, "", t)?.values,
+        probe.request(RequestKind::Stats, 0, "", t)?.values,
+    );
+    drop(probe);
+    signal(&daemon, "-INT");
+    drop(daemon);
+    let mut summaries = Vec::new();
+    for i in 0..wheels {
+        let path = dir.join(format!("wheel-{i}.toml"));
+        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        summaries.push(toml::from_str::<RealTimeSummary>(&text).with_context(|| format!("parsing {}", path.display()))?);
+    }
+    Ok(RunOutcome {
+        clients: summaries,
+        soil_hz: (p6[0] - before.0[0]) / elapsed,
+        soil_missed: p2[0] - before.1[0],
+        step_p50_ms: p0[1],
+        step_p99_ms: p0[2],
+        waited: p6[1],
+        rejected: p0[3],
+    })
+}
+
+/// Runs every wheel count and writes `bench-rt.md`.
+pub fn run(a: &BenchRtArgs) -> Result<()> {
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let mut report = String::new();
+    writeln!(
+        report,
+        "## WR: real time over the bus, {} terrain, vehicle {} Hz, soil {} Hz, {} s per run, daemon {} threads ({})",
+        a.terrain, a.rate_hz, a.soil_rate_hz, a.seconds, a.threads, a.backend
+    )?;
+    writeln!(report, "| wheels | ticks per wheel | ticks late | patches missing | patch p50 µs | p99 µs | p99.9 µs | soil Hz | soil periods missed | soil step p50 / p99 ms | surface lag p50 / p99 ms | states that waited |")?;
+    writeln!(report, "|---|---|---|---|---|---|---|---|---|---|---|---|")?;
+    for &w in &a.wheels {
+        eprintln!("bench-rt: {w} wheels for {} s …", a.seconds);
+        let r = run_one(a, w)?;
+        let worst = |f: fn(&RealTimeSummary) -> f64| r.clients.iter().map(f).fold(0.0, f64::max);
+        let sum = |f: fn(&RealTimeSummary) -> u64| r.clients.iter().map(f).sum::<u64>();
+        let line = format!(
+            "| {w} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.2} / {:.2} | {:.1} / {:.1} | {:.0} |",
+            r.clients.iter().map(|c| c.ticks).min().unwrap_or(0),
+            sum(|c| c.late),
+            sum(|c| c.missing),
+            worst(|c| c.latency_p50_us),
+            worst(|c| c.latency_p99_us),
+            worst(|c| c.latency_p999_us),
+            r.soil_hz,
+            r.soil_missed,
+            r.step_p50_ms,
+            r.step_p99_ms,
+            worst(|c| c.lag_p50_ms),
+            worst(|c| c.lag_p99_ms),
+            r.waited,
+        );
+        eprintln!("{line}");
+        writeln!(report, "{line}")?;
+        if r.rejected > 0.0 {
+            writeln!(report, "\n({} inputs rejected in the {w}-wheel run: see its daemon.log)", r.rejected)?;
+        }
+    }
+    std::fs::write(a.out.join("bench-rt.md"), &report)?;
+    println!("{report}");
+    Ok(())
+}

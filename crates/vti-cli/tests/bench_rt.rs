@@ -1,0 +1,57 @@
+//! The real-time benchmark's short version (CI): `vti bench-rt` on a small terrain, two wheel
+//! clients pacing themselves at 1 kHz for 2 s. Only counts and invariants, never a time: every
+//! state was answered (no patch missing, none lost), the soil stepped at its own rate and
+//! absorbed energy, every patch named the surface it came from. The 60 s W4 runs are in
+//! BENCHMARKS.md.
+
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+#[derive(Debug, serde::Deserialize)]
+struct Summary {
+    ticks: u64,
+    missing: u64,
+    patches: u64,
+    expected: u64,
+    soil_hz: f64,
+    lag_p50_ms: f64,
+    lag_p99_ms: f64,
+    energy_total_j: f64,
+}
+
+#[test]
+fn a_short_real_time_run_answers_every_state_and_steps_the_soil_on_its_own() {
+    let out = std::env::temp_dir().join(format!("vti-bench-rt-test-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_vti"))
+        .args(["bench-rt", "--terrain", "small", "--seconds", "2", "--wheels", "2", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Watchdog: a hung run fails instead of holding CI.
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > Duration::from_secs(180) {
+            let _ = child.kill();
+            panic!("vti bench-rt did not finish in 180 s");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let o = child.wait_with_output().unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "bench-rt failed:\n{stdout}\n{stderr}");
+    let report = std::fs::read_to_string(out.join("bench-rt.md")).unwrap();
+    assert!(report.lines().any(|l| l.starts_with("| 2 | 2000 |")), "{report}");
+    assert!(!report.contains("rejected"), "{report}");
+    for w in 0..2 {
+        let s: Summary = toml::from_str(&std::fs::read_to_string(out.join(format!("2-wheels/wheel-{w}.toml"))).unwrap()).unwrap();
+        assert_eq!(s.ticks, 2000);
+        assert_eq!((s.missing, s.patches), (0, s.expected), "wheel {w}: every state answered, none lost");
+        assert!(s.soil_hz > 0.0, "the soil stepped on its own");
+        assert!(s.energy_total_j > 0.0, "the loads reached the soil");
+        assert!(s.lag_p50_ms >= 0.0 && s.lag_p50_ms <= s.lag_p99_ms && s.lag_p99_ms.is_finite(), "{s:?}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
