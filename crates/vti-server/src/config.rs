@@ -232,6 +232,20 @@ mod tests {
     }
 
     #[test]
+    fn the_default_rates_are_consistent_switched_to_real_time() {
+        let cfg = ServerConfig { mode: Mode::RealTime, ..ServerConfig::default() };
+        cfg.validate().unwrap();
+        let ratio = cfg.tick_rate_hz / cfg.soil_rate_hz;
+        assert!(ratio >= 1.0 && ratio.fract() == 0.0, "a whole number of vehicle ticks per soil step: {ratio}");
+        assert!(cfg.soil_rate_hz >= 100.0, "the soil at 100 Hz or more (issue 11's target)");
+        assert!(cfg.soil_every_ticks >= 1 && (19..=19).contains(&cfg.soil_nice));
+        let too_fast = ServerConfig { soil_rate_hz: 2.0 * cfg.tick_rate_hz, ..cfg.clone() };
+        assert!(too_fast.validate().unwrap_err().to_string().contains("soil_rate_hz"));
+        let zero = ServerConfig { soil_every_ticks: 0, ..cfg };
+        assert!(zero.validate().unwrap_err().to_string().contains("soil_every_ticks"));
+    }
+
+    #[test]
     fn the_heightmap_example_loads_its_data_next_to_it() {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/heightmap-example.toml");
         let cfg = ServerConfig::load(&path).unwrap();
