@@ -74,14 +74,14 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     let dt = 1e-3;
     let speed = 10.0; // m/s: 1 cm per tick
     writeln!(report, "\n## W4: 4 wheels on 50 × 50 m at 0.05 m, 20 layers, 1 kHz, {} threads", args.threads)?;
-    writeln!(report, "| stress sum | median ms | p99 ms | ratio to point loads |")?;
+    writeln!(report, "| stress sum | median ms | p99 ms | ratio to the first |")?;
     writeln!(report, "|---|---|---|---|")?;
     // All backends side by side, tick by tick on the same inputs; the point-load sum (the
     // paper's method, ~50× slower) steps on every 10th tick only, with its own clock.
-    let mut methods = vec![StressMethod::PointLoads];
+    let mut methods = Vec::new();
     for m in &args.methods {
         let m = match m.as_str() {
-            "point" => continue,
+            "point" => StressMethod::PointLoads,
             "direct" => StressMethod::Direct,
             "fft" => StressMethod::Fft,
             "auto" => StressMethod::Auto,
@@ -89,6 +89,7 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
         };
         methods.push(m);
     }
+    anyhow::ensure!(!methods.is_empty(), "--methods: name at least one of point, direct, fft, auto");
     let mut backends = Vec::new();
     for &m in &methods {
         let terrain = Terrain::new(cfg.clone()).context("W4 terrain")?;

@@ -255,8 +255,8 @@ pub struct BenchWorldArgs {
     /// CPU threads.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
-    /// W4: stress methods to time side by side (point, direct, fft, auto); the point-load
-    /// sum is the baseline the ratios are taken to, so it is always included.
+    /// W4: stress methods to time side by side (point, direct, fft, auto); the ratios are to
+    /// the first (the point-load sum by default, stepped on every 10th tick only).
     #[arg(long, value_delimiter = ',', default_value = "point,direct,fft,auto")]
     pub methods: Vec<String>,
     /// WL: distance to drive, m.

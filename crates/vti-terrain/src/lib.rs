@@ -46,4 +46,4 @@ pub use config::{ConfigError, Surface, TerrainConfig};
 pub use cpu::{CpuBackend, StressMethod};
 pub use loads::{ContactForce, StepError};
 pub use patch::{Patch, PatchNode, PatchRequest};
-pub use terrain::Terrain;
+pub use terrain::{Footprint, Terrain};

@@ -1,6 +1,6 @@
 //! Heightmap patches: what a traction model needs around one wheel.
 
-use crate::terrain::{normal_from_slopes, Terrain};
+use crate::terrain::{normal_from_slopes, Footprint, Terrain};
 
 /// Which part of the terrain a patch covers.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -156,8 +156,11 @@ pub trait ColumnSource {
     fn tick(&self) -> u64;
     /// Current surface height of column (i, j).
     fn height(&mut self, i: usize, j: usize) -> Result<f64, PatchError>;
+    /// The layers' contact-stiffness factors for a footprint of half-size `a_m` (computed
+    /// once per patch).
+    fn footprint(&self, a_m: f64) -> Footprint;
     /// The rest of what a node carries.
-    fn column(&mut self, i: usize, j: usize, footprint_half_size_m: f64) -> Result<ColumnView, PatchError>;
+    fn column(&mut self, i: usize, j: usize, footprint: &Footprint) -> Result<ColumnView, PatchError>;
 }
 
 impl ColumnSource for &Terrain {
@@ -176,18 +179,21 @@ impl ColumnSource for &Terrain {
     fn height(&mut self, i: usize, j: usize) -> Result<f64, PatchError> {
         Ok(self.columns.height_m[self.column_index(i, j)])
     }
-    fn column(&mut self, i: usize, j: usize, footprint_half_size_m: f64) -> Result<ColumnView, PatchError> {
-        Ok(column_view(self, i, j, footprint_half_size_m))
+    fn footprint(&self, a_m: f64) -> Footprint {
+        Footprint::new(self.config(), a_m)
+    }
+    fn column(&mut self, i: usize, j: usize, footprint: &Footprint) -> Result<ColumnView, PatchError> {
+        Ok(column_view(self, i, j, footprint))
     }
 }
 
 /// What a patch node takes from column (i, j) of one terrain.
-pub fn column_view(t: &Terrain, i: usize, j: usize, footprint_half_size_m: f64) -> ColumnView {
+pub fn column_view(t: &Terrain, i: usize, j: usize, footprint: &Footprint) -> ColumnView {
     let top = t.soil_of(i, j, 0).params();
     let c = t.column_index(i, j);
     ColumnView {
         undisturbed_m: t.columns.undisturbed_m[c],
-        stiffness_pa_m: t.contact_stiffness(i, j, footprint_half_size_m),
+        stiffness_pa_m: t.contact_stiffness_for(i, j, footprint),
         viscous_time_s: top.viscous_time_s,
         cohesion_pa: top.cohesion_pa,
         friction_angle_rad: top.friction_angle_rad,
@@ -201,7 +207,8 @@ pub fn column_view(t: &Terrain, i: usize, j: usize, footprint_half_size_m: f64) 
 pub fn extract_from(src: &mut impl ColumnSource, req: &PatchRequest, out: &mut Patch) -> Result<(), PatchError> {
     let (s, [nx, ny], o) = (src.spacing(), src.size(), src.origin());
     let (i0, i1, j0, j1) = node_range_on(s, [nx, ny], o, req)?;
-    let datum = src.column((i0 + i1) / 2, (j0 + j1) / 2, req.footprint_half_size_m)?.undisturbed_m;
+    let footprint = src.footprint(req.footprint_half_size_m);
+    let datum = src.column((i0 + i1) / 2, (j0 + j1) / 2, &footprint)?.undisturbed_m;
     let nodes = &mut out.nodes;
     nodes.clear();
     for j in j0..=j1 {
@@ -212,7 +219,7 @@ pub fn extract_from(src: &mut impl ColumnSource, req: &PatchRequest, out: &mut P
             let dzdx = (src.height(ib, j)? - src.height(ia, j)?) / ((ib - ia) as f64 * s);
             let dzdy = (src.height(i, jb)? - src.height(i, ja)?) / ((jb - ja) as f64 * s);
             let n = normal_from_slopes(dzdx, dzdy);
-            let c = src.column(i, j, req.footprint_half_size_m)?;
+            let c = src.column(i, j, &footprint)?;
             let k = c.stiffness_pa_m;
             nodes.push(PatchNode {
                 height_m: (src.height(i, j)? - datum) as f32,

@@ -298,14 +298,16 @@ impl Terrain {
     /// half-size `a_m` (PHYSICS.md §5): k = 1 / Σ h_k I_k / M_k with I_k = 1 − c^ν the
     /// circular-load factor at the element's depth and M_k its constrained tangent modulus.
     pub fn contact_stiffness(&self, i: usize, j: usize, a_m: f64) -> f64 {
-        let nu = self.config.concentration_nu;
+        self.contact_stiffness_for(i, j, &Footprint::new(&self.config, a_m))
+    }
+
+    /// [`Terrain::contact_stiffness`] with the layers' factors computed once (a patch's nodes
+    /// share them); the same bits.
+    pub fn contact_stiffness_for(&self, i: usize, j: usize, footprint: &Footprint) -> f64 {
         let mut compliance = 0.0;
         for k in 0..self.layers() {
-            let z = self.layer_depth(k);
-            let c = z / (a_m * a_m + z * z).sqrt();
-            let influence = 1.0 - c.powf(nu);
             let e = self.element(i, j, k);
-            compliance += e.thickness_m as f64 * influence / tangent_modulus_pa(self.soil_of(i, j, k), &e);
+            compliance += e.thickness_m as f64 * footprint.factors[k] / tangent_modulus_pa(self.soil_of(i, j, k), &e);
         }
         1.0 / compliance
     }
@@ -314,6 +316,28 @@ impl Terrain {
     pub fn column_mass(&self, i: usize, j: usize) -> f64 {
         let c = self.column_index(i, j) * self.layers();
         (c..c + self.layers()).map(|e| self.elements.rho_kg_m3[e] as f64 * self.elements.thickness_m[e] as f64).sum()
+    }
+}
+
+/// The circular-load factors I_k = 1 − c_k^ν, c_k = z_k / √(a² + z_k²), of every layer for a
+/// footprint of half-size a (the contact stiffness's depth weights, PHYSICS.md §5).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Footprint {
+    pub half_size_m: f64,
+    pub factors: [f64; crate::config::MAX_LAYERS],
+}
+
+impl Footprint {
+    /// The factors of the layers of `cfg` for half-size `a_m`.
+    pub fn new(cfg: &TerrainConfig, a_m: f64) -> Footprint {
+        let nu = cfg.concentration_nu;
+        let mut factors = [0.0; crate::config::MAX_LAYERS];
+        for (k, f) in factors.iter_mut().enumerate().take(cfg.layers) {
+            let z = (k as f64 + 0.5) * cfg.layer_thickness_m;
+            let c = z / (a_m * a_m + z * z).sqrt();
+            *f = 1.0 - c.powf(nu);
+        }
+        Footprint { half_size_m: a_m, factors }
     }
 }
 

@@ -579,9 +579,12 @@ impl ColumnSource for TiledView<'_> {
         let (tile, li, lj) = self.tile_of(i, j)?;
         Ok(tile.columns.height_m[tile.column_index(li, lj)])
     }
-    fn column(&mut self, i: usize, j: usize, footprint_half_size_m: f64) -> Result<ColumnView, PatchError> {
+    fn footprint(&self, a_m: f64) -> crate::terrain::Footprint {
+        crate::terrain::Footprint::new(&self.0.world, a_m)
+    }
+    fn column(&mut self, i: usize, j: usize, footprint: &crate::terrain::Footprint) -> Result<ColumnView, PatchError> {
         let (tile, li, lj) = self.tile_of(i, j)?;
-        Ok(column_view(tile, li, lj, footprint_half_size_m))
+        Ok(column_view(tile, li, lj, footprint))
     }
 }
 
