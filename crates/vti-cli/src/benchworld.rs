@@ -49,6 +49,18 @@ pub fn wheel_contacts(x: f64, y: f64, pitch_m: f64) -> Vec<ContactForce> {
         .collect()
 }
 
+/// A hash of every element's state bits: equal checksums, the same soil state to the bit.
+pub fn state_checksum(t: &Terrain) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::hash::DefaultHasher::new();
+    let e = &t.elements;
+    for a in [&e.rho_kg_m3, &e.rho_plastic_kg_m3, &e.thickness_m, &e.sigma_last_pa, &e.energy_j] {
+        a.iter().for_each(|v| v.to_bits().hash(&mut h));
+    }
+    t.columns.height_m.iter().for_each(|v| v.to_bits().hash(&mut h));
+    h.finish()
+}
+
 fn percentile(v: &mut [Duration], p: f64) -> f64 {
     v.sort();
     v[((v.len() - 1) as f64 * p).round() as usize].as_secs_f64() * 1e3
@@ -108,6 +120,9 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
                 t.push(t0.elapsed());
             }
         }
+    }
+    for b in &backends {
+        eprintln!("W4 {}: state checksum {:016x}", b.name(), state_checksum(b.terrain()));
     }
     let base = percentile(&mut times[0], 0.5);
     for (b, t) in backends.iter().zip(times.iter_mut()) {

@@ -100,8 +100,8 @@ fn point_sum(nu: f32, loads: &[PointLoad], x: f32, y: f32, depths: &[f32], out: 
 
 /// Where a row's stresses come from.
 enum StressSource<'a> {
-    /// Precomputed, layer-major over `region` (the FFT path).
-    Field { data: &'a [[f64; 6]], region: Region },
+    /// Precomputed, layer-major over `region` (the FFT path, f32).
+    Field { data: &'a [[f32; 6]], region: Region },
     /// Direct sum over loaded cells, whose indices are `offset` ahead of this terrain's.
     Direct { tables: &'a InfluenceTables, cells: &'a [LoadedCell], offset: [usize; 2] },
     /// Point loads (the paper's method).
@@ -117,7 +117,7 @@ impl StressSource<'_> {
                 let plane = nox * (region.j1 - region.j0 + 1);
                 let at = (j - region.j0) * nox + (i - region.i0);
                 for (k, o) in out.iter_mut().enumerate() {
-                    *o = data[k * plane + at];
+                    *o = data[k * plane + at].map(f64::from);
                 }
             }
             StressSource::Direct { tables, cells, offset } => column_stress(tables, cells, i + offset[0], j + offset[1], out),
@@ -345,7 +345,7 @@ fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> 
 #[derive(Debug, Default)]
 pub struct StressScratch {
     fft: crate::fft::FftStress,
-    field: Vec<[f64; 6]>,
+    field: Vec<[f32; 6]>,
     points: Vec<PointLoad>,
     depths: Vec<f32>,
 }

@@ -56,7 +56,6 @@ struct Scratch {
     real: Vec<C32>,
     col: Vec<C32>,
     spec: Vec<C32>,
-    out: Vec<f32>,
 }
 
 impl std::fmt::Debug for Fft2 {
@@ -89,7 +88,6 @@ impl Fft2 {
             real: vec![C32::default(); real],
             col: vec![C32::default(); col],
             spec: vec![C32::default(); self.h * self.py],
-            out: vec![0.0; self.px * self.py],
         }
     }
 
@@ -105,9 +103,9 @@ impl Fft2 {
         self.col_fwd.process_with_scratch(spec, &mut s.col);
     }
 
-    /// Inverse transform of `s.spec` (destroyed) into the first `rows` rows of `s.out` (px·py,
+    /// Inverse transform of `s.spec` (destroyed) into the first `rows` rows of `out` (px·py,
     /// row-major), unnormalised. Rows past `rows` (the zero padding) are not computed.
-    fn inverse(&self, s: &mut Scratch, rows: usize) {
+    fn inverse(&self, s: &mut Scratch, rows: usize, out: &mut [f32]) {
         self.col_inv.process_with_scratch(&mut s.spec, &mut s.col);
         for y in 0..rows.min(self.py) {
             for x in 0..self.h {
@@ -118,7 +116,7 @@ impl Fft2 {
             if self.px % 2 == 0 {
                 s.row_spec[self.h - 1].im = 0.0;
             }
-            let out = &mut s.out[y * self.px..(y + 1) * self.px];
+            let out = &mut out[y * self.px..(y + 1) * self.px];
             self.c2r.process_with_scratch(&mut s.row_spec, out, &mut s.real).expect("sizes match the plan");
         }
     }
@@ -179,8 +177,9 @@ const CACHE: usize = 3;
 
 impl FftStress {
     /// Stress of every element of `region` into `out`, layer-major:
-    /// `out[(k * nox * noy) + (j - j0) * nox + (i - i0)]`. Loaded cells must lie in `region`.
-    pub fn compute(&mut self, tables: &InfluenceTables, cells: &[LoadedCell], region: Region, out: &mut Vec<[f64; 6]>) {
+    /// `out[(k * nox * noy) + (j - j0) * nox + (i - i0)]` (f32, as the transforms give it).
+    /// Loaded cells must lie in `region`.
+    pub fn compute(&mut self, tables: &InfluenceTables, cells: &[LoadedCell], region: Region, out: &mut Vec<[f32; 6]>) {
         let (nox, noy) = (region.i1 - region.i0 + 1, region.j1 - region.j0 + 1);
         let nz = tables.layers();
         let r = tables.reach();
@@ -224,9 +223,10 @@ impl FftStress {
         out.resize(nz * plane, [0.0; 6]);
         let load_spec = &self.load_spec;
         let spectra = &kernels.spectra;
+        let grid = px * py;
         out.par_chunks_mut(plane).enumerate().for_each_init(
-            || fft.scratch(),
-            |s, (k, layer)| {
+            || (fft.scratch(), vec![0.0f32; 6 * grid]),
+            |(s, comps), (k, layer)| {
                 for c in 0..6 {
                     let kn = &spectra[(k * 18 + c) * n..][..n];
                     let kx = &spectra[(k * 18 + 6 + c) * n..][..n];
@@ -254,11 +254,14 @@ impl FftStress {
                             }
                         }
                     }
-                    fft.inverse(s, noy);
-                    for y in 0..noy {
-                        for x in 0..nox {
-                            layer[y * nox + x][c] = s.out[y * px + x] as f64;
-                        }
+                    fft.inverse(s, noy, &mut comps[c * grid..(c + 1) * grid]);
+                }
+                // One pass writing each element's six components together.
+                for y in 0..noy {
+                    let row = &mut layer[y * nox..(y + 1) * nox];
+                    for (x, v) in row.iter_mut().enumerate() {
+                        let at = y * px + x;
+                        *v = std::array::from_fn(|c| comps[c * grid + at]);
                     }
                 }
             },
