@@ -134,70 +134,126 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     Ok(())
 }
 
-/// What the soil's rate costs in accuracy: the W4 vehicle drives 5 m at 5 m/s (1 kHz vehicle
-/// ticks) with the soil stepped at 1000, 500, 200, 100 and 50 Hz, each soil step taking the time
-/// average of its vehicle ticks' contacts (the daemon's own combination, by its sequencer);
-/// the rut along the left wheels' track and the energy, against the 1 kHz run.
-fn rates(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
+/// One W4 accuracy drive: the vehicle drives 5 m at 5 m/s (1000 vehicle ticks of 1 ms) over
+/// `cfg`, the soil stepped every `n` ticks with the time average of their contacts (the
+/// daemon's own combination, by its sequencer).
+struct Drive {
+    /// Sinkage along the left wheels' track, x from 6 to 9 m (passed by the front and the rear
+    /// wheel), m.
+    rut: Vec<f64>,
+    /// Dry density of every element under that track, kg/m³.
+    density: Vec<f64>,
+    energy_j: f64,
+    steps: usize,
+    median_ms: f64,
+}
+
+fn w4_drive(cfg: &TerrainConfig, n: u32, threads: usize) -> Result<Drive> {
     use vti_server::sequencer::{Sequencer, Weight};
-    let cfg = TerrainConfig {
+    let (dt, speed, ticks) = (1e-3, 5.0, 1000u64);
+    let mut b = CpuBackend::new(Terrain::new(cfg.clone()).context("W4 terrain")?, Some(threads))?;
+    let now = Instant::now();
+    let mut seq = Sequencer::new(4, vti_server::Mode::LockStep, 1);
+    for _ in 0..4 {
+        seq.register(None, 1, 1, "w4", now).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    }
+    let (mut out, mut loads) = (Vec::new(), [0.0; vti_protocol::MAX_WHEELS]);
+    let mut times = Vec::new();
+    for k in 0..ticks {
+        let all = vehicle_contacts(5.0 + speed * dt * k as f64, 25.0, 0.025);
+        let per = all.len() / 4;
+        for w in 0..4u32 {
+            seq.store_contacts(w, k, &all[w as usize * per..(w as usize + 1) * per]);
+        }
+        seq.finish_tick(now);
+        if (k + 1) % n as u64 == 0 {
+            seq.take_loads(Weight::Ticks(n), &mut out, &mut loads);
+            let t0 = Instant::now();
+            b.step(&out, n as f64 * dt)?;
+            times.push(t0.elapsed());
+        }
+    }
+    let t = b.terrain();
+    let j = ((25.0 - 0.9) / cfg.spacing_m) as usize;
+    let cols = (120..180).map(|i| t.column_index(i, j));
+    let rut = cols.clone().map(|c| t.columns.undisturbed_m[c] - t.columns.height_m[c]).collect();
+    let nz = t.layers();
+    let density = cols.flat_map(|c| (0..nz).map(move |k| c * nz + k)).map(|e| t.elements.rho_kg_m3[e] as f64).collect();
+    let steps = times.len();
+    Ok(Drive { rut, density, energy_j: t.energy_total_j, steps, median_ms: percentile(&mut times, 0.5) })
+}
+
+/// Deviations of a drive from a reference one: (rut max, rut RMS, density max), relative to
+/// the reference's deepest rut and to each element's density; energy relative.
+fn deviations(d: &Drive, r: &Drive) -> (f64, f64, f64, f64) {
+    let peak = r.rut.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let max_dev = d.rut.iter().zip(&r.rut).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / peak;
+    let rms = (d.rut.iter().zip(&r.rut).map(|(a, b)| (a - b).powi(2)).sum::<f64>() / d.rut.len() as f64).sqrt() / peak;
+    let rho = d.density.iter().zip(&r.density).map(|(a, b)| ((a - b) / b).abs()).fold(0.0, f64::max);
+    (max_dev, rms, rho, d.energy_j / r.energy_j - 1.0)
+}
+
+fn w4_accuracy_cfg(influence_radius_m: f64) -> TerrainConfig {
+    TerrainConfig {
         columns: [1000, 1000],
         spacing_m: 0.05,
         layers: 20,
         layer_thickness_m: 0.05,
-        influence_radius_m: 1.0,
+        influence_radius_m,
         ..Default::default()
-    };
-    let (dt, speed, ticks) = (1e-3, 5.0, 1000u64);
+    }
+}
+
+/// What the soil's rate costs in accuracy: [`w4_drive`] with the soil at 1000, 500, 200, 100
+/// and 50 Hz against the 1 kHz run.
+fn rates(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     writeln!(report, "\n## Soil rate against accuracy: W4 driving 5 m at 5 m/s, vehicle 1 kHz, {} threads", args.threads)?;
-    writeln!(report, "| soil Hz | soil steps | rut depth max mm | rut max deviation from 1 kHz | rut RMS deviation | energy J | energy vs 1 kHz | median soil step ms |")?;
-    writeln!(report, "|---|---|---|---|---|---|---|---|")?;
-    // The left wheels' track, x from 6 to 9 m (passed by the front and the rear wheel).
-    let track = |t: &Terrain| -> Vec<f64> {
-        let j = ((25.0 - 0.9) / 0.05) as usize;
-        (120..180).map(|i| t.columns.undisturbed_m[t.column_index(i, j)] - t.columns.height_m[t.column_index(i, j)]).collect()
-    };
-    let mut reference: Option<(Vec<f64>, f64)> = None;
-    for hz in [1000u64, 500, 200, 100, 50] {
-        let n = (1000 / hz) as u32;
-        let mut b = CpuBackend::new(Terrain::new(cfg.clone()).context("W4 terrain")?, Some(args.threads))?;
-        let now = Instant::now();
-        let mut seq = Sequencer::new(4, vti_server::Mode::LockStep, 1);
-        for _ in 0..4 {
-            seq.register(None, 1, 1, "w4", now).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        }
-        let (mut out, mut loads) = (Vec::new(), [0.0; vti_protocol::MAX_WHEELS]);
-        let mut times = Vec::new();
-        for k in 0..ticks {
-            let all = vehicle_contacts(5.0 + speed * dt * k as f64, 25.0, 0.025);
-            let per = all.len() / 4;
-            for w in 0..4u32 {
-                seq.store_contacts(w, k, &all[w as usize * per..(w as usize + 1) * per]);
-            }
-            seq.finish_tick(now);
-            if (k + 1) % n as u64 == 0 {
-                seq.take_loads(Weight::Ticks(n), &mut out, &mut loads);
-                let t0 = Instant::now();
-                b.step(&out, n as f64 * dt)?;
-                times.push(t0.elapsed());
-            }
-        }
-        let rut = track(b.terrain());
-        let energy = b.terrain().energy_total_j;
-        let (ref_rut, ref_energy) = reference.get_or_insert_with(|| (rut.clone(), energy)).clone();
-        let peak = ref_rut.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        let max_dev = rut.iter().zip(&ref_rut).map(|(a, r)| (a - r).abs()).fold(0.0, f64::max) / peak;
-        let rms = (rut.iter().zip(&ref_rut).map(|(a, r)| (a - r).powi(2)).sum::<f64>() / rut.len() as f64).sqrt() / peak;
-        let steps = times.len();
-        let med = percentile(&mut times, 0.5);
-        let depth = rut.iter().fold(0.0f64, |a, v| a.max(*v)) * 1e3;
-        eprintln!("rates: soil {hz} Hz: rut {depth:.2} mm, max deviation {:.3} %, energy {energy:.2} J", 100.0 * max_dev);
+    writeln!(report, "| soil Hz | soil steps | rut depth max mm | rut max deviation from 1 kHz | rut RMS deviation | density max deviation | energy J | energy vs 1 kHz | median soil step ms |")?;
+    writeln!(report, "|---|---|---|---|---|---|---|---|---|")?;
+    let cfg = w4_accuracy_cfg(1.0);
+    let mut reference = None;
+    for hz in [1000u32, 500, 200, 100, 50] {
+        let d = w4_drive(&cfg, 1000 / hz, args.threads)?;
+        let r = reference.get_or_insert_with(|| Drive { rut: d.rut.clone(), density: d.density.clone(), ..d });
+        let (max_dev, rms, rho, energy) = deviations(&d, r);
+        let depth = d.rut.iter().fold(0.0f64, |a, v| a.max(*v)) * 1e3;
+        eprintln!("rates: soil {hz} Hz: rut {depth:.2} mm, max deviation {:.3} %, energy {:.2} J", 100.0 * max_dev, d.energy_j);
         writeln!(
             report,
-            "| {hz} | {steps} | {depth:.2} | {:.2} % | {:.2} % | {energy:.2} | {:+.2} % | {med:.2} |",
+            "| {hz} | {} | {depth:.2} | {:.2} % | {:.2} % | {:.3} % | {:.2} | {:+.2} % | {:.2} |",
+            d.steps,
             100.0 * max_dev,
             100.0 * rms,
-            100.0 * (energy / ref_energy - 1.0)
+            100.0 * rho,
+            d.energy_j,
+            100.0 * energy,
+            d.median_ms
+        )?;
+    }
+    Ok(())
+}
+
+/// What a shorter influence radius (the loads' reach; PHYSICS.md) costs in accuracy and saves
+/// in time: [`w4_drive`] at 1 kHz with radii from 1.5 m (the reference) down to 0.35 m.
+fn reach(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
+    writeln!(report, "\n## Influence radius against accuracy: W4 driving 5 m at 5 m/s, soil 1 kHz, {} threads", args.threads)?;
+    writeln!(report, "| influence radius m | rut depth max mm | rut max deviation from 1.5 m | rut RMS deviation | density max deviation | energy vs 1.5 m | median soil step ms |")?;
+    writeln!(report, "|---|---|---|---|---|---|---|")?;
+    let mut reference = None;
+    for r in [1.5, 1.0, 0.75, 0.5, 0.35] {
+        let d = w4_drive(&w4_accuracy_cfg(r), 1, args.threads)?;
+        let reff = reference.get_or_insert_with(|| Drive { rut: d.rut.clone(), density: d.density.clone(), ..d });
+        let (max_dev, rms, rho, energy) = deviations(&d, reff);
+        let depth = d.rut.iter().fold(0.0f64, |a, v| a.max(*v)) * 1e3;
+        eprintln!("reach: {r} m: rut {depth:.2} mm, max deviation {:.3} %, step {:.2} ms", 100.0 * max_dev, d.median_ms);
+        writeln!(
+            report,
+            "| {r} | {depth:.2} | {:.2} % | {:.2} % | {:.3} % | {:+.2} % | {:.2} |",
+            100.0 * max_dev,
+            100.0 * rms,
+            100.0 * rho,
+            100.0 * energy,
+            d.median_ms
         )?;
     }
     Ok(())
@@ -279,8 +335,9 @@ pub fn run(args: &BenchWorldArgs) -> Result<()> {
         match w.to_ascii_lowercase().as_str() {
             "w4" => w4(args, &mut report)?,
             "rates" => rates(args, &mut report)?,
+            "reach" => reach(args, &mut report)?,
             "wl" => wl(args, &mut report, &mut csv)?,
-            other => anyhow::bail!("unknown workload `{other}`: use w4, rates and/or wl"),
+            other => anyhow::bail!("unknown workload `{other}`: use w4, rates, reach and/or wl"),
         }
     }
     std::fs::write(args.out.join("world.csv"), csv)?;

@@ -283,7 +283,8 @@ fn a_silent_wheel_is_released_after_the_timeout_and_the_other_wheel_goes_on() {
     let path = write_config(&d, &cfg);
     let _daemon = Proc::spawn("daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("daemon.log"));
     let mut stuck = drive(&d, &instance, 1, 100_000);
-    let mut good = drive(&d, &instance, 0, 300);
+    // Long enough that it is still driving when the other is stopped, however fast ticks are.
+    let mut good = drive(&d, &instance, 0, 3000);
     // Stop the second wheel's process mid-run (as a debugger would): alive, but silent.
     eventually(Duration::from_secs(30), || log(&d, "daemon.log"), || log(&d, "daemon.log").contains("registered wheel 1"));
     std::thread::sleep(Duration::from_millis(300));

@@ -39,7 +39,7 @@ pub enum StressMethod {
 pub const SEQUENTIAL_BELOW: usize = 4096;
 
 /// Below this many (element, loaded cell) pairs `Auto` sums directly.
-pub const AUTO_DIRECT_BELOW: usize = 2_000_000;
+pub const AUTO_DIRECT_BELOW: usize = 200_000;
 
 /// A contact as a point load relative to the grid origin, f32 (for [`StressMethod::PointLoads`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
