@@ -38,6 +38,16 @@ pub const MAX_SHEAR_RATIO: f64 = std::f64::consts::SQRT_2;
 impl Drive {
     /// The drive of a wheel-induced stress tensor plus an optional geostatic overburden `extra_pa`
     /// (added to the driver and, isotropically, to σ_oct).
+    /// Just the driver stress of [`Drive::from_stress`] (no shear ratio: no square root).
+    #[inline]
+    pub fn driver_pa(s: &Stress, driver: DriverStress, extra_pa: f64) -> f64 {
+        let sigma = match driver {
+            DriverStress::SigmaZ => s.zz + extra_pa,
+            DriverStress::MeanP => s.mean() + extra_pa,
+        };
+        sigma.max(0.0)
+    }
+
     #[inline]
     pub fn from_stress(s: &Stress, driver: DriverStress, extra_pa: f64) -> Drive {
         let mean = s.mean() + extra_pa;
@@ -127,11 +137,34 @@ pub fn lag_fraction(dt_s: f64, tau_s: f64) -> f64 {
 ///   in the limit of small steps; exact for elastic unloading).
 #[inline]
 pub fn advance(model: &SoilModel, s: ElementState, mass_kg_m2: f32, drive: Drive, dt_s: f64, area_m2: f64) -> ElementStep {
+    let sigma = drive.sigma_pa.max(0.0);
+    debug_assert!(sigma.is_finite(), "driver stress must be finite");
+    // The quiet path: σ and the last σ below σ_ref, σ_eff = σ·e^shift < σ_ref with a margin
+    // (e^−x ≥ 1 − x), and a plastic state denser than the virgin line at σ_ref. Then the full
+    // law yields nothing, strains nothing elastically and does no work: only the stress memory
+    // moves. Bit for bit what the full law gives (h = m/ρ as it computes it; the stored ρ is
+    // what it would compute, since the last step was below σ_ref too), for most of the
+    // elements within a wheel's reach, without its logarithm and divisions.
+    if is_quiet(model, &s, sigma, drive.shear_ratio.max(0.0)) {
+        return quiet(s, mass_kg_m2, sigma);
+    }
+    advance_full(model, s, mass_kg_m2, drive, dt_s, area_m2)
+}
+
+/// The law without the quiet path (the reference the quiet path is tested against).
+#[inline]
+pub(crate) fn advance_full(
+    model: &SoilModel,
+    s: ElementState,
+    mass_kg_m2: f32,
+    drive: Drive,
+    dt_s: f64,
+    area_m2: f64,
+) -> ElementStep {
     let line = model.line();
     let p = model.params();
     let rho_s = p.particle_density_kg_m3;
     let sigma = drive.sigma_pa.max(0.0);
-    debug_assert!(sigma.is_finite(), "driver stress must be finite");
     let mut rho_p = s.rho_plastic_kg_m3 as f64;
     let e_p = rho_s / rho_p - 1.0;
     // ln(σ/σ_ref), once; the floor σ_ref becomes a floor of 0 on the logarithm.
@@ -173,6 +206,53 @@ pub fn advance(model: &SoilModel, s: ElementState, mass_kg_m2: f32, drive: Drive
     }
 }
 
+/// Whether [`advance`] under driver `sigma` and shear ratio `eta` takes its quiet path.
+#[inline]
+fn is_quiet(model: &SoilModel, s: &ElementState, sigma: f64, eta: f64) -> bool {
+    let q = model.quiet();
+    let sref = model.line().sigma_ref_pa;
+    (s.sigma_last_pa as f64) < sref
+        && sigma < sref * (1.0 - eta * q.shift_per_eta) * (1.0 - 1e-9)
+        && s.rho_plastic_kg_m3 as f64 >= q.rho_plastic_min
+}
+
+/// The quiet step: only the stress memory moves (h = m/ρ as the full path computes it).
+#[inline]
+fn quiet(s: ElementState, mass_kg_m2: f32, sigma: f64) -> ElementStep {
+    ElementStep {
+        state: ElementState {
+            thickness_m: mass_kg_m2 / s.rho_kg_m3,
+            sigma_last_pa: sigma as f32,
+            energy_j: (s.energy_j as f64 + 0.0) as f32,
+            ..s
+        },
+        energy_j: 0.0,
+    }
+}
+
+/// [`advance`] from the wheel-induced stress tensor (and an overburden `extra_pa`): the quiet
+/// path is found before the shear ratio (a square root and a division) is computed, when not
+/// even the largest shear ratio could make the step do anything. The same bits as
+/// `advance(model, s, mass, Drive::from_stress(stress, driver, extra_pa), dt, area)`.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn advance_from_stress(
+    model: &SoilModel,
+    s: ElementState,
+    mass_kg_m2: f32,
+    stress: &Stress,
+    driver: DriverStress,
+    extra_pa: f64,
+    dt_s: f64,
+    area_m2: f64,
+) -> ElementStep {
+    let sigma = Drive::driver_pa(stress, driver, extra_pa);
+    if is_quiet(model, &s, sigma, MAX_SHEAR_RATIO) {
+        return quiet(s, mass_kg_m2, sigma);
+    }
+    advance(model, s, mass_kg_m2, Drive::from_stress(stress, driver, extra_pa), dt_s, area_m2)
+}
+
 /// Preconsolidation stress (stress memory) of an element, Pa.
 #[inline]
 pub fn preconsolidation_pa(model: &SoilModel, s: &ElementState) -> f64 {
@@ -197,6 +277,43 @@ pub fn tangent_modulus_pa(model: &SoilModel, s: &ElementState) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The quiet path gives the full law's bits wherever it is taken: a sweep over stresses
+    /// around σ_ref, shear ratios, stress memories and plastic states looser and denser than
+    /// the virgin line, each element first undisturbed and then after one full step.
+    #[test]
+    fn the_quiet_path_is_the_full_law_to_the_bit() {
+        let m = SoilModel::new(&SoilParams::paper_cl()).unwrap();
+        let sref = m.line().sigma_ref_pa;
+        let (mut quiet_taken, mut checked) = (0, 0);
+        for &thick in &[0.0254, 0.05] {
+            let s0 = ElementState::undisturbed(&m, thick);
+            let mass = (thick * s0.rho_kg_m3 as f64) as f32;
+            for &pre in &[0.0, 0.3, 0.9, 0.999, 1.5, 40.0] {
+                // An element after one full step at `pre` × σ_ref (or undisturbed for 0).
+                let start = if pre == 0.0 {
+                    s0
+                } else {
+                    advance_full(&m, s0, mass, Drive { sigma_pa: pre * sref, shear_ratio: 0.3 }, 0.05, 1e-3).state
+                };
+                for &f in &[0.0, 1e-3, 0.5, 0.9, 0.97, 0.99, 0.999_999, 1.0, 1.01, 3.0] {
+                    for &eta in &[0.0, 0.1, 0.7, MAX_SHEAR_RATIO] {
+                        let d = Drive { sigma_pa: f * sref, shear_ratio: eta };
+                        let (a, b) = (advance(&m, start, mass, d, 0.05, 1e-3), advance_full(&m, start, mass, d, 0.05, 1e-3));
+                        assert_eq!(a.state.rho_kg_m3.to_bits(), b.state.rho_kg_m3.to_bits(), "{pre} {f} {eta}");
+                        assert_eq!(a.state.rho_plastic_kg_m3.to_bits(), b.state.rho_plastic_kg_m3.to_bits());
+                        assert_eq!(a.state.thickness_m.to_bits(), b.state.thickness_m.to_bits(), "{pre} {f} {eta}");
+                        assert_eq!(a.state.sigma_last_pa.to_bits(), b.state.sigma_last_pa.to_bits());
+                        assert_eq!(a.state.energy_j.to_bits(), b.state.energy_j.to_bits());
+                        assert_eq!(a.energy_j.to_bits(), b.energy_j.to_bits(), "{pre} {f} {eta}");
+                        quiet_taken += usize::from(is_quiet(&m, &start, d.sigma_pa, eta));
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(quiet_taken > checked / 5 && quiet_taken < checked, "{quiet_taken} of {checked} quiet");
+    }
     use crate::params::{CompressionLaw, SoilParams};
     use approx::assert_relative_eq;
     use std::f64::consts::LN_10;

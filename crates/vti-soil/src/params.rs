@@ -300,6 +300,19 @@ pub struct SoilModel {
     params: SoilParams,
     line: CompressionLine,
     initial_plastic_void_ratio: f64,
+    quiet: Quiet,
+}
+
+/// Bounds that tell, without a logarithm or a division, that a step changes nothing but an
+/// element's stress memory ([`crate::compaction::advance`]'s quiet path).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Quiet {
+    /// The density on the virgin line at σ_ref (plus 1e-12): denser plastic states do not
+    /// yield while σ_eff < σ_ref.
+    pub rho_plastic_min: f64,
+    /// D (1 + e_λ)/(λ − κ): the largest effective-stress shift per unit shear ratio of such a
+    /// state.
+    pub shift_per_eta: f64,
 }
 
 impl SoilModel {
@@ -341,7 +354,11 @@ impl SoilModel {
                 line
             }
         };
-        Ok(SoilModel { params: p.clone(), line, initial_plastic_void_ratio: e0 })
+        let quiet = Quiet {
+            rho_plastic_min: rho_s / (1.0 + line.e_lambda) * (1.0 + 1e-12),
+            shift_per_eta: p.shear_compaction_d * (1.0 + line.e_lambda) / (line.lambda - line.kappa),
+        };
+        Ok(SoilModel { params: p.clone(), line, initial_plastic_void_ratio: e0, quiet })
     }
 
     /// The parameters this model was built from.
@@ -352,6 +369,12 @@ impl SoilModel {
     /// The compression line.
     pub fn line(&self) -> &CompressionLine {
         &self.line
+    }
+
+    /// The quiet-path bounds.
+    #[inline]
+    pub fn quiet(&self) -> &Quiet {
+        &self.quiet
     }
 
     /// Particle density ρ_s, kg/m³.

@@ -13,7 +13,7 @@ use crate::tables::{signs, InfluenceTables, ENTRY};
 use crate::terrain::{Terrain, GRAVITY_M_S2};
 use rayon::prelude::*;
 use std::time::Instant;
-use vti_soil::{advance, Drive, DriverStress, ElementState, SoilModel, Stress};
+use vti_soil::{advance_from_stress, Drive, DriverStress, ElementState, SoilModel, Stress};
 
 /// How the step sums the subsoil stress.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -308,8 +308,8 @@ fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> 
             } else {
                 0.0
             };
-            let drive = Drive::from_stress(&Stress::from_array(*s), ctx.driver, extra);
-            if drive.sigma_pa == 0.0 && row.sigma[e] == 0.0 {
+            let stress = Stress::from_array(*s);
+            if Drive::driver_pa(&stress, ctx.driver, extra) == 0.0 && row.sigma[e] == 0.0 {
                 // Unloaded and unloaded before: nothing can change.
                 column_h += row.h[e] as f64;
                 continue;
@@ -321,7 +321,8 @@ fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> 
                 sigma_last_pa: row.sigma[e],
                 energy_j: row.energy[e],
             };
-            let st = advance(&ctx.soils[row.soil[e] as usize], state, mass, drive, ctx.dt_s, ctx.area_m2);
+            let soil = &ctx.soils[row.soil[e] as usize];
+            let st = advance_from_stress(soil, state, mass, &stress, ctx.driver, extra, ctx.dt_s, ctx.area_m2);
             row.rho[e] = st.state.rho_kg_m3;
             row.rho_p[e] = st.state.rho_plastic_kg_m3;
             row.h[e] = st.state.thickness_m;
