@@ -2,7 +2,8 @@
 //! with that layer's influence table, done with real FFTs (f32).
 //!
 //! Exactness: the kernel is the same cell-integrated table the direct path uses, truncated at
-//! the same reach, and the transform size P ≥ N_out + R per axis rules out wrap-around, so the
+//! the same reach, and the transform size per axis (P ≥ the span from the loaded columns to the
+//! far edge of the output, plus the reach R, on either side) rules out wrap-around, so the
 //! result equals the direct sum up to f32 rounding (≲1e-6 of the layer's peak; tested).
 //! Determinism: each layer is transformed by one thread with fixed plans, so the result does not
 //! depend on the thread count.
@@ -184,7 +185,24 @@ impl FftStress {
         let nz = tables.layers();
         let r = tables.reach();
         let (rx, ry) = (r.min(nox - 1), r.min(noy - 1));
-        let (px, py) = (good_size(nox + rx), good_size(noy + ry));
+        let plane = nox * noy;
+        if cells.is_empty() {
+            out.clear();
+            out.resize(nz * plane, [0.0; 6]);
+            return;
+        }
+        // The transform is long enough that no true offset x − l (x an output, l a loaded
+        // column, both in the region) aliases onto the kernel's support [−r, r]: P ≥ the span
+        // from the loads to the far edge of the region plus r, on either side. Loads in the
+        // middle of their reach (the usual case) need P ≥ the region, not the region + r.
+        let (mut lo, mut hi) = ([usize::MAX; 2], [0usize; 2]);
+        for c in cells {
+            let (x, y) = (c.i as usize - region.i0, c.j as usize - region.j0);
+            lo = [lo[0].min(x), lo[1].min(y)];
+            hi = [hi[0].max(x), hi[1].max(y)];
+        }
+        let px = good_size((nox - lo[0]).max(hi[0] + 1) + rx);
+        let py = good_size((noy - lo[1]).max(hi[1] + 1) + ry);
         let key = (px, py, rx, ry);
         let kernels = match self.kernels.iter().position(|k| k.key == key) {
             Some(p) => self.kernels[p].clone(),
@@ -218,7 +236,6 @@ impl FftStress {
         for f in (0..3).filter(|&f| present[f]) {
             fft.forward(&self.loads[f * px * py..(f + 1) * px * py], &mut self.load_spec[f * n..(f + 1) * n], &mut scratch);
         }
-        let plane = nox * noy;
         out.clear();
         out.resize(nz * plane, [0.0; 6]);
         let load_spec = &self.load_spec;
