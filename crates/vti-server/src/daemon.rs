@@ -47,6 +47,10 @@ pub enum ServeError {
     /// A tiled checkpoint that does not fit the world.
     #[error("resume: {0}")]
     ResumeTiles(String),
+    /// The soil's worker thread died (a panic in the backend); the daemon stopped rather than
+    /// serve a soil state that may be half stepped. Restart it (`--resume latest`).
+    #[error("{0}")]
+    Soil(String),
     /// Another daemon is alive on the instance.
     #[error("another daemon serves instance '{instance}' (node '{node}', pid {pid}): stop it first")]
     Taken { instance: String, node: String, pid: u32 },
@@ -149,6 +153,8 @@ pub(crate) struct State {
     pub rt: RealTime,
     /// The last soil step's report (lock-step ticks without a soil step report its total).
     pub(crate) last_report: StepReport,
+    /// Real time: why the soil worker stopped, if it did (the daemon then stops).
+    soil_failed: Option<String>,
     pub seq: Sequencer,
     pub stats: Stats,
     /// The daemon's own node id (its presence in the node list shows the list is complete).
@@ -263,6 +269,7 @@ impl<S: Service> Daemon<S> {
             soil,
             rt,
             last_report: StepReport { tick, ..Default::default() },
+            soil_failed: None,
             stats: Stats::default(),
             own_node: node.id().value(),
             scratch: Vec::with_capacity(MAX_WHEELS * MAX_CONTACTS),
@@ -368,13 +375,16 @@ impl<S: Service> Daemon<S> {
                 }
             }
             state.soil.settle();
-            if stop.load(std::sync::atomic::Ordering::Relaxed) {
+            if stop.load(std::sync::atomic::Ordering::Relaxed) || state.soil_failed.is_some() {
                 CallbackProgression::Stop
             } else {
                 CallbackProgression::Continue
             }
         });
         self.state.log_stats();
+        if let Some(why) = self.state.soil_failed.take() {
+            return Err(ServeError::Soil(why));
+        }
         if !self.state.cfg.snapshot_on_exit.as_os_str().is_empty() {
             match self.state.soil.backend().snapshot() {
                 Ok(t) => match Snapshot::of(t).write(&self.state.cfg.snapshot_on_exit) {
@@ -591,6 +601,13 @@ impl State {
     /// states that waited for them); starts a cut-only job when states wait and it is idle.
     pub(crate) fn poll_worker<S: Service>(&mut self, p: &Ports<S>) {
         let Soil::Worker(worker) = &mut self.soil else { return };
+        if self.soil_failed.is_none() {
+            if let Some(why) = worker.failure() {
+                tracing::error!("{why}; the daemon stops (restart it with --resume latest)");
+                self.soil_failed = Some(why);
+                return;
+            }
+        }
         if let Some(done) = worker.try_done() {
             self.rt.wheels = done.wheels;
             if let Some((result, contacts)) = done.step {

@@ -92,6 +92,8 @@ pub struct SoilWorker {
     lent: Option<Box<dyn SoilBackend>>,
     /// A job's result that arrived while waiting for the backend.
     early: Option<Done>,
+    /// The worker thread is gone (it panicked): no step comes any more.
+    gone: bool,
     spacing_m: f64,
     size: [usize; 2],
     origin_m: [f64; 2],
@@ -121,6 +123,7 @@ impl SoilWorker {
             busy: false,
             lent: None,
             early: None,
+            gone: false,
             spacing_m: grid.spacing_m,
             size: grid.columns,
             origin_m: grid.origin_m,
@@ -139,6 +142,8 @@ impl SoilWorker {
         self.give_back();
         if self.to.send(ToWorker::Job(job)).is_ok() {
             self.busy = true;
+        } else {
+            self.gone = true;
         }
     }
 
@@ -159,6 +164,7 @@ impl SoilWorker {
             Err(TryRecvError::Empty) => None,
             Err(TryRecvError::Disconnected) => {
                 self.busy = false;
+                self.gone = true;
                 None
             }
         }
@@ -180,11 +186,31 @@ impl SoilWorker {
                         self.lent = Some(b);
                         break;
                     }
-                    Err(_) => panic!("the soil worker thread is gone"),
+                    Err(_) => {
+                        self.gone = true;
+                        panic!("the soil worker thread is gone: {}", self.failure().unwrap_or_default())
+                    }
                 }
             }
         }
         self.lent.as_mut().expect("lent above")
+    }
+
+    /// Why the worker thread ended, once it has (a panic in the backend: the soil state may be
+    /// half stepped, so the daemon stops rather than serve it).
+    pub fn failure(&mut self) -> Option<String> {
+        if !self.gone {
+            return None;
+        }
+        let why = match self.thread.take().map(JoinHandle::join) {
+            Some(Err(panic)) => panic
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "a panic".into()),
+            _ => "it ended".into(),
+        };
+        Some(format!("the soil worker thread stopped: {why}"))
     }
 
     /// Returns a lent backend to the worker.

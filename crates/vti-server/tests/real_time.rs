@@ -195,3 +195,67 @@ fn patches_are_answered_while_the_soil_step_runs() {
     }
     assert!(deepest < -1e-5, "the rut of the step is in the patch ({deepest} m)");
 }
+
+/// A CPU backend whose first loaded step panics (a bug in a backend).
+struct Faulty(vti_terrain::CpuBackend);
+
+impl vti_terrain::SoilBackend for Faulty {
+    fn name(&self) -> String {
+        "faulty cpu".into()
+    }
+    fn step(
+        &mut self,
+        contacts: &[vti_terrain::ContactForce],
+        dt_s: f64,
+    ) -> Result<vti_terrain::StepReport, vti_terrain::StepError> {
+        assert!(contacts.is_empty(), "injected fault: the backend panicked mid-step");
+        self.0.step(contacts, dt_s)
+    }
+    fn patch(&mut self, request: &vti_terrain::PatchRequest) -> Result<vti_terrain::Patch, vti_terrain::patch::PatchError> {
+        self.0.patch(request)
+    }
+    fn snapshot(&mut self) -> Result<&vti_terrain::Terrain, vti_terrain::StateError> {
+        self.0.snapshot()
+    }
+    fn step_memory(&self) -> vti_terrain::StepMemory {
+        self.0.step_memory()
+    }
+    fn set_step_memory(&mut self, memory: vti_terrain::StepMemory) {
+        self.0.set_step_memory(memory)
+    }
+}
+
+/// A backend that panics on the soil thread stops the daemon with the reason (it would
+/// otherwise serve patches of a soil that no longer steps, or is half stepped).
+#[test]
+fn a_panic_on_the_soil_thread_stops_the_daemon_with_the_reason() {
+    let instance = format!("rt-panic-{}", std::process::id());
+    let mut cfg =
+        ServerConfig { instance: instance.clone(), mode: Mode::RealTime, backend: BackendKind::Cpu, ..Default::default() };
+    cfg.terrain.columns = [30, 30];
+    cfg.terrain.layers = 6;
+    cfg.terrain.influence_radius_m = 0.2;
+    let inner = vti_terrain::CpuBackend::new(vti_terrain::Terrain::new(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let daemon = std::thread::spawn(move || {
+        let mut d = Daemon::<local::Service>::over(cfg, Box::new(Faulty(inner))).expect("daemon");
+        tx.send(d.stop_handle()).unwrap();
+        d.run()
+    });
+    let stop = rx.recv_timeout(Duration::from_secs(10)).unwrap();
+    let t = Duration::from_secs(10);
+    let mut c = Client::<local::Service>::connect(&instance, "driver", t).unwrap();
+    let w = c.register_wheel(None, t).unwrap();
+    c.send_wheel_state(&scripted::wheel_state(w, 0, 0.38, 0.38)).unwrap();
+    c.send_contacts(w, 0, &scripted::contacts(40, 0.38, 0.38)).unwrap();
+    // Watchdog: the daemon must stop by itself; the stop handle only ends a hung test.
+    let start = Instant::now();
+    while !daemon.is_finished() {
+        assert!(start.elapsed() < Duration::from_secs(20), "the daemon did not stop after the soil thread panicked");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let err = daemon.join().unwrap().expect_err("run must fail");
+    assert!(matches!(err, vti_server::ServeError::Soil(_)), "{err}");
+    assert!(err.to_string().contains("injected fault"), "{err}");
+}

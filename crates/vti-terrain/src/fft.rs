@@ -191,18 +191,19 @@ impl FftStress {
             out.resize(nz * plane, [0.0; 6]);
             return;
         }
-        // The transform is long enough that no true offset x − l (x an output, l a loaded
-        // column, both in the region) aliases onto the kernel's support [−r, r]: P ≥ the span
-        // from the loads to the far edge of the region plus r, on either side. Loads in the
-        // middle of their reach (the usual case) need P ≥ the region, not the region + r.
+        // The transform holds every output (P ≥ the region) and is long enough that no true
+        // offset x − l (x an output, l a loaded column) aliases onto the kernel's support
+        // [−r, r]: P ≥ the span from the loads to the far edge of the region plus r, on either
+        // side. Loads in the middle of their reach (the usual case) need P ≥ the region, not
+        // the region + r; loads at one end of a region grown by the last step's need more.
         let (mut lo, mut hi) = ([usize::MAX; 2], [0usize; 2]);
         for c in cells {
             let (x, y) = (c.i as usize - region.i0, c.j as usize - region.j0);
             lo = [lo[0].min(x), lo[1].min(y)];
             hi = [hi[0].max(x), hi[1].max(y)];
         }
-        let px = good_size((nox - lo[0]).max(hi[0] + 1) + rx);
-        let py = good_size((noy - lo[1]).max(hi[1] + 1) + ry);
+        let px = good_size(((nox - lo[0]).max(hi[0] + 1) + rx).max(nox));
+        let py = good_size(((noy - lo[1]).max(hi[1] + 1) + ry).max(noy));
         let key = (px, py, rx, ry);
         let kernels = match self.kernels.iter().position(|k| k.key == key) {
             Some(p) => self.kernels[p].clone(),

@@ -246,3 +246,31 @@ fn table_stress_equals_the_exact_sum_over_loaded_cells() {
         }
     }
 }
+
+/// Two loads more than twice their reach apart, then one between them: the second step's
+/// region is the first step's two regions joined through the new load's, which sits in its
+/// middle with more than the reach on either side (the FFT must still hold the whole region
+/// without aliasing: a bug once indexed past the transform here). FFT and direct agree.
+#[test]
+fn fft_equals_direct_when_the_region_is_wider_than_the_loads_need() {
+    // Patch widths and places that give regions of many sizes, smooth FFT lengths among them.
+    for (half, cy) in [(0.03, 0.5), (0.02, 0.5), (0.012, 0.49), (0.03, 0.47), (0.05, 0.5)] {
+        let run = |method| {
+            let cfg = TerrainConfig { columns: [100, 40], layers: 8, influence_radius_m: 0.3, ..Default::default() };
+            let mut b = CpuBackend::new(Terrain::new(cfg).unwrap(), Some(2)).unwrap().with_method(method);
+            let mut both = patch(0.4, cy, half, 4, 3000.0, 200.0);
+            both.extend(patch(1.3, cy, half, 4, 3000.0, 200.0));
+            b.step(&both, 0.05).unwrap();
+            b.step(&patch(0.85, cy, half, 4, 3000.0, 200.0), 0.05).unwrap();
+            b.step(&patch(0.85, cy + 0.02, half, 4, 5000.0, 0.0), 0.05).unwrap();
+            b.into_terrain()
+        };
+        let (fft, direct) = (run(StressMethod::Fft), run(StressMethod::Direct));
+        let peak = direct.elements.sigma_last_pa.iter().fold(0.0f32, |m, &s| m.max(s));
+        assert!(peak > 1e3, "peak stress {peak}");
+        for (a, b) in fft.elements.sigma_last_pa.iter().zip(&direct.elements.sigma_last_pa) {
+            assert!((a - b).abs() <= 2e-5 * peak, "half {half}, y {cy}: σ {a} vs {b}");
+        }
+        assert_relative_eq!(fft.energy_total_j, direct.energy_total_j, max_relative = 1e-4);
+    }
+}
