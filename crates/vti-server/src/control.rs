@@ -64,8 +64,9 @@ impl State {
             }
             Some(RequestKind::Reset) => match make_backend(&self.cfg) {
                 Ok(b) => {
-                    *self.soil.backend() = b;
+                    self.soil.replace(b, self.cfg.soil_nice);
                     self.rt.surfaces.iter_mut().for_each(|s| *s = None);
+                    self.rt.job_ticks = [None; MAX_WHEELS];
                     self.last_report = Default::default();
                     self.seq.reset(now);
                     tracing::info!("{who} reset the terrain");

@@ -119,6 +119,19 @@ impl Soil {
         }
     }
 
+    /// Puts `backend` in place of the current one (a Reset); in real time the worker drops the
+    /// result of its last job on the old soil, and the new backend's threads go below the tick
+    /// thread too.
+    pub fn replace(&mut self, backend: Box<dyn SoilBackend>, soil_nice: i32) {
+        *self.backend() = backend;
+        if let Soil::Worker(w) = self {
+            w.replaced();
+            if soil_nice > 0 {
+                crate::priority::renice_threads(&["vti-soil", "vti-cpu-"], soil_nice);
+            }
+        }
+    }
+
     /// Returns a lent backend to the worker.
     pub fn settle(&mut self) {
         if let Soil::Worker(w) = self {
@@ -142,7 +155,7 @@ pub(crate) struct RealTime {
     spent: Vec<vti_terrain::Patch>,
     /// The step in flight: each wheel's load and newest contacts tick (energy messages).
     job_loads: [f64; MAX_WHEELS],
-    job_ticks: [Option<u64>; MAX_WHEELS],
+    pub(crate) job_ticks: [Option<u64>; MAX_WHEELS],
     last_handoff: Option<Instant>,
 }
 

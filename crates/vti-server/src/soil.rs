@@ -213,6 +213,12 @@ impl SoilWorker {
         Some(format!("the soil worker thread stopped: {why}"))
     }
 
+    /// The lent backend was replaced (a Reset): the result of the job that ran before it is of
+    /// the old soil and is dropped.
+    pub fn replaced(&mut self) {
+        self.early = None;
+    }
+
     /// Returns a lent backend to the worker.
     pub fn give_back(&mut self) {
         if let Some(b) = self.lent.take() {

@@ -259,3 +259,98 @@ fn a_panic_on_the_soil_thread_stops_the_daemon_with_the_reason() {
     assert!(matches!(err, vti_server::ServeError::Soil(_)), "{err}");
     assert!(err.to_string().contains("injected fault"), "{err}");
 }
+
+/// A Reset in real time goes through the soil worker: the patches after it come from the
+/// undisturbed terrain (no surface of the old soil is installed after it), and the soil
+/// steps count from zero again.
+#[test]
+fn a_reset_in_real_time_serves_the_undisturbed_terrain_after_it() {
+    let instance = format!("rt-reset-{}", std::process::id());
+    let mut cfg =
+        ServerConfig { instance: instance.clone(), mode: Mode::RealTime, backend: BackendKind::Cpu, ..Default::default() };
+    cfg.terrain.columns = [30, 30];
+    cfg.terrain.layers = 6;
+    cfg.terrain.influence_radius_m = 0.2;
+    let (tx, rx) = std::sync::mpsc::channel();
+    let daemon = std::thread::spawn(move || {
+        let mut d = Daemon::<local::Service>::new(cfg).expect("daemon");
+        tx.send(d.stop_handle()).unwrap();
+        d.run().expect("run");
+    });
+    let stop = rx.recv_timeout(Duration::from_secs(10)).unwrap();
+    let t = Duration::from_secs(10);
+    let mut c = Client::<local::Service>::connect(&instance, "driver", t).unwrap();
+    let w = c.register_wheel(None, t).unwrap();
+    let state = |k: u64| WheelState { linear_velocity_m_s: [0.0; 3], ..scripted::wheel_state(w, k, 0.38, 0.38) };
+    let deepest =
+        |p: &vti_client::Patch| p.nodes.iter().map(|n| p.header.height_datum_m + n.height_m as f64).fold(0.0f64, f64::min);
+    // Press until the patch shows a rut.
+    let mut k = 0;
+    let rutted = loop {
+        c.send_wheel_state(&state(k)).unwrap();
+        let p = c.wait_patch(w, k, t).unwrap().clone();
+        c.send_contacts(w, k, &scripted::contacts(40, 0.38, 0.38)).unwrap();
+        k += 1;
+        if deepest(&p) < -1e-4 {
+            break p;
+        }
+        assert!(k < 20_000, "no rut formed");
+        std::thread::sleep(Duration::from_millis(1));
+    };
+    c.request(RequestKind::Reset, 0, "", t).unwrap();
+    c.send_wheel_state(&state(k)).unwrap();
+    let after = c.wait_patch(w, k, t).unwrap().clone();
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    daemon.join().unwrap();
+    assert!(after.header.soil_step < rutted.header.soil_step, "{} then {}", rutted.header.soil_step, after.header.soil_step);
+    assert_eq!(after.header.contacts_tick, NO_TICK, "no contacts since the reset");
+    assert_eq!(deepest(&after), 0.0, "the undisturbed terrain (flat at 0)");
+}
+
+/// A Reset that arrives while a soil step runs waits for it, and the surfaces that step cut
+/// from the old soil are dropped: the first patch after the Reset is of the undisturbed
+/// terrain.
+#[test]
+fn a_reset_during_a_soil_step_drops_that_steps_surfaces() {
+    let instance = format!("rt-reset-gate-{}", std::process::id());
+    let mut cfg =
+        ServerConfig { instance: instance.clone(), mode: Mode::RealTime, backend: BackendKind::Cpu, ..Default::default() };
+    cfg.terrain.columns = [30, 30];
+    cfg.terrain.layers = 6;
+    cfg.terrain.influence_radius_m = 0.2;
+    let (entered_tx, entered) = std::sync::mpsc::sync_channel(8);
+    let (open, gate) = std::sync::mpsc::sync_channel(8);
+    let inner = vti_terrain::CpuBackend::new(vti_terrain::Terrain::new(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
+    let gated = Gated { inner, entered: entered_tx, gate, after: Default::default() };
+    let (tx, rx) = std::sync::mpsc::channel();
+    let daemon = std::thread::spawn(move || {
+        let mut d = Daemon::<local::Service>::over(cfg, Box::new(gated)).expect("daemon");
+        tx.send(d.stop_handle()).unwrap();
+        d.run().expect("run");
+    });
+    let stop = rx.recv_timeout(Duration::from_secs(10)).unwrap();
+    let t = Duration::from_secs(10);
+    let mut c = Client::<local::Service>::connect(&instance, "driver", t).unwrap();
+    let w = c.register_wheel(None, t).unwrap();
+    let state = |k: u64| WheelState { linear_velocity_m_s: [0.0; 3], ..scripted::wheel_state(w, k, 0.38, 0.38) };
+    c.send_wheel_state(&state(0)).unwrap();
+    c.wait_patch(w, 0, t).unwrap();
+    c.send_contacts(w, 0, &scripted::contacts(40, 0.38, 0.38)).unwrap();
+    entered.recv_timeout(t).expect("the loaded step began");
+    // The Reset reaches the daemon while the step is held; the gate opens a moment later.
+    let opener = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(300));
+        open.send(()).unwrap();
+        open
+    });
+    c.request(RequestKind::Reset, 0, "", t).unwrap();
+    let _open = opener.join().unwrap();
+    c.send_wheel_state(&state(1)).unwrap();
+    let after = c.wait_patch(w, 1, t).unwrap().clone();
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    drop(_open);
+    daemon.join().unwrap();
+    let deepest = after.nodes.iter().map(|n| after.header.height_datum_m + n.height_m as f64).fold(0.0f64, f64::min);
+    assert_eq!(after.header.contacts_tick, NO_TICK, "not a surface of the step before the Reset");
+    assert_eq!(deepest, 0.0, "the undisturbed terrain");
+}
