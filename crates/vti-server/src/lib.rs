@@ -16,6 +16,7 @@ pub mod config;
 mod control;
 pub mod daemon;
 pub mod priority;
+mod realtime;
 pub mod sequencer;
 mod services;
 pub mod snapshot;
