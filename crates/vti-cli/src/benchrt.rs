@@ -57,7 +57,10 @@ fn terrain(name: &str) -> Result<(TerrainConfig, f64, f64)> {
             10.0,
             1.0,
         ),
-        other => bail!("unknown --terrain `{other}`: use w4 or small"),
+        // The built-in default (config/default.toml): the paper's 1 × 1 m block at 1 inch, one
+        // wheel's worth of ground.
+        "default" => (ServerConfig::default().terrain, 40.0 * 0.0254, 0.2),
+        other => bail!("unknown --terrain `{other}`: use w4, small or default"),
     })
 }
 
@@ -99,10 +102,15 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
         .with_context(|| format!("the daemon did not come up: see {}", dir.join("daemon.log").display()))?;
     let t = Duration::from_secs(30);
     // Straight along +x, staying on the terrain: at most 10 m/s.
-    let speed = ((side - x0 - 3.3 - 2.0) / a.seconds).min(10.0);
+    let one_block = a.terrain == "default";
+    if one_block && wheels > 1 {
+        bail!("--terrain default is one wheel's block (1 × 1 m): use --wheels 1");
+    }
+    let length = if one_block { 0.4 } else { 3.3 + 2.0 };
+    let speed = ((side - x0 - length) / a.seconds).min(10.0);
     let mut clients = Vec::new();
     for i in 0..wheels {
-        let (x, y) = wheel_start(i, x0, side / 2.0);
+        let (x, y) = if one_block { (x0, side / 2.0) } else { wheel_start(i, x0, side / 2.0) };
         let args: Vec<String> = [
             "drive",
             "--real-time",

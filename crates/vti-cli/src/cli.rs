@@ -63,7 +63,8 @@ pub struct BenchRtArgs {
     /// The soil's rate, Hz (the daemon's soil_rate_hz).
     #[arg(long, default_value_t = 100.0)]
     pub soil_rate_hz: f64,
-    /// Terrain: w4 (50 × 50 m at 0.05 m, 20 layers) or small (10 × 10 m, 10 layers: for tests).
+    /// Terrain: w4 (50 × 50 m at 0.05 m, 20 layers), small (10 × 10 m, 10 layers: for tests)
+    /// or default (the built-in config's 1 × 1 m block at 1 inch, 35 layers; one wheel).
     #[arg(long, default_value = "w4")]
     pub terrain: String,
     /// Soil-step backend: cpu or gpu.
