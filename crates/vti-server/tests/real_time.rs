@@ -7,19 +7,20 @@ use std::time::{Duration, Instant};
 use vti_client::{scripted, Client, RequestKind, WheelState, NO_TICK, TOTAL_WHEEL_ID};
 use vti_server::{BackendKind, Daemon, Mode, ServerConfig};
 
-#[test]
-fn real_time_mode_steps_on_its_clock_with_the_newest_contacts() {
-    let instance = format!("rt-{}", std::process::id());
-    let mut cfg = ServerConfig {
-        instance: instance.clone(),
-        mode: Mode::RealTime,
-        tick_rate_hz: 200.0,
-        backend: BackendKind::Cpu,
-        ..Default::default()
-    };
+/// A real-time daemon's config on a small terrain (30 × 30 columns, 6 layers, reach 0.2 m).
+fn config(instance: &str) -> ServerConfig {
+    let mut cfg =
+        ServerConfig { instance: instance.into(), mode: Mode::RealTime, backend: BackendKind::Cpu, ..Default::default() };
     cfg.terrain.columns = [30, 30];
     cfg.terrain.layers = 6;
     cfg.terrain.influence_radius_m = 0.2;
+    cfg
+}
+
+#[test]
+fn real_time_mode_steps_on_its_clock_with_the_newest_contacts() {
+    let instance = format!("rt-{}", std::process::id());
+    let cfg = ServerConfig { tick_rate_hz: 200.0, soil_rate_hz: 100.0, ..config(&instance) };
     let (tx, rx) = std::sync::mpsc::channel();
     let daemon = std::thread::spawn(move || {
         let mut d = Daemon::<local::Service>::new(cfg).expect("daemon");
@@ -105,17 +106,7 @@ impl vti_terrain::SoilBackend for Gated {
 #[test]
 fn patches_are_answered_while_the_soil_step_runs() {
     let instance = format!("rt-gate-{}", std::process::id());
-    let mut cfg = ServerConfig {
-        instance: instance.clone(),
-        mode: Mode::RealTime,
-        tick_rate_hz: 1000.0,
-        soil_rate_hz: 100.0,
-        backend: BackendKind::Cpu,
-        ..Default::default()
-    };
-    cfg.terrain.columns = [30, 30];
-    cfg.terrain.layers = 6;
-    cfg.terrain.influence_radius_m = 0.2;
+    let cfg = ServerConfig { tick_rate_hz: 1000.0, soil_rate_hz: 100.0, ..config(&instance) };
     let terrain = vti_terrain::Terrain::new(cfg.terrain.clone()).unwrap();
     let (entered_tx, entered) = std::sync::mpsc::sync_channel(8);
     let (open, gate) = std::sync::mpsc::sync_channel(8);
@@ -230,11 +221,7 @@ impl vti_terrain::SoilBackend for Faulty {
 #[test]
 fn a_panic_on_the_soil_thread_stops_the_daemon_with_the_reason() {
     let instance = format!("rt-panic-{}", std::process::id());
-    let mut cfg =
-        ServerConfig { instance: instance.clone(), mode: Mode::RealTime, backend: BackendKind::Cpu, ..Default::default() };
-    cfg.terrain.columns = [30, 30];
-    cfg.terrain.layers = 6;
-    cfg.terrain.influence_radius_m = 0.2;
+    let cfg = config(&instance);
     let inner = vti_terrain::CpuBackend::new(vti_terrain::Terrain::new(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
     let (tx, rx) = std::sync::mpsc::channel();
     let daemon = std::thread::spawn(move || {
@@ -266,11 +253,7 @@ fn a_panic_on_the_soil_thread_stops_the_daemon_with_the_reason() {
 #[test]
 fn a_reset_in_real_time_serves_the_undisturbed_terrain_after_it() {
     let instance = format!("rt-reset-{}", std::process::id());
-    let mut cfg =
-        ServerConfig { instance: instance.clone(), mode: Mode::RealTime, backend: BackendKind::Cpu, ..Default::default() };
-    cfg.terrain.columns = [30, 30];
-    cfg.terrain.layers = 6;
-    cfg.terrain.influence_radius_m = 0.2;
+    let cfg = config(&instance);
     let (tx, rx) = std::sync::mpsc::channel();
     let daemon = std::thread::spawn(move || {
         let mut d = Daemon::<local::Service>::new(cfg).expect("daemon");
@@ -313,11 +296,7 @@ fn a_reset_in_real_time_serves_the_undisturbed_terrain_after_it() {
 #[test]
 fn a_reset_during_a_soil_step_drops_that_steps_surfaces() {
     let instance = format!("rt-reset-gate-{}", std::process::id());
-    let mut cfg =
-        ServerConfig { instance: instance.clone(), mode: Mode::RealTime, backend: BackendKind::Cpu, ..Default::default() };
-    cfg.terrain.columns = [30, 30];
-    cfg.terrain.layers = 6;
-    cfg.terrain.influence_radius_m = 0.2;
+    let cfg = config(&instance);
     let (entered_tx, entered) = std::sync::mpsc::sync_channel(8);
     let (open, gate) = std::sync::mpsc::sync_channel(8);
     let inner = vti_terrain::CpuBackend::new(vti_terrain::Terrain::new(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
