@@ -131,6 +131,14 @@ class Daemon:
         self.energy = ps("energy", SoilEnergy).subscriber_builder().create()
         self.wake = ev("wake/daemon").notifier_builder().create()
         self.ps = ps
+        # The daemon creates its services first and its ports after them; its last port is its
+        # notifier on wake/clients (docs/PROTOCOL.md). Until it exists a request could reach no
+        # subscriber and be lost: not connected yet.
+        dc = ev("wake/clients").dynamic_config
+        dc = dc() if callable(dc) else dc
+        n = dc.number_of_notifiers
+        if (n() if callable(n) else n) < 1:
+            raise RuntimeError("the daemon is still starting")
 
     def open_patch(self, wheel):
         """Each wheel's patches come on its own service, patch/<wheel_id>."""
