@@ -33,18 +33,7 @@ pub struct RunOutcome {
 /// The terrain of a run and the (x, y) where the first vehicle's rear axle starts.
 fn terrain(name: &str) -> Result<(TerrainConfig, f64, f64)> {
     Ok(match name {
-        "w4" => (
-            TerrainConfig {
-                columns: [1000, 1000],
-                spacing_m: 0.05,
-                layers: 20,
-                layer_thickness_m: 0.05,
-                influence_radius_m: 1.0,
-                ..Default::default()
-            },
-            50.0,
-            5.0,
-        ),
+        "w4" => (crate::benchworld::w4_terrain(1.0), 50.0, 5.0),
         "small" => (
             TerrainConfig {
                 columns: [200, 200],

@@ -75,14 +75,7 @@ fn rss_mib() -> f64 {
 }
 
 fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
-    let cfg = TerrainConfig {
-        columns: [1000, 1000],
-        spacing_m: 0.05,
-        layers: 20,
-        layer_thickness_m: 0.05,
-        influence_radius_m: 1.0,
-        ..Default::default()
-    };
+    let cfg = w4_terrain(1.0);
     let dt = 1e-3;
     let speed = 10.0; // m/s: 1 cm per tick
     writeln!(report, "\n## W4: 4 wheels on 50 × 50 m at 0.05 m, 20 layers, 1 kHz, {} threads", args.threads)?;
@@ -193,7 +186,8 @@ fn deviations(d: &Drive, r: &Drive) -> (f64, f64, f64, f64) {
     (max_dev, rms, rho, d.energy_j / r.energy_j - 1.0)
 }
 
-fn w4_accuracy_cfg(influence_radius_m: f64) -> TerrainConfig {
+/// The W4 terrain (BENCHMARKS.md): 50 × 50 m at 0.05 m, 20 layers of 0.05 m.
+pub fn w4_terrain(influence_radius_m: f64) -> TerrainConfig {
     TerrainConfig {
         columns: [1000, 1000],
         spacing_m: 0.05,
@@ -210,7 +204,7 @@ fn rates(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     writeln!(report, "\n## Soil rate against accuracy: W4 driving 5 m at 5 m/s, vehicle 1 kHz, {} threads", args.threads)?;
     writeln!(report, "| soil Hz | soil steps | rut depth max mm | rut max deviation from 1 kHz | rut RMS deviation | density max deviation | energy J | energy vs 1 kHz | median soil step ms |")?;
     writeln!(report, "|---|---|---|---|---|---|---|---|---|")?;
-    let cfg = w4_accuracy_cfg(1.0);
+    let cfg = w4_terrain(1.0);
     let mut reference = None;
     for hz in [1000u32, 500, 200, 100, 50] {
         let d = w4_drive(&cfg, 1000 / hz, args.threads)?;
@@ -241,7 +235,7 @@ fn reach(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     writeln!(report, "|---|---|---|---|---|---|---|")?;
     let mut reference = None;
     for r in [1.5, 1.0, 0.75, 0.5, 0.35] {
-        let d = w4_drive(&w4_accuracy_cfg(r), 1, args.threads)?;
+        let d = w4_drive(&w4_terrain(r), 1, args.threads)?;
         let reff = reference.get_or_insert_with(|| Drive { rut: d.rut.clone(), density: d.density.clone(), ..d });
         let (max_dev, rms, rho, energy) = deviations(&d, reff);
         let depth = d.rut.iter().fold(0.0f64, |a, v| a.max(*v)) * 1e3;

@@ -68,6 +68,8 @@ pub(crate) struct RealTime {
     job_loads: [f64; MAX_WHEELS],
     pub(crate) job_ticks: [Option<u64>; MAX_WHEELS],
     last_handoff: Option<Instant>,
+    /// How long the worker's last job took, s (how far ahead surfaces must reach).
+    last_job_s: f64,
 }
 
 impl RealTime {
@@ -163,8 +165,7 @@ impl State {
             }
         }
         // A surface must last until the next is installed: a soil period and two steps.
-        let (p50, _) = self.stats.percentiles();
-        let lead_s = (2.0 / self.cfg.soil_rate_hz + 2e-3 * p50).min(0.25);
+        let lead_s = (2.0 / self.cfg.soil_rate_hz + 2.0 * self.rt.last_job_s).min(0.25);
         Job { step, wheels, spent: std::mem::take(&mut self.rt.spent), lead_s }
     }
 
@@ -180,6 +181,7 @@ impl State {
             }
         }
         if let Some(done) = worker.try_done() {
+            self.rt.last_job_s = done.elapsed.as_secs_f64();
             self.rt.wheels = done.wheels;
             if let Some((result, contacts)) = done.step {
                 self.rt.contacts = contacts;
