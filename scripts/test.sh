@@ -3,7 +3,8 @@
 # Vulkan driver, so the WGSL kernels run on lavapipe; OpenSceneGraph's osgconv, which writes
 # the OpenFlight files the reader is checked on; the iceoryx2 Python package for the Python
 # client example; pycrg and numpy, the OpenCRG reference; rasterio, whose GDAL writes the
-# GeoTIFF reference files), then format, lint, dependency-edge
+# GeoTIFF reference files; maturin, pytest, mujoco and matplotlib for the Python package and the
+# vehicle example), then format, lint, dependency-edge
 # check and the workspace's tests. CI runs exactly this (.ci/run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -11,7 +12,7 @@ cd "$(dirname "$0")/.."
 as_root() { if [ "$(id -u)" = 0 ]; then "$@"; elif command -v sudo >/dev/null; then sudo "$@"; else "$@"; fi; }
 
 need=()
-for pkg in mesa-vulkan-drivers libvulkan1; do
+for pkg in mesa-vulkan-drivers libvulkan1 libegl1 libegl-mesa0 libgl1-mesa-dri; do
   dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
 done
 if [ ${#need[@]} -gt 0 ]; then
@@ -38,6 +39,11 @@ if ! python3 -c 'import rasterio' 2>/dev/null; then
   python3 -m pip install --quiet --disable-pip-version-check rasterio==1.4.4
 fi
 
+if ! python3 -c 'import maturin, pytest, mujoco, matplotlib' 2>/dev/null; then
+  echo "== installing maturin (builds the vti Python package), pytest, mujoco and matplotlib (the vehicle example)"
+  python3 -m pip install --quiet --disable-pip-version-check maturin==1.16.0 pytest mujoco==4.1.0 matplotlib numpy
+fi
+
 echo "== shared memory for the bus tests: $(df -h /dev/shm 2>/dev/null | awk 'NR==2 {print $2" total, "$4" free"}')"
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
@@ -49,3 +55,8 @@ echo "== cargo build -p vti-client (the C API's shared library, for the C client
 cargo build --locked -p vti-client
 echo "== cargo test"
 cargo test --workspace --locked "$@"
+echo "== the vti Python package: maturin build, pip install, its tests and the MuJoCo vehicle's (pytest)"
+rm -rf target/wheels
+(cd crates/vti-python && maturin build --locked --profile dev --out ../../target/wheels --quiet)
+python3 -m pip install --quiet --disable-pip-version-check --force-reinstall --no-deps target/wheels/vti-*.whl
+VTI_BIN="$PWD/target/debug/vti" python3 -m pytest -q -p no:cacheprovider crates/vti-python/tests

@@ -363,8 +363,13 @@ fn simulate(sc: &Scenario, link: &mut dyn Link, out: &Path, mut progress: impl F
             }
         }
         spin += omega * sc.dt_s;
-        let pose =
-            Pose { centre_m: [x, sc.start_m[1], z], spin_angle_rad: spin, velocity_m_s: [vx, 0.0, vz], spin_rate_rad_s: omega };
+        let pose = Pose {
+            centre_m: [x, sc.start_m[1], z],
+            spin_angle_rad: spin,
+            velocity_m_s: [vx, 0.0, vz],
+            spin_rate_rad_s: omega,
+            heading_rad: 0.0,
+        };
         let state = WheelState {
             version: PROTOCOL_VERSION,
             wheel_id: 0,

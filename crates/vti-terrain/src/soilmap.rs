@@ -45,10 +45,11 @@ impl SoilSpec {
             SoilSpec::Measured { uscs, clay_pct, sand_pct, water_content_pct, bulk_density_kg_m3, particle_density_kg_m3 } => {
                 let mut p = SoilParams::preset_named(uscs).map_err(|e| e.to_string())?;
                 let texture = fao_texture(*clay_pct, *sand_pct).map_err(|e| e.to_string())?;
-                let sigma_pc_kpa =
+                // The pedotransfer function answers in Pa.
+                let sigma_pc =
                     saffih_hdadi_2009(texture, bulk_density_kg_m3 / 1000.0, *water_content_pct).map_err(|e| e.to_string())?;
                 if let CompressionLaw::Casagrande { sigma_pc_pa, .. } = &mut p.compression {
-                    *sigma_pc_pa = sigma_pc_kpa * 1000.0;
+                    *sigma_pc_pa = sigma_pc;
                 }
                 p.bulk_density_kg_m3 = *bulk_density_kg_m3;
                 p.particle_density_kg_m3 = *particle_density_kg_m3;
@@ -276,8 +277,11 @@ mod tests {
         // Measured: the pedotransfer function's preconsolidation and the measured density.
         let sand = m.soils[m.soil_at(1.0, 0.5, 0.0) as usize].params();
         assert_eq!(sand.bulk_density_kg_m3, 1450.0);
-        let expect = saffih_hdadi_2009(fao_texture(10.0, 70.0).unwrap(), 1.45, 12.0).unwrap() * 1000.0;
+        let expect = saffih_hdadi_2009(fao_texture(10.0, 70.0).unwrap(), 1.45, 12.0).unwrap();
         assert!(matches!(sand.compression, CompressionLaw::Casagrande { sigma_pc_pa, .. } if sigma_pc_pa == expect));
+        // Coarse texture: σ_pc = −220 + 191 ρ + 2.77 w kPa = 90.19 kPa at ρ = 1.45 Mg/m³, w = 12 %
+        // (it once came out 1000× too high, in MPa read as kPa).
+        assert!((expect - 90_190.0).abs() < 1e-6, "σ_pc = {expect} Pa");
     }
 
     #[test]

@@ -3,11 +3,16 @@
 //! [`traction`] turns contact points and the latest patch into the forces they put on the soil
 //! (normal pressure from the patch's contact stiffness and damping, Janosi–Hanamoto shear with
 //! the Mohr–Coulomb limit and Madsen's interlock blend, Rankine bulldozing). [`rigid`] is the
-//! lugged rigid tire that uses it. Depends on vti-client and vti-protocol only, so any tire
+//! lugged rigid tire that uses it; [`flex`] a flexible tire (a tread ring on a radial spring–damper
+//! bed) on the same model. Depends on vti-client and vti-protocol only, so any tire
 //! model can link it.
 
+pub mod flex;
 pub mod rigid;
+#[cfg(test)]
+mod test_patch;
 pub mod traction;
 
+pub use flex::{FlexTire, FlexTireSpec};
 pub use rigid::{Pose, RigidTire, RigidTireSpec, TireForces};
-pub use traction::{point_force, ContactSample, PointForce, TractionParams};
+pub use traction::{bulldozing_force, point_force, ContactSample, PointForce, TractionParams};

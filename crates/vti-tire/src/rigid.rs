@@ -3,7 +3,7 @@
 
 use crate::traction::{bulldozing_force, point_force, ContactSample, TractionParams};
 use serde::{Deserialize, Serialize};
-use vti_client::{ContactPoint, Patch};
+use vti_client::{ContactPoint, Patch, RoadSample};
 
 /// Geometry of the rigid tire (PHYSICS.md §1 defaults: a project choice, the paper gives none).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -68,8 +68,26 @@ pub struct Pose {
     pub spin_angle_rad: f64,
     /// Spindle velocity, m/s.
     pub velocity_m_s: [f64; 3],
-    /// Spin rate about +y, rad/s.
+    /// Spin rate about the wheel's axle, rad/s (rolling forward is positive).
     pub spin_rate_rad_s: f64,
+    /// Heading: the wheel's forward direction, counter-clockwise from +x about +z, rad (0:
+    /// rolling along +x, the axle along +y). The wheel stays upright (no camber).
+    pub heading_rad: f64,
+}
+
+impl Pose {
+    /// A point at wheel-frame offset `d` (forward, lateral, up) from the spindle: its world
+    /// offset and the velocity the spin gives it.
+    pub(crate) fn place(&self, d: [f64; 3]) -> ([f64; 3], [f64; 3]) {
+        let (s, c) = self.heading_rad.sin_cos();
+        // Forward (c, s, 0), lateral (−s, c, 0), up (0, 0, 1).
+        let w = [c * d[0] - s * d[1], s * d[0] + c * d[1], d[2]];
+        // ω × w with ω = spin · lateral.
+        let spin = self.spin_rate_rad_s;
+        let v = self.velocity_m_s;
+        let vel = [v[0] + spin * c * w[2], v[1] + spin * s * w[2], v[2] - spin * (s * w[1] + c * w[0])];
+        (w, vel)
+    }
 }
 
 /// The outcome of one contact evaluation.
@@ -178,20 +196,19 @@ impl RigidTire {
     pub fn contact(&mut self, traction: &TractionParams, patch: &Patch, pose: &Pose, dt_s: f64) -> TireForces {
         let mut out = TireForces::default();
         let c = pose.centre_m;
-        let w = pose.spin_rate_rad_s;
-        let (mut front_x, mut front_depth, mut front_y) = (f64::NEG_INFINITY, 0.0f64, 0.0);
+        let (mut front_x, mut front_depth, mut front) = (f64::NEG_INFINITY, 0.0f64, [0.0; 2]);
         let mut front_road = None;
         let points = std::mem::take(&mut self.points);
         for (i, sp) in points.iter().enumerate() {
             let a = sp.angle_rad + pose.spin_angle_rad;
             // Local offset from the spindle: straight down at a = 0, rotating about +y.
-            let d = [-sp.radius_m * a.sin(), sp.y_m, -sp.radius_m * a.cos()];
-            if d[2] > -0.5 * sp.radius_m {
+            let local = [-sp.radius_m * a.sin(), sp.y_m, -sp.radius_m * a.cos()];
+            if local[2] > -0.5 * sp.radius_m {
                 self.memory[i] = 0.0;
                 continue; // upper part of the wheel: never in the soil
             }
+            let (d, vel) = pose.place(local);
             let pos = [c[0] + d[0], c[1] + d[1], c[2] + d[2]];
-            let vel = [pose.velocity_m_s[0] + w * d[2], pose.velocity_m_s[1], pose.velocity_m_s[2] - w * d[0]];
             let Some(road) = patch.road(pos[0], pos[1]) else {
                 self.memory[i] = 0.0;
                 continue;
@@ -207,40 +224,49 @@ impl RigidTire {
                 continue;
             }
             out.max_penetration_m = out.max_penetration_m.max(f.penetration_m);
-            if d[0] > 0.0 && pos[0] > front_x {
-                front_x = pos[0];
-                front_y = pos[1];
+            // The rut front: the foremost point of the wheel's front half.
+            if local[0] > 0.0 && local[0] > front_x {
+                front_x = local[0];
+                front = [pos[0], pos[1]];
                 front_road = Some(road);
             }
-            if d[0] > 0.0 {
+            if local[0] > 0.0 {
                 front_depth = front_depth.max(f.penetration_m);
             }
-            Self::push(&mut out, c, pos, f.force_on_soil_n, sp.area_m2, f.slip_velocity_m_s);
+            out.push(c, pos, f.force_on_soil_n, sp.area_m2, f.slip_velocity_m_s);
         }
         self.points = points;
-        // Bulldozing of the rut front (Rankine passive) while the wheel moves forward.
+        out.bulldoze(traction, pose, self.spec.width_m, front_road.map(|r| (front, r)), front_depth);
+        out
+    }
+}
+
+impl TireForces {
+    /// Bulldozing of the rut front (Rankine passive on the tire's width, down to the front's
+    /// depth) while the wheel moves: a contact at the front point, along the motion.
+    pub(crate) fn bulldoze(
+        &mut self,
+        traction: &TractionParams,
+        pose: &Pose,
+        width_m: f64,
+        front: Option<([f64; 2], RoadSample)>,
+        front_depth: f64,
+    ) {
         let v = pose.velocity_m_s;
         let speed = (v[0] * v[0] + v[1] * v[1]).sqrt();
-        if let (Some(road), true) = (front_road, speed > 1e-6 && front_depth > 0.0) {
-            let fb = bulldozing_force(
-                self.spec.width_m,
-                front_depth,
-                traction.unit_weight_n_m3,
-                road.cohesion_pa,
-                road.friction_angle_rad,
-            );
-            out.bulldozing_n = fb;
+        if let (Some((at, road)), true) = (front, speed > 1e-6 && front_depth > 0.0) {
+            let fb = bulldozing_force(width_m, front_depth, traction.unit_weight_n_m3, road.cohesion_pa, road.friction_angle_rad);
+            self.bulldozing_n = fb;
             let f = [fb * v[0] / speed, fb * v[1] / speed, 0.0];
-            Self::push(&mut out, c, [front_x, front_y, road.height_m], f, 0.0, [0.0; 2]);
+            self.push(pose.centre_m, [at[0], at[1], road.height_m], f, 0.0, [0.0; 2]);
         }
-        out
     }
 
     /// Adds a contact and its reaction on the tire (from the f32 force the soil receives, so
     /// the spindle force is exactly minus what the terrain is given).
-    fn push(out: &mut TireForces, centre: [f64; 3], pos: [f64; 3], f_soil: [f64; 3], area: f64, slip: [f64; 2]) {
+    pub(crate) fn push(&mut self, centre: [f64; 3], pos: [f64; 3], f_soil: [f64; 3], area: f64, slip: [f64; 2]) {
         let f32s = f_soil.map(|v| v as f32);
-        out.contacts.push(ContactPoint {
+        self.contacts.push(ContactPoint {
             position_m: pos,
             force_n: f32s,
             area_m2: area as f32,
@@ -248,48 +274,19 @@ impl RigidTire {
         });
         let f = f32s.map(|v| -(v as f64));
         let r = [pos[0] - centre[0], pos[1] - centre[1], pos[2] - centre[2]];
-        for (acc, fk) in out.spindle_force_n.iter_mut().zip(f) {
+        for (acc, fk) in self.spindle_force_n.iter_mut().zip(f) {
             *acc += fk;
         }
-        out.spindle_moment_nm[0] += r[1] * f[2] - r[2] * f[1];
-        out.spindle_moment_nm[1] += r[2] * f[0] - r[0] * f[2];
-        out.spindle_moment_nm[2] += r[0] * f[1] - r[1] * f[0];
+        self.spindle_moment_nm[0] += r[1] * f[2] - r[2] * f[1];
+        self.spindle_moment_nm[1] += r[2] * f[0] - r[0] * f[2];
+        self.spindle_moment_nm[2] += r[0] * f[1] - r[1] * f[0];
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vti_client::{PatchHeader, PatchNode, PROTOCOL_VERSION};
-
-    /// A flat patch at z = 0 with uniform soil.
-    fn flat(k: f32) -> Patch {
-        let (nx, ny) = (81u32, 41u32);
-        let header = PatchHeader {
-            version: PROTOCOL_VERSION,
-            wheel_id: 0,
-            tick: 0,
-            origin_m: [-1.0, -0.5],
-            height_datum_m: 0.0,
-            spacing_m: 0.025,
-            nx,
-            ny,
-            ..Default::default()
-        };
-        let node = PatchNode {
-            height_m: 0.0,
-            normal: [0.0, 0.0, 1.0],
-            stiffness_pa_m: k,
-            damping_pa_s_m: 0.0,
-            cohesion_pa: 12.9e3,
-            friction_angle_rad: 28f32.to_radians(),
-            shear_modulus_k_m: 0.006,
-            uscs: 10,
-            _pad: [0; 3],
-            surface_stress_pa: 0.0,
-        };
-        Patch { header, nodes: vec![node; (nx * ny) as usize] }
-    }
+    use crate::test_patch::flat;
 
     #[test]
     fn bad_specs_are_named() {

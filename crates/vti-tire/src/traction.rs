@@ -164,7 +164,11 @@ pub fn point_force(
     let t_force = tau * s.area_m2;
     // The soil is pushed into (−normal) and dragged along the surface's slip direction.
     let dir = if speed > 1e-12 { [vt[0] / speed, vt[1] / speed, vt[2] / speed] } else { [0.0; 3] };
-    let f = [0, 1, 2].map(|k| -n_force * nrm[k] + t_force * dir[k]);
+    let mut f = [0, 1, 2].map(|k| -n_force * nrm[k] + t_force * dir[k]);
+    // The soil takes pressing loads only (docs/PROTOCOL.md: a contact whose F_z pulls the soil
+    // up is refused): on a slope the shear along a rising slip direction can outweigh the normal
+    // pressure's vertical part; the vertical pull is dropped, not sent.
+    f[2] = f[2].min(0.0);
     PointForce {
         force_on_soil_n: f,
         penetration_m: penetration,
@@ -224,6 +228,19 @@ mod tests {
         assert_relative_eq!(slip(0.85, 2.0, 0.5), 0.15, max_relative = 1e-12);
         assert_eq!(slip(0.0, 0.0, 0.5), 0.0);
         assert_eq!(slip(1.0, 0.0, 0.5), -1.0);
+    }
+
+    #[test]
+    fn on_a_steep_slope_the_shear_never_lifts_the_soil() {
+        // 60° slope rising along +x, the surface sliding up it: the shear's vertical part would
+        // outweigh the pressure's; the point presses (F_z ≤ 0) and keeps its horizontal drag.
+        let r = RoadSample { dzdx: 3f64.sqrt(), ..road(2e6) };
+        let s = ContactSample { position_m: [0.0, 0.0, -0.001], velocity_m_s: [1.0, 0.0, 3f64.sqrt()], area_m2: 1e-3 };
+        let mut j = 0.05;
+        let f = point_force(&TractionParams::default(), &r, &s, &mut j, 0.01);
+        assert!(f.pressure_pa > 0.0 && f.shear_pa > 0.5 * f.pressure_pa);
+        assert_eq!(f.force_on_soil_n[2], 0.0, "{f:?}");
+        assert!(f.force_on_soil_n[0] > 0.0);
     }
 
     #[test]
