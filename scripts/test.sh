@@ -51,8 +51,8 @@ echo "== cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 echo "== dependency edges (docs/ARCHITECTURE.md)"
 python3 scripts/check_deps.py
-echo "== cargo build -p vti-client (the C API's shared library, for the C client test)"
-cargo build --locked -p vti-client
+echo "== cargo build -p vti-client -p vti-tire (the C APIs' shared libraries, for the C client tests)"
+cargo build --locked -p vti-client -p vti-tire
 echo "== cargo test"
 cargo test --workspace --locked "$@"
 echo "== the vti Python package: maturin build, pip install, its tests and the MuJoCo vehicle's (pytest)"

@@ -312,7 +312,11 @@ def main(argv=None) -> int:
         tires = {n: vti.FlexTire(radius_m=v.wheel_radius_m, width_m=v.wheel_width_m, radial_stiffness_pa_m=a.flex_stiffness,
                                  point_spacing_m=0.5 * a.spacing_m) for n in WHEELS}
     outer = tires["fl"].outer_radius_m
-    params = vti.TractionParams()
+    # Each wheel's contact damping as an implicit step would apply it: MuJoCo applies the tire's
+    # force explicitly, and the soil's damping C on the unsprung mass m would overshoot every step
+    # (C·dt/m ≈ 20 here) and make the wheel chatter; C from the wheel's last contact.
+    unsprung_kg = v.strut_mass_kg + v.wheel_mass_kg
+    damping = {n: 0.0 for n in WHEELS}
 
     config = (f'dt_s = {a.dt_s}\nsoil_every_ticks = {a.soil_every}\nlock_step_min_wheels = 4\nbackend = "cpu"\n'
               f'checkpoint_every_s = 0.0\nstats_period_s = 1000.0\nlock_step_timeout_s = 30.0\n'
@@ -338,7 +342,8 @@ def main(argv=None) -> int:
         settle_ticks = round(a.settle_s / a.dt_s)
         lower_ticks = min(round(a.lower_s / a.dt_s), settle_ticks)
         max_ticks = round(a.max_seconds / a.dt_s)
-        fz_window, pen_window = [], []
+        fz_window, pen_window, rut_window = [], [], []
+        ruts = {n: 0.0 for n in WHEELS}
         energy_total = 0.0
         wall0 = time.perf_counter()
         tick = start
@@ -369,8 +374,11 @@ def main(argv=None) -> int:
             for n in WHEELS:
                 p = client.wait_patch(wheel_ids[n], tick)
                 surface.take(p)
+                ruts[n] = -float(p.height_m.min())
                 centre, lin, spin, omega = poses[n]
+                params = vti.TractionParams(damping_scale=1.0 / (1.0 + damping[n] * a.dt_s / unsprung_kg))
                 f = tires[n].contact(params, p, centre, lin, spin, omega, a.dt_s, yaw)
+                damping[n] = f.damping_n_s_m
                 forces[n] = f
                 client.send_tire_contacts(wheel_ids[n], tick, f)
                 data.xfrc_applied[ids[n], :3] = f.spindle_force_n
@@ -393,6 +401,7 @@ def main(argv=None) -> int:
             if not driving and k >= settle_ticks - round(0.2 / a.dt_s):
                 fz_window.append([forces[n].spindle_force_n[2] for n in WHEELS])
                 pen_window.append([-(poses[n][0][2] - outer) for n in WHEELS])
+                rut_window.append([ruts[n] for n in WHEELS])
             if k % a.csv_every == 0:
                 row = [k * a.dt_s, x, float(data.qpos[1]), float(data.qpos[2]), vx, torque, energy_total]
                 for n in WHEELS:
@@ -429,6 +438,7 @@ def main(argv=None) -> int:
             f.write(",".join(repr(float(c)) for c in r) + "\n")
     fz = np.mean(fz_window, axis=0) if fz_window else np.zeros(4)
     sink = np.mean(pen_window, axis=0) if pen_window else np.zeros(4)
+    rut = np.mean(rut_window, axis=0) if rut_window else np.zeros(4)
     track_y = sorted({y for (_, y) in v.corners().values()})
     summary = {
         "soil": a.soil,
@@ -437,7 +447,10 @@ def main(argv=None) -> int:
         "weight_n": v.mass_kg * 9.81,
         "settled_fz_n": dict(zip(WHEELS, map(float, fz))),
         "settled_sum_fz_n": float(fz.sum()),
+        # The wheel's bottom below the undisturbed surface (tire deflection included) and the
+        # soil's own depression under it (the deepest point of its patch).
         "settled_sinkage_m": dict(zip(WHEELS, map(float, sink))),
+        "settled_rut_m": dict(zip(WHEELS, map(float, rut))),
         "distance_m": float(data.qpos[0]) - (driving_from_x if driving_from_x is not None else float(data.qpos[0])),
         "final_speed_m_s": float(data.qvel[0]),
         "start_speed_m_s": a.speed_m_s,

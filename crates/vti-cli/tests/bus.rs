@@ -470,36 +470,45 @@ fn drive_without_a_daemon_says_so() {
     assert!(out.contains("no VTI daemon serves instance 'nobody-here'"), "{out}");
 }
 
-#[test]
-fn a_c_tire_model_drives_a_wheel_through_the_c_api() {
-    let _one = serial();
+/// Compiles a C client of `tests/c` against the C APIs' shared libraries.
+fn compile_c(name: &str, d: &Path) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let lib_dir = PathBuf::from(env!("CARGO_BIN_EXE_vti")).parent().unwrap().to_path_buf();
-    if !lib_dir.join("libvti_client.so").exists() {
-        panic!(
-            "{} has no libvti_client.so: build it first (`cargo build -p vti-client`; scripts/test.sh does)",
-            lib_dir.display()
-        );
+    for lib in ["libvti_client.so", "libvti_tire.so"] {
+        if !lib_dir.join(lib).exists() {
+            panic!(
+                "{} has no {lib}: build it first (`cargo build -p vti-client -p vti-tire`; scripts/test.sh does)",
+                lib_dir.display()
+            );
+        }
     }
-    let d = dir("capi");
-    let exe = d.join("c_wheel");
+    let exe = d.join(name);
     let cc = Command::new("cc")
         .args(["-std=c11", "-Wall", "-Werror", "-O1", "-I"])
         .arg(root.join("crates/vti-client/include"))
-        .arg(root.join("tests/c/c_wheel.c"))
+        .arg("-I")
+        .arg(root.join("crates/vti-tire/include"))
+        .arg(root.join(format!("tests/c/{name}.c")))
         .arg("-o")
         .arg(&exe)
         .arg(format!("-L{}", lib_dir.display()))
-        .arg("-lvti_client")
+        .args(["-lvti_tire", "-lvti_client", "-lm"])
         .arg(format!("-Wl,-rpath,{}", lib_dir.display()))
         .output()
         .expect("a C compiler (cc)");
-    assert!(cc.status.success(), "compiling the C client failed:\n{}", String::from_utf8_lossy(&cc.stderr));
-    let instance = format!("e2ec-{}", std::process::id());
+    assert!(cc.status.success(), "compiling {name}.c failed:\n{}", String::from_utf8_lossy(&cc.stderr));
+    exe
+}
+
+/// Runs a compiled C client against a fresh daemon; returns its output.
+fn run_c(name: &str, ticks: &str) -> String {
+    let d = dir(name);
+    let exe = compile_c(name, &d);
+    let instance = format!("e2e{name}-{}", std::process::id());
     let path = write_config(&d, &config(&instance, 1));
     let _daemon = Proc::spawn("daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("daemon.log"));
     let out = std::fs::File::create(d.join("c.log")).unwrap();
-    let mut c = Command::new(&exe).arg(&instance).arg("60").stdout(out.try_clone().unwrap()).stderr(out).spawn().unwrap();
+    let mut c = Command::new(&exe).arg(&instance).arg(ticks).stdout(out.try_clone().unwrap()).stderr(out).spawn().unwrap();
     let start = Instant::now();
     let status = loop {
         if let Some(s) = c.try_wait().unwrap() {
@@ -508,13 +517,27 @@ fn a_c_tire_model_drives_a_wheel_through_the_c_api() {
         if start.elapsed() > DEADLINE {
             let _ = c.kill();
             let _ = c.wait();
-            panic!("the C client hung: {}", log(&d, "c.log"));
+            panic!("the C client {name} hung: {}", log(&d, "c.log"));
         }
         std::thread::sleep(Duration::from_millis(20));
     };
     let out = log(&d, "c.log");
-    assert!(status.success(), "C client failed:\n{out}\ndaemon: {}", log(&d, "daemon.log"));
+    assert!(status.success(), "C client {name} failed:\n{out}\ndaemon: {}", log(&d, "daemon.log"));
+    out
+}
+
+#[test]
+fn a_c_tire_model_drives_a_wheel_through_the_c_api() {
+    let _one = serial();
+    let out = run_c("c_wheel", "60");
     assert!(out.contains("c_wheel: 60 ticks"), "{out}");
+}
+
+#[test]
+fn a_c_tire_model_uses_vtis_traction_model_and_rigid_tire_through_the_c_api() {
+    let _one = serial();
+    let out = run_c("c_tire", "40");
+    assert!(out.contains("c_tire: 40 ticks"), "{out}");
 }
 
 #[test]

@@ -66,6 +66,31 @@ typedef struct VtiRoadSample {
     double surface_stress_pa; /* the surface's current equilibrium pressure */
 } VtiRoadSample;
 
+typedef struct VtiPatchHeader {
+    uint32_t version;
+    uint32_t wheel_id;
+    uint64_t tick;
+    double origin_m[2]; /* world (x, y) of node (0, 0) */
+    double height_datum_m; /* node heights are relative to this */
+    double spacing_m;
+    uint32_t nx, ny; /* nx * ny nodes, x fastest */
+    uint64_t soil_step;
+    uint64_t contacts_tick; /* UINT64_MAX: none yet */
+} VtiPatchHeader; /* 72 bytes */
+
+typedef struct VtiPatchNode {
+    float height_m;
+    float normal[3];
+    float stiffness_pa_m;
+    float damping_pa_s_m;
+    float cohesion_pa;
+    float friction_angle_rad;
+    float shear_modulus_k_m;
+    uint8_t uscs;
+    uint8_t _pad[3];
+    float surface_stress_pa;
+} VtiPatchNode; /* 44 bytes */
+
 const char *vti_last_error(void);
 VtiClient *vti_connect(const char *instance, const char *name, double timeout_s);
 void vti_disconnect(VtiClient *client); /* releases every wheel it still holds */
@@ -78,6 +103,11 @@ int vti_send_contacts(VtiClient *client, uint32_t wheel, uint64_t tick, const Vt
 int vti_wait_patch(VtiClient *client, uint32_t wheel, uint64_t tick, double timeout_s);
 int vti_road(VtiClient *client, uint32_t wheel, double x, double y, VtiRoadSample *out);
 int vti_wait_energy(VtiClient *client, uint32_t wheel, uint64_t tick, double timeout_s, VtiSoilEnergy *out);
+/* Copies the latest patch of a wheel: the header, and the nodes if `capacity` holds them all;
+ * *count gets the node count either way (capacity 0 and nodes NULL: only size it). For the
+ * tire functions of vti_tire.h. */
+int vti_patch(VtiClient *client, uint32_t wheel, VtiPatchHeader *header, VtiPatchNode *nodes, uint32_t capacity,
+              uint32_t *count);
 
 #ifdef __cplusplus
 }

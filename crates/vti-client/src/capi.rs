@@ -8,7 +8,7 @@ use iceoryx2::prelude::ipc;
 use std::cell::RefCell;
 use std::ffi::{c_char, c_int, CStr, CString};
 use std::time::Duration;
-use vti_protocol::{ContactPoint, SoilEnergy, WheelState};
+use vti_protocol::{ContactPoint, PatchHeader, PatchNode, SoilEnergy, WheelState};
 
 /// The opaque handle C code holds.
 #[derive(Debug)]
@@ -242,4 +242,38 @@ pub unsafe extern "C" fn vti_wait_energy(
         }
         Err(e) => fail(e),
     }
+}
+
+/// Copies the latest patch of `wheel`: its header into `header`, and its nodes (x fastest) into
+/// `nodes` when `capacity` holds them all; `*count` gets the number of nodes either way (call
+/// with `capacity` 0 to size the buffer). Fails, writing nothing to `nodes`, if they do not fit.
+///
+/// # Safety
+/// `c` is a live handle; `header` and `count` point to writable values; `nodes` to `capacity`
+/// `VtiPatchNode`s (may be NULL when `capacity` is 0).
+#[no_mangle]
+pub unsafe extern "C" fn vti_patch(
+    c: *mut VtiClient,
+    wheel: u32,
+    header: *mut PatchHeader,
+    nodes: *mut PatchNode,
+    capacity: u32,
+    count: *mut u32,
+) -> c_int {
+    // SAFETY: forwarded; header and count checked for null.
+    let (Ok(c), Some(header), Some(count)) = (unsafe { client(c) }, unsafe { header.as_mut() }, unsafe { count.as_mut() }) else {
+        return fail("client, header or count is NULL");
+    };
+    let Some(p) = c.patch(wheel) else { return fail(format!("no patch received for wheel {wheel} yet")) };
+    *header = p.header;
+    *count = p.nodes.len() as u32;
+    if capacity == 0 && nodes.is_null() {
+        return 0;
+    }
+    if (capacity as usize) < p.nodes.len() || nodes.is_null() {
+        return fail(format!("the patch has {} nodes; the buffer holds {capacity}", p.nodes.len()));
+    }
+    // SAFETY: the caller passes `capacity` ≥ len writable nodes.
+    unsafe { std::slice::from_raw_parts_mut(nodes, p.nodes.len()) }.copy_from_slice(&p.nodes);
+    0
 }

@@ -296,6 +296,9 @@ struct TractionParams {
     interlock_velocity_m_s: f64,
     /// Soil unit weight γ for bulldozing, N/m³.
     unit_weight_n_m3: f64,
+    /// Factor on the patch's contact damping (1: the soil's); an explicit integrator with
+    /// unsprung mass m at step dt takes 1/(1 + C·dt/m), C = `TireForces.damping_n_s_m`.
+    damping_scale: f64,
 }
 
 impl TractionParams {
@@ -304,6 +307,7 @@ impl TractionParams {
             ("rubber_friction", self.rubber_friction),
             ("interlock_velocity_m_s", self.interlock_velocity_m_s),
             ("unit_weight_n_m3", self.unit_weight_n_m3),
+            ("damping_scale", self.damping_scale),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(PyValueError::new_err(format!("TractionParams.{name} = {v}: must be finite and ≥ 0")));
@@ -313,6 +317,7 @@ impl TractionParams {
             rubber_friction: self.rubber_friction,
             interlock_velocity_m_s: self.interlock_velocity_m_s,
             unit_weight_n_m3: self.unit_weight_n_m3,
+            damping_scale: self.damping_scale,
         })
     }
 }
@@ -320,19 +325,25 @@ impl TractionParams {
 #[pymethods]
 impl TractionParams {
     #[new]
-    #[pyo3(signature = (rubber_friction = None, interlock_velocity_m_s = None, unit_weight_n_m3 = None))]
-    fn new(rubber_friction: Option<f64>, interlock_velocity_m_s: Option<f64>, unit_weight_n_m3: Option<f64>) -> Self {
+    #[pyo3(signature = (rubber_friction = None, interlock_velocity_m_s = None, unit_weight_n_m3 = None, damping_scale = None))]
+    fn new(
+        rubber_friction: Option<f64>,
+        interlock_velocity_m_s: Option<f64>,
+        unit_weight_n_m3: Option<f64>,
+        damping_scale: Option<f64>,
+    ) -> Self {
         let d = RustTractionParams::default();
         TractionParams {
             rubber_friction: rubber_friction.unwrap_or(d.rubber_friction),
             interlock_velocity_m_s: interlock_velocity_m_s.unwrap_or(d.interlock_velocity_m_s),
             unit_weight_n_m3: unit_weight_n_m3.unwrap_or(d.unit_weight_n_m3),
+            damping_scale: damping_scale.unwrap_or(d.damping_scale),
         }
     }
     fn __repr__(&self) -> String {
         format!(
-            "TractionParams(rubber_friction={}, interlock_velocity_m_s={}, unit_weight_n_m3={})",
-            self.rubber_friction, self.interlock_velocity_m_s, self.unit_weight_n_m3
+            "TractionParams(rubber_friction={}, interlock_velocity_m_s={}, unit_weight_n_m3={}, damping_scale={})",
+            self.rubber_friction, self.interlock_velocity_m_s, self.unit_weight_n_m3, self.damping_scale
         )
     }
 }
@@ -439,6 +450,11 @@ impl TireForces {
     #[getter]
     fn bulldozing_n(&self) -> f64 {
         self.0.bulldozing_n
+    }
+    /// The contact's normal damping, N·s/m (before `TractionParams.damping_scale`).
+    #[getter]
+    fn damping_n_s_m(&self) -> f64 {
+        self.0.damping_n_s_m
     }
     /// Number of contact points.
     fn __len__(&self) -> usize {

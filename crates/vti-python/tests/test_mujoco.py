@@ -31,9 +31,6 @@ def test_settles_with_its_weight_on_the_wheels(tmp_out):
     assert all(0.01 < v < 0.1 for v in s["settled_sinkage_m"].values()), s
 
 
-@pytest.mark.xfail(strict=True, reason="open (issue 12): once the jack has let go, each wheel's contact force "
-                   "chatters (0.4-6.7 kN about its 3.3 kN mean at 2 ms steps, with the rigid and the flexible tire, the soil "
-                   "every tick or every 5), and the peaks compact the soil: 37.5 mm against the single wheel's 33.7 mm (+11 %)")
 def test_each_wheel_sinks_like_a_single_load_driven_wheel(tmp_out):
     s = run(tmp_out / "settle", "--settle-s", "1.5", "--distance-m", "0", "--no-pictures")
     load = s["settled_sum_fz_n"] / 4
@@ -65,6 +62,15 @@ point_spacing_m = 0.025
     assert single > 0.01, "the soft soil takes a visible rut"
     for wheel, sinkage in s["settled_sinkage_m"].items():
         assert abs(sinkage - single) < 0.10 * single, f"{wheel}: {sinkage} m vs the single wheel's {single} m"
+
+
+def test_on_soft_flexible_tires_it_carries_its_weight_with_shallower_ruts(tmp_out):
+    rigid = run(tmp_out / "rigid", "--settle-s", "1.5", "--distance-m", "0", "--no-pictures")
+    flex = run(tmp_out / "flex", "--settle-s", "1.5", "--distance-m", "0", "--no-pictures", "--tire", "flex",
+               "--flex-stiffness", "3e5")
+    assert abs(flex["settled_sum_fz_n"] - flex["weight_n"]) < 0.02 * flex["weight_n"], flex
+    for w in drive.WHEELS:
+        assert flex["settled_rut_m"][w] < 0.9 * rigid["settled_rut_m"][w], (w, flex["settled_rut_m"], rigid["settled_rut_m"])
 
 
 def test_a_20_m_drive_leaves_ruts_under_the_wheels_only(tmp_out):

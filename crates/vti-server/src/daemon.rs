@@ -397,10 +397,24 @@ impl State {
         p.send_reply(n);
     }
 
-    /// Reads what has arrived: wheel states and contacts first, then control requests (a
-    /// client sends its last contacts and then its Release without waiting between them; it
-    /// waits for a Register's reply before sending states).
+    /// Reads what has arrived: wheel states and contacts first, then control requests, and
+    /// before each request the states and contacts again. A client sends its last contacts and
+    /// then its Release without waiting between them, and may publish both between this
+    /// loop's reads of the two services: whatever it sent before a request is in the queues
+    /// by the time the request is read, so it is handled first (it waits for a Register's
+    /// reply before sending states).
     fn drain<S: Service>(&mut self, p: &Ports<S>) {
+        self.drain_inputs(p);
+        while let Ok(Some(req)) = p.control_sub.receive() {
+            self.drain_inputs(p);
+            let sender = req.header().node_id().value();
+            let req = *req.payload();
+            self.control(p, &req, sender);
+        }
+    }
+
+    /// Wheel states, then contacts.
+    fn drain_inputs<S: Service>(&mut self, p: &Ports<S>) {
         while let Ok(Some(s)) = p.wheel_sub.receive() {
             self.stats.states_received += 1;
             let sender = s.header().node_id().value();
@@ -413,11 +427,6 @@ impl State {
             let header = *sample.user_header();
             self.contacts(p, &header, sample.payload(), sender);
             self.try_step_lock_step(p);
-        }
-        while let Ok(Some(req)) = p.control_sub.receive() {
-            let sender = req.header().node_id().value();
-            let req = *req.payload();
-            self.control(p, &req, sender);
         }
     }
 

@@ -156,6 +156,7 @@ impl FlexTire {
                 continue;
             }
             out.max_penetration_m = out.max_penetration_m.max(f.penetration_m);
+            out.damping_n_s_m += f.damping_n_s_m;
             lo = lo.min(local[0]);
             hi = hi.max(local[0]);
             if local[0] > 0.0 {

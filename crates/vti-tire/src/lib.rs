@@ -5,8 +5,9 @@
 //! the Mohr–Coulomb limit and Madsen's interlock blend, Rankine bulldozing). [`rigid`] is the
 //! lugged rigid tire that uses it; [`flex`] a flexible tire (a tread ring on a radial spring–damper
 //! bed) on the same model. Depends on vti-client and vti-protocol only, so any tire
-//! model can link it.
+//! model can link it; [`capi`] is the C API of all of it (`include/vti_tire.h`, `-lvti_tire`).
 
+pub mod capi;
 pub mod flex;
 pub mod rigid;
 #[cfg(test)]

@@ -102,6 +102,9 @@ pub struct TireForces {
     pub max_penetration_m: f64,
     /// Bulldozing force at the rut front, N.
     pub bulldozing_n: f64,
+    /// The contact's normal damping summed over the points in contact, N·s/m (before
+    /// [`TractionParams::damping_scale`]).
+    pub damping_n_s_m: f64,
 }
 
 /// A rigid lugged tire with the shear memory of each surface point.
@@ -224,6 +227,7 @@ impl RigidTire {
                 continue;
             }
             out.max_penetration_m = out.max_penetration_m.max(f.penetration_m);
+            out.damping_n_s_m += f.damping_n_s_m;
             // The rut front: the foremost point of the wheel's front half.
             if local[0] > 0.0 && local[0] > front_x {
                 front_x = local[0];

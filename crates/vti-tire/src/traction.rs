@@ -27,11 +27,16 @@ pub struct TractionParams {
     pub interlock_velocity_m_s: f64,
     /// Soil unit weight γ for bulldozing, N/m³ (1250 kg/m³ · 9.81 m/s²).
     pub unit_weight_n_m3: f64,
+    /// Factor on the patch's contact damping (1: as the soil gives it). A tire model that
+    /// integrates its wheel explicitly with a light unsprung mass m at step dt cannot take a
+    /// damping C (N·s/m, [`PointForce::damping_n_s_m`] summed) with C·dt/m ≳ 2: it overshoots
+    /// every step and chatters. 1/(1 + C·dt/m) is the damping an implicit step would apply.
+    pub damping_scale: f64,
 }
 
 impl Default for TractionParams {
     fn default() -> Self {
-        TractionParams { rubber_friction: 0.605, interlock_velocity_m_s: 0.02794, unit_weight_n_m3: 12_262.5 }
+        TractionParams { rubber_friction: 0.605, interlock_velocity_m_s: 0.02794, unit_weight_n_m3: 12_262.5, damping_scale: 1.0 }
     }
 }
 
@@ -122,6 +127,9 @@ pub struct PointForce {
     pub shear_pa: f64,
     /// Slip velocity of the tire surface over the soil (horizontal), m/s.
     pub slip_velocity_m_s: [f64; 2],
+    /// The point's normal contact damping, N·s/m (the patch's, times the area; before
+    /// `damping_scale`): what the tire's integrator must be able to take.
+    pub damping_n_s_m: f64,
 }
 
 /// The force of one point from the road under it. `shear_displacement_m` is the point's
@@ -148,7 +156,8 @@ pub fn point_force(
     };
     let v = s.velocity_m_s;
     let v_n = v[0] * nrm[0] + v[1] * nrm[1] + v[2] * nrm[2];
-    let pressure = (road.surface_stress_pa + road.stiffness_pa_m * penetration - road.damping_pa_s_m * v_n).max(0.0);
+    let pressure =
+        (road.surface_stress_pa + road.stiffness_pa_m * penetration - p.damping_scale * road.damping_pa_s_m * v_n).max(0.0);
     if pressure <= 0.0 {
         *shear_displacement_m = 0.0;
         return PointForce::default();
@@ -175,6 +184,7 @@ pub fn point_force(
         pressure_pa: pressure,
         shear_pa: tau,
         slip_velocity_m_s: [vt[0], vt[1]],
+        damping_n_s_m: road.damping_pa_s_m * s.area_m2,
     }
 }
 

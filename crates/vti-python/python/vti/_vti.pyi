@@ -67,11 +67,13 @@ class TractionParams:
     rubber_friction: float
     interlock_velocity_m_s: float
     unit_weight_n_m3: float
+    damping_scale: float
     def __init__(
         self,
         rubber_friction: Optional[float] = None,
         interlock_velocity_m_s: Optional[float] = None,
         unit_weight_n_m3: Optional[float] = None,
+        damping_scale: Optional[float] = None,
     ) -> None: ...
 
 class TractionResult(TypedDict):
@@ -99,6 +101,7 @@ class TireForces:
     spindle_moment_nm: Tuple[float, float, float]
     max_penetration_m: float
     bulldozing_n: float
+    damping_n_s_m: float
     position_m: npt.NDArray[np.float64]
     force_n: npt.NDArray[np.float32]
     area_m2: npt.NDArray[np.float32]
