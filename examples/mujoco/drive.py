@@ -183,6 +183,30 @@ class Surface:
             self.h[b0:b1, a0:a1] = p.height_m[b0 - j0:b1 - j0, a0 - i0:a1 - i0]
 
 
+def survey(client, wheel_ids, t: Terrain, surface: Surface, tick: int) -> None:
+    """The whole surface for the pictures: after the drive, the wheels ask for patches as
+    large as the protocol allows (3 m x 3 m at 5 cm), side by side along the terrain, touching
+    nothing. The patches during the drive cover only the wheel and a margin; the basin a wheel
+    presses reaches farther."""
+    half_y = t.half_width_m - t.spacing_m
+    half_x = min(1.5, 4000 / (2 * half_y / t.spacing_m + 1) * t.spacing_m / 2 - t.spacing_m)
+    xs = list(np.arange(t.x0_m + half_x, t.x0_m + t.length_m + half_x, 2 * half_x - t.spacing_m))
+    ids = list(wheel_ids.values())
+    empty = np.zeros((0, 3))
+    while xs:
+        batch, xs = xs[: len(ids)], xs[len(ids):]
+        for i, w in enumerate(ids):
+            x = batch[min(i, len(batch) - 1)]
+            client.send_state(w, tick, (x, 0.0, 2.0), half_x - 0.1, 2 * (half_y - 0.1))
+        for w in ids:
+            surface.take(client.wait_patch(w, tick))
+        for w in ids:
+            client.send_contacts(w, tick, empty, empty, np.zeros(0))
+        for w in ids:
+            client.wait_energy(w, tick)
+        tick += 1
+
+
 def yaw_of(q) -> float:
     w, x, y, z = q
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
@@ -268,7 +292,7 @@ def main(argv=None) -> int:
     ap.add_argument("--max-seconds", type=float, default=30.0, help="simulated-time limit")
     ap.add_argument("--speed-m-s", type=float, default=2.0, help="target speed of the drive controller (and the start speed)")
     ap.add_argument("--torque-nm", type=float, default=400.0, help="drive torque limit per wheel (0: coast from the start speed)")
-    ap.add_argument("--settle-s", type=float, default=1.0, help="stand still this long before driving")
+    ap.add_argument("--settle-s", type=float, default=1.5, help="stand still this long before driving (the last 0.2 s give the settled figures)")
     ap.add_argument("--drop-m", type=float, default=0.0, help="start with the wheels this far above the soil")
     ap.add_argument("--lower-s", type=float, default=0.8,
                     help="lower the vehicle onto the soil over this long (a jack under each wheel, its force ramped "
@@ -319,9 +343,7 @@ def main(argv=None) -> int:
     damping = {n: 0.0 for n in WHEELS}
 
     config = (f'dt_s = {a.dt_s}\nsoil_every_ticks = {a.soil_every}\nlock_step_min_wheels = 4\nbackend = "cpu"\n'
-              f'checkpoint_every_s = 0.0\nstats_period_s = 1000.0\nlock_step_timeout_s = 30.0\n'
-              # Patches as wide as the soil's reach: they show the whole basin a wheel presses.
-              f'patch_margin_m = 0.5\n' + t.toml())
+              f'checkpoint_every_s = 0.0\nstats_period_s = 1000.0\nlock_step_timeout_s = 30.0\n' + t.toml())
     daemon = None
     if a.instance is None:
         daemon = vti.Daemon(config, vti_bin=a.vti, log_path=out / "daemon.log").start()
@@ -420,6 +442,8 @@ def main(argv=None) -> int:
                 raise RuntimeError(f"the vehicle left the terrain at x = {x:.2f} m")
         wall = time.perf_counter() - wall0
         sim = (k + 1) * a.dt_s
+        if not a.no_pictures:
+            survey(client, wheel_ids, t, surface, tick + 1)
         for n in WHEELS:
             client.release(wheel_ids[n])
         client.close()

@@ -3,9 +3,8 @@
 
 Each client drives the scripted wheel of `vti_client::scripted` (a 6 x 6-point footprint) for
 --ticks lock-step ticks against a fresh daemon on a small terrain, so the tick round trip
-(state -> patch -> contacts -> energy) is mostly client and bus: `vti drive` (Rust), this
-package, and the ctypes example examples/python/wheel.py (no timing of its own: its whole run
-is timed). The Rust and Python runs send the same messages, so their soil energies must agree (to
+(state -> patch -> contacts -> energy) is client, bus and a small soil step: `vti drive` (Rust)
+and this package. The Rust and Python runs send the same messages, so their soil energies must agree (to
 `vti drive`'s printed 1 mJ); the script checks that. Runs alternate, --rounds times; medians are reported.
 
     python3 crates/vti-python/bench/overhead.py --ticks 3000 --rounds 3
@@ -18,13 +17,11 @@ import statistics
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 import vti
 
-ROOT = Path(__file__).resolve().parents[3]
 CONFIG = """lock_step_min_wheels = 1
 checkpoint_every_s = 0.0
 stats_period_s = 1000.0
@@ -83,21 +80,13 @@ def rust_run(vti_bin, instance, ticks):
     return float(m.group(2)), float(m.group(3)), float(m.group(1))
 
 
-def ctypes_run(instance, ticks):
-    t0 = time.perf_counter()
-    subprocess.run([sys.executable, str(ROOT / "examples" / "python" / "wheel.py"), "--instance", instance, "--ticks", str(ticks)],
-                   check=True, capture_output=True, timeout=600)
-    return (time.perf_counter() - t0) / ticks * 1e6
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--ticks", type=int, default=3000)
     ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--ctypes", action="store_true", help="also time the ctypes example (needs the iceoryx2 package)")
     a = ap.parse_args()
     vti_bin = vti.find_vti()
-    rows = {"rust": [], "python": [], "ctypes": []}
+    rows = {"rust": [], "python": []}
     for r in range(a.rounds):
         with vti.Daemon(CONFIG, vti_bin=vti_bin) as d:
             d.client("probe", 20.0).close()
@@ -105,10 +94,6 @@ def main():
         with vti.Daemon(CONFIG, vti_bin=vti_bin) as d:
             d.client("probe", 20.0).close()
             rows["python"].append(python_run(d.instance, a.ticks))
-        if a.ctypes:
-            with vti.Daemon(CONFIG, vti_bin=vti_bin) as d:
-                d.client("probe", 20.0).close()
-                rows["ctypes"].append(ctypes_run(d.instance, a.ticks))
         print(f"round {r + 1}: rust p50 {rows['rust'][-1][0]:.0f} µs, python p50 {rows['python'][-1][0]:.1f} µs", flush=True)
     same = all(abs(p[2] - q[2]) <= 5e-4 * max(abs(p[2]), 1.0) for p, q in zip(rows["rust"], rows["python"]))
     rust50 = statistics.median(r[0] for r in rows["rust"])
@@ -119,8 +104,6 @@ def main():
     print(f"  Rust client (vti drive):  p50 {rust50:7.1f} µs   p99 {rust99:7.1f} µs")
     print(f"  Python package (vti):     p50 {py50:7.1f} µs   p99 {py99:7.1f} µs   ({py50 / rust50:.2f}x the Rust p50, "
           f"+{py50 - rust50:.1f} µs a tick)")
-    if rows["ctypes"]:
-        print(f"  ctypes example (whole run / ticks): {statistics.median(rows['ctypes']):7.1f} µs a tick")
     print(f"  soil energy Rust {rows['rust'][0][2]:.3f} J, Python {rows['python'][0][2]:.3f} J: "
           f"{'the same run' if same else 'DIFFERENT'}")
     return 0 if same else 1

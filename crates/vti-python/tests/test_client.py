@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import vti
-from conftest import ROOT, daemon_config, vti_bin
+from conftest import daemon_config, vti_bin
 
 
 def first_patch(c, w, tick, centre=(0.5, 0.0, 0.7)):
