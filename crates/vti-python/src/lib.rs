@@ -51,14 +51,6 @@ fn seconds(name: &str, t: f64) -> PyResult<Duration> {
     }
 }
 
-fn finite<const N: usize>(name: &str, v: [f64; N]) -> PyResult<[f64; N]> {
-    if v.iter().all(|x| x.is_finite()) {
-        Ok(v)
-    } else {
-        Err(PyValueError::new_err(format!("`{name}` = {v:?}: every component must be finite")))
-    }
-}
-
 /// Rows of an (n, k) array as fixed arrays, or an error naming the argument and its shape.
 fn rows<const K: usize, T: numpy::Element + Copy>(name: &str, a: &PyReadonlyArray2<'_, T>) -> PyResult<Vec<[T; K]>> {
     let v = a.as_array();
@@ -303,22 +295,14 @@ struct TractionParams {
 
 impl TractionParams {
     fn rust(&self) -> PyResult<RustTractionParams> {
-        for (name, v) in [
-            ("rubber_friction", self.rubber_friction),
-            ("interlock_velocity_m_s", self.interlock_velocity_m_s),
-            ("unit_weight_n_m3", self.unit_weight_n_m3),
-            ("damping_scale", self.damping_scale),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(PyValueError::new_err(format!("TractionParams.{name} = {v}: must be finite and ≥ 0")));
-            }
-        }
-        Ok(RustTractionParams {
+        let p = RustTractionParams {
             rubber_friction: self.rubber_friction,
             interlock_velocity_m_s: self.interlock_velocity_m_s,
             unit_weight_n_m3: self.unit_weight_n_m3,
             damping_scale: self.damping_scale,
-        })
+        };
+        p.validate().map_err(|e| PyValueError::new_err(format!("TractionParams: {e}")))?;
+        Ok(p)
     }
 }
 
@@ -366,9 +350,7 @@ fn traction<'py>(
     dt_s: f64,
 ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
     let p = params.rust()?;
-    if !(dt_s.is_finite() && dt_s > 0.0) {
-        return Err(PyValueError::new_err(format!("`dt_s` = {dt_s}: must be finite and > 0")));
-    }
+    let dt_s = check_dt(dt_s)?;
     let pos = rows::<3, f64>("position_m", &position_m)?;
     let vel = rows::<3, f64>("velocity_m_s", &velocity_m_s)?;
     let n = pos.len();
@@ -497,15 +479,9 @@ fn pose(
     spin_rate_rad_s: f64,
     heading_rad: f64,
 ) -> PyResult<Pose> {
-    let [spin_angle_rad, spin_rate_rad_s, heading_rad] =
-        finite("spin_angle_rad, spin_rate_rad_s, heading_rad", [spin_angle_rad, spin_rate_rad_s, heading_rad])?;
-    Ok(Pose {
-        centre_m: finite("centre_m", centre_m)?,
-        velocity_m_s: finite("velocity_m_s", velocity_m_s)?,
-        spin_angle_rad,
-        spin_rate_rad_s,
-        heading_rad,
-    })
+    let pose = Pose { centre_m, velocity_m_s, spin_angle_rad, spin_rate_rad_s, heading_rad };
+    pose.validate().map_err(|e| PyValueError::new_err(e.to_string()))?;
+    Ok(pose)
 }
 
 fn check_dt(dt_s: f64) -> PyResult<f64> {

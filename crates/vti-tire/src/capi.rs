@@ -40,22 +40,14 @@ pub struct VtiTractionParams {
 
 impl VtiTractionParams {
     fn rust(&self) -> Result<TractionParams, String> {
-        for (name, v) in [
-            ("rubber_friction", self.rubber_friction),
-            ("interlock_velocity_m_s", self.interlock_velocity_m_s),
-            ("unit_weight_n_m3", self.unit_weight_n_m3),
-            ("damping_scale", self.damping_scale),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("traction params `{name}` = {v}: must be finite and ≥ 0"));
-            }
-        }
-        Ok(TractionParams {
+        let p = TractionParams {
             rubber_friction: self.rubber_friction,
             interlock_velocity_m_s: self.interlock_velocity_m_s,
             unit_weight_n_m3: self.unit_weight_n_m3,
             damping_scale: self.damping_scale,
-        })
+        };
+        p.validate().map_err(|e| e.to_string())?;
+        Ok(p)
     }
 }
 
@@ -421,10 +413,6 @@ pub unsafe extern "C" fn vti_tire_contact(
         let patch = unsafe { patch(header, nodes, n_nodes) }?;
         let q = unsafe { pose.as_ref() }.ok_or("pose is NULL")?;
         let out = unsafe { out.as_mut() }.ok_or("out is NULL")?;
-        let values = [q.centre_m[0], q.centre_m[1], q.centre_m[2], q.spin_angle_rad, q.spin_rate_rad_s, q.heading_rad];
-        if !values.iter().chain(&q.velocity_m_s).all(|v| v.is_finite()) {
-            return Err("pose: every value must be finite".to_string());
-        }
         let pose = Pose {
             centre_m: q.centre_m,
             spin_angle_rad: q.spin_angle_rad,
@@ -432,6 +420,7 @@ pub unsafe extern "C" fn vti_tire_contact(
             spin_rate_rad_s: q.spin_rate_rad_s,
             heading_rad: q.heading_rad,
         };
+        pose.validate().map_err(|e| e.to_string())?;
         let f = match tire {
             VtiTire::Rigid(r) => r.contact(&p, &patch, &pose, dt(dt_s)?),
             VtiTire::Flex(x) => x.contact(&p, &patch, &pose, dt(dt_s)?),

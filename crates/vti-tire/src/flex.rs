@@ -62,10 +62,9 @@ pub struct FlexTire {
 impl FlexTire {
     /// Samples the tread at `point_spacing_m` around and across.
     pub fn new(spec: FlexTireSpec) -> Result<FlexTire, TireSpecError> {
-        let check = |field, value: f64, ok: bool, allowed| if ok { Ok(()) } else { Err(TireSpecError { field, value, allowed }) };
+        TireSpecError::check_wheel(spec.radius_m, spec.width_m, spec.point_spacing_m)?;
+        let check = TireSpecError::check;
         let r = spec.radius_m;
-        check("radius_m", r, r.is_finite() && (0.05..=3.0).contains(&r), "0.05 ≤ radius_m ≤ 3")?;
-        check("width_m", spec.width_m, spec.width_m.is_finite() && (0.02..=2.0).contains(&spec.width_m), "0.02 ≤ width_m ≤ 2")?;
         let k = spec.radial_stiffness_pa_m;
         check("radial_stiffness_pa_m", k, k.is_finite() && (1e3..=1e12).contains(&k), "1e3 ≤ radial_stiffness_pa_m ≤ 1e12")?;
         let c = spec.radial_damping_pa_s_m;
@@ -73,7 +72,6 @@ impl FlexTire {
         let m = spec.max_deflection_m;
         check("max_deflection_m", m, m.is_finite() && m >= 0.0 && m < 0.5 * r, "0 ≤ max_deflection_m < radius_m / 2")?;
         let s = spec.point_spacing_m;
-        check("point_spacing_m", s, s.is_finite() && (0.002..=0.2).contains(&s), "0.002 ≤ point_spacing_m ≤ 0.2")?;
         let n_around = ((std::f64::consts::TAU * r / s).round() as usize).max(8);
         let n_across = ((spec.width_m / s).round() as usize).max(1);
         let (da, dy) = (std::f64::consts::TAU / n_around as f64, spec.width_m / n_across as f64);

@@ -39,13 +39,33 @@ impl Default for RigidTireSpec {
     }
 }
 
-/// Why a tire spec is refused.
+/// Why a tire spec, a pose or the interface parameters are refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("tire `{field}` = {value}: {allowed}")]
 pub struct TireSpecError {
     pub field: &'static str,
     pub value: f64,
     pub allowed: &'static str,
+}
+
+impl TireSpecError {
+    /// `Ok` where `ok`, else the error naming the field, its value and what is allowed.
+    pub(crate) fn check(field: &'static str, value: f64, ok: bool, allowed: &'static str) -> Result<(), TireSpecError> {
+        if ok {
+            Ok(())
+        } else {
+            Err(TireSpecError { field, value, allowed })
+        }
+    }
+
+    /// The checks every tire's geometry passes: radius, width, point spacing.
+    pub(crate) fn check_wheel(radius_m: f64, width_m: f64, point_spacing_m: f64) -> Result<(), TireSpecError> {
+        let check = TireSpecError::check;
+        check("radius_m", radius_m, radius_m.is_finite() && (0.05..=3.0).contains(&radius_m), "0.05 ≤ radius_m ≤ 3")?;
+        check("width_m", width_m, width_m.is_finite() && (0.02..=2.0).contains(&width_m), "0.02 ≤ width_m ≤ 2")?;
+        let s = point_spacing_m;
+        check("point_spacing_m", s, s.is_finite() && (0.002..=0.2).contains(&s), "0.002 ≤ point_spacing_m ≤ 0.2")
+    }
 }
 
 /// One point of the tire surface, in the wheel frame (angle about the spindle from straight
@@ -76,6 +96,22 @@ pub struct Pose {
 }
 
 impl Pose {
+    /// Every value finite (a NaN pose would give NaN forces).
+    pub fn validate(&self) -> Result<(), TireSpecError> {
+        let named = [
+            ("centre_m", self.centre_m[0]),
+            ("centre_m", self.centre_m[1]),
+            ("centre_m", self.centre_m[2]),
+            ("velocity_m_s", self.velocity_m_s[0]),
+            ("velocity_m_s", self.velocity_m_s[1]),
+            ("velocity_m_s", self.velocity_m_s[2]),
+            ("spin_angle_rad", self.spin_angle_rad),
+            ("spin_rate_rad_s", self.spin_rate_rad_s),
+            ("heading_rad", self.heading_rad),
+        ];
+        named.into_iter().try_for_each(|(field, v)| TireSpecError::check(field, v, v.is_finite(), "must be finite"))
+    }
+
     /// A point at wheel-frame offset `d` (forward, lateral, up) from the spindle: its world
     /// offset and the velocity the spin gives it.
     pub(crate) fn place(&self, d: [f64; 3]) -> ([f64; 3], [f64; 3]) {
@@ -119,14 +155,8 @@ impl RigidTire {
     /// Samples the surface: carcass points at `point_spacing_m`, lug tops where the chevron
     /// lugs are.
     pub fn new(spec: RigidTireSpec) -> Result<RigidTire, TireSpecError> {
-        let check = |field, value: f64, ok: bool, allowed| if ok { Ok(()) } else { Err(TireSpecError { field, value, allowed }) };
-        check(
-            "radius_m",
-            spec.radius_m,
-            spec.radius_m.is_finite() && (0.05..=3.0).contains(&spec.radius_m),
-            "0.05 ≤ radius_m ≤ 3",
-        )?;
-        check("width_m", spec.width_m, spec.width_m.is_finite() && (0.02..=2.0).contains(&spec.width_m), "0.02 ≤ width_m ≤ 2")?;
+        TireSpecError::check_wheel(spec.radius_m, spec.width_m, spec.point_spacing_m)?;
+        let check = TireSpecError::check;
         check(
             "lug_height_m",
             spec.lug_height_m,
@@ -139,12 +169,6 @@ impl RigidTire {
             spec.chevron_deg,
             spec.chevron_deg.is_finite() && (0.0..80.0).contains(&spec.chevron_deg),
             "0 ≤ chevron_deg < 80",
-        )?;
-        check(
-            "point_spacing_m",
-            spec.point_spacing_m,
-            spec.point_spacing_m.is_finite() && (0.002..=0.2).contains(&spec.point_spacing_m),
-            "0.002 ≤ point_spacing_m ≤ 0.2",
         )?;
         check("lugs", spec.lugs as f64, spec.lugs <= 200, "lugs ≤ 200")?;
         let r = spec.radius_m;
@@ -302,6 +326,16 @@ mod tests {
         ] {
             assert_eq!(RigidTire::new(spec).unwrap_err().field, field);
         }
+    }
+
+    #[test]
+    fn bad_poses_and_interface_parameters_are_named() {
+        let pose = Pose { heading_rad: f64::NAN, ..Default::default() };
+        assert_eq!(pose.validate().unwrap_err().field, "heading_rad");
+        assert!(Pose::default().validate().is_ok());
+        let p = TractionParams { damping_scale: -1.0, ..Default::default() };
+        assert_eq!(p.validate().unwrap_err().field, "damping_scale");
+        assert!(TractionParams::default().validate().is_ok());
     }
 
     #[test]

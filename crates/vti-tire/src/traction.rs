@@ -40,6 +40,22 @@ impl Default for TractionParams {
     }
 }
 
+impl TractionParams {
+    /// Every parameter finite and ≥ 0; the error names the first that is not.
+    pub fn validate(&self) -> Result<(), crate::rigid::TireSpecError> {
+        [
+            ("rubber_friction", self.rubber_friction),
+            ("interlock_velocity_m_s", self.interlock_velocity_m_s),
+            ("unit_weight_n_m3", self.unit_weight_n_m3),
+            ("damping_scale", self.damping_scale),
+        ]
+        .into_iter()
+        .try_for_each(|(field, v)| {
+            crate::rigid::TireSpecError::check(field, v, v.is_finite() && v >= 0.0, "must be finite and ≥ 0")
+        })
+    }
+}
+
 /// Mohr–Coulomb shear strength τ_max = c + σ tanφ (Pa).
 #[inline]
 pub fn mohr_coulomb(cohesion_pa: f64, sigma_pa: f64, friction_angle_rad: f64) -> f64 {
