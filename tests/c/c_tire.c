@@ -33,6 +33,13 @@ int main(int argc, char **argv) {
     }
     _Static_assert(sizeof(VtiPatchHeader) == 72, "patch header layout");
     _Static_assert(sizeof(VtiPatchNode) == 44, "patch node layout");
+    /* The Rust types of vti-tire, #[repr(C)] (pinned there by c_layouts_match_vti_tire_h). */
+    _Static_assert(sizeof(VtiTractionParams) == 32, "traction params layout");
+    _Static_assert(sizeof(VtiContactSample) == 56, "contact sample layout");
+    _Static_assert(sizeof(VtiPointForce) == 72, "point force layout");
+    _Static_assert(sizeof(VtiRigidTireSpec) == 56, "rigid tire spec layout");
+    _Static_assert(sizeof(VtiFlexTireSpec) == 48, "flexible tire spec layout");
+    _Static_assert(sizeof(VtiPose) == 72, "pose layout");
     long ticks = strtol(argv[2], NULL, 10);
     VtiTractionParams params;
     vti_traction_defaults(&params);

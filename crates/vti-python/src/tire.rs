@@ -10,7 +10,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use vti_tire::{
     bulldozing_force as rust_bulldozing, point_force, ContactSample, FlexTire as RustFlexTire, FlexTireSpec, Pose,
-    RigidTire as RustRigidTire, RigidTireSpec, TireForces as RustTireForces, TractionParams as RustTractionParams,
+    RigidTire as RustRigidTire, RigidTireSpec, TireForces as RustTireForces, TireSpecError, TractionParams as RustTractionParams,
 };
 
 /// Parameters of the tire–soil interface (the soil's own properties come with the patch).
@@ -226,11 +226,7 @@ fn pose(
 }
 
 fn check_dt(dt_s: f64) -> PyResult<f64> {
-    if dt_s.is_finite() && dt_s > 0.0 && dt_s <= 1.0 {
-        Ok(dt_s)
-    } else {
-        Err(PyValueError::new_err(format!("`dt_s` = {dt_s}: must be 0 < dt_s ≤ 1")))
-    }
+    TireSpecError::check_dt(dt_s).map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
 /// The rigid lugged reference tire (carcass and chevron lugs as surface points, each with its

@@ -6,8 +6,8 @@
 #![allow(unsafe_code, reason = "a C ABI needs raw pointers; each function checks them for null")]
 
 use crate::flex::{FlexTire, FlexTireSpec};
-use crate::rigid::{Pose, RigidTire, RigidTireSpec};
-use crate::traction::{bulldozing_force, point_force, ContactSample, TractionParams};
+use crate::rigid::{Pose, RigidTire, RigidTireSpec, TireSpecError};
+use crate::traction::{bulldozing_force, point_force, ContactSample, PointForce, TractionParams};
 use std::cell::RefCell;
 use std::ffi::{c_char, c_int, CString};
 use vti_client::{ContactPoint, Patch, PatchHeader, PatchNode};
@@ -28,86 +28,9 @@ pub extern "C" fn vti_tire_last_error() -> *const c_char {
     LAST_ERROR.with(|e| e.borrow().as_ptr())
 }
 
-/// Interface parameters for C (the fields of [`TractionParams`]).
-#[repr(C)]
-#[derive(Debug, Clone, Copy)]
-pub struct VtiTractionParams {
-    pub rubber_friction: f64,
-    pub interlock_velocity_m_s: f64,
-    pub unit_weight_n_m3: f64,
-    pub damping_scale: f64,
-}
-
-impl VtiTractionParams {
-    fn rust(&self) -> Result<TractionParams, String> {
-        let p = TractionParams {
-            rubber_friction: self.rubber_friction,
-            interlock_velocity_m_s: self.interlock_velocity_m_s,
-            unit_weight_n_m3: self.unit_weight_n_m3,
-            damping_scale: self.damping_scale,
-        };
-        p.validate().map_err(|e| e.to_string())?;
-        Ok(p)
-    }
-}
-
-/// One tire-surface point for [`vti_point_forces`].
-#[repr(C)]
-#[derive(Debug, Clone, Copy)]
-pub struct VtiContactSample {
-    pub position_m: [f64; 3],
-    pub velocity_m_s: [f64; 3],
-    pub area_m2: f64,
-}
-
-/// What the traction model found at a point.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default)]
-pub struct VtiPointForce {
-    pub force_on_soil_n: [f64; 3],
-    pub penetration_m: f64,
-    pub pressure_pa: f64,
-    pub shear_pa: f64,
-    pub slip_velocity_m_s: [f64; 2],
-    pub damping_n_s_m: f64,
-}
-
-/// Rigid tire geometry for C.
-#[repr(C)]
-#[derive(Debug, Clone, Copy)]
-pub struct VtiRigidTireSpec {
-    pub radius_m: f64,
-    pub width_m: f64,
-    pub lugs: u32,
-    pub _pad: u32,
-    pub lug_height_m: f64,
-    pub lug_width_m: f64,
-    pub chevron_deg: f64,
-    pub point_spacing_m: f64,
-}
-
-/// Flexible tire geometry and bed for C.
-#[repr(C)]
-#[derive(Debug, Clone, Copy)]
-pub struct VtiFlexTireSpec {
-    pub radius_m: f64,
-    pub width_m: f64,
-    pub radial_stiffness_pa_m: f64,
-    pub radial_damping_pa_s_m: f64,
-    pub max_deflection_m: f64,
-    pub point_spacing_m: f64,
-}
-
-/// The spindle's pose for C (the fields of [`Pose`]).
-#[repr(C)]
-#[derive(Debug, Clone, Copy)]
-pub struct VtiPose {
-    pub centre_m: [f64; 3],
-    pub spin_angle_rad: f64,
-    pub velocity_m_s: [f64; 3],
-    pub spin_rate_rad_s: f64,
-    pub heading_rad: f64,
-}
+// `VtiTractionParams`, `VtiContactSample`, `VtiPointForce`, `VtiRigidTireSpec`,
+// `VtiFlexTireSpec` and `VtiPose` of vti_tire.h are the `#[repr(C)]` Rust types themselves
+// (layouts pinned by `c_layouts_match_vti_tire_h` below and `_Static_assert`s in tests/c).
 
 /// A tire contact's outcome for C; the contact points go to the caller's buffer.
 #[repr(C)]
@@ -129,22 +52,25 @@ pub enum VtiTire {
     Flex(FlexTire),
 }
 
+/// Writes `T::default()` through a C pointer (NULL ignored).
+///
+/// # Safety
+/// `out` is NULL or points to a writable `T`.
+unsafe fn write_default<T: Default>(out: *mut T) {
+    // SAFETY: checked for null by as_mut.
+    if let Some(o) = unsafe { out.as_mut() } {
+        *o = T::default();
+    }
+}
+
 /// Fills `out` with the default interface parameters (the paper's).
 ///
 /// # Safety
 /// `out` is NULL or points to a writable `VtiTractionParams`.
 #[no_mangle]
-pub unsafe extern "C" fn vti_traction_defaults(out: *mut VtiTractionParams) {
-    let d = TractionParams::default();
-    // SAFETY: checked for null by as_mut.
-    if let Some(o) = unsafe { out.as_mut() } {
-        *o = VtiTractionParams {
-            rubber_friction: d.rubber_friction,
-            interlock_velocity_m_s: d.interlock_velocity_m_s,
-            unit_weight_n_m3: d.unit_weight_n_m3,
-            damping_scale: d.damping_scale,
-        };
-    }
+pub unsafe extern "C" fn vti_traction_defaults(out: *mut TractionParams) {
+    // SAFETY: forwarded.
+    unsafe { write_default(out) }
 }
 
 /// Fills `out` with the default rigid tire (the paper's).
@@ -152,21 +78,9 @@ pub unsafe extern "C" fn vti_traction_defaults(out: *mut VtiTractionParams) {
 /// # Safety
 /// `out` is NULL or points to a writable `VtiRigidTireSpec`.
 #[no_mangle]
-pub unsafe extern "C" fn vti_rigid_tire_defaults(out: *mut VtiRigidTireSpec) {
-    let d = RigidTireSpec::default();
-    // SAFETY: checked for null by as_mut.
-    if let Some(o) = unsafe { out.as_mut() } {
-        *o = VtiRigidTireSpec {
-            radius_m: d.radius_m,
-            width_m: d.width_m,
-            lugs: d.lugs,
-            _pad: 0,
-            lug_height_m: d.lug_height_m,
-            lug_width_m: d.lug_width_m,
-            chevron_deg: d.chevron_deg,
-            point_spacing_m: d.point_spacing_m,
-        };
-    }
+pub unsafe extern "C" fn vti_rigid_tire_defaults(out: *mut RigidTireSpec) {
+    // SAFETY: forwarded.
+    unsafe { write_default(out) }
 }
 
 /// Fills `out` with the default flexible tire.
@@ -174,19 +88,9 @@ pub unsafe extern "C" fn vti_rigid_tire_defaults(out: *mut VtiRigidTireSpec) {
 /// # Safety
 /// `out` is NULL or points to a writable `VtiFlexTireSpec`.
 #[no_mangle]
-pub unsafe extern "C" fn vti_flex_tire_defaults(out: *mut VtiFlexTireSpec) {
-    let d = FlexTireSpec::default();
-    // SAFETY: checked for null by as_mut.
-    if let Some(o) = unsafe { out.as_mut() } {
-        *o = VtiFlexTireSpec {
-            radius_m: d.radius_m,
-            width_m: d.width_m,
-            radial_stiffness_pa_m: d.radial_stiffness_pa_m,
-            radial_damping_pa_s_m: d.radial_damping_pa_s_m,
-            max_deflection_m: d.max_deflection_m,
-            point_spacing_m: d.point_spacing_m,
-        };
-    }
+pub unsafe extern "C" fn vti_flex_tire_defaults(out: *mut FlexTireSpec) {
+    // SAFETY: forwarded.
+    unsafe { write_default(out) }
 }
 
 /// A patch from its C header and nodes, checked.
@@ -212,14 +116,6 @@ unsafe fn patch(header: *const PatchHeader, nodes: *const PatchNode, n_nodes: u3
     Ok(Patch { header: *h, nodes })
 }
 
-fn dt(dt_s: f64) -> Result<f64, String> {
-    if dt_s.is_finite() && dt_s > 0.0 && dt_s <= 1.0 {
-        Ok(dt_s)
-    } else {
-        Err(format!("dt_s = {dt_s}: must be 0 < dt_s ≤ 1"))
-    }
-}
-
 /// The traction model at `n` points against a patch: `out[i]` the force of point i on the soil;
 /// `shear_memory[i]` (its Janosi shear displacement, m) is advanced in place and zeroed where
 /// the point is out of contact or off the patch.
@@ -229,21 +125,22 @@ fn dt(dt_s: f64) -> Result<f64, String> {
 /// entries (may be NULL when n = 0).
 #[no_mangle]
 pub unsafe extern "C" fn vti_point_forces(
-    params: *const VtiTractionParams,
+    params: *const TractionParams,
     header: *const PatchHeader,
     nodes: *const PatchNode,
     n_nodes: u32,
-    samples: *const VtiContactSample,
+    samples: *const ContactSample,
     shear_memory: *mut f64,
     n: u32,
     dt_s: f64,
-    out: *mut VtiPointForce,
+    out: *mut PointForce,
 ) -> c_int {
     let r = (|| {
         // SAFETY: forwarded from the caller's contract; each pointer checked.
-        let p = unsafe { params.as_ref() }.ok_or("params is NULL")?.rust()?;
+        let p = *unsafe { params.as_ref() }.ok_or("params is NULL")?;
+        p.validate().map_err(|e| e.to_string())?;
         let patch = unsafe { patch(header, nodes, n_nodes) }?;
-        let dt_s = dt(dt_s)?;
+        let dt_s = TireSpecError::check_dt(dt_s).map_err(|e| e.to_string())?;
         if n == 0 {
             return Ok(());
         }
@@ -259,26 +156,12 @@ pub unsafe extern "C" fn vti_point_forces(
             )
         };
         for ((s, j), o) in samples.iter().zip(memory.iter_mut()).zip(out.iter_mut()) {
-            let f = match patch.road(s.position_m[0], s.position_m[1]) {
-                Some(road) => point_force(
-                    &p,
-                    &road,
-                    &ContactSample { position_m: s.position_m, velocity_m_s: s.velocity_m_s, area_m2: s.area_m2 },
-                    j,
-                    dt_s,
-                ),
+            *o = match patch.road(s.position_m[0], s.position_m[1]) {
+                Some(road) => point_force(&p, &road, s, j, dt_s),
                 None => {
                     *j = 0.0;
-                    Default::default()
+                    PointForce::default()
                 }
-            };
-            *o = VtiPointForce {
-                force_on_soil_n: f.force_on_soil_n,
-                penetration_m: f.penetration_m,
-                pressure_pa: f.pressure_pa,
-                shear_pa: f.shear_pa,
-                slip_velocity_m_s: f.slip_velocity_m_s,
-                damping_n_s_m: f.damping_n_s_m,
             };
         }
         Ok(())
@@ -301,7 +184,7 @@ pub extern "C" fn vti_bulldozing_force(
     bulldozing_force(width_m, depth_m, unit_weight_n_m3, cohesion_pa, friction_angle_rad)
 }
 
-fn boxed(t: Result<VtiTire, crate::rigid::TireSpecError>) -> *mut VtiTire {
+fn boxed(t: Result<VtiTire, TireSpecError>) -> *mut VtiTire {
     match t {
         Ok(t) => Box::into_raw(Box::new(t)),
         Err(e) => {
@@ -316,24 +199,15 @@ fn boxed(t: Result<VtiTire, crate::rigid::TireSpecError>) -> *mut VtiTire {
 /// # Safety
 /// `spec` is NULL or valid.
 #[no_mangle]
-pub unsafe extern "C" fn vti_rigid_tire_new(spec: *const VtiRigidTireSpec) -> *mut VtiTire {
+pub unsafe extern "C" fn vti_rigid_tire_new(spec: *const RigidTireSpec) -> *mut VtiTire {
     // SAFETY: checked for null by as_ref.
-    let Some(s) = (unsafe { spec.as_ref() }) else {
-        fail("spec is NULL");
-        return std::ptr::null_mut();
-    };
-    boxed(
-        RigidTire::new(RigidTireSpec {
-            radius_m: s.radius_m,
-            width_m: s.width_m,
-            lugs: s.lugs,
-            lug_height_m: s.lug_height_m,
-            lug_width_m: s.lug_width_m,
-            chevron_deg: s.chevron_deg,
-            point_spacing_m: s.point_spacing_m,
-        })
-        .map(VtiTire::Rigid),
-    )
+    match unsafe { spec.as_ref() } {
+        Some(s) => boxed(RigidTire::new(*s).map(VtiTire::Rigid)),
+        None => {
+            fail("spec is NULL");
+            std::ptr::null_mut()
+        }
+    }
 }
 
 /// A flexible tire (NULL on a bad spec).
@@ -341,23 +215,15 @@ pub unsafe extern "C" fn vti_rigid_tire_new(spec: *const VtiRigidTireSpec) -> *m
 /// # Safety
 /// `spec` is NULL or valid.
 #[no_mangle]
-pub unsafe extern "C" fn vti_flex_tire_new(spec: *const VtiFlexTireSpec) -> *mut VtiTire {
+pub unsafe extern "C" fn vti_flex_tire_new(spec: *const FlexTireSpec) -> *mut VtiTire {
     // SAFETY: checked for null by as_ref.
-    let Some(s) = (unsafe { spec.as_ref() }) else {
-        fail("spec is NULL");
-        return std::ptr::null_mut();
-    };
-    boxed(
-        FlexTire::new(FlexTireSpec {
-            radius_m: s.radius_m,
-            width_m: s.width_m,
-            radial_stiffness_pa_m: s.radial_stiffness_pa_m,
-            radial_damping_pa_s_m: s.radial_damping_pa_s_m,
-            max_deflection_m: s.max_deflection_m,
-            point_spacing_m: s.point_spacing_m,
-        })
-        .map(VtiTire::Flex),
-    )
+    match unsafe { spec.as_ref() } {
+        Some(s) => boxed(FlexTire::new(*s).map(VtiTire::Flex)),
+        None => {
+            fail("spec is NULL");
+            std::ptr::null_mut()
+        }
+    }
 }
 
 /// Frees a tire (NULL is ignored).
@@ -396,11 +262,11 @@ pub unsafe extern "C" fn vti_tire_outer_radius(t: *const VtiTire) -> f64 {
 #[no_mangle]
 pub unsafe extern "C" fn vti_tire_contact(
     t: *mut VtiTire,
-    params: *const VtiTractionParams,
+    params: *const TractionParams,
     header: *const PatchHeader,
     nodes: *const PatchNode,
     n_nodes: u32,
-    pose: *const VtiPose,
+    pose: *const Pose,
     dt_s: f64,
     out: *mut VtiTireForces,
     points: *mut ContactPoint,
@@ -409,21 +275,16 @@ pub unsafe extern "C" fn vti_tire_contact(
     let r = (|| {
         // SAFETY: forwarded from the caller's contract; each pointer checked.
         let tire = unsafe { t.as_mut() }.ok_or("tire is NULL")?;
-        let p = unsafe { params.as_ref() }.ok_or("params is NULL")?.rust()?;
+        let p = *unsafe { params.as_ref() }.ok_or("params is NULL")?;
+        p.validate().map_err(|e| e.to_string())?;
         let patch = unsafe { patch(header, nodes, n_nodes) }?;
-        let q = unsafe { pose.as_ref() }.ok_or("pose is NULL")?;
+        let pose = *unsafe { pose.as_ref() }.ok_or("pose is NULL")?;
         let out = unsafe { out.as_mut() }.ok_or("out is NULL")?;
-        let pose = Pose {
-            centre_m: q.centre_m,
-            spin_angle_rad: q.spin_angle_rad,
-            velocity_m_s: q.velocity_m_s,
-            spin_rate_rad_s: q.spin_rate_rad_s,
-            heading_rad: q.heading_rad,
-        };
         pose.validate().map_err(|e| e.to_string())?;
+        let dt_s = TireSpecError::check_dt(dt_s).map_err(|e| e.to_string())?;
         let f = match tire {
-            VtiTire::Rigid(r) => r.contact(&p, &patch, &pose, dt(dt_s)?),
-            VtiTire::Flex(x) => x.contact(&p, &patch, &pose, dt(dt_s)?),
+            VtiTire::Rigid(r) => r.contact(&p, &patch, &pose, dt_s),
+            VtiTire::Flex(x) => x.contact(&p, &patch, &pose, dt_s),
         };
         *out = VtiTireForces {
             spindle_force_n: f.spindle_force_n,
@@ -446,5 +307,32 @@ pub unsafe extern "C" fn vti_tire_contact(
     match r {
         Ok(()) => 0,
         Err(e) => fail(e),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::mem::{offset_of, size_of};
+
+    /// The Rust types the C API passes by pointer have vti_tire.h's layouts.
+    #[test]
+    fn c_layouts_match_vti_tire_h() {
+        assert_eq!(size_of::<TractionParams>(), 32);
+        assert_eq!(offset_of!(TractionParams, damping_scale), 24);
+        assert_eq!(size_of::<ContactSample>(), 56);
+        assert_eq!(offset_of!(ContactSample, area_m2), 48);
+        assert_eq!(size_of::<PointForce>(), 72);
+        assert_eq!(offset_of!(PointForce, slip_velocity_m_s), 48);
+        assert_eq!(offset_of!(PointForce, damping_n_s_m), 64);
+        assert_eq!(size_of::<RigidTireSpec>(), 56);
+        assert_eq!(offset_of!(RigidTireSpec, lugs), 16);
+        assert_eq!(offset_of!(RigidTireSpec, lug_height_m), 24);
+        assert_eq!(offset_of!(RigidTireSpec, point_spacing_m), 48);
+        assert_eq!(size_of::<FlexTireSpec>(), 48);
+        assert_eq!(offset_of!(FlexTireSpec, point_spacing_m), 40);
+        assert_eq!(size_of::<Pose>(), 72);
+        assert_eq!(offset_of!(Pose, velocity_m_s), 32);
+        assert_eq!(offset_of!(Pose, heading_rad), 64);
     }
 }

@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 use vti_client::Patch;
 
 /// Geometry and tread bed of the flexible tire.
+#[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FlexTireSpec {

@@ -15,5 +15,5 @@ mod test_patch;
 pub mod traction;
 
 pub use flex::{FlexTire, FlexTireSpec};
-pub use rigid::{Pose, RigidTire, RigidTireSpec, TireForces};
+pub use rigid::{Pose, RigidTire, RigidTireSpec, TireForces, TireSpecError};
 pub use traction::{bulldozing_force, point_force, ContactSample, PointForce, TractionParams};

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use vti_client::{ContactPoint, Patch, RoadSample};
 
 /// Geometry of the rigid tire (PHYSICS.md §1 defaults: a project choice, the paper gives none).
+#[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RigidTireSpec {
@@ -58,6 +59,11 @@ impl TireSpecError {
         }
     }
 
+    /// A contact's time step: 0 < dt_s ≤ 1 s.
+    pub fn check_dt(dt_s: f64) -> Result<f64, TireSpecError> {
+        TireSpecError::check("dt_s", dt_s, dt_s.is_finite() && dt_s > 0.0 && dt_s <= 1.0, "0 < dt_s ≤ 1").map(|()| dt_s)
+    }
+
     /// The checks every tire's geometry passes: radius, width, point spacing.
     pub(crate) fn check_wheel(radius_m: f64, width_m: f64, point_spacing_m: f64) -> Result<(), TireSpecError> {
         let check = TireSpecError::check;
@@ -80,6 +86,7 @@ struct SurfacePoint {
 }
 
 /// The spindle's pose and velocities at a tick.
+#[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Pose {
     /// Spindle centre, m.

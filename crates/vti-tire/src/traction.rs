@@ -18,6 +18,8 @@
 use vti_client::RoadSample;
 
 /// Parameters of the interface (not of the soil, which the patch carries).
+/// `#[repr(C)]`: the C API's `VtiTractionParams` (vti_tire.h) is this struct.
+#[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TractionParams {
@@ -121,6 +123,7 @@ pub fn bulldozing_force(width_m: f64, depth_m: f64, unit_weight_n_m3: f64, cohes
 }
 
 /// One point of a tire surface against the soil.
+#[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactSample {
     /// World position, m.
@@ -132,6 +135,7 @@ pub struct ContactSample {
 }
 
 /// What the model found at a point.
+#[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PointForce {
     /// Force the tire puts on the soil, N (world frame).
