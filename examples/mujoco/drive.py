@@ -170,7 +170,9 @@ class Surface:
         self.t = t
         self.h = np.zeros((ny, nx))
 
-    def take(self, p: vti.Patch) -> None:
+    def take(self, p: vti.Patch) -> np.ndarray:
+        """Writes the patch's heights in; returns them ((ny, nx), world m)."""
+        h = p.height_m
         ox, oy = p.origin_m
         s = self.t.spacing_m
         # Patch nodes sit on column centres: node (j, i) is column (j0 + j, i0 + i).
@@ -180,7 +182,8 @@ class Surface:
         a0, b0 = max(i0, 0), max(j0, 0)
         a1, b1 = min(i0 + nx, self.h.shape[1]), min(j0 + ny, self.h.shape[0])
         if a1 > a0 and b1 > b0:
-            self.h[b0:b1, a0:a1] = p.height_m[b0 - j0:b1 - j0, a0 - i0:a1 - i0]
+            self.h[b0:b1, a0:a1] = h[b0 - j0:b1 - j0, a0 - i0:a1 - i0]
+        return h
 
 
 def survey(client, wheel_ids, t: Terrain, surface: Surface, tick: int) -> None:
@@ -395,8 +398,7 @@ def main(argv=None) -> int:
             forces = {}
             for n in WHEELS:
                 p = client.wait_patch(wheel_ids[n], tick)
-                surface.take(p)
-                ruts[n] = -float(p.height_m.min())
+                ruts[n] = -float(surface.take(p).min())
                 centre, lin, spin, omega = poses[n]
                 params = vti.TractionParams(damping_scale=1.0 / (1.0 + damping[n] * a.dt_s / unsprung_kg))
                 f = tires[n].contact(params, p, centre, lin, spin, omega, a.dt_s, yaw)

@@ -112,6 +112,7 @@ impl FlexTire {
         let mut out = TireForces::default();
         let sp = self.spec;
         let c = pose.centre_m;
+        let frame = pose.frame();
         let (mut front_x, mut front_depth, mut front) = (f64::NEG_INFINITY, 0.0f64, None);
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for (i, &(angle, y, area)) in self.points.iter().enumerate() {
@@ -124,7 +125,7 @@ impl FlexTire {
                 self.memory[i] = 0.0;
                 continue;
             }
-            let undeflected = pose.place([sp.radius_m * unit[0], y, sp.radius_m * unit[2]]).0;
+            let undeflected = frame.offset([sp.radius_m * unit[0], y, sp.radius_m * unit[2]]);
             let Some(road) = patch.road(c[0] + undeflected[0], c[1] + undeflected[1]) else {
                 self.deflection[i] = 0.0;
                 self.memory[i] = 0.0;
@@ -142,7 +143,7 @@ impl FlexTire {
             self.deflection[i] = delta;
             let r = sp.radius_m - delta;
             let local = [r * unit[0], y, r * unit[2]];
-            let (d, vel) = pose.place(local);
+            let (d, vel) = frame.place(local);
             let pos = [c[0] + d[0], c[1] + d[1], c[2] + d[2]];
             let f = point_force(
                 traction,

@@ -119,15 +119,34 @@ impl Pose {
         named.into_iter().try_for_each(|(field, v)| TireSpecError::check(field, v, v.is_finite(), "must be finite"))
     }
 
-    /// A point at wheel-frame offset `d` (forward, lateral, up) from the spindle: its world
-    /// offset and the velocity the spin gives it.
+    /// The wheel frame at this pose, for placing the tire's points (its trigonometry once).
+    pub(crate) fn frame(&self) -> Frame {
+        let (sin, cos) = self.heading_rad.sin_cos();
+        Frame { sin, cos, spin: self.spin_rate_rad_s, velocity: self.velocity_m_s }
+    }
+}
+
+/// A pose's wheel frame: forward (cos, sin, 0), lateral (−sin, cos, 0), up (0, 0, 1).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Frame {
+    sin: f64,
+    cos: f64,
+    spin: f64,
+    velocity: [f64; 3],
+}
+
+impl Frame {
+    /// The world offset from the spindle of wheel-frame offset `d` (forward, lateral, up).
+    pub(crate) fn offset(&self, d: [f64; 3]) -> [f64; 3] {
+        let (s, c) = (self.sin, self.cos);
+        [c * d[0] - s * d[1], s * d[0] + c * d[1], d[2]]
+    }
+
+    /// The world offset of `d` and the velocity the spin gives it (ω × w, ω = spin · lateral).
     pub(crate) fn place(&self, d: [f64; 3]) -> ([f64; 3], [f64; 3]) {
-        let (s, c) = self.heading_rad.sin_cos();
-        // Forward (c, s, 0), lateral (−s, c, 0), up (0, 0, 1).
-        let w = [c * d[0] - s * d[1], s * d[0] + c * d[1], d[2]];
-        // ω × w with ω = spin · lateral.
-        let spin = self.spin_rate_rad_s;
-        let v = self.velocity_m_s;
+        let (s, c) = (self.sin, self.cos);
+        let w = self.offset(d);
+        let (spin, v) = (self.spin, self.velocity);
         let vel = [v[0] + spin * c * w[2], v[1] + spin * s * w[2], v[2] - spin * (s * w[1] + c * w[0])];
         (w, vel)
     }
@@ -230,6 +249,7 @@ impl RigidTire {
     pub fn contact(&mut self, traction: &TractionParams, patch: &Patch, pose: &Pose, dt_s: f64) -> TireForces {
         let mut out = TireForces::default();
         let c = pose.centre_m;
+        let frame = pose.frame();
         let (mut front_x, mut front_depth, mut front) = (f64::NEG_INFINITY, 0.0f64, [0.0; 2]);
         let mut front_road = None;
         let points = std::mem::take(&mut self.points);
@@ -241,7 +261,7 @@ impl RigidTire {
                 self.memory[i] = 0.0;
                 continue; // upper part of the wheel: never in the soil
             }
-            let (d, vel) = pose.place(local);
+            let (d, vel) = frame.place(local);
             let pos = [c[0] + d[0], c[1] + d[1], c[2] + d[2]];
             let Some(road) = patch.road(pos[0], pos[1]) else {
                 self.memory[i] = 0.0;
