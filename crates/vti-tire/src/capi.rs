@@ -93,11 +93,23 @@ pub unsafe extern "C" fn vti_flex_tire_defaults(out: *mut FlexTireSpec) {
     unsafe { write_default(out) }
 }
 
-/// A patch from its C header and nodes, checked.
+thread_local! {
+    /// The patch a call works on, its node buffer kept from call to call: a C tire model calls
+    /// once a tick per wheel, and a fresh copy would allocate every time.
+    static PATCH: RefCell<Patch> = RefCell::new(Patch { header: PatchHeader::default(), nodes: Vec::new() });
+}
+
+/// Runs `f` on the patch given by its C header and nodes, checked, copied into this thread's
+/// buffer.
 ///
 /// # Safety
 /// `header` is NULL or valid; `nodes` is NULL or points to `n_nodes` nodes.
-unsafe fn patch(header: *const PatchHeader, nodes: *const PatchNode, n_nodes: u32) -> Result<Patch, String> {
+unsafe fn with_patch<R>(
+    header: *const PatchHeader,
+    nodes: *const PatchNode,
+    n_nodes: u32,
+    f: impl FnOnce(&Patch) -> Result<R, String>,
+) -> Result<R, String> {
     // SAFETY: as_ref checks for null; the caller's contract gives a valid header.
     let Some(h) = (unsafe { header.as_ref() }) else { return Err("patch header is NULL".into()) };
     let want = h.nx as u64 * h.ny as u64;
@@ -107,13 +119,16 @@ unsafe fn patch(header: *const PatchHeader, nodes: *const PatchNode, n_nodes: u3
     if n_nodes > 0 && nodes.is_null() {
         return Err("patch nodes is NULL".into());
     }
-    let nodes = if n_nodes == 0 {
-        Vec::new()
-    } else {
-        // SAFETY: the caller passes n_nodes valid nodes.
-        unsafe { std::slice::from_raw_parts(nodes, n_nodes as usize) }.to_vec()
-    };
-    Ok(Patch { header: *h, nodes })
+    PATCH.with(|cell| {
+        let mut patch = cell.borrow_mut();
+        patch.header = *h;
+        patch.nodes.clear();
+        if n_nodes > 0 {
+            // SAFETY: the caller passes n_nodes valid nodes.
+            patch.nodes.extend_from_slice(unsafe { std::slice::from_raw_parts(nodes, n_nodes as usize) });
+        }
+        f(&patch)
+    })
 }
 
 /// The traction model at `n` points against a patch: `out[i]` the force of point i on the soil;
@@ -139,32 +154,35 @@ pub unsafe extern "C" fn vti_point_forces(
         // SAFETY: forwarded from the caller's contract; each pointer checked.
         let p = *unsafe { params.as_ref() }.ok_or("params is NULL")?;
         p.validate().map_err(|e| e.to_string())?;
-        let patch = unsafe { patch(header, nodes, n_nodes) }?;
         let dt_s = TireSpecError::check_dt(dt_s).map_err(|e| e.to_string())?;
-        if n == 0 {
-            return Ok(());
-        }
-        if samples.is_null() || shear_memory.is_null() || out.is_null() {
+        if n > 0 && (samples.is_null() || shear_memory.is_null() || out.is_null()) {
             return Err("samples, shear_memory or out is NULL".to_string());
         }
-        // SAFETY: n valid entries each (the caller's contract).
-        let (samples, memory, out) = unsafe {
-            (
-                std::slice::from_raw_parts(samples, n as usize),
-                std::slice::from_raw_parts_mut(shear_memory, n as usize),
-                std::slice::from_raw_parts_mut(out, n as usize),
-            )
-        };
-        for ((s, j), o) in samples.iter().zip(memory.iter_mut()).zip(out.iter_mut()) {
-            *o = match patch.road(s.position_m[0], s.position_m[1]) {
-                Some(road) => point_force(&p, &road, s, j, dt_s),
-                None => {
-                    *j = 0.0;
-                    PointForce::default()
-                }
+        let forces = |patch: &Patch| {
+            if n == 0 {
+                return Ok(());
+            }
+            // SAFETY: n valid entries each (the caller's contract), none NULL (checked).
+            let (samples, memory, out) = unsafe {
+                (
+                    std::slice::from_raw_parts(samples, n as usize),
+                    std::slice::from_raw_parts_mut(shear_memory, n as usize),
+                    std::slice::from_raw_parts_mut(out, n as usize),
+                )
             };
-        }
-        Ok(())
+            for ((s, j), o) in samples.iter().zip(memory.iter_mut()).zip(out.iter_mut()) {
+                *o = match patch.road(s.position_m[0], s.position_m[1]) {
+                    Some(road) => point_force(&p, &road, s, j, dt_s),
+                    None => {
+                        *j = 0.0;
+                        PointForce::default()
+                    }
+                };
+            }
+            Ok(())
+        };
+        // SAFETY: the patch pointers are forwarded from the caller's contract.
+        unsafe { with_patch(header, nodes, n_nodes, forces) }
     })();
     match r {
         Ok(()) => 0,
@@ -277,15 +295,19 @@ pub unsafe extern "C" fn vti_tire_contact(
         let tire = unsafe { t.as_mut() }.ok_or("tire is NULL")?;
         let p = *unsafe { params.as_ref() }.ok_or("params is NULL")?;
         p.validate().map_err(|e| e.to_string())?;
-        let patch = unsafe { patch(header, nodes, n_nodes) }?;
         let pose = *unsafe { pose.as_ref() }.ok_or("pose is NULL")?;
         let out = unsafe { out.as_mut() }.ok_or("out is NULL")?;
         pose.validate().map_err(|e| e.to_string())?;
         let dt_s = TireSpecError::check_dt(dt_s).map_err(|e| e.to_string())?;
-        let f = match tire {
-            VtiTire::Rigid(r) => r.contact(&p, &patch, &pose, dt_s),
-            VtiTire::Flex(x) => x.contact(&p, &patch, &pose, dt_s),
-        };
+        // SAFETY: the patch pointers are forwarded from the caller's contract.
+        let f = unsafe {
+            with_patch(header, nodes, n_nodes, |patch| {
+                Ok(match tire {
+                    VtiTire::Rigid(r) => r.contact(&p, patch, &pose, dt_s),
+                    VtiTire::Flex(x) => x.contact(&p, patch, &pose, dt_s),
+                })
+            })
+        }?;
         *out = VtiTireForces {
             spindle_force_n: f.spindle_force_n,
             spindle_moment_nm: f.spindle_moment_nm,
