@@ -4,7 +4,7 @@
 # the OpenFlight files the reader is checked on; the iceoryx2 Python package for the Python
 # client example; pycrg and numpy, the OpenCRG reference; rasterio, whose GDAL writes the
 # GeoTIFF reference files; maturin, pytest, mujoco and matplotlib for the Python package and the
-# vehicle example), then format, lint, dependency-edge
+# vehicle example; fmpy, the FMI importer the wheel FMUs are checked with), then format, lint, dependency-edge
 # check and the workspace's tests. CI runs exactly this (.ci/run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -39,6 +39,10 @@ if ! python3 -c 'import rasterio' 2>/dev/null; then
   python3 -m pip install --quiet --disable-pip-version-check rasterio==1.4.4
 fi
 
+if ! python3 -c 'import fmpy' 2>/dev/null; then
+  echo "== installing fmpy (validates and simulates the wheel FMUs)"
+  python3 -m pip install --quiet --disable-pip-version-check fmpy==0.3.32
+fi
 if ! python3 -c 'import maturin, pytest, mujoco, matplotlib' 2>/dev/null; then
   echo "== installing maturin (builds the vti Python package), pytest, mujoco and matplotlib (the vehicle example)"
   python3 -m pip install --quiet --disable-pip-version-check maturin==1.16.0 pytest mujoco==4.1.0 matplotlib numpy
@@ -51,12 +55,12 @@ echo "== cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 echo "== dependency edges (docs/ARCHITECTURE.md)"
 python3 scripts/check_deps.py
-echo "== cargo build -p vti-client -p vti-tire (the C APIs' shared libraries, for the C client tests)"
-cargo build --locked -p vti-client -p vti-tire
+echo "== cargo build -p vti-client -p vti-tire -p vti-fmu (the C APIs' and the FMU's shared libraries)"
+cargo build --locked -p vti-client -p vti-tire -p vti-fmu
 echo "== cargo test"
 cargo test --workspace --locked "$@"
-echo "== the vti Python package: maturin build, pip install, its tests and the MuJoCo vehicle's (pytest)"
+echo "== the vti Python package: maturin build, pip install, its tests, the MuJoCo vehicle's and the FMUs' (pytest)"
 rm -rf target/wheels
 (cd crates/vti-python && maturin build --locked --profile dev --out ../../target/wheels --quiet)
 python3 -m pip install --quiet --disable-pip-version-check --force-reinstall --no-deps target/wheels/vti-*.whl
-VTI_BIN="$PWD/target/debug/vti" python3 -m pytest -q -p no:cacheprovider crates/vti-python/tests
+VTI_BIN="$PWD/target/debug/vti" python3 -m pytest -q -p no:cacheprovider crates/vti-python/tests crates/vti-fmu/tests

@@ -43,9 +43,24 @@ pub enum Command {
     /// and restarted, leave without releasing, send bad and impostor messages, and the daemon
     /// is killed and resumed; then checks mass, energy, counters, memory and leftovers.
     Soak(SoakArgs),
+    /// Write the wheel FMUs for FMI tools: vti-wheel.fmu (FMI 3.0) and vti-wheel-fmi2.fmu
+    /// (FMI 2.0), co-simulation, each instance one wheel on a running daemon.
+    Fmu(FmuArgs),
     /// The bare iceoryx2 echo of `bench-bus` (started by it).
     #[command(hide = true)]
     BenchPong(BenchPongArgs),
+}
+
+/// Flags of `vti fmu`.
+#[derive(Debug, Clone, Args)]
+pub struct FmuArgs {
+    /// Output directory.
+    #[arg(long, default_value = "fmu")]
+    pub out: PathBuf,
+    /// The FMU binary (default: libvti_fmu.so beside this `vti` executable, where
+    /// `cargo build -p vti-fmu` puts it).
+    #[arg(long)]
+    pub library: Option<PathBuf>,
 }
 
 /// Flags of `vti bench-rt`.

@@ -8,6 +8,7 @@ mod benchrt;
 mod benchworld;
 mod cli;
 mod drive;
+mod fmu;
 mod outputs;
 mod plate;
 mod plot;
@@ -35,6 +36,7 @@ fn main() -> ExitCode {
         Command::BenchRt(args) => benchrt::run(args),
         Command::BenchPong(args) => benchbus::pong(args),
         Command::Soak(args) => soak::run(args),
+        Command::Fmu(args) => fmu::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
