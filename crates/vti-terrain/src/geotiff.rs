@@ -1,8 +1,11 @@
-//! Single-band GeoTIFF heightmaps (the `tiff` crate decodes the TIFF; the GeoTIFF part read
-//! here is the georeferencing: `ModelPixelScaleTag` and `ModelTiepointTag`, with square,
-//! north-up pixels, the raster type of the GeoKey directory — "pixel is area" (the tiepoint is
-//! a pixel's corner) or "pixel is point" (its centre, as GDAL writes `AREA_OR_POINT=Point`) —
-//! and GDAL's no-data tag).
+//! Single-band GeoTIFF heightmaps, read as GDAL reads them (checked against GDAL in
+//! tests/geotiff_gdal.rs). The `tiff` crate decodes the TIFF (compression, tiles, predictors,
+//! byte order, BigTIFF); the GeoTIFF part read here is the georeferencing — ModelPixelScaleTag
+//! with ModelTiepointTag, or a ModelTransformationTag without rotation (north-up or bottom-up,
+//! as GDAL writes the latter) — the raster type of the GeoKey directory ("pixel is area": the
+//! tiepoint is a pixel's corner; "pixel is point": its centre, as GDAL writes
+//! `AREA_OR_POINT=Point`), GDAL's no-data (compared in the sample type) and GDAL's band scale
+//! and offset (GDAL_METADATA). Geographic rasters (degrees) are refused: VTI works in metres.
 
 use crate::heightmap::{Budget, Heightmap, HeightmapError, MAX_CELLS};
 use std::io::Cursor;
@@ -52,83 +55,205 @@ fn parse_inner(path: &Path, bytes: &[u8], budget: Budget) -> Result<Heightmap, H
         tiff::ColorType::Gray(_) => {}
         other => return Err(fail(path, None, format!("a heightmap has one band (grey); this file is {other:?}"))),
     }
-    let scale = d
-        .find_tag(Tag::ModelPixelScaleTag)
-        .map_err(|e| tiff_err("ModelPixelScaleTag (33550)", e))?
-        .ok_or_else(|| fail(path, None, "no ModelPixelScaleTag (33550): not georeferenced, so not a GeoTIFF heightmap"))?
-        .into_f64_vec()
-        .map_err(|e| tiff_err("ModelPixelScaleTag (33550)", e))?;
-    let tie = d
-        .find_tag(Tag::ModelTiepointTag)
-        .map_err(|e| tiff_err("ModelTiepointTag (33922)", e))?
-        .ok_or_else(|| fail(path, None, "no ModelTiepointTag (33922): not georeferenced, so not a GeoTIFF heightmap"))?
-        .into_f64_vec()
-        .map_err(|e| tiff_err("ModelTiepointTag (33922)", e))?;
-    if d.find_tag(Tag::ModelTransformationTag).ok().flatten().is_some() {
-        return Err(fail(path, None, "ModelTransformationTag (34264): rotated or sheared rasters are not supported"));
-    }
-    if scale.len() < 2 || tie.len() < 6 {
+    let keys = geo_keys(&mut d).map_err(|e| fail(path, None, e))?;
+    if let Some(2) = geo_key(&keys, 1024) {
+        let crs = geo_key(&keys, 2048).map_or(String::new(), |c| format!(", EPSG:{c}"));
         return Err(fail(
             path,
             None,
-            format!("pixel scale has {} values (need 3), tiepoint {} (need 6)", scale.len(), tie.len()),
+            format!("geographic coordinates (GTModelTypeGeoKey = 2{crs}: degrees, not metres): reproject it to a projected CRS first, e.g. `gdalwarp -t_srs EPSG:32632 in.tif out.tif`"),
         ));
     }
-    let (sx, sy) = (scale[0], scale[1]);
-    if !(sx.is_finite() && sx > 0.0 && sy.is_finite() && sy > 0.0) {
-        return Err(fail(path, None, format!("pixel scale ({sx}, {sy}) must be finite and > 0")));
-    }
-    if (sx - sy).abs() > 1e-9 * sx {
-        return Err(fail(path, None, format!("pixels must be square; scale is {sx} × {sy}")));
-    }
-    let [ti, tj, _, tx, ty, _] = [tie[0], tie[1], tie[2], tie[3], tie[4], tie[5]];
-    if ![ti, tj, tx, ty].iter().all(|v| v.is_finite()) {
-        return Err(fail(path, None, "the tiepoint is not finite"));
-    }
-    // Raster (I, J) → model (X, Y): X = tx + (I − ti)·sx, Y = ty − (J − tj)·sy; J grows south.
-    // PixelIsArea: integer (I, J) is a pixel's outer corner; PixelIsPoint: its centre, so the
-    // corner of the grid lies half a pixel further out.
-    let half = match raster_type(&mut d).map_err(|e| fail(path, None, e))? {
+    let half = match raster_type(&keys).map_err(|e| fail(path, None, e))? {
         RasterType::Area => 0.0,
         RasterType::Point => 0.5,
     };
-    let west = tx - (ti + half) * sx;
-    let north = ty + (tj + half) * sy;
-    let south = north - ny as f64 * sy;
+    let grid = georeference(&mut d, half, ny).map_err(|e| fail(path, None, e))?;
     let nodata = match d.find_tag(Tag::GdalNodata) {
         Ok(Some(v)) => {
             let s = v.into_string().map_err(|e| tiff_err("GDAL_NODATA (42113)", e))?;
             let s = s.trim_matches(char::from(0)).trim();
-            Some(s.parse::<f64>().map_err(|_| fail(path, None, format!("GDAL_NODATA (42113): `{s}` is not a number")))?)
+            Some(parse_nodata(s).ok_or_else(|| fail(path, None, format!("GDAL_NODATA (42113): `{s}` is not a number")))?)
         }
         Ok(None) => None,
         Err(e) => return Err(tiff_err("GDAL_NODATA (42113)", e)),
     };
+    let (scale, offset) = match d.find_tag(Tag::Unknown(GDAL_METADATA)) {
+        Ok(Some(v)) => gdal_scale_offset(&v.into_string().map_err(|e| tiff_err("GDAL_METADATA (42112)", e))?)
+            .map_err(|e| fail(path, None, format!("GDAL_METADATA (42112): {e}")))?,
+        Ok(None) => (1.0, 0.0),
+        Err(e) => return Err(tiff_err("GDAL_METADATA (42112)", e)),
+    };
     let data = d.read_image().map_err(|e| tiff_err("pixel data", e))?;
-    let values: Vec<f64> = match data {
-        DecodingResult::U8(v) => v.into_iter().map(f64::from).collect(),
-        DecodingResult::U16(v) => v.into_iter().map(f64::from).collect(),
-        DecodingResult::U32(v) => v.into_iter().map(f64::from).collect(),
-        DecodingResult::U64(v) => v.into_iter().map(|x| x as f64).collect(),
-        DecodingResult::I8(v) => v.into_iter().map(f64::from).collect(),
-        DecodingResult::I16(v) => v.into_iter().map(f64::from).collect(),
-        DecodingResult::I32(v) => v.into_iter().map(f64::from).collect(),
-        DecodingResult::I64(v) => v.into_iter().map(|x| x as f64).collect(),
-        DecodingResult::F16(v) => v.into_iter().map(f64::from).collect(),
-        DecodingResult::F32(v) => v.into_iter().map(f64::from).collect(),
-        DecodingResult::F64(v) => v,
+    // No-data is compared in the sample type, as GDAL does: "-3.4e38" in the tag is the f32
+    // -3.4028235e38 of a float32 raster, never equal to any f64 sample converted from it.
+    let (values, nodata): (Vec<f64>, Option<f64>) = match data {
+        DecodingResult::U8(v) => {
+            (v.into_iter().map(f64::from).collect(), nodata.and_then(|n| integral(n, u8::MIN as f64, u8::MAX as f64)))
+        }
+        DecodingResult::U16(v) => {
+            (v.into_iter().map(f64::from).collect(), nodata.and_then(|n| integral(n, u16::MIN as f64, u16::MAX as f64)))
+        }
+        DecodingResult::U32(v) => {
+            (v.into_iter().map(f64::from).collect(), nodata.and_then(|n| integral(n, u32::MIN as f64, u32::MAX as f64)))
+        }
+        DecodingResult::U64(v) => {
+            (v.into_iter().map(|x| x as f64).collect(), nodata.and_then(|n| integral(n, u64::MIN as f64, u64::MAX as f64)))
+        }
+        DecodingResult::I8(v) => {
+            (v.into_iter().map(f64::from).collect(), nodata.and_then(|n| integral(n, i8::MIN as f64, i8::MAX as f64)))
+        }
+        DecodingResult::I16(v) => {
+            (v.into_iter().map(f64::from).collect(), nodata.and_then(|n| integral(n, i16::MIN as f64, i16::MAX as f64)))
+        }
+        DecodingResult::I32(v) => {
+            (v.into_iter().map(f64::from).collect(), nodata.and_then(|n| integral(n, i32::MIN as f64, i32::MAX as f64)))
+        }
+        DecodingResult::I64(v) => {
+            (v.into_iter().map(|x| x as f64).collect(), nodata.and_then(|n| integral(n, i64::MIN as f64, i64::MAX as f64)))
+        }
+        DecodingResult::F16(v) => (v.into_iter().map(f64::from).collect(), nodata.map(|n| n as f32 as f64)),
+        DecodingResult::F32(v) => (v.into_iter().map(f64::from).collect(), nodata.map(|n| n as f32 as f64)),
+        DecodingResult::F64(v) => (v, nodata),
     };
     if values.len() != nx * ny {
         return Err(fail(path, None, format!("{} samples for {nx} × {ny} pixels (more than one band?)", values.len())));
     }
     let mut heights = vec![f64::NAN; nx * ny];
     for (r, row) in values.chunks(nx).enumerate() {
-        let j = ny - 1 - r; // TIFF rows run north to south
+        let j = if grid.north_up { ny - 1 - r } else { r }; // TIFF rows run from raster row 0
         for (i, &v) in row.iter().enumerate() {
-            heights[j * nx + i] = if v.is_finite() && nodata != Some(v) { v } else { f64::NAN };
+            let missing = !v.is_finite() || nodata.is_some_and(|n| n == v);
+            heights[j * nx + i] = if missing { f64::NAN } else { v * scale + offset };
         }
     }
-    Ok(Heightmap { corner_m: [west, south], cell_m: sx, size: [nx, ny], heights_m: heights })
+    Ok(Heightmap { corner_m: [grid.west, grid.south], cell_m: grid.cell, size: [nx, ny], heights_m: heights })
+}
+
+/// GDAL's metadata tag (XML: band scale and offset among others).
+const GDAL_METADATA: u16 = 42112;
+
+/// GDAL_NODATA text as a number ("nan", "inf" and "-inf" too).
+fn parse_nodata(s: &str) -> Option<f64> {
+    match s.to_ascii_lowercase().as_str() {
+        "nan" => Some(f64::NAN),
+        "inf" | "+inf" => Some(f64::INFINITY),
+        "-inf" => Some(f64::NEG_INFINITY),
+        t => t.parse().ok(),
+    }
+}
+
+/// The no-data value in an integer sample type of range [lo, hi], where it is one (else no
+/// sample matches it).
+fn integral(n: f64, lo: f64, hi: f64) -> Option<f64> {
+    (n.fract() == 0.0 && (lo..=hi).contains(&n)).then_some(n)
+}
+
+/// The band scale and offset of GDAL_METADATA (`<Item name="SCALE" sample="0" role="scale">`);
+/// (1, 0) where it names none.
+fn gdal_scale_offset(xml: &str) -> Result<(f64, f64), String> {
+    let item = |role: &str| -> Result<Option<f64>, String> {
+        let Some(at) = xml.find(&format!("role=\"{role}\"")) else { return Ok(None) };
+        let open = xml[..at].rfind("<Item").ok_or("an Item without its start")?;
+        let tag = &xml[open..at];
+        if tag.contains("sample=") && !tag.contains("sample=\"0\"") {
+            return Err(format!("a {role} for a band other than the first"));
+        }
+        let rest = &xml[at..];
+        let (a, b) = (rest.find('>').ok_or("an unterminated Item")? + 1, rest.find("</Item>").ok_or("an unterminated Item")?);
+        let text = rest[a..b].trim();
+        text.parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .map(Some)
+            .ok_or_else(|| format!("the band {role} `{text}` is not a finite number"))
+    };
+    Ok((item("scale")?.unwrap_or(1.0), item("offset")?.unwrap_or(0.0)))
+}
+
+/// Where the grid lies: its south-west corner, its square cell, and whether raster row 0 is
+/// the northern one.
+#[derive(Debug, Clone, Copy)]
+struct Grid {
+    west: f64,
+    south: f64,
+    cell: f64,
+    north_up: bool,
+}
+
+/// The grid of the georeferencing tags: ModelTransformationTag (as GDAL writes bottom-up or
+/// rotated rasters; rotation and shear refused), else ModelPixelScaleTag and ModelTiepointTag.
+/// `half` is ½ for PixelIsPoint (integer raster coordinates are pixel centres), else 0.
+fn georeference<R: std::io::Read + std::io::Seek>(d: &mut Decoder<R>, half: f64, ny: usize) -> Result<Grid, String> {
+    let mut f64s = |tag: Tag, what: &str| -> Result<Option<Vec<f64>>, String> {
+        match d.find_tag(tag) {
+            Ok(Some(v)) => v.into_f64_vec().map(Some).map_err(|e| format!("{what}: {e}")),
+            Ok(None) => Ok(None),
+            Err(e) => Err(format!("{what}: {e}")),
+        }
+    };
+    let square = |sx: f64, sy: f64| -> Result<f64, String> {
+        if !(sx.is_finite() && sx > 0.0 && sy.is_finite() && sy > 0.0) {
+            return Err(format!("pixel size ({sx}, {sy}) must be finite and > 0 (columns running east)"));
+        }
+        if (sx - sy).abs() > 1e-9 * sx {
+            return Err(format!("pixels must be square; they are {sx} × {sy} (resample with `gdalwarp -tr`)"));
+        }
+        Ok(sx)
+    };
+    if let Some(m) = f64s(Tag::ModelTransformationTag, "ModelTransformationTag (34264)")? {
+        if m.len() < 8 || m.iter().any(|v| !v.is_finite()) {
+            return Err(format!("ModelTransformationTag (34264) holds {} values (need 16 finite)", m.len()));
+        }
+        // X = m0·I + m1·J + m3, Y = m4·I + m5·J + m7.
+        if m[1] != 0.0 || m[4] != 0.0 {
+            return Err(format!(
+                "a rotated or sheared raster (ModelTransformationTag (34264) rotation terms {}, {}): resample it north-up first, e.g. `gdalwarp in.tif out.tif`",
+                m[1], m[4]
+            ));
+        }
+        let cell = square(m[0], m[5].abs())?;
+        let (x0, y0) = (m[3] - half * m[0], m[7] - half * m[5]);
+        let north_up = m[5] < 0.0;
+        let south = if north_up { y0 + ny as f64 * m[5] } else { y0 };
+        return Ok(Grid { west: x0, south, cell, north_up });
+    }
+    let no_geo = "not georeferenced (neither ModelTransformationTag (34264) nor ModelPixelScaleTag (33550) with ModelTiepointTag (33922)), so not a GeoTIFF heightmap";
+    let scale = f64s(Tag::ModelPixelScaleTag, "ModelPixelScaleTag (33550)")?.ok_or(no_geo)?;
+    let tie = f64s(Tag::ModelTiepointTag, "ModelTiepointTag (33922)")?.ok_or(no_geo)?;
+    if scale.len() < 2 || tie.len() < 6 {
+        return Err(format!("pixel scale has {} values (need 3), tiepoint {} (need 6)", scale.len(), tie.len()));
+    }
+    let cell = square(scale[0], scale[1])?;
+    let [ti, tj, _, tx, ty, _] = [tie[0], tie[1], tie[2], tie[3], tie[4], tie[5]];
+    if ![ti, tj, tx, ty].iter().all(|v| v.is_finite()) {
+        return Err("the tiepoint is not finite".into());
+    }
+    // Raster (I, J) → model (X, Y): X = tx + (I − ti)·sx, Y = ty − (J − tj)·sy; J grows south.
+    // PixelIsArea: integer (I, J) is a pixel's outer corner; PixelIsPoint: its centre, so the
+    // corner of the grid lies half a pixel further out.
+    let west = tx - (ti + half) * cell;
+    let north = ty + (tj + half) * cell;
+    Ok(Grid { west, south: north - ny as f64 * cell, cell, north_up: true })
+}
+
+/// The keys of the GeoKey directory (34735): header (version, revision, minor, key count), then
+/// four u16 per key (id, location, count, value). Empty when the file has none.
+fn geo_keys<R: std::io::Read + std::io::Seek>(d: &mut Decoder<R>) -> Result<Vec<[u16; 4]>, String> {
+    let Some(v) = d.find_tag(Tag::GeoKeyDirectoryTag).map_err(|e| format!("GeoKeyDirectoryTag (34735): {e}"))? else {
+        return Ok(Vec::new());
+    };
+    let keys = v.into_u16_vec().map_err(|e| format!("GeoKeyDirectoryTag (34735): {e}"))?;
+    let n = keys.get(3).copied().unwrap_or(0) as usize;
+    if keys.len() < 4 + 4 * n {
+        return Err(format!("GeoKeyDirectoryTag (34735) declares {n} keys but holds {} values", keys.len()));
+    }
+    Ok(keys[4..4 + 4 * n].chunks_exact(4).map(|k| [k[0], k[1], k[2], k[3]]).collect())
+}
+
+/// A short key stored in place (location 0), if present.
+fn geo_key(keys: &[[u16; 4]], id: u16) -> Option<u16> {
+    keys.iter().find(|k| k[0] == id && k[1] == 0).map(|k| k[3])
 }
 
 /// What integer raster coordinates stand for (GeoTIFF's GTRasterTypeGeoKey, 1025).
@@ -140,28 +265,14 @@ pub enum RasterType {
     Point,
 }
 
-/// The GTRasterTypeGeoKey of the GeoKey directory (34735): header (version, revision, minor,
-/// key count), then four u16 per key (id, location, count, value); absent: PixelIsArea.
-fn raster_type<R: std::io::Read + std::io::Seek>(d: &mut Decoder<R>) -> Result<RasterType, String> {
-    let Some(v) = d.find_tag(Tag::GeoKeyDirectoryTag).map_err(|e| format!("GeoKeyDirectoryTag (34735): {e}"))? else {
-        return Ok(RasterType::Area);
-    };
-    let keys = v.into_u16_vec().map_err(|e| format!("GeoKeyDirectoryTag (34735): {e}"))?;
-    let n = keys.get(3).copied().unwrap_or(0) as usize;
-    if keys.len() < 4 + 4 * n {
-        return Err(format!("GeoKeyDirectoryTag (34735) declares {n} keys but holds {} values", keys.len()));
+/// The GTRasterTypeGeoKey (1025) of the GeoKey directory; absent: PixelIsArea.
+fn raster_type(keys: &[[u16; 4]]) -> Result<RasterType, String> {
+    match keys.iter().find(|k| k[0] == 1025) {
+        None | Some([_, 0, _, 1]) => Ok(RasterType::Area),
+        Some([_, 0, _, 2]) => Ok(RasterType::Point),
+        Some([_, 0, _, other]) => Err(format!("GTRasterTypeGeoKey (1025) = {other}: 1 (PixelIsArea) or 2 (PixelIsPoint)")),
+        Some([_, loc, _, _]) => Err(format!("GTRasterTypeGeoKey (1025) stored in tag {loc}: it is a short stored in place")),
     }
-    for k in keys[4..4 + 4 * n].chunks_exact(4) {
-        if k[0] == 1025 {
-            return match (k[1], k[3]) {
-                (0, 1) => Ok(RasterType::Area),
-                (0, 2) => Ok(RasterType::Point),
-                (0, other) => Err(format!("GTRasterTypeGeoKey (1025) = {other}: 1 (PixelIsArea) or 2 (PixelIsPoint)")),
-                (loc, _) => Err(format!("GTRasterTypeGeoKey (1025) stored in tag {loc}: it is a short stored in place")),
-            };
-        }
-    }
-    Ok(RasterType::Area)
 }
 
 /// Writes a heightmap as a single-band float32 GeoTIFF (NaN cells are written as NaN and
@@ -208,6 +319,22 @@ pub fn geotiff_bytes_as(h: &Heightmap, raster: RasterType) -> Result<Vec<u8>, ti
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gdal_metadata_gives_the_first_bands_scale_and_offset() {
+        let xml = "<GDALMetadata>\n  <Item name=\"OFFSET\" sample=\"0\" role=\"offset\">-5</Item>\n  <Item name=\"SCALE\" sample=\"0\" role=\"scale\">0.5</Item>\n</GDALMetadata>";
+        assert_eq!(gdal_scale_offset(xml), Ok((0.5, -5.0)));
+        assert_eq!(gdal_scale_offset("<GDALMetadata><Item name=\"AREA_OR_POINT\">Area</Item></GDALMetadata>"), Ok((1.0, 0.0)));
+        let other = "<GDALMetadata><Item name=\"SCALE\" sample=\"1\" role=\"scale\">2</Item></GDALMetadata>";
+        assert!(gdal_scale_offset(other).unwrap_err().contains("other than the first"));
+        let bad = "<GDALMetadata><Item name=\"SCALE\" sample=\"0\" role=\"scale\">x</Item></GDALMetadata>";
+        assert!(gdal_scale_offset(bad).unwrap_err().contains("`x`"));
+        assert_eq!(parse_nodata("-3.4e+38"), Some(-3.4e38));
+        assert!(parse_nodata("nan").unwrap().is_nan());
+        assert_eq!(integral(-9999.0, i16::MIN as f64, i16::MAX as f64), Some(-9999.0));
+        assert_eq!(integral(-9999.0, 0.0, 255.0), None, "out of the sample type's range: matches nothing");
+        assert_eq!(integral(0.5, 0.0, 255.0), None);
+    }
 
     fn sample() -> Heightmap {
         let (nx, ny) = (7, 5);

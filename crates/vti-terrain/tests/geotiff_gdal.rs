@@ -1,7 +1,10 @@
-//! The GeoTIFF reader against GDAL (rasterio's bundled GDAL): GDAL writes the same grid as
-//! PixelIsArea and as `AREA_OR_POINT=Point` (PixelIsPoint, whose tiepoint is the first pixel's
-//! centre); VTI must put every pixel where GDAL says its centre is — a reader that ignored the
-//! raster type would be off by half a pixel in x and y.
+//! The GeoTIFF reader against GDAL (rasterio's bundled GDAL), one file per feature
+//! (tests/data/gdal_reference.py): PixelIsArea and `AREA_OR_POINT=Point` (a reader that ignored
+//! the raster type would be off by half a pixel), float32 and int16 no-data (compared in the
+//! sample type), a band scale and offset, deflate, LZW with a predictor, tiles, a bottom-up
+//! raster (ModelTransformationTag), big-endian BigTIFF. VTI must put every pixel where GDAL says
+//! its centre is, with GDAL's value (no-data as NaN), and refuse geographic and rotated rasters
+//! naming why.
 //!
 //! Needs python3 with rasterio (scripts/test.sh installs it). Without it the test says so and
 //! passes, unless VTI_REQUIRE_TOOLS=1 (set by .ci/run), which makes it fail.
@@ -16,7 +19,7 @@ fn rasterio_ok() -> bool {
 }
 
 #[test]
-fn pixels_are_where_gdal_puts_them_for_area_and_point_rasters() {
+fn every_pixel_is_where_gdal_puts_it_with_gdals_value() {
     if !rasterio_ok() {
         assert!(std::env::var("VTI_REQUIRE_TOOLS").as_deref() != Ok("1"), "VTI_REQUIRE_TOOLS=1 but python3 lacks rasterio");
         eprintln!("SKIP: python3 with rasterio not found (scripts/test.sh installs it)");
@@ -27,11 +30,18 @@ fn pixels_are_where_gdal_puts_them_for_area_and_point_rasters() {
     let out = Command::new("python3").arg(&script).arg(&dir).output().expect("python3 runs");
     assert!(out.status.success(), "GDAL reference failed: {}", String::from_utf8_lossy(&out.stderr));
     let csv = std::fs::read_to_string(dir.join("centres.csv")).unwrap();
-    let mut checked = 0;
-    for name in ["area.tif", "point.tif"] {
+    let files: Vec<&str> = csv.lines().map(|l| l.split(',').next().unwrap()).fold(Vec::new(), |mut v, f| {
+        if v.last() != Some(&f) {
+            v.push(f);
+        }
+        v
+    });
+    assert_eq!(files.len(), 8, "{files:?}");
+    let (mut checked, mut missing) = (0, 0);
+    for name in files {
         let map = read_geotiff(&dir.join(name), Budget::default()).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(map.size, [6, 4], "{name}");
-        for line in csv.lines().filter(|l| l.starts_with(name)) {
+        for line in csv.lines().filter(|l| l.split(',').next() == Some(name)) {
             let v: Vec<f64> = line.split(',').skip(1).map(|t| t.parse().unwrap()).collect();
             let (x, y, z) = (v[0], v[1], v[2]);
             // The cell whose centre GDAL names: VTI's cell (i, j) has its centre at
@@ -40,11 +50,27 @@ fn pixels_are_where_gdal_puts_them_for_area_and_point_rasters() {
             let j = ((y - map.corner_m[1]) / map.cell_m - 0.5).round();
             let (cx, cy) = (map.corner_m[0] + (i + 0.5) * map.cell_m, map.corner_m[1] + (j + 0.5) * map.cell_m);
             assert!((cx - x).abs() < 1e-6 && (cy - y).abs() < 1e-6, "{name}: centre ({x}, {y}) vs VTI's ({cx}, {cy})");
-            assert_eq!(map.heights_m[j as usize * 6 + i as usize], z, "{name}: value at ({x}, {y})");
-            assert_eq!(map.height(x, y), Some(z), "{name}: bilinear at a centre is the value");
+            let got = map.heights_m[j as usize * 6 + i as usize];
+            if z.is_nan() {
+                assert!(got.is_nan(), "{name}: GDAL's no-data at ({x}, {y}) reads as {got}");
+                missing += 1;
+            } else {
+                assert_eq!(got, z, "{name}: value at ({x}, {y})");
+                if map.heights_m.iter().all(|h| h.is_finite()) {
+                    assert_eq!(map.height(x, y), Some(z), "{name}: bilinear at a centre is the value");
+                }
+            }
             checked += 1;
         }
     }
-    assert_eq!(checked, 48);
+    assert_eq!((checked, missing), (8 * 24, 6));
+    // Files GDAL reads but VTI must not take as metres on a north-up grid: refused, with why.
+    let refused = std::fs::read_to_string(dir.join("refused.csv")).unwrap();
+    for line in refused.lines() {
+        let (name, phrase) = line.split_once(',').unwrap();
+        let e = read_geotiff(&dir.join(name), Budget::default()).expect_err(name).to_string();
+        assert!(e.contains(phrase) && e.contains(name), "{name}: {e}");
+    }
+    assert_eq!(refused.lines().count(), 2);
     let _ = std::fs::remove_dir_all(&dir);
 }
