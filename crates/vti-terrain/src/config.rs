@@ -165,9 +165,10 @@ pub enum ConfigError {
     /// kept whole and shown in this message (not as a source, which would print it twice).
     #[error("terrain `surface`: {0}")]
     Heightmap(crate::heightmap::HeightmapError),
-    /// A heightmap that does not cover column (i, j) of the terrain.
-    #[error("terrain `surface`: the heightmap does not cover column ({i}, {j}) at ({x:.3}, {y:.3}) m (or has no data there)")]
-    NotCovered { i: usize, j: usize, x: f64, y: f64 },
+    /// A heightmap that does not cover column (i, j) of the terrain, or has no data there;
+    /// `why` names the file and compares its extent with the terrain's.
+    #[error("terrain `surface`: the heightmap does not cover column ({i}, {j}) at ({x:.3}, {y:.3}) m: {why}")]
+    NotCovered { i: usize, j: usize, x: f64, y: f64, why: String },
     /// A detail layer that cannot be read or generated.
     #[error("terrain `detail`: {0}")]
     Detail(String),

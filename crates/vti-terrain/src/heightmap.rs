@@ -135,8 +135,9 @@ fn fail(path: &Path, line: Option<usize>, problem: impl Into<String>) -> Heightm
 }
 
 /// Reads an ESRI ASCII grid: header lines `ncols`, `nrows`, `xllcorner`|`xllcenter`,
-/// `yllcorner`|`yllcenter`, `cellsize`, optional `NODATA_value`, then `nrows` rows of `ncols`
-/// numbers, the northernmost row first.
+/// `yllcorner`|`yllcenter`, `cellsize`, optional `NODATA_value`, then `nrows` × `ncols`
+/// numbers as one stream, row after row from the northernmost (as GDAL reads them: a row may
+/// wrap over several lines).
 pub fn read_esri_ascii(path: &Path, budget: Budget) -> Result<Heightmap, HeightmapError> {
     let bytes = std::fs::read(path).map_err(|e| fail(path, None, format!("cannot read: {e}")))?;
     let text = std::str::from_utf8(&bytes).map_err(|e| fail(path, None, format!("not a text file ({e})")))?;
@@ -221,31 +222,34 @@ pub fn parse_esri_ascii(path: &Path, text: &str, budget: Budget) -> Result<Heigh
     }
     budget.check(|| format!("a {nx} × {ny} grid"), (nx * ny) as u128, 8).map_err(|e| fail(path, None, e))?;
     let mut heights = vec![f64::NAN; nx * ny];
-    let mut row = 0;
+    // The values are one stream, row after row from the north (as GDAL reads them): a writer
+    // may wrap a row over several lines or run rows together.
+    let total = nx * ny;
+    let mut k = 0;
     for (n, l) in lines {
-        if row == ny {
-            return Err(fail(path, Some(n), format!("more than the {ny} rows `nrows` declares")));
-        }
-        let j = ny - 1 - row; // the file's first row is the northernmost
-        let mut count = 0;
         for tok in l.split_whitespace() {
-            if count == nx {
-                return Err(fail(path, Some(n), format!("row {} has more than {nx} values", row + 1)));
+            if k == total {
+                return Err(fail(
+                    path,
+                    Some(n),
+                    format!("too many values: the header declares {nx} × {ny} = {total}, and this line has more"),
+                ));
             }
             let v: f64 = tok.parse().map_err(|_| fail(path, Some(n), format!("`{tok}` is not a number")))?;
             if !v.is_finite() {
                 return Err(fail(path, Some(n), format!("`{tok}` is not a finite height")));
             }
-            heights[j * nx + count] = if nodata == Some(v) { f64::NAN } else { v };
-            count += 1;
+            let j = ny - 1 - k / nx; // the file's first row is the northernmost
+            heights[j * nx + k % nx] = if nodata == Some(v) { f64::NAN } else { v };
+            k += 1;
         }
-        if count < nx {
-            return Err(fail(path, Some(n), format!("row {} has {count} values, `ncols` says {nx}", row + 1)));
-        }
-        row += 1;
     }
-    if row < ny {
-        return Err(fail(path, None, format!("only {row} of {ny} rows (truncated file?)")));
+    if k < total {
+        return Err(fail(
+            path,
+            None,
+            format!("only {k} of the {total} values the header declares ({nx} × {ny}): {} full rows (truncated file?)", k / nx),
+        ));
     }
     Ok(Heightmap { corner_m: [x0, y0], cell_m: cell, size: [nx, ny], heights_m: heights })
 }
@@ -292,6 +296,11 @@ mod tests {
         )
         .unwrap();
         assert_eq!(c.corner_m, [10.0, 20.0]);
+        // The values are one stream: rows wrapped at another width read the same.
+        let wrapped = parse_esri_ascii(p(), &t.replace("1 2 3\n4 5 -9999\n", "1 2\n3 4\n5\n-9999\n"), Budget::default()).unwrap();
+        assert_eq!(wrapped.heights_m[..2], h.heights_m[..2]);
+        assert_eq!(wrapped.heights_m[3..], h.heights_m[3..]);
+        assert!(wrapped.heights_m[2].is_nan());
     }
 
     #[test]
@@ -329,15 +338,24 @@ mod tests {
     fn malformed_files_are_refused_with_line_and_problem() {
         let good = "ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2\n3 4\n";
         let cases: [(&str, &str); 10] = [
-            ("ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2\n", "only 1 of 2 rows"),
-            ("ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2\n3\n", "test.asc:7: row 2 has 1 values"),
+            (
+                "ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2\n",
+                "only 2 of the 4 values the header declares (2 × 2): 1 full rows",
+            ),
+            ("ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2\n3\n", "only 3 of the 4 values"),
             ("ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 x\n3 4\n", "test.asc:6: `x` is not a number"),
             ("ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize -1\n1 2\n3 4\n", "cellsize -1"),
             ("ncols 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2\n", "`nrows` is missing"),
             ("ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\nfoo 3\n1 2\n3 4\n", "unknown header `foo`"),
             ("ncols 99999999\nnrows 99999999\nxllcorner 0\nyllcorner 0\ncellsize 1\n1\n", "more than the"),
-            ("ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2 5\n3 4\n", "row 1 has more than 2"),
-            ("ncols 2\nnrows 1\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2\n3 4\n", "more than the 1 rows"),
+            (
+                "ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2 5\n3 4\n",
+                "test.asc:7: too many values: the header declares 2 × 2 = 4",
+            ),
+            (
+                "ncols 2\nnrows 1\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2\n3 4\n",
+                "test.asc:7: too many values: the header declares 2 × 1 = 2",
+            ),
             ("ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 inf\n3 4\n", "not a finite height"),
         ];
         assert!(parse_esri_ascii(p(), good, Budget::default()).is_ok());

@@ -1,7 +1,7 @@
 //! The terrain database: a grid of columns of layered soil elements, state as
 //! structure-of-arrays, with height and normal queries.
 
-use crate::config::{ConfigError, TerrainConfig};
+use crate::config::{ConfigError, Surface, TerrainConfig};
 use crate::tables::InfluenceTables;
 use vti_soil::compaction::{preconsolidation_pa, tangent_modulus_pa};
 use vti_soil::{ElementState, SoilModel};
@@ -127,7 +127,13 @@ impl Terrain {
         for j in 0..ny {
             for i in 0..nx {
                 let (x, y) = column_centre(&config, i, j);
-                let z = ground.height(x, y).ok_or(ConfigError::NotCovered { i, j, x, y })?;
+                let z = ground.height(x, y).ok_or_else(|| ConfigError::NotCovered {
+                    i,
+                    j,
+                    x,
+                    y,
+                    why: ground.coverage(&config, x, y),
+                })?;
                 undisturbed.push(z);
                 for (k, s) in soils_here.iter_mut().enumerate() {
                     *s = ground.soil_at(x, y, (k as f64 + 0.5) * config.layer_thickness_m);
@@ -354,6 +360,29 @@ pub struct Ground {
 }
 
 impl Ground {
+    /// Why the surface has no height at (x, y): the file, and its extent beside the terrain's
+    /// (or that the point is a no-data cell of it).
+    fn coverage(&self, config: &TerrainConfig, x: f64, y: f64) -> String {
+        let crate::config::ResolvedSurface::Map(map, _) = &self.surface else {
+            return "the surface has no height there".into();
+        };
+        let file = match &config.surface {
+            Surface::Heightmap { path, .. } => path.display().to_string(),
+            _ => "the heightmap".into(),
+        };
+        let [x0, y0] = map.corner_m;
+        let (x1, y1) = (x0 + map.size[0] as f64 * map.cell_m, y0 + map.size[1] as f64 * map.cell_m);
+        if (x0..=x1).contains(&x) && (y0..=y1).contains(&y) {
+            return format!("{file} has no data there (a no-data cell)");
+        }
+        let s = config.spacing_m;
+        let [ox, oy] = config.origin_m;
+        let (tx1, ty1) = (ox + config.columns[0] as f64 * s, oy + config.columns[1] as f64 * s);
+        format!(
+            "{file} spans x {x0:.3} … {x1:.3}, y {y0:.3} … {y1:.3} m; the terrain x {ox:.3} … {tx1:.3}, y {oy:.3} … {ty1:.3} m (move `origin_m`, or give the map's own coordinates)"
+        )
+    }
+
     /// Reads the heightmap, the detail and the soil map a configuration names.
     pub fn resolve(config: &TerrainConfig) -> Result<Ground, ConfigError> {
         config.validate()?;
@@ -419,7 +448,6 @@ pub fn normal_from_slopes(dzdx: f64, dzdy: f64) -> [f64; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Surface;
     use approx::assert_relative_eq;
 
     fn small(surface: Surface) -> Terrain {
@@ -496,7 +524,22 @@ mod tests {
         assert!((t.height_at(x, y).unwrap() - (f(x, y) - 1.0)).abs() < 1e-9);
         // A terrain larger than the file is refused, naming the uncovered column.
         let err = Terrain::new(cfg([40, 10])).unwrap_err().to_string();
-        assert!(err.contains("does not cover column"), "{err}");
+        assert!(err.contains("does not cover column (16, 0)"), "{err}");
+        // The message names the file and both extents: map x 0 … 0.4 m, terrain x 0 … 1.016 m.
+        assert!(err.contains("plane.asc spans x 0.000 … 0.400, y 0.000 … 0.320 m"), "{err}");
+        assert!(err.contains("the terrain x 0.000 … 1.016, y 0.000 … 0.254 m"), "{err}");
+        // A no-data cell inside the map is named as such.
+        let mut holed = crate::heightmap::read_any(&path, 0.05, crate::heightmap::Budget::default()).unwrap();
+        holed.heights_m[0] = f64::NAN;
+        let hole = d.join("hole.asc");
+        crate::heightmap::write_esri_ascii(&hole, &holed).unwrap();
+        let err = Terrain::new(TerrainConfig {
+            surface: Surface::Heightmap { path: hole, offset_m: 0.0, raster_cell_m: None },
+            ..cfg([4, 4])
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("hole.asc has no data there"), "{err}");
         let err = Terrain::new(TerrainConfig {
             surface: Surface::Heightmap { path: d.join("missing.asc"), offset_m: 0.0, raster_cell_m: None },
             ..cfg([4, 4])
