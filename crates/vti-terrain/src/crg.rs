@@ -10,7 +10,10 @@
 //! The elevation is the grid value plus the reference line's z (integrated from the slope)
 //! plus banking·v. The file's own coordinates are used: OpenCRG's default modifiers (which
 //! move the road's start to the origin at heading 0) are not applied, and files that carry a
-//! `$ROAD_CRG_MODS` block are refused rather than half-understood.
+//! `$ROAD_CRG_MODS` block are refused rather than half-understood. The header is read as the
+//! C library reads it (checked on hand-written files in `tests/crg_handwritten.rs`): `!` starts
+//! a comment anywhere, `U:` lines are ignored, a field with a leading `*` is NaN, text may be
+//! ISO-8859-1, absent keys take the library's defaults.
 
 use crate::heightmap::{Budget, Heightmap, HeightmapError, MAX_CELLS};
 use std::path::Path;
@@ -92,6 +95,22 @@ enum Channel {
     Section(Option<f64>),
 }
 
+/// The C library's default `reference_line_increment` and `long_section_v_increment`, m.
+const DEFAULT_INCREMENT_M: f64 = 0.01;
+
+/// A header line as text: UTF-8, else ISO-8859-1 (every byte a character, as the C library
+/// reads it); without its line end. `None` for a line with control bytes other than tab.
+fn header_text(raw: &[u8]) -> Option<std::borrow::Cow<'_, str>> {
+    let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
+    if raw.iter().any(|&b| b < 0x20 && b != b'\t') {
+        return None;
+    }
+    Some(match std::str::from_utf8(raw) {
+        Ok(s) => std::borrow::Cow::Borrowed(s),
+        Err(_) => std::borrow::Cow::Owned(raw.iter().map(|&b| b as char).collect()),
+    })
+}
+
 /// Most cross sections × long sections a CRG file may have (a guard against hostile headers).
 pub const MAX_CRG_VALUES: usize = 100_000_000;
 
@@ -109,7 +128,6 @@ pub fn parse_crg(path: &Path, bytes: &[u8]) -> Result<CrgRoad, HeightmapError> {
     let mut block = String::new();
     let mut road: Vec<(String, f64, usize)> = Vec::new();
     let mut format = None;
-    let mut u_def: Option<(f64, f64)> = None;
     let mut channels: Vec<(Channel, usize)> = Vec::new();
     let mut header_end = None;
     while pos < bytes.len() {
@@ -117,9 +135,9 @@ pub fn parse_crg(path: &Path, bytes: &[u8]) -> Result<CrgRoad, HeightmapError> {
         line_no += 1;
         let raw = &bytes[pos..end];
         pos = (end + 1).min(bytes.len());
-        let line = std::str::from_utf8(raw).map_err(|_| fail(path, Some(line_no), "the header is not text"))?;
-        let line = line.trim_end_matches('\r');
-        let t = line.trim();
+        let line = header_text(raw).ok_or_else(|| fail(path, Some(line_no), "the header is not text"))?;
+        // A `!` starts a comment anywhere on a header line, as in the C library.
+        let t = line.split('!').next().unwrap_or("").trim();
         if t.starts_with("$$$$") {
             header_end = Some(pos);
             break;
@@ -145,7 +163,7 @@ pub fn parse_crg(path: &Path, bytes: &[u8]) -> Result<CrgRoad, HeightmapError> {
         match block.as_str() {
             "ROAD_CRG" => {
                 let (k, v) = t.split_once('=').ok_or_else(|| fail(path, Some(line_no), format!("`{t}` is not `key = value`")))?;
-                let v = v.split('!').next().unwrap_or("").trim();
+                let v = v.trim();
                 let value: f64 =
                     v.parse().map_err(|_| fail(path, Some(line_no), format!("`{}`: `{v}` is not a number", k.trim())))?;
                 if !value.is_finite() {
@@ -158,21 +176,9 @@ pub fn parse_crg(path: &Path, bytes: &[u8]) -> Result<CrgRoad, HeightmapError> {
                     format = Some(CrgFormat::parse(f).ok_or_else(|| {
                         fail(path, Some(line_no), format!("data format `{}`: known are LRFI, LDFI, KRBI, KDBI", f.trim()))
                     })?);
-                } else if let Some(d) = t.strip_prefix("U:") {
-                    let parts: Vec<&str> = d.split(',').map(str::trim).collect();
-                    if parts.len() >= 4 {
-                        let num = |s: &str| s.parse::<f64>().ok().filter(|v| v.is_finite());
-                        match (num(parts[2]), num(parts[3])) {
-                            (Some(a), Some(b)) => u_def = Some((a, b)),
-                            _ => {
-                                return Err(fail(
-                                    path,
-                                    Some(line_no),
-                                    format!("`U:` start and increment `{}`, `{}`", parts[2], parts[3]),
-                                ))
-                            }
-                        }
-                    }
+                } else if t.starts_with("U:") {
+                    // The independent channel (reference line u): the C library ignores it;
+                    // u comes from $ROAD_CRG's start and increment.
                 } else if let Some(d) = t.strip_prefix("D:") {
                     let name = d.split(',').next().unwrap_or("").trim().to_ascii_lowercase();
                     let ch =
@@ -220,11 +226,9 @@ pub fn parse_crg(path: &Path, bytes: &[u8]) -> Result<CrgRoad, HeightmapError> {
             return Err(fail(path, Some(*l), format!("channel {ch:?} is defined twice")));
         }
     }
-    let (u0, du) = match (u_def, get("reference_line_start_u"), get("reference_line_increment")) {
-        (_, Some(a), Some(b)) => (a, b),
-        (Some((a, b)), _, _) => (a, b),
-        _ => return Err(fail(path, None, "neither $ROAD_CRG nor `U:` gives the start u and the increment")),
-    };
+    // The C library's defaults for absent keys.
+    let u0 = get("reference_line_start_u").unwrap_or(0.0);
+    let du = get("reference_line_increment").unwrap_or(DEFAULT_INCREMENT_M);
     if du.is_nan() || du <= 0.0 {
         return Err(fail(path, None, format!("reference_line_increment = {du} must be > 0")));
     }
@@ -232,12 +236,10 @@ pub fn parse_crg(path: &Path, bytes: &[u8]) -> Result<CrgRoad, HeightmapError> {
     let v: Vec<f64> = if sections.iter().all(Option::is_some) {
         sections.iter().map(|v| v.unwrap_or(0.0)).collect()
     } else {
-        let right = get("long_section_v_right").ok_or_else(|| fail(path, None, "`long_section_v_right` is missing"))?;
-        let inc = match (get("long_section_v_increment"), get("long_section_v_left")) {
-            (Some(i), _) => i,
-            (None, Some(left)) => (left - right) / (nv - 1) as f64,
-            _ => return Err(fail(path, None, "`long_section_v_increment` (or `long_section_v_left`) is missing")),
-        };
+        // As the C library: from the right edge by the increment (`long_section_v_left` is not
+        // used to derive it), each with its default.
+        let right = get("long_section_v_right").unwrap_or(0.0);
+        let inc = get("long_section_v_increment").unwrap_or(DEFAULT_INCREMENT_M);
         (0..nv).map(|j| right + j as f64 * inc).collect()
     };
     if !v.windows(2).all(|w| w[1] > w[0]) {
@@ -330,9 +332,10 @@ pub fn parse_crg(path: &Path, bytes: &[u8]) -> Result<CrgRoad, HeightmapError> {
         None => vec![start_phi; nu - 1],
     };
     let z0 = get("reference_line_start_z").unwrap_or(0.0);
-    let length = (nu - 1) as f64 * du;
-    let ref_z_m: Vec<f64> = match (&slope, get("reference_line_end_z"), get("reference_line_start_s")) {
-        (Some(s), _, _) => {
+    // Without a slope channel the C library keeps the start z (the end z is not a ramp target)
+    // and follows a start slope where one is given.
+    let ref_z_m: Vec<f64> = match (&slope, get("reference_line_start_s")) {
+        (Some(s), _) => {
             let mut acc = z0;
             let mut out = vec![z0];
             for &si in &s[1..] {
@@ -341,9 +344,8 @@ pub fn parse_crg(path: &Path, bytes: &[u8]) -> Result<CrgRoad, HeightmapError> {
             }
             out
         }
-        (None, Some(z1), _) => (0..nu).map(|i| z0 + (z1 - z0) * i as f64 * du / length).collect(),
-        (None, None, Some(s0)) => (0..nu).map(|i| z0 + s0 * i as f64 * du).collect(),
-        (None, None, None) => vec![z0; nu],
+        (None, Some(s0)) => (0..nu).map(|i| z0 + s0 * i as f64 * du).collect(),
+        (None, None) => vec![z0; nu],
     };
     let bank: Vec<f64> = match bank {
         Some(b) => {
@@ -392,7 +394,8 @@ fn read_text(
         for f in 0..expect {
             let s = &line[f * width..((f + 1) * width).min(line.len())];
             let s = s.trim();
-            let v = if !s.is_empty() && s.bytes().all(|b| b == b'*') {
+            // A field with a leading `*` is NaN (`**********`, `*missing*`, `*`).
+            let v = if s.starts_with('*') {
                 f64::NAN
             } else {
                 s.parse::<f64>()
