@@ -10,8 +10,19 @@ pub struct Cli {
     /// Log filter (tracing syntax), e.g. `info` or `vti=debug`. Also read from RUST_LOG.
     #[arg(long, global = true, default_value = "info,iceoryx2=error,wgpu_core=warn,wgpu_hal=warn,naga=warn")]
     pub log: String,
+    /// Log lines for people (`text`: colour only on a terminal and without NO_COLOR) or for log
+    /// collectors (`json`: one JSON object a line, journald, Loki, ELK; errors included).
+    #[arg(long, global = true, value_enum, default_value_t = LogFormat::Text)]
+    pub log_format: LogFormat,
     #[command(subcommand)]
     pub command: Command,
+}
+
+/// How log lines are written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogFormat {
+    Text,
+    Json,
 }
 
 /// Subcommands.

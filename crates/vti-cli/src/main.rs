@@ -17,14 +17,23 @@ mod serve;
 mod soak;
 
 use clap::Parser;
-use cli::{Cli, Command};
+use cli::{Cli, Command, LogFormat};
+use std::io::IsTerminal;
 use std::process::ExitCode;
 use tracing_subscriber::EnvFilter;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(&cli.log));
-    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
+    let json = cli.log_format == LogFormat::Json;
+    if json {
+        tracing_subscriber::fmt().json().with_env_filter(filter).with_writer(std::io::stderr).init();
+    } else {
+        // Escape codes only for a person at a terminal: `vti serve 2>file`, `vti run`'s
+        // daemon.log and the Python package's daemon logs get plain text.
+        let ansi = std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none();
+        tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_ansi(ansi).init();
+    }
     let result = match &cli.command {
         Command::Plate(args) => plate::run(args),
         Command::Bench(args) => bench::run_bench(args),
@@ -40,9 +49,27 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if json => {
+            tracing::error!(error = %format!("{e:#}"), "vti {} failed", command_name(&cli.command));
+            ExitCode::FAILURE
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
     }
+}
+
+/// The subcommand's name as typed (for the JSON error record).
+fn command_name(c: &Command) -> String {
+    let debug = format!("{c:?}");
+    let variant = debug.split(['(', ' ', '{']).next().unwrap_or("");
+    let mut name = String::new();
+    for (k, ch) in variant.chars().enumerate() {
+        if ch.is_ascii_uppercase() && k > 0 {
+            name.push('-');
+        }
+        name.push(ch.to_ascii_lowercase());
+    }
+    name
 }
