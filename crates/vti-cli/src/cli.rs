@@ -54,12 +54,26 @@ pub enum Command {
     /// and restarted, leave without releasing, send bad and impostor messages, and the daemon
     /// is killed and resumed; then checks mass, energy, counters, memory and leftovers.
     Soak(SoakArgs),
+    /// One-shot status of a running daemon: mode and rates, ticks and step times, messages,
+    /// deadline misses and timeouts, rejections by reason, and the clients with their wheels.
+    Status(StatusArgs),
     /// Write the wheel FMUs for FMI tools: vti-wheel.fmu (FMI 3.0) and vti-wheel-fmi2.fmu
     /// (FMI 2.0), co-simulation, each instance one wheel on a running daemon.
     Fmu(FmuArgs),
     /// The bare iceoryx2 echo of `bench-bus` (started by it).
     #[command(hide = true)]
     BenchPong(BenchPongArgs),
+}
+
+/// Flags of `vti status`.
+#[derive(Debug, Clone, Args)]
+pub struct StatusArgs {
+    /// Daemon instance.
+    #[arg(long, default_value = "default")]
+    pub instance: String,
+    /// How long to wait for the daemon and each answer, s.
+    #[arg(long, default_value_t = 5.0)]
+    pub timeout_s: f64,
 }
 
 /// Flags of `vti fmu`.

@@ -15,6 +15,7 @@ mod plot;
 mod run;
 mod serve;
 mod soak;
+mod status;
 
 use clap::Parser;
 use cli::{Cli, Command, LogFormat};
@@ -46,6 +47,7 @@ fn main() -> ExitCode {
         Command::BenchPong(args) => benchbus::pong(args),
         Command::Soak(args) => soak::run(args),
         Command::Fmu(args) => fmu::run(args),
+        Command::Status(args) => status::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -461,6 +461,53 @@ fn a_client_started_before_the_daemon_connects_once_it_is_up() {
 }
 
 #[test]
+fn vti_status_shows_the_daemon_its_counters_and_each_wheel_with_its_client() {
+    let _one = serial();
+    let d = dir("status");
+    let instance = format!("status-{}", std::process::id());
+    let path = write_config(&d, &config(&instance, 1));
+    let _daemon = Proc::spawn("daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("daemon.log"));
+    let t = Duration::from_secs(30);
+    let mut c = Client::<ipc::Service>::connect(&instance, "status-probe", t).unwrap();
+    let w = c.register_wheel(Some(2), t).unwrap();
+    for k in 0..7 {
+        c.send_wheel_state(&scripted::wheel_state(w, k, 0.1, 0.2)).unwrap();
+        c.wait_patch(w, k, t).unwrap();
+        c.send_contacts(w, k, &scripted::contacts(k, 0.1, 0.2)).unwrap();
+        c.wait_energy(w, k, t).unwrap();
+    }
+    // Tick 7's state, no contacts yet; then a non-finite state, rejected (counted by reason).
+    c.send_wheel_state(&scripted::wheel_state(w, 7, 0.1, 0.2)).unwrap();
+    c.wait_patch(w, 7, t).unwrap();
+    let mut bad = scripted::wheel_state(w, 8, 0.1, 0.2);
+    bad.position_m[0] = f64::NAN;
+    c.send_raw_wheel_state(bad).unwrap();
+    let start = Instant::now();
+    while c.request(RequestKind::Stats, 0, "", t).unwrap().values[3] < 1.0 {
+        assert!(start.elapsed() < Duration::from_secs(10), "the rejection is counted");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_vti")).args(["status", "--instance", &instance]).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.starts_with(&format!("VTI daemon '{instance}': lock-step, vehicle 20 Hz, soil 20 Hz, at tick 7\n")), "{text}");
+    assert!(text.contains("  ticks 7, soil steps 7;"), "{text}");
+    assert!(text.contains("received 9 wheel states, 7 contact messages; sent 8 patches, 14 energy messages"), "{text}");
+    assert!(text.contains("inputs rejected 1 (non_finite 1)"), "{text}");
+    assert!(text.contains("  wheels 1\n"), "{text}");
+    let line = format!("wheel  2  client 'status-probe' (pid {}), last state tick 7, last contacts tick 6", std::process::id());
+    assert!(text.contains(&line), "{text}");
+    drop(c);
+    // Without a daemon it says so.
+    let none = Command::new(env!("CARGO_BIN_EXE_vti"))
+        .args(["status", "--instance", "nobody-here", "--timeout-s", "0.3"])
+        .output()
+        .unwrap();
+    assert!(!none.status.success());
+    assert!(String::from_utf8_lossy(&none.stderr).contains("no VTI daemon serves instance 'nobody-here'"));
+}
+
+#[test]
 fn drive_without_a_daemon_says_so() {
     let _one = serial();
     let d = dir("nodaemon");

@@ -228,6 +228,11 @@ pub struct SoilEnergy {
     pub soil_step: u64,
 }
 
+/// The Stats page of the daemon's mode and rates (docs/PROTOCOL.md).
+pub const STATS_PAGE_DAEMON: u32 = 7;
+/// The Stats page of wheel i is `STATS_PAGE_WHEEL + i`.
+pub const STATS_PAGE_WHEEL: u32 = 100;
+
 /// What a control request asks for.
 #[repr(u32)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

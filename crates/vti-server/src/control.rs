@@ -15,6 +15,33 @@ use std::time::Instant;
 use vti_protocol::*;
 
 impl State {
+    /// A Stats page (docs/PROTOCOL.md): the counters of [`crate::stats::Stats::page`] (0–6), the
+    /// daemon's mode and rates (7: [mode 0 lock-step / 1 real time, wheels registered, vehicle
+    /// Hz, soil Hz], message: the instance), or wheel i (100 + i: [registered 1/0, the client's
+    /// pid, its newest state tick, its newest contacts tick], −1 for none; message: the client's
+    /// name). `None` for a page that does not exist.
+    fn stats_page(&self, page: u32) -> Option<([f64; 4], String)> {
+        if let Some(values) = self.stats.page(page) {
+            let msg =
+                format!("deadline misses {}, lock-step timeouts {}", self.stats.deadline_misses, self.stats.lock_step_timeouts);
+            return Some((values, msg));
+        }
+        if page == STATS_PAGE_DAEMON {
+            let c = &self.cfg;
+            let (mode, vehicle_hz, soil_hz) = match c.mode {
+                crate::Mode::LockStep => (0.0, 1.0 / c.dt_s, 1.0 / (c.dt_s * c.soil_every_ticks.max(1) as f64)),
+                crate::Mode::RealTime => (1.0, c.tick_rate_hz, c.soil_rate_hz),
+            };
+            return Some(([mode, self.seq.registered() as f64, vehicle_hz, soil_hz], c.instance.clone()));
+        }
+        let i = page.checked_sub(STATS_PAGE_WHEEL).filter(|&i| (i as usize) < self.seq.capacity())?;
+        let tick = |t: Option<u64>| t.map_or(-1.0, |t| t as f64);
+        Some(match self.seq.wheel(i) {
+            Some(w) => ([1.0, w.pid as f64, tick(w.last_state_tick()), tick(w.last_contacts_tick())], w.name.clone()),
+            None => ([0.0, 0.0, -1.0, -1.0], String::new()),
+        })
+    }
+
     /// Answers one control request; `sender` is the node id from the message header (the
     /// request's own `node_id` only routes the reply).
     pub(crate) fn control<S: Service>(&mut self, p: &Ports<S>, req: &ControlRequest, sender: u128) {
@@ -75,15 +102,12 @@ impl State {
                 Err(e) => self.reply(p, req, Status::Failed, 0, [0.0; 4], &e.to_string()),
             },
             Some(RequestKind::Snapshot) => self.snapshot(p, req, &who),
-            Some(RequestKind::Stats) => match self.stats.page(req.wheel_id) {
-                Some(values) => {
-                    let msg = format!(
-                        "deadline misses {}, lock-step timeouts {}",
-                        self.stats.deadline_misses, self.stats.lock_step_timeouts
-                    );
-                    self.reply(p, req, Status::Ok, req.wheel_id, values, &msg);
+            Some(RequestKind::Stats) => match self.stats_page(req.wheel_id) {
+                Some((values, msg)) => self.reply(p, req, Status::Ok, req.wheel_id, values, &msg),
+                None => {
+                    let msg = format!("stats pages are 0 to {STATS_PAGE_DAEMON}, and {STATS_PAGE_WHEEL} + a wheel id");
+                    self.reply(p, req, Status::BadRequest, req.wheel_id, [0.0; 4], &msg)
                 }
-                None => self.reply(p, req, Status::BadRequest, req.wheel_id, [0.0; 4], "stats pages are 0 to 5"),
             },
             None => {
                 self.reject_control(&who, Reject::Malformed { detail: format!("unknown request kind {}", req.kind) });

@@ -33,6 +33,18 @@ pub struct Wheel {
     deferred: Option<WheelState>,
 }
 
+impl Wheel {
+    /// The tick of the newest wheel state accepted, if any.
+    pub fn last_state_tick(&self) -> Option<u64> {
+        self.last_state_tick
+    }
+
+    /// The tick of the newest contacts received (waiting for the soil, or stepped), if any.
+    pub fn last_contacts_tick(&self) -> Option<u64> {
+        self.pending.max(self.stepped)
+    }
+}
+
 /// Why a register or release request was refused.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Refusal {

@@ -8,9 +8,17 @@ use vti_client::{scripted, Client, RequestKind, WheelState, NO_TICK, TOTAL_WHEEL
 use vti_server::{BackendKind, Daemon, Mode, ServerConfig};
 
 /// A real-time daemon's config on a small terrain (30 × 30 columns, 6 layers, reach 0.2 m).
+/// The soil threads keep the normal priority: these tests are about the clock and the seam,
+/// and SCHED_IDLE soil threads (the default) starve while anything else loads the machine (a
+/// parallel build made the soil step fewer than twice in 600 ms).
 fn config(instance: &str) -> ServerConfig {
-    let mut cfg =
-        ServerConfig { instance: instance.into(), mode: Mode::RealTime, backend: BackendKind::Cpu, ..Default::default() };
+    let mut cfg = ServerConfig {
+        instance: instance.into(),
+        mode: Mode::RealTime,
+        backend: BackendKind::Cpu,
+        soil_nice: 0,
+        ..Default::default()
+    };
     cfg.terrain.columns = [30, 30];
     cfg.terrain.layers = 6;
     cfg.terrain.influence_radius_m = 0.2;
