@@ -254,6 +254,12 @@ impl FltMesh {
                 }
             }
         }
+        if heights.iter().all(|h| h.is_nan()) {
+            return Err(format!(
+                "no upward-facing surface covers a cell centre: the database's {} faces are vertical, or smaller than a {cell_m} m cell (set a smaller raster_cell_m)",
+                self.triangles.len()
+            ));
+        }
         Ok(Heightmap { corner_m: corner, cell_m, size, heights_m: heights })
     }
 }
@@ -348,6 +354,22 @@ mod tests {
         b[62] = 4;
         let ft = parse_openflight(Path::new("ft.flt"), &b).unwrap();
         assert!((ft.triangles[0][0][0] - 100.25 * 0.3048).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_database_of_vertical_faces_is_refused_not_read_as_no_data() {
+        let wall = FltMesh {
+            triangles: vec![
+                [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, 1.5]],
+                [[2.0, 0.0, 0.0], [2.0, 0.0, 1.5], [0.0, 0.0, 1.5]],
+            ],
+        };
+        let e = wall.to_heightmap(0.5, Budget::default()).unwrap_err();
+        assert!(e.contains("no upward-facing surface") && e.contains("2 faces"), "{e}");
+        // A face smaller than a cell covers no cell centre either: the message says what to do.
+        let speck = FltMesh { triangles: vec![[[0.1, 0.1, 0.0], [0.2, 0.1, 0.0], [0.1, 0.2, 0.0]]] };
+        assert!(speck.to_heightmap(1.0, Budget::default()).unwrap_err().contains("smaller raster_cell_m"));
+        assert!(speck.to_heightmap(0.01, Budget::default()).is_ok());
     }
 
     #[test]
