@@ -95,6 +95,28 @@ enum Channel {
     Section(Option<f64>),
 }
 
+/// Whether the raster's outer ring takes a cell centre at parameters (s, t) of a boundary quad:
+/// within `reach` (in s, in t) past the quad, and past at least one of its edges that is the
+/// road's own (`road_edge`: s = 0, s = 1, t = 0, t = 1). Past an edge shared with the next quad
+/// it may be too (the quads' continuations do not tile exactly), but never past shared edges
+/// alone, so holes in the data stay holes.
+fn ring_accepts(s: f64, t: f64, road_edge: [bool; 4], reach: [f64; 2]) -> bool {
+    // 0: inside; 1: past the road's edge; 2: past a shared edge; None: too far.
+    let side = |q: f64, low: bool, high: bool, reach: f64| match q {
+        q if (0.0..=1.0).contains(&q) => Some(0),
+        q if q < 0.0 && q >= -reach => Some(if low { 1 } else { 2 }),
+        q if q > 1.0 && q <= 1.0 + reach => Some(if high { 1 } else { 2 }),
+        _ => None,
+    };
+    match (side(s, road_edge[0], road_edge[1], reach[0]), side(t, road_edge[2], road_edge[3], reach[1])) {
+        (Some(a), Some(b)) => a == 1 || b == 1,
+        _ => false,
+    }
+}
+
+/// How far outside the road, in raster cells, the raster's outer ring of cell centres reaches.
+const RING_CELLS: f64 = 1.5;
+
 /// The C library's default `reference_line_increment` and `long_section_v_increment`, m.
 const DEFAULT_INCREMENT_M: f64 = 0.01;
 
@@ -455,16 +477,21 @@ impl CrgRoad {
 
     /// The cell (i, j) and fractions (s along u, t along v) of (u, v); `None` outside.
     fn locate(&self, u: f64, v: f64) -> Option<(usize, usize, f64, f64)> {
+        // On the road, its edges included (to rounding: 1e-9 of a section or of the width).
         let nu = self.nu();
         let g = (u - self.u0_m) / self.du_m;
-        if !(g >= 0.0 && g <= (nu - 1) as f64) {
+        if !(g >= -1e-9 && g <= (nu - 1) as f64 + 1e-9) {
             return None;
         }
+        let g = g.clamp(0.0, (nu - 1) as f64);
         let i = (g.floor() as usize).min(nu - 2);
         let vs = &self.v_m;
-        if !(v >= vs[0] && v <= vs[vs.len() - 1]) {
+        let (v0, v1) = (vs[0], vs[vs.len() - 1]);
+        let tol = 1e-9 * (v1 - v0);
+        if !(v >= v0 - tol && v <= v1 + tol) {
             return None;
         }
+        let v = v.clamp(v0, v1);
         let j = vs.partition_point(|&x| x <= v).clamp(1, vs.len() - 1) - 1;
         Some((i, j, g - i as f64, (v - vs[j]) / (vs[j + 1] - vs[j])))
     }
@@ -506,40 +533,69 @@ impl CrgRoad {
                 }
             }
         }
-        let corner = [(lo[0] / cell_m).floor() * cell_m, (lo[1] / cell_m).floor() * cell_m];
-        let size = [((hi[0] - corner[0]) / cell_m).ceil() as usize + 1, ((hi[1] - corner[1]) / cell_m).ceil() as usize + 1];
+        // Two cells of margin all round for the outer ring (below).
+        let corner = [((lo[0] / cell_m).floor() - 2.0) * cell_m, ((lo[1] / cell_m).floor() - 2.0) * cell_m];
+        let size = [((hi[0] - corner[0]) / cell_m).ceil() as usize + 3, ((hi[1] - corner[1]) / cell_m).ceil() as usize + 3];
         if size[0].saturating_mul(size[1]) > MAX_CELLS {
             return Err(format!("a {} × {} raster at {cell_m} m is too large", size[0], size[1]));
         }
         budget.check(|| format!("the road's {} × {} raster at {cell_m} m", size[0], size[1]), (size[0] * size[1]) as u128, 8)?;
         let mut heights = vec![f64::NAN; size[0] * size[1]];
-        for i in 0..nu - 1 {
-            for j in 0..nv - 1 {
-                let c = [p(i, j), p(i + 1, j), p(i, j + 1), p(i + 1, j + 1)];
-                let zc = [self.node_z(i, j), self.node_z(i + 1, j), self.node_z(i, j + 1), self.node_z(i + 1, j + 1)];
-                if zc.iter().any(|z| !z.is_finite()) {
-                    continue;
-                }
-                let (mut qlo, mut qhi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-                for q in &c {
-                    for a in 0..2 {
-                        qlo[a] = qlo[a].min(q[a]);
-                        qhi[a] = qhi[a].max(q[a]);
+        // Two passes: the cell centres inside a quad, then the outer ring — centres up to one
+        // cell outside the road take the boundary quad's bilinear continued past its edge, so
+        // the heightmap's interpolation between cell centres reaches the road's edges (instead
+        // of losing the last half cell at the far edges and holding flat at the near ones).
+        for ring in [false, true] {
+            for i in 0..nu - 1 {
+                for j in 0..nv - 1 {
+                    let outside = [i == 0, i == nu - 2, j == 0, j == nv - 2];
+                    if ring && !outside.contains(&true) {
+                        continue;
                     }
-                }
-                let range = |a: usize| {
-                    let g0 = ((qlo[a] - corner[a]) / cell_m - 0.5).ceil().max(0.0) as usize;
-                    let g1 = (((qhi[a] - corner[a]) / cell_m - 0.5).floor().max(-1.0) + 1.0) as usize;
-                    g0..g1.min(size[a])
-                };
-                for gy in range(1) {
-                    for gx in range(0) {
-                        let x = [corner[0] + (gx as f64 + 0.5) * cell_m, corner[1] + (gy as f64 + 0.5) * cell_m];
-                        if let Some((s, t)) = inverse_bilinear(&c, x) {
-                            let z = (1.0 - s) * (1.0 - t) * zc[0] + s * (1.0 - t) * zc[1] + (1.0 - s) * t * zc[2] + s * t * zc[3];
+                    let c = [p(i, j), p(i + 1, j), p(i, j + 1), p(i + 1, j + 1)];
+                    let zc = [self.node_z(i, j), self.node_z(i + 1, j), self.node_z(i, j + 1), self.node_z(i + 1, j + 1)];
+                    if zc.iter().any(|z| !z.is_finite()) {
+                        continue;
+                    }
+                    // A point on the edge needs the four cell centres around it: up to √2 cells
+                    // away across an edge at 45°.
+                    let margin = if ring { RING_CELLS * cell_m } else { 0.0 };
+                    let (mut qlo, mut qhi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+                    for q in &c {
+                        for a in 0..2 {
+                            qlo[a] = qlo[a].min(q[a] - margin);
+                            qhi[a] = qhi[a].max(q[a] + margin);
+                        }
+                    }
+                    let range = |a: usize| {
+                        let g0 = ((qlo[a] - corner[a]) / cell_m - 0.5).ceil().max(0.0) as usize;
+                        let g1 = (((qhi[a] - corner[a]) / cell_m - 0.5).floor().max(-1.0) + 1.0) as usize;
+                        g0..g1.min(size[a])
+                    };
+                    // How far past an edge, in the quad's parameters, the ring reaches.
+                    let len = |a: [f64; 2], b: [f64; 2]| (b[0] - a[0]).hypot(b[1] - a[1]).max(1e-12);
+                    let reach = RING_CELLS * cell_m;
+                    let (reach_s, reach_t) =
+                        (reach / len(c[0], c[1]).min(len(c[2], c[3])), reach / len(c[0], c[2]).min(len(c[1], c[3])));
+                    for gy in range(1) {
+                        for gx in range(0) {
                             let h = &mut heights[gy * size[0] + gx];
-                            if h.is_nan() || z > *h {
-                                *h = z;
+                            if ring && !h.is_nan() {
+                                continue;
+                            }
+                            let x = [corner[0] + (gx as f64 + 0.5) * cell_m, corner[1] + (gy as f64 + 0.5) * cell_m];
+                            let st = if ring {
+                                inverse_bilinear_unclamped(&c, x)
+                                    .filter(|&(s, t)| ring_accepts(s, t, outside, [reach_s, reach_t]))
+                            } else {
+                                inverse_bilinear(&c, x)
+                            };
+                            if let Some((s, t)) = st {
+                                let z =
+                                    (1.0 - s) * (1.0 - t) * zc[0] + s * (1.0 - t) * zc[1] + (1.0 - s) * t * zc[2] + s * t * zc[3];
+                                if h.is_nan() || z > *h {
+                                    *h = z;
+                                }
                             }
                         }
                     }
@@ -727,9 +783,18 @@ mod tests {
             let x = map.corner_m[0] + ((k % map.size[0]) as f64 + 0.5) * 0.05 - 10.0;
             let y = map.corner_m[1] + ((k / map.size[0]) as f64 + 0.5) * 0.05 + 4.0;
             let (u, v) = (2.0 + x * c + y * s, -x * s + y * c);
-            let z = r.uv_to_z(u, v).unwrap();
-            assert!((z - h).abs() < 1e-9, "{h} vs {z}");
-            checked += 1;
+            match r.uv_to_z(u, v) {
+                Some(z) => {
+                    assert!((z - h).abs() < 1e-9, "{h} vs {z}");
+                    checked += 1;
+                }
+                None => {
+                    // The outer ring: within RING_CELLS cells of the road.
+                    let (u1, v0, v1) = (r.u0_m + (r.nu() - 1) as f64 * r.du_m, r.v_m[0], r.v_m[r.v_m.len() - 1]);
+                    let out = (r.u0_m - u).max(u - u1).max(v0 - v).max(v - v1);
+                    assert!(out > 0.0 && out <= RING_CELLS * 0.05 + 1e-9, "a raster cell {out} m off the road");
+                }
+            }
         }
         // The road covers 2.5 m × 3 m.
         assert!((checked as f64 * 0.0025 - 7.5).abs() < 0.3, "{checked}");

@@ -46,7 +46,9 @@ fn reads_what_the_opencrg_library_writes_and_writes_what_it_reads() {
     run_reference(&dir);
     let reference = rows(&dir.join("ref_eval.csv"));
     assert!(reference.len() > 400);
-    let (mut worst_z, mut worst_xy, mut worst_raster) = (0.0f64, 0.0f64, 0.0f64);
+    let (mut worst_z, mut worst_xy, mut worst_raster, mut worst_edge) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    // Points within two raster cells of the road's ends or edges (u 0 … 10 m, v −1.6 … 1.8 m).
+    let near_edge = |u: f64, v: f64| !(0.04..=9.96).contains(&u) || !(-1.56..=1.76).contains(&v);
     for fmt in ["KRBI", "LDFI"] {
         let road = read_crg(&dir.join(format!("ref_{fmt}.crg"))).unwrap();
         let raster = road.to_heightmap(0.02, vti_terrain::heightmap::Budget::default()).unwrap();
@@ -58,20 +60,31 @@ fn reads_what_the_opencrg_library_writes_and_writes_what_it_reads() {
                     let p = road.uv_to_xy(*u, *v).unwrap();
                     worst_xy = worst_xy.max((p[0] - x).hypot(p[1] - y));
                 }
-                _ if *u < 0.05 || *u > 9.95 => {} // the raster needs whole cells around the point
+                // Every point, to the road's edges and ends: the raster's outer ring of cells
+                // continues the boundary quads, so the bilinear of the cell centres reaches them.
                 _ => {
-                    let ours = raster.height(*x, *y).unwrap_or_else(|| panic!("{fmt}: no raster height at ({x}, {y})"));
-                    worst_raster = worst_raster.max((ours - z).abs());
+                    let ours =
+                        raster.height(*x, *y).unwrap_or_else(|| panic!("{fmt}: no raster height at ({x}, {y}), u {u} v {v}"));
+                    if near_edge(*u, *v) {
+                        worst_edge = worst_edge.max((ours - z).abs());
+                    } else {
+                        worst_raster = worst_raster.max((ours - z).abs());
+                    }
                 }
             }
         }
     }
-    eprintln!("vs OpenCRG: z(u, v) {worst_z:.2e} m, xy(u, v) {worst_xy:.2e} m, rasterised z(x, y) {worst_raster:.2e} m");
+    eprintln!(
+        "vs OpenCRG: z(u, v) {worst_z:.2e} m, xy(u, v) {worst_xy:.2e} m, rasterised z(x, y) {worst_raster:.2e} m inside, {worst_edge:.2e} m within two cells of the edges"
+    );
     // OpenCRG keeps elevations and KRBI headings in single precision.
     assert!(worst_z < 2e-6, "z(u, v) differs by {worst_z} m");
     assert!(worst_xy < 2e-5, "x, y (u, v) differ by {worst_xy} m");
     // A 2 cm raster of a surface whose curvature is below 0.1 /m²: bilinear error < 1e-5 m.
     assert!(worst_raster < 2e-5, "rasterised z(x, y) differs by {worst_raster} m");
+    // At the ends and edges the raster's outer ring continues the boundary quads (it used to
+    // hold flat there: 1.3e-3 m): within 1e-4 m on this road, to its very edges.
+    assert!(worst_edge < 1e-4, "rasterised z(x, y) near the edges differs by {worst_edge} m");
 
     // The other direction: VTI's file read by the C library.
     let road = read_crg(&dir.join("ref_LDFI.crg")).unwrap();

@@ -34,7 +34,7 @@ def evaluate(path, csv):
     (u0, u1), (v0, v1) = d.u_range(), d.v_range()
     rows = []
     for a in np.linspace(0.0, 1.0, 23):
-        for b in np.linspace(0.02, 0.98, 9):
+        for b in np.linspace(0.0, 1.0, 11):  # to the road's edges
             u, w = u0 + a * (u1 - u0), v0 + b * (v1 - v0)
             x, y = cp.uv_to_xy(u, w)
             rows.append(("uv", u, w, x, y, cp.uv_to_z(u, w)))
