@@ -15,8 +15,14 @@
 //! a comment anywhere, `U:` lines are ignored, a field with a leading `*` is NaN, text may be
 //! ISO-8859-1, absent keys take the library's defaults.
 
-use crate::heightmap::{Budget, Heightmap, HeightmapError, MAX_CELLS};
+use crate::heightmap::HeightmapError;
 use std::path::Path;
+
+mod raster;
+mod write;
+
+pub use raster::{inverse_bilinear, inverse_bilinear_unclamped};
+pub use write::{crg_bytes, write_crg};
 
 /// A road surface read from a CRG file.
 #[derive(Debug, Clone, PartialEq)]
@@ -94,28 +100,6 @@ enum Channel {
     /// A long section; `Some(v)` when the definition gives its position.
     Section(Option<f64>),
 }
-
-/// Whether the raster's outer ring takes a cell centre at parameters (s, t) of a boundary quad:
-/// within `reach` (in s, in t) past the quad, and past at least one of its edges that is the
-/// road's own (`road_edge`: s = 0, s = 1, t = 0, t = 1). Past an edge shared with the next quad
-/// it may be too (the quads' continuations do not tile exactly), but never past shared edges
-/// alone, so holes in the data stay holes.
-fn ring_accepts(s: f64, t: f64, road_edge: [bool; 4], reach: [f64; 2]) -> bool {
-    // 0: inside; 1: past the road's edge; 2: past a shared edge; None: too far.
-    let side = |q: f64, low: bool, high: bool, reach: f64| match q {
-        q if (0.0..=1.0).contains(&q) => Some(0),
-        q if q < 0.0 && q >= -reach => Some(if low { 1 } else { 2 }),
-        q if q > 1.0 && q <= 1.0 + reach => Some(if high { 1 } else { 2 }),
-        _ => None,
-    };
-    match (side(s, road_edge[0], road_edge[1], reach[0]), side(t, road_edge[2], road_edge[3], reach[1])) {
-        (Some(a), Some(b)) => a == 1 || b == 1,
-        _ => false,
-    }
-}
-
-/// How far outside the road, in raster cells, the raster's outer ring of cell centres reaches.
-const RING_CELLS: f64 = 1.5;
 
 /// The C library's default `reference_line_increment` and `long_section_v_increment`, m.
 const DEFAULT_INCREMENT_M: f64 = 0.01;
@@ -470,7 +454,7 @@ impl CrgRoad {
     }
 
     /// Total elevation (grid + reference line + banking) at node (i, j).
-    fn node_z(&self, i: usize, j: usize) -> f64 {
+    pub(crate) fn node_z(&self, i: usize, j: usize) -> f64 {
         let nv = self.v_m.len();
         self.z_m[i * nv + j] + self.ref_z_m[i] + self.bank[i] * self.v_m[j]
     }
@@ -512,229 +496,13 @@ impl CrgRoad {
         let (a, b) = (at(i), at(i + 1));
         Some([(1.0 - s) * a[0] + s * b[0], (1.0 - s) * a[1] + s * b[1]])
     }
-
-    /// Rasterises the road onto a grid of `cell_m` cells covering it (NaN off the road). Each
-    /// cell centre takes the elevation of the quad it falls in (inverse bilinear map), the
-    /// highest where quads overlap.
-    pub fn to_heightmap(&self, cell_m: f64, budget: Budget) -> Result<Heightmap, String> {
-        if !(cell_m.is_finite() && cell_m > 0.0) {
-            return Err(format!("raster cell {cell_m} m must be > 0"));
-        }
-        let (r, m) = (self.reference_xy(), self.section_directions());
-        let (nu, nv) = (self.nu(), self.v_m.len());
-        let p = |i: usize, j: usize| [r[i][0] + self.v_m[j] * m[i][0], r[i][1] + self.v_m[j] * m[i][1]];
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for i in 0..nu {
-            for j in [0, nv - 1] {
-                let q = p(i, j);
-                for a in 0..2 {
-                    lo[a] = lo[a].min(q[a]);
-                    hi[a] = hi[a].max(q[a]);
-                }
-            }
-        }
-        // Two cells of margin all round for the outer ring (below).
-        let corner = [((lo[0] / cell_m).floor() - 2.0) * cell_m, ((lo[1] / cell_m).floor() - 2.0) * cell_m];
-        let size = [((hi[0] - corner[0]) / cell_m).ceil() as usize + 3, ((hi[1] - corner[1]) / cell_m).ceil() as usize + 3];
-        if size[0].saturating_mul(size[1]) > MAX_CELLS {
-            return Err(format!("a {} × {} raster at {cell_m} m is too large", size[0], size[1]));
-        }
-        budget.check(|| format!("the road's {} × {} raster at {cell_m} m", size[0], size[1]), (size[0] * size[1]) as u128, 8)?;
-        let mut heights = vec![f64::NAN; size[0] * size[1]];
-        // Two passes: the cell centres inside a quad, then the outer ring — centres up to one
-        // cell outside the road take the boundary quad's bilinear continued past its edge, so
-        // the heightmap's interpolation between cell centres reaches the road's edges (instead
-        // of losing the last half cell at the far edges and holding flat at the near ones).
-        for ring in [false, true] {
-            for i in 0..nu - 1 {
-                for j in 0..nv - 1 {
-                    let outside = [i == 0, i == nu - 2, j == 0, j == nv - 2];
-                    if ring && !outside.contains(&true) {
-                        continue;
-                    }
-                    let c = [p(i, j), p(i + 1, j), p(i, j + 1), p(i + 1, j + 1)];
-                    let zc = [self.node_z(i, j), self.node_z(i + 1, j), self.node_z(i, j + 1), self.node_z(i + 1, j + 1)];
-                    if zc.iter().any(|z| !z.is_finite()) {
-                        continue;
-                    }
-                    // A point on the edge needs the four cell centres around it: up to √2 cells
-                    // away across an edge at 45°.
-                    let margin = if ring { RING_CELLS * cell_m } else { 0.0 };
-                    let (mut qlo, mut qhi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-                    for q in &c {
-                        for a in 0..2 {
-                            qlo[a] = qlo[a].min(q[a] - margin);
-                            qhi[a] = qhi[a].max(q[a] + margin);
-                        }
-                    }
-                    let range = |a: usize| {
-                        let g0 = ((qlo[a] - corner[a]) / cell_m - 0.5).ceil().max(0.0) as usize;
-                        let g1 = (((qhi[a] - corner[a]) / cell_m - 0.5).floor().max(-1.0) + 1.0) as usize;
-                        g0..g1.min(size[a])
-                    };
-                    // How far past an edge, in the quad's parameters, the ring reaches.
-                    let len = |a: [f64; 2], b: [f64; 2]| (b[0] - a[0]).hypot(b[1] - a[1]).max(1e-12);
-                    let reach = RING_CELLS * cell_m;
-                    let (reach_s, reach_t) =
-                        (reach / len(c[0], c[1]).min(len(c[2], c[3])), reach / len(c[0], c[2]).min(len(c[1], c[3])));
-                    for gy in range(1) {
-                        for gx in range(0) {
-                            let h = &mut heights[gy * size[0] + gx];
-                            if ring && !h.is_nan() {
-                                continue;
-                            }
-                            let x = [corner[0] + (gx as f64 + 0.5) * cell_m, corner[1] + (gy as f64 + 0.5) * cell_m];
-                            let st = if ring {
-                                inverse_bilinear_unclamped(&c, x)
-                                    .filter(|&(s, t)| ring_accepts(s, t, outside, [reach_s, reach_t]))
-                            } else {
-                                inverse_bilinear(&c, x)
-                            };
-                            if let Some((s, t)) = st {
-                                let z =
-                                    (1.0 - s) * (1.0 - t) * zc[0] + s * (1.0 - t) * zc[1] + (1.0 - s) * t * zc[2] + s * t * zc[3];
-                                if h.is_nan() || z > *h {
-                                    *h = z;
-                                }
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        Ok(Heightmap { corner_m: corner, cell_m, size, heights_m: heights })
-    }
-}
-
-/// (s, t) ∈ [0, 1]² with bilinear(c, s, t) = x, for a quad c = [p00, p10, p01, p11]; `None`
-/// outside the quad.
-pub fn inverse_bilinear(c: &[[f64; 2]; 4], x: [f64; 2]) -> Option<(f64, f64)> {
-    let (s, t) = inverse_bilinear_unclamped(c, x)?;
-    const EPS: f64 = 1e-9;
-    ((-EPS..=1.0 + EPS).contains(&s) && (-EPS..=1.0 + EPS).contains(&t)).then_some((s.clamp(0.0, 1.0), t.clamp(0.0, 1.0)))
-}
-
-/// The (s, t), inside the quad or not, whose bilinear image is x: Newton from the centre (the
-/// quads met here are near-parallelograms, so it converges in a few steps); `None` for a
-/// degenerate quad.
-pub fn inverse_bilinear_unclamped(c: &[[f64; 2]; 4], x: [f64; 2]) -> Option<(f64, f64)> {
-    let (mut s, mut t) = (0.5, 0.5);
-    let scale = (c[1][0] - c[0][0]).abs() + (c[1][1] - c[0][1]).abs() + (c[2][0] - c[0][0]).abs() + (c[2][1] - c[0][1]).abs();
-    for _ in 0..20 {
-        let f = |a: usize| {
-            (1.0 - s) * (1.0 - t) * c[0][a] + s * (1.0 - t) * c[1][a] + (1.0 - s) * t * c[2][a] + s * t * c[3][a] - x[a]
-        };
-        let (fx, fy) = (f(0), f(1));
-        let ds = |a: usize| (1.0 - t) * (c[1][a] - c[0][a]) + t * (c[3][a] - c[2][a]);
-        let dt = |a: usize| (1.0 - s) * (c[2][a] - c[0][a]) + s * (c[3][a] - c[1][a]);
-        let (a, b, cc, d) = (ds(0), dt(0), ds(1), dt(1));
-        let det = a * d - b * cc;
-        if det.is_nan() || det.abs() <= 1e-300 {
-            return None;
-        }
-        let (step_s, step_t) = ((d * fx - b * fy) / det, (a * fy - cc * fx) / det);
-        s -= step_s;
-        t -= step_t;
-        if !(s.is_finite() && t.is_finite()) {
-            return None;
-        }
-        if step_s.abs() + step_t.abs() < 1e-13 && fx.abs() + fy.abs() < 1e-12 * scale.max(1.0) {
-            break;
-        }
-    }
-    Some((s, t))
-}
-
-/// Writes a road as CRG in `format` (phi, slope and banking channels, long sections at their
-/// v positions). For round trips and test data.
-pub fn write_crg(path: &Path, road: &CrgRoad, format: CrgFormat) -> std::io::Result<()> {
-    std::fs::write(path, crg_bytes(road, format))
-}
-
-/// The bytes [`write_crg`] writes.
-pub fn crg_bytes(road: &CrgRoad, format: CrgFormat) -> Vec<u8> {
-    use std::fmt::Write as _;
-    let nu = road.nu();
-    let nv = road.v_m.len();
-    let mut h = String::new();
-    let _ = writeln!(h, "$CT\nCRG file written by VTI\n$\n$ROAD_CRG");
-    let kv = |h: &mut String, k: &str, v: f64| {
-        let _ = writeln!(h, "{k:<26}= {v:e}");
-    };
-    kv(&mut h, "reference_line_start_u", road.u0_m);
-    kv(&mut h, "reference_line_end_u", road.u0_m + (nu - 1) as f64 * road.du_m);
-    kv(&mut h, "reference_line_increment", road.du_m);
-    kv(&mut h, "reference_line_start_x", road.start_xy_m[0]);
-    kv(&mut h, "reference_line_start_y", road.start_xy_m[1]);
-    let (refxy, last) = (road.reference_xy(), nu - 1);
-    kv(&mut h, "long_section_v_right", road.v_m[0]);
-    kv(&mut h, "long_section_v_left", road.v_m[nv - 1]);
-    kv(&mut h, "reference_line_end_x", refxy[last][0]);
-    kv(&mut h, "reference_line_end_y", refxy[last][1]);
-    kv(&mut h, "reference_line_start_z", road.ref_z_m[0]);
-    kv(&mut h, "reference_line_end_z", road.ref_z_m[last]);
-    // The C library applies slope and banking only when the header declares them.
-    kv(&mut h, "reference_line_start_s", (road.ref_z_m[1] - road.ref_z_m[0]) / road.du_m);
-    kv(&mut h, "reference_line_end_s", (road.ref_z_m[last] - road.ref_z_m[last - 1]) / road.du_m);
-    kv(&mut h, "reference_line_start_b", road.bank[0]);
-    kv(&mut h, "reference_line_end_b", road.bank[last]);
-    // OpenCRG takes the heading at the first section from here (the phi channel's first value
-    // is unused).
-    kv(&mut h, "reference_line_start_phi", road.phi_rad[0]);
-    kv(&mut h, "reference_line_end_phi", road.phi_rad[road.phi_rad.len() - 1]);
-    let _ = writeln!(h, "$\n$KD_DEFINITION\n#:{}", format.name());
-    let _ = writeln!(h, "U:reference line u,m,{:e},{:e}", road.u0_m, road.du_m);
-    let _ = writeln!(h, "D:reference line phi,rad\nD:reference line slope,m/m\nD:reference line banking,m/m");
-    for v in &road.v_m {
-        let _ = writeln!(h, "D:long section at v = {v:e},m");
-    }
-    let _ = writeln!(h, "$\n{}", "$".repeat(72));
-    let mut records: Vec<f64> = Vec::with_capacity(nu * (nv + 3));
-    for i in 0..nu {
-        let (phi, slope) = if i == 0 {
-            (f64::NAN, f64::NAN)
-        } else {
-            (road.phi_rad[i - 1], (road.ref_z_m[i] - road.ref_z_m[i - 1]) / road.du_m)
-        };
-        records.extend([phi, slope, road.bank[i]]);
-        records.extend(&road.z_m[i * nv..(i + 1) * nv]);
-    }
-    let mut out = h.into_bytes();
-    match format.text_layout() {
-        Some((width, per_line)) => {
-            let mut s = String::new();
-            for rec in records.chunks(nv + 3) {
-                for line in rec.chunks(per_line) {
-                    for &v in line {
-                        if v.is_nan() {
-                            s.push_str(&"*".repeat(width));
-                        } else {
-                            // Scientific notation that fits the field with the most digits.
-                            let digits = width - 8;
-                            let _ = write!(s, "{:>width$}", format!("{v:.digits$e}"));
-                        }
-                    }
-                    s.push('\n');
-                }
-            }
-            out.extend(s.into_bytes());
-        }
-        None => {
-            for v in records {
-                if format == CrgFormat::Krbi {
-                    out.extend((v as f32).to_be_bytes());
-                } else {
-                    out.extend(v.to_be_bytes());
-                }
-            }
-        }
-    }
-    out
 }
 
 #[cfg(test)]
 mod tests {
+    use super::raster::RING_CELLS;
     use super::*;
+    use crate::heightmap::Budget;
 
     fn road() -> CrgRoad {
         let (nu, v) = (6, vec![-1.5, -0.5, 0.0, 0.75, 1.5]);
