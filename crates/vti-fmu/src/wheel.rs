@@ -176,8 +176,19 @@ pub struct Wheel {
     notes: Vec<(&'static str, String)>,
 }
 
+/// The position in [`model::variables`] of a value reference (a table built once: the
+/// getters and `doStep` look variables up many times a step).
 fn index(vr: u32) -> Option<usize> {
-    model::variables().iter().position(|v| v.vr == vr)
+    static BY_VR: std::sync::OnceLock<Vec<Option<usize>>> = std::sync::OnceLock::new();
+    let table = BY_VR.get_or_init(|| {
+        let vars = model::variables();
+        let mut t = vec![None; vars.iter().map(|v| v.vr as usize + 1).max().unwrap_or(0)];
+        for (i, v) in vars.iter().enumerate() {
+            t[v.vr as usize] = Some(i);
+        }
+        t
+    });
+    table.get(vr as usize).copied().flatten()
 }
 
 fn lookup(vr: u32) -> Result<(usize, &'static Var), FmuError> {
