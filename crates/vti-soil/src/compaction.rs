@@ -247,10 +247,92 @@ pub fn advance_from_stress(
     area_m2: f64,
 ) -> ElementStep {
     let sigma = Drive::driver_pa(stress, driver, extra_pa);
-    if is_quiet(model, &s, sigma, MAX_SHEAR_RATIO) {
-        return quiet(s, mass_kg_m2, sigma);
+    let route = path(model, &s, sigma);
+    advance_along(model, s, mass_kg_m2, route, sigma, || Drive::from_stress(stress, driver, extra_pa), dt_s, area_m2)
+}
+
+/// One step along `route`, which is [`path`]`(model, &s, sigma)` or [`Path::Full`] (always
+/// exact): `sigma` is the driver stress, `drive` gives the whole drive (with the shear ratio)
+/// and is called only for the full law. What [`advance_from_stress`] does once it knows the
+/// path, for a caller that found the path from the driver stress alone.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn advance_along(
+    model: &SoilModel,
+    s: ElementState,
+    mass_kg_m2: f32,
+    route: Path,
+    sigma: f64,
+    drive: impl FnOnce() -> Drive,
+    dt_s: f64,
+    area_m2: f64,
+) -> ElementStep {
+    match route {
+        Path::Quiet => quiet(s, mass_kg_m2, sigma),
+        Path::Elastic => elastic(model, s, mass_kg_m2, sigma, area_m2),
+        // An unloaded loose element (looser than the virgin line at σ_ref) still relaxes.
+        Path::Unloaded | Path::Full => advance(model, s, mass_kg_m2, drive(), dt_s, area_m2),
     }
-    advance(model, s, mass_kg_m2, Drive::from_stress(stress, driver, extra_pa), dt_s, area_m2)
+}
+
+/// Which part of the law an element's step needs, known from its driver stress alone: what a
+/// stress sum must provide (the full tensor only for [`Path::Full`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Path {
+    /// Unloaded now and unloaded last step. Nothing changes unless the plastic state is
+    /// looser than the virgin line at σ_ref (the terrain skips such elements; its states never
+    /// are that loose).
+    Unloaded,
+    /// Only the stress memory moves ([`advance`]'s quiet path, for any shear ratio).
+    Quiet,
+    /// On the rebound line for any shear ratio: the law without its yield branch, needing
+    /// only the driver stress.
+    Elastic,
+    /// The whole law, with the shear ratio (all six stress components).
+    Full,
+}
+
+/// The path of an element with state `s` under driver stress `sigma` (≥ 0) for any shear
+/// ratio up to [`MAX_SHEAR_RATIO`]. Each path gives the full law's bits where it is chosen.
+#[inline]
+pub fn path(model: &SoilModel, s: &ElementState, sigma: f64) -> Path {
+    if sigma == 0.0 && s.sigma_last_pa == 0.0 {
+        Path::Unloaded
+    } else if is_quiet(model, s, sigma, MAX_SHEAR_RATIO) {
+        Path::Quiet
+    } else {
+        let q = model.quiet();
+        if sigma < q.sigma_elastic_pa && s.rho_plastic_kg_m3 as f64 >= q.rho_plastic_elastic {
+            Path::Elastic
+        } else {
+            Path::Full
+        }
+    }
+}
+
+/// The elastic step ([`Path::Elastic`]): [`advance_full`] where it does not yield, to the bit
+/// (the plastic density and its work unchanged; the rebound line and its exact work).
+#[inline]
+fn elastic(model: &SoilModel, s: ElementState, mass_kg_m2: f32, sigma: f64, area_m2: f64) -> ElementStep {
+    let line = model.line();
+    let rho_s = model.params().particle_density_kg_m3;
+    let ln_ratio = if sigma > 0.0 { (sigma / line.sigma_ref_pa).ln() } else { f64::NEG_INFINITY };
+    let e = rho_s / s.rho_plastic_kg_m3 as f64 - 1.0 - line.kappa * ln_ratio.max(0.0);
+    let rho = (rho_s / (1.0 + e)) as f32;
+    let solid_m = mass_kg_m2 as f64 / rho_s;
+    let sref = line.sigma_ref_pa;
+    let elastic = line.kappa * solid_m * (sigma.max(sref) - (s.sigma_last_pa as f64).max(sref));
+    let energy = area_m2 * (0.0 + elastic);
+    ElementStep {
+        state: ElementState {
+            rho_kg_m3: rho,
+            thickness_m: mass_kg_m2 / rho,
+            sigma_last_pa: sigma as f32,
+            energy_j: (s.energy_j as f64 + energy) as f32,
+            ..s
+        },
+        energy_j: energy,
+    }
 }
 
 /// Preconsolidation stress (stress memory) of an element, Pa.
@@ -313,6 +395,86 @@ mod tests {
             }
         }
         assert!(quiet_taken > checked / 5 && quiet_taken < checked, "{quiet_taken} of {checked} quiet");
+    }
+
+    fn assert_same_bits(a: &ElementStep, b: &ElementStep, what: &str) {
+        let bits = |s: &ElementStep| {
+            let t = s.state;
+            [t.rho_kg_m3, t.rho_plastic_kg_m3, t.thickness_m, t.sigma_last_pa, t.energy_j].map(f32::to_bits)
+        };
+        assert_eq!(bits(a), bits(b), "{what}");
+        assert_eq!(a.energy_j.to_bits(), b.energy_j.to_bits(), "{what}");
+    }
+
+    /// The law from a stress tensor, by whatever path [`path`] picks (quiet, elastic without the
+    /// shear ratio, full), gives the full law's bits: a sweep of driver stresses from 0 to
+    /// twice the elastic bound, stress tensors of shear ratios from 0 to the cap, stress
+    /// memories, and plastic states undisturbed and compacted (denser), both drivers, two soils
+    /// (overconsolidated CL and a soil at its virgin line, where the elastic path vanishes).
+    #[test]
+    fn every_path_is_the_full_law_to_the_bit() {
+        let nc = SoilParams {
+            compression: CompressionLaw::CriticalState { n: 2.2, lambda: 0.1, kappa: 0.01 },
+            ..SoilParams::paper_cl()
+        };
+        let mut taken = [0usize; 4];
+        for (soil, params) in [("cl", SoilParams::paper_cl()), ("nc", nc)] {
+            let Ok(m) = SoilModel::new(&params) else { continue };
+            let q = *m.quiet();
+            let top = if q.sigma_elastic_pa > 0.0 { 2.0 * q.sigma_elastic_pa } else { 1e5 };
+            let thick = 0.05;
+            let s0 = ElementState::undisturbed(&m, thick);
+            let mass = (thick * s0.rho_kg_m3 as f64) as f32;
+            for &pre in &[0.0, 0.5, 1.0, 1.3, 3.0] {
+                // An element after three full steps at `pre` × the elastic bound (undisturbed for 0).
+                let mut start = s0;
+                for _ in 0..3 {
+                    if pre > 0.0 {
+                        let d = Drive { sigma_pa: pre * top / 2.0 + 1.0, shear_ratio: 0.4 };
+                        start = advance_full(&m, start, mass, d, 0.05, 1e-3).state;
+                    }
+                }
+                for step in 0..=60 {
+                    let sz = top * step as f64 / 60.0 * (1.0 - 1e-7 * (step % 3) as f64);
+                    for &(xx, xz, yz) in &[(0.0, 0.0, 0.0), (0.3, 0.1, 0.0), (-0.2, 0.4, 0.2), (0.9, 0.0, 0.9)] {
+                        let t = Stress { xx: xx * sz, yy: 0.5 * xx * sz, zz: sz, xy: 0.0, xz: xz * sz, yz: yz * sz };
+                        for driver in [DriverStress::SigmaZ, DriverStress::MeanP] {
+                            let what = format!("{soil} pre {pre} σz {sz} {xx} {xz} {yz} {driver:?}");
+                            let a = advance_from_stress(&m, start, mass, &t, driver, 0.0, 0.05, 1e-3);
+                            let b = advance_full(&m, start, mass, Drive::from_stress(&t, driver, 0.0), 0.05, 1e-3);
+                            assert_same_bits(&a, &b, &what);
+                            taken[path(&m, &start, Drive::driver_pa(&t, driver, 0.0)) as usize] += 1;
+                        }
+                    }
+                }
+            }
+        }
+        let [_, quiet, elastic, full] = taken;
+        assert!(quiet > 100 && elastic > 500 && full > 500, "paths taken: {taken:?}");
+    }
+
+    /// The elastic bound of the paper's CL soil (σ_pc ≈ 71 kPa, D = 0.01) lies between σ_ref
+    /// and σ_pc, shifted down by the largest shear; a soil on its virgin line has none.
+    #[test]
+    fn the_elastic_bound_is_the_preconsolidation_stress_less_the_largest_shear() {
+        let m = SoilModel::new(&SoilParams::paper_cl()).unwrap();
+        let q = m.quiet();
+        let s0 = ElementState::undisturbed(&m, 0.05);
+        let spc = preconsolidation_pa(&m, &s0);
+        let e_p = m.void_ratio(s0.rho_plastic_kg_m3 as f64);
+        let line = m.line();
+        let shift = 0.01 * MAX_SHEAR_RATIO * (1.0 + e_p) / (line.lambda - line.kappa);
+        assert_relative_eq!(q.sigma_elastic_pa, spc * (-shift).exp(), max_relative = 2e-6);
+        assert!(q.sigma_elastic_pa > 40e3 && q.sigma_elastic_pa < spc, "{}", q.sigma_elastic_pa);
+        // Just below the bound the full law does not yield even at the largest shear; far
+        // above it, it does.
+        let mass = (0.05 * s0.rho_kg_m3 as f64) as f32;
+        let below = Drive { sigma_pa: q.sigma_elastic_pa, shear_ratio: MAX_SHEAR_RATIO };
+        let st = advance_full(&m, s0, mass, below, 0.05, 1e-3).state;
+        assert_eq!(st.rho_plastic_kg_m3, s0.rho_plastic_kg_m3);
+        let above = Drive { sigma_pa: q.sigma_elastic_pa * 1.05, shear_ratio: MAX_SHEAR_RATIO };
+        let st = advance_full(&m, s0, mass, above, 0.05, 1e-3).state;
+        assert!(st.rho_plastic_kg_m3 > s0.rho_plastic_kg_m3);
     }
     use crate::params::{CompressionLaw, SoilParams};
     use approx::assert_relative_eq;

@@ -19,7 +19,7 @@ pub mod pedotransfer;
 pub mod quadrature;
 pub mod stress;
 
-pub use compaction::{advance, advance_from_stress, Drive, DriverStress, ElementState, ElementStep};
+pub use compaction::{advance, advance_along, advance_from_stress, path, Drive, DriverStress, ElementState, ElementStep, Path};
 pub use influence::{CellIntegrator, LoadKind};
 pub use params::{CompressionLaw, CompressionLine, ParamError, SoilModel, SoilParams, Uscs};
 pub use stress::Stress;

@@ -313,6 +313,15 @@ pub struct Quiet {
     /// D (1 + e_λ)/(λ − κ): the largest effective-stress shift per unit shear ratio of such a
     /// state.
     pub shift_per_eta: f64,
+    /// The undisturbed plastic density (as stored, f32): plastic states at least this dense
+    /// do not yield below [`Quiet::sigma_elastic_pa`].
+    pub rho_plastic_elastic: f64,
+    /// Below this driver stress an element with ρ_p ≥ [`Quiet::rho_plastic_elastic`] stays on
+    /// its rebound line for any shear ratio up to [`crate::compaction::MAX_SHEAR_RATIO`]: the
+    /// undisturbed preconsolidation stress shifted by the largest shear, less 1e-6. So the
+    /// law needs only the driver stress there, not the shear ratio (the other stress
+    /// components). 0 when the undisturbed state is looser than the virgin line at σ_ref.
+    pub sigma_elastic_pa: f64,
 }
 
 impl SoilModel {
@@ -354,10 +363,20 @@ impl SoilModel {
                 line
             }
         };
-        let quiet = Quiet {
-            rho_plastic_min: rho_s / (1.0 + line.e_lambda) * (1.0 + 1e-12),
-            shift_per_eta: p.shear_compaction_d * (1.0 + line.e_lambda) / (line.lambda - line.kappa),
+        let rho_plastic_min = rho_s / (1.0 + line.e_lambda) * (1.0 + 1e-12);
+        // The undisturbed element's plastic density as the terrain stores it (f32), its void
+        // ratio as the law computes it, and the largest shear shift of such a state.
+        let rho_plastic_elastic = ((rho_s / (1.0 + e0)) as f32) as f64;
+        let e_pe = rho_s / rho_plastic_elastic - 1.0;
+        let (lk, d) = (line.lambda - line.kappa, p.shear_compaction_d);
+        let shift_max = d * crate::compaction::MAX_SHEAR_RATIO * (1.0 + e_pe) / lk;
+        let sigma_elastic_pa = if rho_plastic_elastic >= rho_plastic_min {
+            line.sigma_ref_pa * ((line.e_lambda - e_pe) / lk - shift_max).exp() * (1.0 - 1e-6)
+        } else {
+            0.0
         };
+        let quiet =
+            Quiet { rho_plastic_min, shift_per_eta: d * (1.0 + line.e_lambda) / lk, rho_plastic_elastic, sigma_elastic_pa };
         Ok(SoilModel { params: p.clone(), line, initial_plastic_void_ratio: e0, quiet })
     }
 

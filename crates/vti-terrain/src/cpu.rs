@@ -13,7 +13,7 @@ use crate::tables::{signs, InfluenceTables, ENTRY};
 use crate::terrain::{Terrain, GRAVITY_M_S2};
 use rayon::prelude::*;
 use std::time::Instant;
-use vti_soil::{advance_from_stress, Drive, DriverStress, ElementState, SoilModel, Stress};
+use vti_soil::{advance_along, path, Drive, DriverStress, ElementState, Path, SoilModel, Stress};
 
 /// How the step sums the subsoil stress.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -100,8 +100,11 @@ fn point_sum(nu: f32, loads: &[PointLoad], x: f32, y: f32, depths: &[f32], out: 
 
 /// Where a row's stresses come from.
 enum StressSource<'a> {
-    /// Precomputed, layer-major over `region` (the FFT path, f32).
-    Field { data: &'a [[f32; 6]], region: Region },
+    /// The FFT path: the driver components `drv` of every element of `region`, precomputed
+    /// (f32, layer-major, `drv.len()` floats each); the other components are left 0. An element
+    /// whose law needs them ([`Path::Full`]: near a wheel, under the highest stresses) gets its
+    /// whole tensor from the direct sum over `cells` ([`StressSource::full`]).
+    Split { part: &'a [f32], drv: &'a [usize], region: Region, tables: &'a InfluenceTables, cells: &'a [LoadedCell] },
     /// Direct sum over loaded cells, whose indices are `offset` ahead of this terrain's.
     Direct { tables: &'a InfluenceTables, cells: &'a [LoadedCell], offset: [usize; 2] },
     /// Point loads (the paper's method).
@@ -112,12 +115,17 @@ impl StressSource<'_> {
     #[inline]
     fn column(&self, i: usize, j: usize, out: &mut [[f64; 6]]) {
         match self {
-            StressSource::Field { data, region } => {
+            StressSource::Split { part, drv, region, .. } => {
                 let nox = region.i1 - region.i0 + 1;
                 let plane = nox * (region.j1 - region.j0 + 1);
                 let at = (j - region.j0) * nox + (i - region.i0);
+                let nd = drv.len();
                 for (k, o) in out.iter_mut().enumerate() {
-                    *o = data[k * plane + at].map(f64::from);
+                    let e = k * plane + at;
+                    *o = [0.0; 6];
+                    for (m, &c) in drv.iter().enumerate() {
+                        o[c] = part[e * nd + m] as f64;
+                    }
                 }
             }
             StressSource::Direct { tables, cells, offset } => column_stress(tables, cells, i + offset[0], j + offset[1], out),
@@ -125,6 +133,20 @@ impl StressSource<'_> {
                 let (x, y) = ((i as f32 + 0.5) * spacing, (j as f32 + 0.5) * spacing);
                 point_column_stress(*nu, loads, x, y, depths, out)
             }
+        }
+    }
+
+    /// The whole stress tensor of element k of column (i, j) where [`StressSource::column`]
+    /// gave only its driver components (`None`: it gave the whole tensor).
+    #[inline]
+    fn full(&self, i: usize, j: usize, k: usize) -> Option<[f64; 6]> {
+        match self {
+            StressSource::Split { tables, cells, .. } => {
+                let mut s = [[0.0; 6]];
+                layer_stress(tables, cells, i, j, k, &mut s);
+                Some(s[0])
+            }
+            _ => None,
         }
     }
 }
@@ -221,7 +243,12 @@ pub fn merge_overlapping(regions: &mut Vec<Region>) {
 /// cells' order (f64 accumulation of the f32 tables).
 #[inline]
 pub fn column_stress(tables: &InfluenceTables, cells: &[LoadedCell], i: usize, j: usize, out: &mut [[f64; 6]]) {
-    let nz = out.len();
+    layer_stress(tables, cells, i, j, 0, out)
+}
+
+/// [`column_stress`] for the layers `k0..k0 + out.len()` of column (i, j).
+#[inline]
+pub fn layer_stress(tables: &InfluenceTables, cells: &[LoadedCell], i: usize, j: usize, k0: usize, out: &mut [[f64; 6]]) {
     let reach = tables.reach() as i64;
     for s in out.iter_mut() {
         *s = [0.0; 6];
@@ -234,7 +261,7 @@ pub fn column_stress(tables: &InfluenceTables, cells: &[LoadedCell], i: usize, j
         let sg = signs(di, dj);
         let block = tables.block(di.unsigned_abs() as usize, dj.unsigned_abs() as usize);
         let (tn, tx, ty) = (cell.normal_pa as f64, cell.shear_x_pa as f64, cell.shear_y_pa as f64);
-        for (k, acc) in out.iter_mut().enumerate().take(nz) {
+        for (k, acc) in (k0..).zip(out.iter_mut()) {
             let e = &block[k * ENTRY..(k + 1) * ENTRY];
             for c in 0..6 {
                 acc[c] += tn * (sg[c] * e[c]) as f64 + tx * (sg[6 + c] * e[6 + c]) as f64;
@@ -245,7 +272,7 @@ pub fn column_stress(tables: &InfluenceTables, cells: &[LoadedCell], i: usize, j
             let sg = signs(dj, di);
             let block = tables.block(dj.unsigned_abs() as usize, di.unsigned_abs() as usize);
             const SWAP: [usize; 6] = [1, 0, 2, 3, 5, 4];
-            for (k, acc) in out.iter_mut().enumerate().take(nz) {
+            for (k, acc) in (k0..).zip(out.iter_mut()) {
                 let e = &block[k * ENTRY + 6..(k + 1) * ENTRY];
                 for c in 0..6 {
                     let src = SWAP[c];
@@ -283,6 +310,24 @@ struct StepCtx<'a> {
     nz: usize,
 }
 
+/// The geostatic stress at the middle of an element of `mass` kg/m² under `above` kg/m² of
+/// soil, which it then adds to `above`.
+#[inline]
+fn overburden_pa(above: &mut f64, mass: f32) -> f64 {
+    let m = mass as f64;
+    let g = GRAVITY_M_S2 * (*above + 0.5 * m);
+    *above += m;
+    g
+}
+
+/// The stress components the driver stress is made of (xx, yy, zz = 0, 1, 2).
+pub fn driver_components(driver: DriverStress) -> &'static [usize] {
+    match driver {
+        DriverStress::SigmaZ => &[2],
+        DriverStress::MeanP => &[0, 1, 2],
+    }
+}
+
 /// Per-row outcome: (energy J, peak sinkage m, elements advanced).
 pub type RowOut = (f64, f64, usize);
 
@@ -300,20 +345,8 @@ fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> 
         for (k, s) in acc.iter().enumerate() {
             let e = base + k;
             let mass = row.mass[e];
-            let extra = if ctx.overburden {
-                let m = mass as f64;
-                let g = GRAVITY_M_S2 * (above + 0.5 * m);
-                above += m;
-                g
-            } else {
-                0.0
-            };
+            let extra = if ctx.overburden { overburden_pa(&mut above, mass) } else { 0.0 };
             let stress = Stress::from_array(*s);
-            if Drive::driver_pa(&stress, ctx.driver, extra) == 0.0 && row.sigma[e] == 0.0 {
-                // Unloaded and unloaded before: nothing can change.
-                column_h += row.h[e] as f64;
-                continue;
-            }
             let state = ElementState {
                 rho_kg_m3: row.rho[e],
                 rho_plastic_kg_m3: row.rho_p[e],
@@ -322,7 +355,17 @@ fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> 
                 energy_j: row.energy[e],
             };
             let soil = &ctx.soils[row.soil[e] as usize];
-            let st = advance_from_stress(soil, state, mass, &stress, ctx.driver, extra, ctx.dt_s, ctx.area_m2);
+            let sigma = Drive::driver_pa(&stress, ctx.driver, extra);
+            let route = path(soil, &state, sigma);
+            if route == Path::Unloaded {
+                // Unloaded and unloaded before: nothing can change.
+                column_h += row.h[e] as f64;
+                continue;
+            }
+            // The whole tensor only for the full law (from the direct sum where the source
+            // gave only the driver components).
+            let drive = || Drive::from_stress(&ctx.source.full(i, j, k).map_or(stress, Stress::from_array), ctx.driver, extra);
+            let st = advance_along(soil, state, mass, route, sigma, drive, ctx.dt_s, ctx.area_m2);
             row.rho[e] = st.state.rho_kg_m3;
             row.rho_p[e] = st.state.rho_plastic_kg_m3;
             row.h[e] = st.state.thickness_m;
@@ -346,7 +389,8 @@ fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> 
 #[derive(Debug, Default)]
 pub struct StressScratch {
     fft: crate::fft::FftStress,
-    field: Vec<[f32; 6]>,
+    /// The FFT path's driver components.
+    part: Vec<f32>,
     points: Vec<PointLoad>,
     depths: Vec<f32>,
 }
@@ -385,8 +429,17 @@ pub fn step_region(
     let source = match method {
         StressMethod::Auto => unreachable!("resolved above"),
         StressMethod::Fft => {
-            scratch.fft.compute(tables, cells, region, &mut scratch.field);
-            StressSource::Field { data: &scratch.field, region }
+            // The driver stress of every element by FFT; the whole tensor, where the law needs
+            // it (a few hundred elements under each wheel), by the direct sum.
+            let drv = driver_components(config.driver);
+            let noy = region.j1 - region.j0 + 1;
+            scratch.part.clear();
+            scratch.part.resize(nz * noy * (region.i1 - region.i0 + 1) * drv.len(), 0.0);
+            if scratch.fft.prepare(tables, cells, region) {
+                let slots: Vec<(usize, usize)> = drv.iter().enumerate().map(|(m, &c)| (c, m)).collect();
+                scratch.fft.layers(&slots, drv.len(), &mut scratch.part);
+            }
+            StressSource::Split { part: &scratch.part, drv, region, tables, cells }
         }
         StressMethod::Direct => StressSource::Direct { tables, cells, offset: cell_offset },
         StressMethod::PointLoads => {

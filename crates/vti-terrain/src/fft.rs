@@ -166,31 +166,39 @@ impl Kernels {
 }
 
 /// The fast stress path with its cached kernel spectra.
+///
+/// A step prepares the loads' spectra once ([`FftStress::prepare`]) and asks for the stress
+/// components it needs ([`FftStress::layers`]): the CPU step takes only the driver stress.
 #[derive(Debug, Default)]
 pub struct FftStress {
     kernels: Vec<Arc<Kernels>>,
     loads: Vec<f32>,
     load_spec: Vec<C32>,
+    /// The prepared step: its kernels, region and which tangential loads are non-zero.
+    ready: Option<Ready>,
+}
+
+#[derive(Debug)]
+struct Ready {
+    kernels: Arc<Kernels>,
+    region: Region,
+    present: [bool; 3],
 }
 
 /// Kernel sets kept for reuse (one per transform size recently seen).
 const CACHE: usize = 3;
 
 impl FftStress {
-    /// Stress of every element of `region` into `out`, layer-major:
-    /// `out[(k * nox * noy) + (j - j0) * nox + (i - i0)]` (f32, as the transforms give it).
-    /// Loaded cells must lie in `region`.
-    pub fn compute(&mut self, tables: &InfluenceTables, cells: &[LoadedCell], region: Region, out: &mut Vec<[f32; 6]>) {
+    /// Transforms the loads of `cells` (which must lie in `region`) and picks the kernels for
+    /// the layers of `region`. Returns false when there are no loads (every stress is 0).
+    pub fn prepare(&mut self, tables: &InfluenceTables, cells: &[LoadedCell], region: Region) -> bool {
+        self.ready = None;
+        if cells.is_empty() {
+            return false;
+        }
         let (nox, noy) = (region.i1 - region.i0 + 1, region.j1 - region.j0 + 1);
-        let nz = tables.layers();
         let r = tables.reach();
         let (rx, ry) = (r.min(nox - 1), r.min(noy - 1));
-        let plane = nox * noy;
-        if cells.is_empty() {
-            out.clear();
-            out.resize(nz * plane, [0.0; 6]);
-            return;
-        }
         // The transform holds every output (P ≥ the region) and is long enough that no true
         // offset x − l (x an output, l a loaded column) aliases onto the kernel's support
         // [−r, r]: P ≥ the span from the loads to the far edge of the region plus r, on either
@@ -237,15 +245,30 @@ impl FftStress {
         for f in (0..3).filter(|&f| present[f]) {
             fft.forward(&self.loads[f * px * py..(f + 1) * px * py], &mut self.load_spec[f * n..(f + 1) * n], &mut scratch);
         }
-        out.clear();
-        out.resize(nz * plane, [0.0; 6]);
+        self.ready = Some(Ready { kernels, region, present });
+        true
+    }
+
+    /// Stress components of the prepared step into `out`, layer-major planes of the region's
+    /// elements, `stride` floats each: component `comps[m].0` (0–5: xx, yy, zz, xy, xz, yz) of
+    /// element (x, y) of layer k at `out[((k·noy + y)·nox + x)·stride + comps[m].1]` (f32, as
+    /// the transforms give it). Other floats are left as they were. Does nothing unless
+    /// [`FftStress::prepare`] returned true.
+    pub fn layers(&self, comps: &[(usize, usize)], stride: usize, out: &mut [f32]) {
+        let Some(ready) = &self.ready else { return };
+        let region = ready.region;
+        let (nox, noy) = (region.i1 - region.i0 + 1, region.j1 - region.j0 + 1);
+        let plane = nox * noy;
+        let fft = &ready.kernels.fft;
+        let (px, n) = (fft.px, fft.h * fft.py);
+        let grid = px * fft.py;
+        let present = ready.present;
         let load_spec = &self.load_spec;
-        let spectra = &kernels.spectra;
-        let grid = px * py;
-        out.par_chunks_mut(plane).enumerate().for_each_init(
-            || (fft.scratch(), vec![0.0f32; 6 * grid]),
-            |(s, comps), (k, layer)| {
-                for c in 0..6 {
+        let spectra = &ready.kernels.spectra;
+        out.par_chunks_mut(plane * stride).enumerate().for_each_init(
+            || (fft.scratch(), vec![0.0f32; grid]),
+            |(s, real), (k, layer)| {
+                for &(c, slot) in comps {
                     let kn = &spectra[(k * 18 + c) * n..][..n];
                     let kx = &spectra[(k * 18 + 6 + c) * n..][..n];
                     let ky = &spectra[(k * 18 + 12 + c) * n..][..n];
@@ -272,14 +295,13 @@ impl FftStress {
                             }
                         }
                     }
-                    fft.inverse(s, noy, &mut comps[c * grid..(c + 1) * grid]);
-                }
-                // One pass writing each element's six components together.
-                for y in 0..noy {
-                    let row = &mut layer[y * nox..(y + 1) * nox];
-                    for (x, v) in row.iter_mut().enumerate() {
-                        let at = y * px + x;
-                        *v = std::array::from_fn(|c| comps[c * grid + at]);
+                    fft.inverse(s, noy, real);
+                    for y in 0..noy {
+                        let src = &real[y * px..y * px + nox];
+                        let dst = &mut layer[y * nox * stride..(y + 1) * nox * stride];
+                        for (d, v) in dst.chunks_exact_mut(stride).zip(src) {
+                            d[slot] = *v;
+                        }
                     }
                 }
             },
