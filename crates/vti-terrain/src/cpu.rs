@@ -105,8 +105,10 @@ enum StressSource<'a> {
     /// whose law needs them ([`Path::Full`]: near a wheel, under the highest stresses) gets its
     /// whole tensor from the direct sum over `cells` ([`StressSource::full`]).
     Split { part: &'a [f32], drv: &'a [usize], region: Region, tables: &'a InfluenceTables, cells: &'a [LoadedCell] },
-    /// Direct sum over loaded cells, whose indices are `offset` ahead of this terrain's.
-    Direct { tables: &'a InfluenceTables, cells: &'a [LoadedCell], offset: [usize; 2] },
+    /// Direct sum over loaded cells, whose indices are `offset` ahead of this terrain's: the
+    /// driver components `drv` for every element, the whole tensor where the law needs it
+    /// ([`StressSource::full`]; the same bits as summing all six at once).
+    Direct { tables: &'a InfluenceTables, cells: &'a [LoadedCell], offset: [usize; 2], drv: &'a [usize] },
     /// Point loads (the paper's method).
     Points { nu: f32, loads: &'a [PointLoad], depths: &'a [f32], spacing: f32 },
 }
@@ -128,7 +130,9 @@ impl StressSource<'_> {
                     }
                 }
             }
-            StressSource::Direct { tables, cells, offset } => column_stress(tables, cells, i + offset[0], j + offset[1], out),
+            StressSource::Direct { tables, cells, offset, drv } => {
+                layer_stress(tables, cells, i + offset[0], j + offset[1], 0, drv, out)
+            }
             StressSource::Points { nu, loads, depths, spacing } => {
                 let (x, y) = ((i as f32 + 0.5) * spacing, (j as f32 + 0.5) * spacing);
                 point_column_stress(*nu, loads, x, y, depths, out)
@@ -143,7 +147,12 @@ impl StressSource<'_> {
         match self {
             StressSource::Split { tables, cells, .. } => {
                 let mut s = [[0.0; 6]];
-                layer_stress(tables, cells, i, j, k, &mut s);
+                layer_stress(tables, cells, i, j, k, &ALL, &mut s);
+                Some(s[0])
+            }
+            StressSource::Direct { tables, cells, offset, .. } => {
+                let mut s = [[0.0; 6]];
+                layer_stress(tables, cells, i + offset[0], j + offset[1], k, &ALL, &mut s);
                 Some(s[0])
             }
             _ => None,
@@ -243,12 +252,25 @@ pub fn merge_overlapping(regions: &mut Vec<Region>) {
 /// cells' order (f64 accumulation of the f32 tables).
 #[inline]
 pub fn column_stress(tables: &InfluenceTables, cells: &[LoadedCell], i: usize, j: usize, out: &mut [[f64; 6]]) {
-    layer_stress(tables, cells, i, j, 0, out)
+    layer_stress(tables, cells, i, j, 0, &ALL, out)
 }
 
-/// [`column_stress`] for the layers `k0..k0 + out.len()` of column (i, j).
+/// All six stress components (xx, yy, zz, xy, xz, yz).
+const ALL: [usize; 6] = [0, 1, 2, 3, 4, 5];
+
+/// [`column_stress`] for the layers `k0..k0 + out.len()` of column (i, j), components `comps`
+/// only (the others 0). Each component is summed alone, so it has the same bits whichever
+/// others are asked for.
 #[inline]
-pub fn layer_stress(tables: &InfluenceTables, cells: &[LoadedCell], i: usize, j: usize, k0: usize, out: &mut [[f64; 6]]) {
+pub fn layer_stress(
+    tables: &InfluenceTables,
+    cells: &[LoadedCell],
+    i: usize,
+    j: usize,
+    k0: usize,
+    comps: &[usize],
+    out: &mut [[f64; 6]],
+) {
     let reach = tables.reach() as i64;
     for s in out.iter_mut() {
         *s = [0.0; 6];
@@ -263,7 +285,7 @@ pub fn layer_stress(tables: &InfluenceTables, cells: &[LoadedCell], i: usize, j:
         let (tn, tx, ty) = (cell.normal_pa as f64, cell.shear_x_pa as f64, cell.shear_y_pa as f64);
         for (k, acc) in (k0..).zip(out.iter_mut()) {
             let e = &block[k * ENTRY..(k + 1) * ENTRY];
-            for c in 0..6 {
+            for &c in comps {
                 acc[c] += tn * (sg[c] * e[c]) as f64 + tx * (sg[6 + c] * e[6 + c]) as f64;
             }
         }
@@ -274,7 +296,7 @@ pub fn layer_stress(tables: &InfluenceTables, cells: &[LoadedCell], i: usize, j:
             const SWAP: [usize; 6] = [1, 0, 2, 3, 5, 4];
             for (k, acc) in (k0..).zip(out.iter_mut()) {
                 let e = &block[k * ENTRY + 6..(k + 1) * ENTRY];
-                for c in 0..6 {
+                for &c in comps {
                     let src = SWAP[c];
                     acc[c] += ty * (sg[6 + src] * e[src]) as f64;
                 }
@@ -332,6 +354,23 @@ pub fn driver_components(driver: DriverStress) -> &'static [usize] {
 pub type RowOut = (f64, f64, usize);
 
 fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> RowOut {
+    // One loop per driver, so the element loop does not compute (and wait for) a mean stress
+    // it does not use.
+    match ctx.driver {
+        DriverStress::SigmaZ => step_row_with(ctx, j, i0, i1, row, |s, extra| Drive::driver_pa(s, DriverStress::SigmaZ, extra)),
+        DriverStress::MeanP => step_row_with(ctx, j, i0, i1, row, |s, extra| Drive::driver_pa(s, DriverStress::MeanP, extra)),
+    }
+}
+
+#[inline(always)]
+fn step_row_with(
+    ctx: &StepCtx<'_>,
+    j: usize,
+    i0: usize,
+    i1: usize,
+    row: Row<'_>,
+    driver_pa: impl Fn(&Stress, f64) -> f64,
+) -> RowOut {
     let nz = ctx.nz;
     let mut stress = [[0.0f64; 6]; MAX_LAYERS];
     let (mut energy, mut peak, mut touched) = (0.0, 0.0f64, 0usize);
@@ -342,38 +381,45 @@ fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> 
         let mut col_energy = 0.0;
         let mut column_h = 0.0;
         let mut above = 0.0;
+        // This column's elements (no bounds checks in the loop below).
+        let col = base..base + nz;
+        let (rho, rho_p, h, sigma_last) =
+            (&mut row.rho[col.clone()], &mut row.rho_p[col.clone()], &mut row.h[col.clone()], &mut row.sigma[col.clone()]);
+        let (energy_j, mass, soil_of) = (&mut row.energy[col.clone()], &row.mass[col.clone()], &row.soil[col]);
         for (k, s) in acc.iter().enumerate() {
-            let e = base + k;
-            let mass = row.mass[e];
+            let mass = mass[k];
             let extra = if ctx.overburden { overburden_pa(&mut above, mass) } else { 0.0 };
             let stress = Stress::from_array(*s);
             let state = ElementState {
-                rho_kg_m3: row.rho[e],
-                rho_plastic_kg_m3: row.rho_p[e],
-                thickness_m: row.h[e],
-                sigma_last_pa: row.sigma[e],
-                energy_j: row.energy[e],
+                rho_kg_m3: rho[k],
+                rho_plastic_kg_m3: rho_p[k],
+                thickness_m: h[k],
+                sigma_last_pa: sigma_last[k],
+                energy_j: energy_j[k],
             };
-            let soil = &ctx.soils[row.soil[e] as usize];
-            let sigma = Drive::driver_pa(&stress, ctx.driver, extra);
+            let soil = &ctx.soils[soil_of[k] as usize];
+            let sigma = driver_pa(&stress, extra);
             let route = path(soil, &state, sigma);
             if route == Path::Unloaded {
                 // Unloaded and unloaded before: nothing can change.
-                column_h += row.h[e] as f64;
+                column_h += h[k] as f64;
                 continue;
             }
             // The whole tensor only for the full law (from the direct sum where the source
             // gave only the driver components).
             let drive = || Drive::from_stress(&ctx.source.full(i, j, k).map_or(stress, Stress::from_array), ctx.driver, extra);
             let st = advance_along(soil, state, mass, route, sigma, drive, ctx.dt_s, ctx.area_m2);
-            row.rho[e] = st.state.rho_kg_m3;
-            row.rho_p[e] = st.state.rho_plastic_kg_m3;
-            row.h[e] = st.state.thickness_m;
-            row.sigma[e] = st.state.sigma_last_pa;
-            row.energy[e] = st.state.energy_j;
-            col_energy += st.energy_j;
+            h[k] = st.state.thickness_m;
+            sigma_last[k] = st.state.sigma_last_pa;
             column_h += st.state.thickness_m as f64;
             touched += 1;
+            if route != Path::Quiet {
+                // (The quiet path moves only the stress memory and h = m/ρ: its energy is 0.)
+                rho[k] = st.state.rho_kg_m3;
+                rho_p[k] = st.state.rho_plastic_kg_m3;
+                energy_j[k] = st.state.energy_j;
+                col_energy += st.energy_j;
+            }
         }
         let sinkage = row.thickness0[i] - column_h;
         row.height[i] = row.undisturbed[i] - sinkage;
@@ -441,7 +487,9 @@ pub fn step_region(
             }
             StressSource::Split { part: &scratch.part, drv, region, tables, cells }
         }
-        StressMethod::Direct => StressSource::Direct { tables, cells, offset: cell_offset },
+        StressMethod::Direct => {
+            StressSource::Direct { tables, cells, offset: cell_offset, drv: driver_components(config.driver) }
+        }
         StressMethod::PointLoads => {
             let [ox, oy] = config.origin_m;
             scratch.points.clear();

@@ -63,6 +63,51 @@ fn cpu_step_is_bitwise_identical_for_one_and_many_threads() {
     }
 }
 
+/// The direct step sums only the driver stress for most elements and the whole tensor where
+/// the law can yield; that is, bit for bit, the law applied to every element's whole tensor
+/// (`column_stress`, all six components), step after step through the load–unload–reload
+/// history, on soil whose elements take every path (quiet, elastic and full).
+#[test]
+fn the_direct_step_is_the_law_on_the_whole_tensor_to_the_bit() {
+    use vti_soil::{advance_from_stress, path, Drive, Path};
+    let mut b = CpuBackend::new(Terrain::new(config()).unwrap(), Some(2)).unwrap().with_method(StressMethod::Direct);
+    let mut paths = [0usize; 4];
+    for contacts in history() {
+        let before = b.terrain().clone();
+        b.step(&contacts, 0.05).unwrap();
+        let (t, cells) = (b.terrain(), b.loaded_cells().to_vec());
+        let [nx, ny] = t.size();
+        let nz = t.layers();
+        let area = t.spacing() * t.spacing();
+        for j in 0..ny {
+            for i in 0..nx {
+                let mut out = vec![[0.0; 6]; nz];
+                column_stress(t.tables(), &cells, i, j, &mut out);
+                for k in 0..nz {
+                    let (s0, soil) = (before.element(i, j, k), before.soil_of(i, j, k));
+                    let stress = vti_soil::Stress::from_array(out[k]);
+                    let driver = before.config().driver;
+                    let route = path(soil, &s0, Drive::driver_pa(&stress, driver, 0.0));
+                    paths[route as usize] += 1;
+                    let e = (j * nx + i) * nz + k;
+                    let want = if route == Path::Unloaded {
+                        s0
+                    } else {
+                        advance_from_stress(soil, s0, before.elements.mass_kg_m2[e], &stress, driver, 0.0, 0.05, area).state
+                    };
+                    let got = t.element(i, j, k);
+                    let bits = |s: vti_soil::ElementState| {
+                        [s.rho_kg_m3, s.rho_plastic_kg_m3, s.thickness_m, s.sigma_last_pa, s.energy_j].map(f32::to_bits)
+                    };
+                    assert_eq!(bits(got), bits(want), "element ({i}, {j}, {k}) tick {}: {got:?} vs {want:?}", t.tick);
+                }
+            }
+        }
+    }
+    let [_, quiet, elastic, full] = paths;
+    assert!(quiet > 1000 && elastic > 1000 && full > 50, "paths taken: {paths:?}");
+}
+
 #[test]
 fn fft_path_equals_the_direct_cell_sum() {
     let fft = run_with(2, StressMethod::Fft);
