@@ -9,6 +9,7 @@ use crate::backend::{SoilBackend, StepReport};
 use crate::config::MAX_LAYERS;
 use crate::loads::{validate, ContactForce, LoadGrid, LoadedCell, StepError};
 use crate::patch::{extract, extract_into, Patch, PatchError, PatchRequest};
+pub use crate::points::{point_column_stress, PointLoad};
 use crate::tables::{signs, InfluenceTables, ENTRY};
 use crate::terrain::{Terrain, GRAVITY_M_S2};
 use rayon::prelude::*;
@@ -40,63 +41,6 @@ pub const SEQUENTIAL_BELOW: usize = 4096;
 
 /// Below this many (element, loaded cell) pairs `Auto` sums directly.
 pub const AUTO_DIRECT_BELOW: usize = 200_000;
-
-/// A contact as a point load relative to the grid origin, f32 (for [`StressMethod::PointLoads`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PointLoad {
-    pub x: f32,
-    pub y: f32,
-    /// Normal load into the soil, N.
-    pub p: f32,
-    pub qx: f32,
-    pub qy: f32,
-}
-
-/// Stress at depth `z` of one column centre (x, y) from point loads, f32, all six components
-/// (Fröhlich normal + Fröhlich-type tangential x and y, as vti_soil::stress). Integer ν − 2
-/// uses multiplications, as a straightforward implementation would.
-// Not inlined: inlined into the row loop, LLVM's vectorisation of this loop ran ~10× slower.
-#[inline(never)]
-pub fn point_column_stress(nu: f32, loads: &[PointLoad], x: f32, y: f32, depths: &[f32], out: &mut [[f64; 6]]) {
-    let m = nu - 2.0;
-    match m {
-        0.0 => point_sum(nu, loads, x, y, depths, out, |_| 1.0),
-        1.0 => point_sum(nu, loads, x, y, depths, out, |c| c),
-        2.0 => point_sum(nu, loads, x, y, depths, out, |c| c * c),
-        3.0 => point_sum(nu, loads, x, y, depths, out, |c| c * c * c),
-        4.0 => point_sum(nu, loads, x, y, depths, out, |c| (c * c) * (c * c)),
-        _ => point_sum(nu, loads, x, y, depths, out, |c| c.powf(m)),
-    }
-}
-
-#[inline(always)]
-fn point_sum(nu: f32, loads: &[PointLoad], x: f32, y: f32, depths: &[f32], out: &mut [[f64; 6]], pow: impl Fn(f32) -> f32) {
-    let k2pi = nu / (2.0 * std::f32::consts::PI);
-    for (acc, &z) in out.iter_mut().zip(depths) {
-        let (mut xx, mut yy, mut zz, mut xy, mut xz, mut yz) = (0.0f32, 0.0f32, 0.0f32, 0.0f32, 0.0f32, 0.0f32);
-        for l in loads {
-            let (dx, dy) = (x - l.x, y - l.y);
-            let r2 = dx * dx + dy * dy + z * z;
-            let inv_r = 1.0 / r2.sqrt();
-            let (nx, ny, nz) = (dx * inv_r, dy * inv_r, z * inv_r);
-            let mut s = l.p * pow(nz);
-            if l.qx != 0.0 {
-                s += l.qx * pow(nx.abs()) * nx.signum();
-            }
-            if l.qy != 0.0 {
-                s += l.qy * pow(ny.abs()) * ny.signum();
-            }
-            let sr = s * (k2pi / r2);
-            xx += sr * nx * nx;
-            yy += sr * ny * ny;
-            zz += sr * nz * nz;
-            xy += sr * nx * ny;
-            xz += sr * nx * nz;
-            yz += sr * ny * nz;
-        }
-        *acc = [xx, yy, zz, xy, xz, yz].map(|v| v as f64);
-    }
-}
 
 /// Where a row's stresses come from.
 enum StressSource<'a> {
@@ -145,12 +89,8 @@ impl StressSource<'_> {
     #[inline]
     fn full(&self, i: usize, j: usize, k: usize) -> Option<[f64; 6]> {
         match self {
-            StressSource::Split { tables, cells, .. } => {
-                let mut s = [[0.0; 6]];
-                layer_stress(tables, cells, i, j, k, &ALL, &mut s);
-                Some(s[0])
-            }
-            StressSource::Direct { tables, cells, offset, .. } => {
+            StressSource::Split { tables, cells, .. } | StressSource::Direct { tables, cells, .. } => {
+                let offset = if let StressSource::Direct { offset, .. } = self { *offset } else { [0, 0] };
                 let mut s = [[0.0; 6]];
                 layer_stress(tables, cells, i + offset[0], j + offset[1], k, &ALL, &mut s);
                 Some(s[0])
@@ -482,8 +422,8 @@ pub fn step_region(
             scratch.part.clear();
             scratch.part.resize(nz * noy * (region.i1 - region.i0 + 1) * drv.len(), 0.0);
             if scratch.fft.prepare(tables, cells, region) {
-                let slots: Vec<(usize, usize)> = drv.iter().enumerate().map(|(m, &c)| (c, m)).collect();
-                scratch.fft.layers(&slots, drv.len(), &mut scratch.part);
+                let slots: [(usize, usize); 3] = std::array::from_fn(|m| (drv.get(m).copied().unwrap_or(0), m));
+                scratch.fft.layers(&slots[..drv.len()], drv.len(), &mut scratch.part);
             }
             StressSource::Split { part: &scratch.part, drv, region, tables, cells }
         }

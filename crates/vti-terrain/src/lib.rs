@@ -25,6 +25,7 @@ pub mod heightmap;
 pub mod loads;
 pub mod openflight;
 pub mod patch;
+pub mod points;
 pub mod soilmap;
 pub mod tables;
 pub mod terrain;
