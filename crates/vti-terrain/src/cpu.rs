@@ -422,8 +422,7 @@ pub fn step_region(
             scratch.part.clear();
             scratch.part.resize(nz * noy * (region.i1 - region.i0 + 1) * drv.len(), 0.0);
             if scratch.fft.prepare(tables, cells, region) {
-                let slots: [(usize, usize); 3] = std::array::from_fn(|m| (drv.get(m).copied().unwrap_or(0), m));
-                scratch.fft.layers(&slots[..drv.len()], drv.len(), &mut scratch.part);
+                scratch.fft.layers(drv, &mut scratch.part);
             }
             StressSource::Split { part: &scratch.part, drv, region, tables, cells }
         }

@@ -249,12 +249,13 @@ impl FftStress {
         true
     }
 
-    /// Stress components of the prepared step into `out`, layer-major planes of the region's
-    /// elements, `stride` floats each: component `comps[m].0` (0–5: xx, yy, zz, xy, xz, yz) of
-    /// element (x, y) of layer k at `out[((k·noy + y)·nox + x)·stride + comps[m].1]` (f32, as
-    /// the transforms give it). Other floats are left as they were. Does nothing unless
-    /// [`FftStress::prepare`] returned true.
-    pub fn layers(&self, comps: &[(usize, usize)], stride: usize, out: &mut [f32]) {
+    /// Stress components `comps` (0–5: xx, yy, zz, xy, xz, yz) of the prepared step into `out`,
+    /// layer-major planes of the region's elements, `comps.len()` floats each: component
+    /// `comps[m]` of element (x, y) of layer k at `out[((k·noy + y)·nox + x)·comps.len() + m]`
+    /// (f32, as the transforms give it). Does nothing unless [`FftStress::prepare`] returned
+    /// true.
+    pub fn layers(&self, comps: &[usize], out: &mut [f32]) {
+        let stride = comps.len();
         let Some(ready) = &self.ready else { return };
         let region = ready.region;
         let (nox, noy) = (region.i1 - region.i0 + 1, region.j1 - region.j0 + 1);
@@ -268,7 +269,7 @@ impl FftStress {
         out.par_chunks_mut(plane * stride).enumerate().for_each_init(
             || (fft.scratch(), vec![0.0f32; grid]),
             |(s, real), (k, layer)| {
-                for &(c, slot) in comps {
+                for (slot, &c) in comps.iter().enumerate() {
                     let kn = &spectra[(k * 18 + c) * n..][..n];
                     let kx = &spectra[(k * 18 + 6 + c) * n..][..n];
                     let ky = &spectra[(k * 18 + 12 + c) * n..][..n];
