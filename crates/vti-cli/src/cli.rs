@@ -57,6 +57,9 @@ pub enum Command {
     /// One-shot status of a running daemon: mode and rates, ticks and step times, messages,
     /// deadline misses and timeouts, rejections by reason, and the clients with their wheels.
     Status(StatusArgs),
+    /// Live view of a running daemon, redrawn in place: what `status` shows, with the rates
+    /// measured between looks and a history of the soil rate. q, Esc or Ctrl-C quits.
+    Top(TopArgs),
     /// Write the wheel FMUs for FMI tools: vti-wheel.fmu (FMI 3.0) and vti-wheel-fmi2.fmu
     /// (FMI 2.0), co-simulation, each instance one wheel on a running daemon.
     Fmu(FmuArgs),
@@ -73,6 +76,20 @@ pub struct StatusArgs {
     pub instance: String,
     /// How long to wait for the daemon and each answer, s.
     #[arg(long, default_value_t = 5.0)]
+    pub timeout_s: f64,
+}
+
+/// Flags of `vti top`.
+#[derive(Debug, Clone, Args)]
+pub struct TopArgs {
+    /// Daemon instance.
+    #[arg(long, default_value = "default")]
+    pub instance: String,
+    /// Seconds between two looks at the daemon.
+    #[arg(long, default_value_t = 0.5)]
+    pub interval_s: f64,
+    /// How long to wait for the daemon and each answer, s.
+    #[arg(long, default_value_t = 1.0)]
     pub timeout_s: f64,
 }
 

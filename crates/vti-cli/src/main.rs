@@ -16,6 +16,7 @@ mod run;
 mod serve;
 mod soak;
 mod status;
+mod top;
 
 use clap::Parser;
 use cli::{Cli, Command, LogFormat};
@@ -48,6 +49,7 @@ fn main() -> ExitCode {
         Command::Soak(args) => soak::run(args),
         Command::Fmu(args) => fmu::run(args),
         Command::Status(args) => status::run(args),
+        Command::Top(args) => top::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -24,10 +24,52 @@ fn tick(v: f64) -> Option<u64> {
     (v >= 0.0).then_some(v as u64)
 }
 
-pub fn run(args: &StatusArgs) -> Result<()> {
-    anyhow::ensure!(args.timeout_s.is_finite() && args.timeout_s > 0.0, "--timeout-s {} must be > 0", args.timeout_s);
-    let t = Duration::from_secs_f64(args.timeout_s);
-    let mut c = Client::<ipc::Service>::connect(&args.instance, "vti-status", t)?;
+/// What one look at a daemon gives: its Stats pages, decoded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DaemonView {
+    pub tick: u64,
+    pub real_time: bool,
+    /// Vehicle and soil rate, Hz.
+    pub rates_hz: [f64; 2],
+    /// Stats pages 0 to 6 (docs/PROTOCOL.md).
+    pub counters: Vec<[f64; 4]>,
+    pub wheels: Vec<WheelLine>,
+}
+
+impl DaemonView {
+    /// Soil steps.
+    pub fn soil_steps(&self) -> u64 {
+        self.counters[6][0] as u64
+    }
+
+    /// Soil step time p50 and p99, ms.
+    pub fn step_ms(&self) -> [f64; 2] {
+        [self.counters[0][1], self.counters[0][2]]
+    }
+
+    /// Deadline misses.
+    pub fn misses(&self) -> u64 {
+        self.counters[2][0] as u64
+    }
+
+    /// Inputs rejected, in all.
+    pub fn rejected(&self) -> u64 {
+        self.counters[0][3] as u64
+    }
+
+    /// The rejections that occurred, by reason (the names of docs/PROTOCOL.md).
+    pub fn rejections(&self) -> Vec<(&'static str, u64)> {
+        Reject::NAMES
+            .iter()
+            .enumerate()
+            .map(|(k, name)| (*name, self.counters[3 + k / 4][k % 4] as u64))
+            .filter(|&(_, v)| v > 0)
+            .collect()
+    }
+}
+
+/// Reads every Stats page of the daemon `c` is connected to, each answer within `t`.
+pub fn fetch(c: &mut Client<ipc::Service>, t: Duration) -> Result<DaemonView> {
     let mut page = |n: u32| c.request(RequestKind::Stats, n, "", t).with_context(|| format!("Stats page {n}"));
     let counters: Vec<[f64; 4]> = (0..=6).map(|n| page(n).map(|r| r.values)).collect::<Result<_>>()?;
     let daemon = page(STATS_PAGE_DAEMON)?;
@@ -48,12 +90,25 @@ pub fn run(args: &StatusArgs) -> Result<()> {
             });
         }
     }
-    print!("{}", report(&args.instance, daemon.tick, mode == 1.0, [vehicle_hz, soil_hz], &counters, &wheels));
+    Ok(DaemonView { tick: daemon.tick, real_time: mode == 1.0, rates_hz: [vehicle_hz, soil_hz], counters, wheels })
+}
+
+/// `timeout_s` as a duration, refused unless positive and finite.
+pub fn timeout(timeout_s: f64) -> Result<Duration> {
+    anyhow::ensure!(timeout_s.is_finite() && timeout_s > 0.0, "--timeout-s {timeout_s} must be > 0");
+    Ok(Duration::from_secs_f64(timeout_s))
+}
+
+pub fn run(args: &StatusArgs) -> Result<()> {
+    let t = timeout(args.timeout_s)?;
+    let mut c = Client::<ipc::Service>::connect(&args.instance, "vti-status", t)?;
+    print!("{}", report(&args.instance, &fetch(&mut c, t)?));
     Ok(())
 }
 
 /// The text `vti status` prints.
-pub fn report(instance: &str, tick: u64, real_time: bool, rates_hz: [f64; 2], c: &[[f64; 4]], wheels: &[WheelLine]) -> String {
+pub fn report(instance: &str, v: &DaemonView) -> String {
+    let (tick, real_time, rates_hz, c, wheels) = (v.tick, v.real_time, v.rates_hz, &v.counters, &v.wheels);
     let n = |v: f64| v as u64;
     let mut s = String::new();
     let mode = if real_time { "real time" } else { "lock-step" };
@@ -81,14 +136,7 @@ pub fn report(instance: &str, tick: u64, real_time: bool, rates_hz: [f64; 2], c:
         n(c[6][2]),
         n(c[6][3])
     );
-    let by_kind: Vec<String> = Reject::NAMES
-        .iter()
-        .enumerate()
-        .filter_map(|(k, name)| {
-            let v = n(c[3 + k / 4][k % 4]);
-            (v > 0).then(|| format!("{name} {v}"))
-        })
-        .collect();
+    let by_kind: Vec<String> = v.rejections().iter().map(|(name, v)| format!("{name} {v}")).collect();
     let by_kind = if by_kind.is_empty() { String::new() } else { format!(" ({})", by_kind.join(", ")) };
     let _ = writeln!(s, "  inputs rejected {}{by_kind}", n(c[0][3]));
     let _ = writeln!(s, "  wheels {}", wheels.len());
@@ -120,7 +168,8 @@ mod tests {
         c[6] = [30.0, 0.0, 0.0, 1.0];
         let w =
             [WheelLine { id: 3, client: "fmu-wheel0".into(), pid: 4242, last_state_tick: Some(119), last_contacts_tick: None }];
-        let r = report("rig", 120, false, [20.0, 5.0], &c, &w);
+        let v = DaemonView { tick: 120, real_time: false, rates_hz: [20.0, 5.0], counters: c, wheels: w.to_vec() };
+        let r = report("rig", &v);
         assert!(r.starts_with("VTI daemon 'rig': lock-step, vehicle 20 Hz, soil 5 Hz, at tick 120\n"), "{r}");
         assert!(r.contains("ticks 120, soil steps 30; step time p50 1.250 ms, p99 4.500 ms"), "{r}");
         assert!(r.contains("inputs rejected 3 (not_owner 2, non_finite 1)\n"), "{r}");

@@ -2,9 +2,12 @@
 //! (and a C client) as separate processes on iceoryx2 shared memory. Every child is killed and
 //! reaped on drop, and every wait has a deadline, so a failure never hangs CI.
 
+mod common;
+
+use common::{dir, Proc};
 use iceoryx2::prelude::ipc;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 use vti_client::{scripted, Client, RequestKind};
 use vti_server::snapshot::Snapshot;
@@ -20,70 +23,6 @@ static ONE_DAEMON: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn serial() -> std::sync::MutexGuard<'static, ()> {
     ONE_DAEMON.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-/// A child process killed and reaped when dropped.
-struct Proc {
-    child: Option<Child>,
-    name: String,
-}
-
-impl Proc {
-    fn spawn(name: &str, args: &[&str], log: &Path) -> Proc {
-        let out = std::fs::File::create(log).unwrap();
-        let child = Command::new(env!("CARGO_BIN_EXE_vti"))
-            .args(args)
-            .stdout(out.try_clone().unwrap())
-            .stderr(out)
-            .stdin(Stdio::null())
-            .spawn()
-            .unwrap_or_else(|e| panic!("spawn {name}: {e}"));
-        Proc { child: Some(child), name: name.into() }
-    }
-
-    fn pid(&self) -> u32 {
-        self.child.as_ref().unwrap().id()
-    }
-
-    /// Waits for exit until the deadline (then kills and fails).
-    fn wait(&mut self, deadline: Duration) -> ExitStatus {
-        let start = Instant::now();
-        let child = self.child.as_mut().unwrap();
-        loop {
-            if let Some(s) = child.try_wait().unwrap() {
-                self.child = None;
-                return s;
-            }
-            if start.elapsed() > deadline {
-                let _ = child.kill();
-                let _ = child.wait();
-                self.child = None;
-                panic!("{} did not finish within {deadline:?}", self.name);
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    fn signal(&self, sig: &str) {
-        let ok = Command::new("kill").args([sig, &self.pid().to_string()]).status().unwrap().success();
-        assert!(ok, "kill {sig} {}", self.name);
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
-fn dir(test: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("vti-bus-{}-{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 fn config(instance: &str, min_wheels: usize) -> ServerConfig {
