@@ -4,7 +4,8 @@
 # the OpenFlight files the reader is checked on; the iceoryx2 Python package for the Python
 # client example; pycrg and numpy, the OpenCRG reference; rasterio, whose GDAL writes the
 # GeoTIFF reference files; maturin, pytest, mujoco and matplotlib for the Python package and the
-# vehicle example; fmpy, the FMI importer the wheel FMUs are checked with), then format, lint, dependency-edge
+# vehicle example; fmpy, the FMI importer the wheel FMUs are checked with; rerun-sdk, which reads the
+# recordings back), then format, lint, dependency-edge
 # check and the workspace's tests. CI runs exactly this (.ci/run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -39,6 +40,10 @@ if ! python3 -c 'import rasterio' 2>/dev/null; then
   python3 -m pip install --quiet --disable-pip-version-check rasterio==1.4.4
 fi
 
+if ! python3 -c 'import rerun, sys; sys.exit(rerun.__version__ != "0.36.3")' 2>/dev/null; then
+  echo "== installing rerun-sdk 0.36.3 (reads back the recordings of vti run/serve --record; the version of the Rust SDK)"
+  python3 -m pip install --quiet --disable-pip-version-check rerun-sdk==0.36.3
+fi
 if ! python3 -c 'import fmpy' 2>/dev/null; then
   echo "== installing fmpy (validates and simulates the wheel FMUs)"
   python3 -m pip install --quiet --disable-pip-version-check fmpy==0.3.32
@@ -53,6 +58,8 @@ echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
+echo "== cargo check -p vti-cli --no-default-features (the README's first command builds vti without the viewer)"
+cargo check -p vti-cli --no-default-features --locked
 echo "== dependency edges (docs/ARCHITECTURE.md)"
 python3 scripts/check_deps.py
 echo "== cargo build -p vti-client -p vti-tire -p vti-fmu (the C APIs' and the FMU's shared libraries)"

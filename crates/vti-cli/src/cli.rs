@@ -171,6 +171,8 @@ pub struct RunArgs {
     /// Override the scenario's backend.
     #[arg(long, value_enum)]
     pub backend: Option<BackendChoice>,
+    #[command(flatten)]
+    pub view: crate::view::ViewArgs,
 }
 
 /// Flags of `vti serve`.
@@ -189,6 +191,8 @@ pub struct ServeArgs {
     /// the config's snapshot_dir. The clients go on at the checkpoint's tick.
     #[arg(long, value_name = "FILE|latest")]
     pub resume: Option<PathBuf>,
+    #[command(flatten)]
+    pub view: crate::view::ViewArgs,
 }
 
 /// Flags of `vti drive`.

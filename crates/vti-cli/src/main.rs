@@ -17,6 +17,7 @@ mod serve;
 mod soak;
 mod status;
 mod top;
+mod view;
 
 use clap::Parser;
 use cli::{Cli, Command, LogFormat};

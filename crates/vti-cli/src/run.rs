@@ -3,6 +3,7 @@
 //! with the same inputs and bitwise the same result.
 
 use crate::cli::RunArgs;
+use crate::view;
 use anyhow::{bail, Context, Result};
 use iceoryx2::prelude::ipc;
 use serde::{Deserialize, Serialize};
@@ -168,6 +169,8 @@ trait Link {
     fn step(&mut self, tick: u64, contacts: &[ContactPoint]) -> Result<SoilEnergy>;
     fn terrain(&mut self) -> Result<Terrain>;
     fn describe(&self) -> String;
+    /// The energy section through the terrain row at `y_m`, where the terrain is at hand.
+    fn section(&mut self, y_m: f64) -> Option<vti_terrain::EnergySection>;
 }
 
 /// The same soil step and patches as the daemon, without the bus.
@@ -212,6 +215,10 @@ impl Link for Local {
     fn describe(&self) -> String {
         format!("in-process, {}", self.backend.name())
     }
+
+    fn section(&mut self, y_m: f64) -> Option<vti_terrain::EnergySection> {
+        self.backend.snapshot().ok()?.energy_section(y_m)
+    }
 }
 
 /// The daemon as a child process, the tire as its client.
@@ -252,6 +259,11 @@ impl Link for Bus {
 
     fn describe(&self) -> String {
         format!("over the bus (daemon pid {})", self.daemon.id())
+    }
+
+    fn section(&mut self, _y_m: f64) -> Option<vti_terrain::EnergySection> {
+        // The elements are in the daemon's process (`vti serve --record` logs them there).
+        None
     }
 }
 
@@ -325,7 +337,13 @@ pub struct RunResult {
 
 /// Runs a scenario over a link; `progress` is called with the fraction done; VTK files go to
 /// `out` every `vtk_every` ticks.
-fn simulate(sc: &Scenario, link: &mut dyn Link, out: &Path, mut progress: impl FnMut(f64)) -> Result<RunResult> {
+fn simulate(
+    sc: &Scenario,
+    link: &mut dyn Link,
+    out: &Path,
+    mut recorder: Option<&mut view::Recorder>,
+    mut progress: impl FnMut(f64),
+) -> Result<RunResult> {
     let started = Instant::now();
     let mut tire = RigidTire::new(sc.tire)?;
     // The undisturbed surface (analytic or from a heightmap file, plus any detail).
@@ -382,9 +400,13 @@ fn simulate(sc: &Scenario, link: &mut dyn Link, out: &Path, mut progress: impl F
             radius_m: tire.outer_radius_m(),
             width_m: sc.tire.width_m,
         };
+        let t0 = Instant::now();
         let patch = link.patch(&state)?;
+        let patch_ms = t0.elapsed().as_secs_f64() * 1e3;
         let forces = tire.contact(&sc.traction, &patch, &pose, sc.dt_s);
+        let t1 = Instant::now();
         let energy = link.step(k, &forces.contacts)?;
+        let step_ms = t1.elapsed().as_secs_f64() * 1e3;
         last_fz = forces.spindle_force_n[2];
         let surface = ground.height(x, sc.start_m[1]).unwrap_or(surface0);
         rows.push(Row {
@@ -402,6 +424,30 @@ fn simulate(sc: &Scenario, link: &mut dyn Link, out: &Path, mut progress: impl F
             contacts: forces.contacts.len(),
             bulldozing_n: forces.bulldozing_n,
         });
+        if let Some(rec) = recorder.as_deref_mut().filter(|r| r.due(k, k + 1 == total)) {
+            let row = rows.last().expect("pushed above");
+            let wheel = view::WheelFrame {
+                id: 0,
+                centre_m: pose.centre_m,
+                axle: view::axle(state.orientation_wxyz),
+                radius_m: tire.outer_radius_m(),
+                force_n: row.force_n,
+                sinkage_m: Some(row.sinkage_m),
+                energy_total_j: row.energy_total_j,
+                power_w: row.power_w,
+                contacts: forces.contacts.clone(),
+                surface: Some(view::Surface::of_grid(
+                    patch.header.origin_m,
+                    patch.header.spacing_m,
+                    [patch.header.nx as usize, patch.header.ny as usize],
+                    |n| patch.header.height_datum_m + patch.nodes[n].height_m as f64,
+                    |x, y| ground.height(x, y),
+                )),
+                section: link.section(sc.start_m[1]),
+            };
+            let health = view::Health { soil_step_ms: Some(step_ms), patch_ms: Some(patch_ms), ..Default::default() };
+            rec.offer(view::Frame { tick: k, time_s: row.time_s, wheels: vec![wheel], health });
+        }
         if k + 1 == total {
             final_contacts = forces.contacts;
         } else if sc.vtk_every > 0 && (k + 1) % sc.vtk_every == 0 {
@@ -414,18 +460,28 @@ fn simulate(sc: &Scenario, link: &mut dyn Link, out: &Path, mut progress: impl F
 }
 
 /// Runs a scenario with the terrain stepped in this process.
-fn run_in_process(sc: &Scenario, out: &Path, progress: impl FnMut(f64)) -> Result<RunResult> {
+fn run_in_process(
+    sc: &Scenario,
+    out: &Path,
+    recorder: Option<&mut view::Recorder>,
+    progress: impl FnMut(f64),
+) -> Result<RunResult> {
     let cfg = ServerConfig { backend: sc.backend, terrain: sc.terrain.clone(), ..Default::default() };
     let backend = make_backend(&cfg)?;
     let mut link =
         Local { backend, margin_m: cfg.patch_margin_m, spacing_m: cfg.terrain.spacing_m, dt_s: sc.dt_s, contacts: Vec::new() };
-    simulate(sc, &mut link, out, progress)
+    simulate(sc, &mut link, out, recorder, progress)
 }
 
 /// Runs a scenario over the bus, the daemon a child process.
-fn run_over_bus(sc: &Scenario, out: &Path, progress: impl FnMut(f64)) -> Result<RunResult> {
+fn run_over_bus(
+    sc: &Scenario,
+    out: &Path,
+    recorder: Option<&mut view::Recorder>,
+    progress: impl FnMut(f64),
+) -> Result<RunResult> {
     let mut link = start_bus(sc, out)?;
-    simulate(sc, &mut link, out, progress)
+    simulate(sc, &mut link, out, recorder, progress)
 }
 
 fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
@@ -495,7 +551,16 @@ pub fn run(a: &RunArgs) -> Result<()> {
             }
         }
     };
-    let result = if a.in_process { run_in_process(&sc, &out, progress)? } else { run_over_bus(&sc, &out, progress)? };
+    let mut recorder = view::Recorder::start(&a.view, "vti-run", sc.dt_s)?;
+    let result = if a.in_process {
+        run_in_process(&sc, &out, recorder.as_mut(), progress)?
+    } else {
+        run_over_bus(&sc, &out, recorder.as_mut(), progress)?
+    };
+    if let Some(r) = recorder {
+        let (frames, dropped) = r.finish()?;
+        eprintln!("  view: {frames} frames{}", if dropped > 0 { format!(", {dropped} dropped") } else { String::new() });
+    }
     write_csv(&out.join("timeseries.csv"), &result.rows)?;
     Snapshot::of(&result.terrain).write(&out.join("final.snap"))?;
     crate::outputs::write_all(&out, &sc, &result)?;

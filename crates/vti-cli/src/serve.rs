@@ -1,6 +1,7 @@
 //! `vti serve`: the terrain daemon.
 
 use crate::cli::ServeArgs;
+use crate::view;
 use anyhow::{Context, Result};
 use iceoryx2::prelude::ipc;
 use vti_server::{Daemon, ServerConfig};
@@ -23,6 +24,13 @@ pub fn run(args: &ServeArgs) -> Result<()> {
         cfg.instance = i.clone();
     }
     cfg.validate()?;
+    let dt_s = cfg.dt_s;
+    // The undisturbed ground, for the view's sinkage (resolved only when there is a view).
+    let ground = if args.view.view || args.view.record.is_some() {
+        Some(vti_terrain::terrain::Ground::resolve(&cfg.terrain)?)
+    } else {
+        None
+    };
     let mut daemon = match &args.resume {
         None => Daemon::<ipc::Service>::new(cfg)?,
         Some(p) => {
@@ -40,6 +48,13 @@ pub fn run(args: &ServeArgs) -> Result<()> {
             Daemon::<ipc::Service>::resume(cfg, &path)?
         }
     };
+    if let Some(recorder) = view::Recorder::start(&args.view, "vti-serve", dt_s)? {
+        tracing::info!(rate_hz = args.view.view_rate_hz, "view: frames to Rerun on their own thread");
+        if let Some(ground) = ground {
+            daemon.set_tap(Box::new(view::ViewTap::new(recorder, args.view.view_rate_hz, ground)));
+        }
+    }
     daemon.run()?;
+    // (The recording is closed when the daemon and its tap go.)
     Ok(())
 }

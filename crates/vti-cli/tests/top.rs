@@ -16,7 +16,6 @@ use std::process::{Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use vti_client::{scripted, Client};
-use vti_server::ServerConfig;
 
 const ROWS: u16 = 30;
 const COLS: u16 = 110;
@@ -112,18 +111,7 @@ fn row(screen: &str, client: &str) -> Vec<String> {
 fn vti_top_follows_a_daemon_says_when_it_is_gone_and_quits_cleanly() {
     let d = dir("top");
     let instance = format!("top-{}", std::process::id());
-    let mut cfg = ServerConfig {
-        instance: instance.clone(),
-        backend: vti_server::BackendKind::Cpu,
-        lock_step_min_wheels: 1,
-        snapshot_dir: d.join("snapshots"),
-        ..Default::default()
-    };
-    cfg.terrain.columns = [40, 40];
-    cfg.terrain.layers = 8;
-    cfg.terrain.influence_radius_m = 0.3;
-    let path = d.join("serve.toml");
-    std::fs::write(&path, toml::to_string(&cfg).unwrap()).unwrap();
+    let (_, path) = common::small_lock_step_daemon(&d, &instance);
     let mut daemon = Proc::spawn("daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("daemon.log"));
     let t = Duration::from_secs(30);
     let mut c = Client::<ipc::Service>::connect(&instance, "top-probe", t).unwrap();

@@ -123,6 +123,8 @@ pub(crate) struct State {
     scratch: Vec<ContactForce>,
     loads_n: [f64; MAX_WHEELS],
     patch: vti_terrain::Patch,
+    /// An observer's frames ([`crate::tap`]), if one is set.
+    pub(crate) tap: crate::tap::TapState,
 }
 
 /// A running daemon.
@@ -234,6 +236,7 @@ impl<S: Service> Daemon<S> {
                 tick: 0,
                 nodes: Vec::with_capacity(MAX_PATCH_NODES),
             },
+            tap: Default::default(),
         };
         Ok(Daemon { _node: node, ports, state, stop: Default::default(), last_housekeeping: Instant::now() })
     }
@@ -241,6 +244,11 @@ impl<S: Service> Daemon<S> {
     /// A flag that ends [`Daemon::run`] at its next wake-up (besides SIGINT/SIGTERM).
     pub fn stop_handle(&self) -> std::sync::Arc<std::sync::atomic::AtomicBool> {
         self.stop.clone()
+    }
+
+    /// Hands the daemon's frames to `tap` at the rate it asks for ([`crate::tap`]).
+    pub fn set_tap(&mut self, tap: Box<dyn crate::tap::Tap>) {
+        self.state.tap.set(tap);
     }
 
     /// Counters and timings so far.
@@ -435,8 +443,11 @@ impl State {
             return self.reject(p, s.wheel_id, sender, r);
         }
         match self.seq.accept_state(s, sender) {
-            Ok(StateAction::Answer) => self.publish_patch(p, s, sender),
-            Ok(StateAction::Deferred) => {}
+            Ok(StateAction::Answer) => {
+                self.tap.state(s);
+                self.publish_patch(p, s, sender)
+            }
+            Ok(StateAction::Deferred) => self.tap.state(s),
             Err(r) => self.reject(p, s.wheel_id, sender, r),
         }
     }
@@ -488,6 +499,7 @@ impl State {
             return self.reject(p, h.wheel_id, sender, r);
         }
         self.seq.store_contacts(h.wheel_id, h.tick, &self.scratch);
+        self.tap.contacts(h.wheel_id, &self.scratch);
     }
 
     pub(crate) fn try_step_lock_step<S: Service>(&mut self, p: &Ports<S>) {
@@ -524,6 +536,7 @@ impl State {
             Ok(report) => {
                 self.last_report = report;
                 let shares = load_shares(&self.loads_n);
+                self.tap.step(started.elapsed().as_secs_f64() * 1e3, &shares, report.power_w);
                 let wheels = self.seq.wheels().filter(|(i, _)| self.seq.had_contacts(*i));
                 for (i, share) in wheels.map(|(i, _)| (i, shares[i as usize])).chain([(TOTAL_WHEEL_ID, 1.0)]) {
                     match p.energy_pub.send_copy(energy_message(i, tick, &report, share)) {
@@ -551,6 +564,8 @@ impl State {
                 self.publish_patch(p, &d, owner);
             }
         }
+        // After the patches: a frame never delays one.
+        self.tap_frame(Some(tick));
     }
 
     /// The periodic work: wheels of clients that left (crashed, or exited without releasing)

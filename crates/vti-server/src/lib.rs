@@ -22,6 +22,7 @@ mod services;
 pub mod snapshot;
 pub mod soil;
 pub mod stats;
+pub mod tap;
 pub mod validate;
 pub mod wire;
 
@@ -29,3 +30,4 @@ pub use backend::{make_backend, BackendBuildError};
 pub use config::{BackendKind, Mode, ServerConfig, TimeoutPolicy};
 pub use daemon::{Daemon, ServeError};
 pub use stats::Stats;
+pub use tap::{Tap, TapFrame, TapWheel};

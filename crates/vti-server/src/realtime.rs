@@ -207,6 +207,8 @@ impl State {
                     }
                 }
             }
+            // After the waiting patches: a frame never delays one.
+            self.tap_frame(None);
         }
         let idle = matches!(&self.soil, Soil::Worker(w) if !w.busy());
         if idle && self.rt.waiting.iter().any(Option::is_some) {
@@ -227,6 +229,7 @@ impl State {
                 self.stats.record(took.as_secs_f64() * 1e3);
                 self.seq.resume_at(report.tick);
                 let shares = load_shares(&self.rt.job_loads);
+                self.tap.step(took.as_secs_f64() * 1e3, &shares, report.power_w);
                 let wheels = (0..MAX_WHEELS).filter_map(|i| self.rt.job_ticks[i].map(|t| (i as u32, t, shares[i])));
                 for (i, tick, share) in wheels.chain([(TOTAL_WHEEL_ID, report.tick, 1.0)]) {
                     match p.energy_pub.send_copy(energy_message(i, tick, &report, share)) {

@@ -47,4 +47,4 @@ pub use config::{ConfigError, Surface, TerrainConfig};
 pub use cpu::{CpuBackend, StressMethod};
 pub use loads::{ContactForce, StepError};
 pub use patch::{Patch, PatchNode, PatchRequest};
-pub use terrain::{Footprint, Terrain};
+pub use terrain::{EnergySection, Footprint, Terrain};

@@ -44,6 +44,16 @@ pub struct ColumnArrays {
     pub power_w: Vec<f64>,
 }
 
+/// The energy absorbed per element in a vertical section of the terrain
+/// ([`Terrain::energy_section`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnergySection {
+    pub layers: usize,
+    pub columns: usize,
+    /// J/m³, layer-major (layer 0 at the top).
+    pub energy_j_m3: Vec<f32>,
+}
+
 /// A terrain: its configuration, soil palette, influence tables and state.
 #[derive(Debug, Clone)]
 pub struct Terrain {
@@ -238,6 +248,29 @@ impl Terrain {
     /// Preconsolidation stress of element `k` of column (i, j), Pa.
     pub fn preconsolidation(&self, i: usize, j: usize, k: usize) -> f64 {
         preconsolidation_pa(self.soil_of(i, j, k), &self.element(i, j, k))
+    }
+
+    /// The energy each element of the column row through `y_m` has absorbed, over its volume
+    /// (J/m³), layer-major: `[k * nx + i]` (`None` off the terrain).
+    pub fn energy_section(&self, y_m: f64) -> Option<EnergySection> {
+        let c = &self.config;
+        let [nx, ny] = c.columns;
+        let nz = c.layers;
+        let j = ((y_m - c.origin_m[1]) / c.spacing_m).floor();
+        if !(0.0..ny as f64).contains(&j) {
+            return None;
+        }
+        let row = j as usize * nx * nz;
+        let area = c.spacing_m * c.spacing_m;
+        let e = &self.elements;
+        let mut energy_j_m3 = vec![0.0f32; nz * nx];
+        for i in 0..nx {
+            for k in 0..nz {
+                let idx = row + i * nz + k;
+                energy_j_m3[k * nx + i] = (e.energy_j[idx] as f64 / (area * e.thickness_m[idx] as f64)) as f32;
+            }
+        }
+        Some(EnergySection { layers: nz, columns: nx, energy_j_m3 })
     }
 
     /// Material depth of the centre of layer k below the surface, m (where stresses are taken).
@@ -452,6 +485,24 @@ mod tests {
 
     fn small(surface: Surface) -> Terrain {
         Terrain::new(TerrainConfig { columns: [8, 6], layers: 4, surface, ..Default::default() }).unwrap()
+    }
+
+    #[test]
+    fn the_energy_section_is_each_elements_energy_over_its_volume_in_the_row() {
+        let mut t = small(Surface::Flat { height_m: 0.0 });
+        let (nx, nz) = (8, 4);
+        let c = t.config().clone();
+        // One element (i 5, j 2, k 1) in the row, one in another row.
+        t.elements.energy_j.fill(0.0);
+        t.elements.energy_j[(2 * nx + 5) * nz + 1] = 2.0;
+        t.elements.energy_j[(nx + 5) * nz + 1] = 7.0;
+        let s = t.energy_section(c.origin_m[1] + 2.5 * c.spacing_m).unwrap();
+        assert_eq!((s.layers, s.columns), (nz, nx));
+        let h = t.elements.thickness_m[(2 * nx + 5) * nz + 1] as f64;
+        assert_relative_eq!(s.energy_j_m3[nx + 5] as f64, 2.0 / (c.spacing_m * c.spacing_m * h), max_relative = 1e-6);
+        assert_eq!(s.energy_j_m3.iter().filter(|&&v| v != 0.0).count(), 1);
+        assert!(t.energy_section(c.origin_m[1] - 0.01).is_none());
+        assert!(t.energy_section(c.origin_m[1] + 6.2 * c.spacing_m).is_none());
     }
 
     #[test]

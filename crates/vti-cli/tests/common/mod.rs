@@ -74,3 +74,21 @@ pub fn dir(test: &str) -> PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// A small lock-step CPU daemon of `instance` (one wheel starts it; 40 × 40 columns, 8 layers),
+/// its config written into `d`: the config and its path.
+pub fn small_lock_step_daemon(d: &Path, instance: &str) -> (vti_server::ServerConfig, PathBuf) {
+    let mut cfg = vti_server::ServerConfig {
+        instance: instance.into(),
+        backend: vti_server::BackendKind::Cpu,
+        lock_step_min_wheels: 1,
+        snapshot_dir: d.join("snapshots"),
+        ..Default::default()
+    };
+    cfg.terrain.columns = [40, 40];
+    cfg.terrain.layers = 8;
+    cfg.terrain.influence_radius_m = 0.3;
+    let path = d.join("serve.toml");
+    std::fs::write(&path, toml::to_string(&cfg).unwrap()).unwrap();
+    (cfg, path)
+}
