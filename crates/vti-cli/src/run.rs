@@ -291,6 +291,12 @@ fn start_bus(sc: &Scenario, out: &Path) -> Result<Bus> {
         dt_s: sc.dt_s,
         terrain: sc.terrain.clone(),
         snapshot_dir: out.to_path_buf(),
+        // The paper's prescribed sinking presses 0.18 m into the clay in 1 s: its wheel carries
+        // up to 0.66 MN at the end of it (a coarse grid's points over 0.1 MN each), over the
+        // daemon's guards against bad clients (0.5 MN a wheel, 0.1 MN a point). The run's own
+        // tire is no such client.
+        max_wheel_force_n: 1e8,
+        max_contact_force_n: 1e8,
         ..Default::default()
     };
     let path = out.join("daemon.toml");

@@ -180,13 +180,18 @@ fn the_second_pass_over_the_rut_sinks_less_than_the_first() {
 }
 
 #[test]
-fn in_process_and_over_the_bus_give_bitwise_the_same_terrain() {
+fn in_process_and_over_the_bus_give_bitwise_the_same_terrain_at_the_papers_forces() {
     let d = dir("bus");
-    let sc = scenario(&d, "same", 0.15, 1, 0.05);
+    // Sunk as deep as the paper's runs: the wheel carries more than the daemon's default
+    // per-wheel guard (0.5 MN), which `vti run`'s own daemon must not apply to its tire.
+    let sc = scenario(&d, "same", 0.15, 1, 0.1778);
     let (a, b) = (d.join("local"), d.join("bus"));
     vti_run(&sc, &a, true);
     let summary = vti_run(&sc, &b, false);
     assert!(summary.contains("over the bus"), "{summary}");
+    let (h, rows) = series(&b);
+    let fz = rows.iter().map(|r| r[col(&h, "fz_n")]).fold(0.0, f64::max);
+    assert!(fz > 5e5, "the test's wheel carries {fz} N");
     let (sa, sb) = (Snapshot::read(&a.join("final.snap")).unwrap(), Snapshot::read(&b.join("final.snap")).unwrap());
     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(sa.tick, sb.tick);
