@@ -105,3 +105,23 @@ fn n_cols() -> u32 {
 fn flat_id(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
     return gid.x + gid.y * nwg.x * WG;
 }
+
+// An element of the stress region (r_i0, r_j0, r_nx, r_ny; every layer), as the stress and
+// compaction stages index it: flat index t (layer fastest), layer k, column (i, j).
+struct RegionElement {
+    t: u32,
+    k: u32,
+    i: u32,
+    j: u32,
+}
+
+// The stress region's element of this invocation (past the region's end when !in_region).
+fn region_element(gid: vec3<u32>, nwg: vec3<u32>) -> RegionElement {
+    let t = flat_id(gid, nwg);
+    let col = t / P.nz;
+    return RegionElement(t, t % P.nz, P.r_i0 + col % P.r_nx, P.r_j0 + col / P.r_nx);
+}
+
+fn in_region(r: RegionElement) -> bool {
+    return r.t < P.r_nx * P.r_ny * P.nz;
+}

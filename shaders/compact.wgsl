@@ -5,15 +5,15 @@
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let t = flat_id(gid, nwg);
-    let nz = P.nz;
-    if (t >= P.r_nx * P.r_ny * nz) {
+    let r = region_element(gid, nwg);
+    if (!in_region(r)) {
         return;
     }
-    let k = t % nz;
-    let col = t / nz;
-    let i = P.r_i0 + col % P.r_nx;
-    let j = P.r_j0 + col / P.r_nx;
+    let nz = P.nz;
+    let t = r.t;
+    let k = r.k;
+    let i = r.i;
+    let j = r.j;
     let n = P.n_elements;
     let e = (j * P.nx + i) * nz + k;
     let o = P.off_stress + 6u * t;

@@ -5,15 +5,15 @@
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let t = flat_id(gid, nwg);
-    let nz = P.nz;
-    if (t >= P.r_nx * P.r_ny * nz) {
+    let r = region_element(gid, nwg);
+    if (!in_region(r)) {
         return;
     }
-    let k = t % nz;
-    let col = t / nz;
-    let i = i32(P.r_i0 + col % P.r_nx);
-    let j = i32(P.r_j0 + col / P.r_nx);
+    let nz = P.nz;
+    let t = r.t;
+    let k = r.k;
+    let i = i32(r.i);
+    let j = i32(r.j);
     let side = P.reach + 1u;
     let reach = i32(P.reach);
     var s: array<f32, 6>;

@@ -55,8 +55,7 @@ pub struct GpuBackend {
     bind: wgpu::BindGroup,
     buf: Buffers,
     contacts: Vec<Contact>,
-    active: Option<Region>,
-    updated: Option<Region>,
+    active: vti_terrain::ActiveRegions,
     datum: f64,
 }
 
@@ -234,8 +233,7 @@ impl GpuBackend {
             bind,
             buf,
             contacts: Vec::new(),
-            active: None,
-            updated: None,
+            active: vti_terrain::ActiveRegions::default(),
             datum,
         })
     }
@@ -413,10 +411,9 @@ impl SoilBackend for GpuBackend {
             j0: w.j0.saturating_sub(reach),
             j1: (w.j1 + reach).min(ny - 1),
         });
-        let region = union(current, self.active);
-        let columns = union(region, self.updated);
-        self.active = current;
-        self.updated = region;
+        let plan = self.active.plan_hull(current);
+        let (region, columns) = (plan.region, plan.columns());
+        self.active.commit_hull(current, plan);
         let mut p = self.base_params();
         p.dt_s = dt_s as f32;
         p.n_contacts = self.contacts.len() as u32;
@@ -521,11 +518,10 @@ impl SoilBackend for GpuBackend {
     }
 
     fn step_memory(&self) -> StepMemory {
-        StepMemory { active: self.active.into_iter().collect(), updated: self.updated.into_iter().collect() }
+        self.active.memory()
     }
 
     fn set_step_memory(&mut self, memory: StepMemory) {
-        self.active = StepMemory::hull(&memory.active);
-        self.updated = StepMemory::hull(&memory.updated);
+        self.active = vti_terrain::ActiveRegions::from_memory(memory);
     }
 }

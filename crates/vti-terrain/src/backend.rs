@@ -76,6 +76,140 @@ impl StepMemory {
     }
 }
 
+/// The columns each step updates, and what carries from step to step, kept by the same rules
+/// in every backend: a step updates the columns within reach of its loads and those within
+/// reach of the last step's (they unload once more); a column updated last step and not now
+/// has its power cleared. The CPU backend steps disjoint regions ([`ActiveRegions::advance`]);
+/// the GPU backend and tiled worlds one rectangle ([`ActiveRegions::plan_hull`], then
+/// [`ActiveRegions::commit_hull`] once the step cannot fail any more).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ActiveRegions {
+    memory: StepMemory,
+    /// The regions updated the step before the last `advance` (reused buffer).
+    previous: Vec<Region>,
+}
+
+/// A one-rectangle step's columns ([`ActiveRegions::plan_hull`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HullPlan {
+    /// What this step updates: this step's reach and the last step's.
+    pub region: Option<Region>,
+    /// The last step's reach (its columns unload in this step).
+    pub active: Option<Region>,
+    /// The columns the last step updated (power cleared where they are not in `region`).
+    pub updated: Option<Region>,
+}
+
+impl HullPlan {
+    /// Every column this step touches: the updated region, and last step's for its power.
+    pub fn columns(&self) -> Option<Region> {
+        union(self.region, self.updated)
+    }
+}
+
+fn union(a: Option<Region>, b: Option<Region>) -> Option<Region> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(a.union(b)),
+        (a, b) => a.or(b),
+    }
+}
+
+impl ActiveRegions {
+    /// Starts from a checkpoint's memory (or `StepMemory::default()` for a fresh terrain).
+    pub fn from_memory(memory: StepMemory) -> ActiveRegions {
+        ActiveRegions { memory, previous: Vec::new() }
+    }
+
+    /// What a checkpoint keeps.
+    pub fn memory(&self) -> StepMemory {
+        self.memory.clone()
+    }
+
+    /// A disjoint-region step: `regions` becomes this step's (`current`, the reach of its
+    /// loads, with the last step's, merged where they overlap, sorted); returns the regions
+    /// the last step updated, whose columns outside `regions` need their power cleared.
+    pub fn advance(&mut self, current: &[Region], regions: &mut Vec<Region>) -> &[Region] {
+        regions.clear();
+        regions.extend(current.iter().chain(&self.memory.active).copied());
+        crate::cpu::merge_overlapping(regions);
+        self.memory.active.clear();
+        self.memory.active.extend_from_slice(current);
+        std::mem::swap(&mut self.previous, &mut self.memory.updated);
+        self.memory.updated.clear();
+        self.memory.updated.extend_from_slice(regions);
+        &self.previous
+    }
+
+    /// A one-rectangle step's columns, changing nothing (a step that can still fail commits
+    /// only once it cannot).
+    pub fn plan_hull(&self, current: Option<Region>) -> HullPlan {
+        let active = StepMemory::hull(&self.memory.active);
+        HullPlan { region: union(current, active), active, updated: StepMemory::hull(&self.memory.updated) }
+    }
+
+    /// Records a one-rectangle step made with `plan` for `current`.
+    pub fn commit_hull(&mut self, current: Option<Region>, plan: HullPlan) {
+        self.memory.active.clear();
+        self.memory.active.extend(current);
+        self.memory.updated.clear();
+        self.memory.updated.extend(plan.region);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn r(i0: usize, i1: usize, j0: usize, j1: usize) -> Region {
+        Region { i0, i1, j0, j1 }
+    }
+
+    #[test]
+    fn a_load_that_moves_on_updates_its_old_columns_once_more_and_then_clears_their_power() {
+        let mut a = ActiveRegions::default();
+        let mut regions = Vec::new();
+        assert!(a.advance(&[r(0, 4, 0, 4)], &mut regions).is_empty());
+        assert_eq!(regions, [r(0, 4, 0, 4)]);
+        // Moved far: the old reach is stepped once more (it unloads), beside the new one.
+        let previous = a.advance(&[r(20, 24, 0, 4)], &mut regions).to_vec();
+        assert_eq!(previous, [r(0, 4, 0, 4)]);
+        assert_eq!(regions, [r(0, 4, 0, 4), r(20, 24, 0, 4)]);
+        // Then it drops out: last step's regions come back for their power to be cleared.
+        let previous = a.advance(&[r(20, 24, 0, 4)], &mut regions).to_vec();
+        assert_eq!(regions, [r(20, 24, 0, 4)]);
+        assert_eq!(previous, [r(0, 4, 0, 4), r(20, 24, 0, 4)]);
+        // Overlapping reaches merge into one region.
+        a.advance(&[r(22, 28, 2, 6)], &mut regions);
+        assert_eq!(regions, [r(20, 28, 0, 6)]);
+    }
+
+    #[test]
+    fn the_rectangle_rules_are_the_same_rules_and_a_plan_changes_nothing_until_committed() {
+        let mut a = ActiveRegions::default();
+        let first = Some(r(0, 4, 0, 4));
+        let plan = a.plan_hull(first);
+        assert_eq!(plan, HullPlan { region: first, active: None, updated: None });
+        a.commit_hull(first, plan);
+        let next = Some(r(10, 14, 2, 6));
+        let plan = a.plan_hull(next);
+        assert_eq!(a.plan_hull(next), plan, "planning twice is the same plan");
+        assert_eq!(plan.region, Some(r(0, 14, 0, 6)));
+        assert_eq!((plan.active, plan.updated), (first, first));
+        a.commit_hull(next, plan);
+        // No load: the last reach is updated once more, and the last update's columns are
+        // all touched (their power is cleared outside the region).
+        let plan = a.plan_hull(None);
+        assert_eq!(plan.region, next);
+        assert_eq!(plan.columns(), Some(r(0, 14, 0, 6)));
+        a.commit_hull(None, plan);
+        assert_eq!(a.plan_hull(None).region, None);
+        // A checkpoint's memory resumes the same plan.
+        let mut b = ActiveRegions::from_memory(a.memory());
+        assert_eq!(b.plan_hull(first), a.plan_hull(first));
+        assert_eq!(b.advance(&[], &mut Vec::new()), a.clone().advance(&[], &mut Vec::new()));
+    }
+}
+
 /// Why a backend cannot give its state as one terrain.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StateError {

@@ -187,6 +187,13 @@ pub enum ConfigError {
 pub const MAX_LAYERS: usize = 256;
 
 impl TerrainConfig {
+    /// The reach of a surface load in columns: `influence_radius_m` in column widths, rounded
+    /// up, at least 1 and less than the grid's larger side.
+    pub fn reach_columns(&self) -> usize {
+        let [nx, ny] = self.columns;
+        ((self.influence_radius_m / self.spacing_m).ceil() as usize).clamp(1, nx.max(ny) - 1)
+    }
+
     /// The memory budget readers and the grid are checked against.
     pub fn budget(&self) -> crate::heightmap::Budget {
         crate::heightmap::Budget::mib(self.memory_budget_mib)

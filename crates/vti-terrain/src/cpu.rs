@@ -381,6 +381,42 @@ pub struct StressScratch {
     depths: Vec<f32>,
 }
 
+/// Rows `j0 .. j0 + rows` of the element and column arrays, each with its index, as the
+/// disjoint slices one row's step writes: an iterator over `chunks_mut`/`chunks`, or a
+/// parallel one over `par_chunks_mut`/`par_chunks` (the same rows, with no allocation).
+macro_rules! region_rows {
+    ($el:ident, $col:ident, $nx:expr, $nz:expr, $j0:expr, $rows:expr, $chunks_mut:ident, $chunks:ident) => {{
+        let (nx, nxz) = ($nx, $nx * $nz);
+        $el.rho_kg_m3
+            .$chunks_mut(nxz)
+            .zip($el.rho_plastic_kg_m3.$chunks_mut(nxz))
+            .zip($el.thickness_m.$chunks_mut(nxz))
+            .zip($el.sigma_last_pa.$chunks_mut(nxz))
+            .zip($el.energy_j.$chunks_mut(nxz))
+            .zip($el.mass_kg_m2.$chunks(nxz))
+            .zip($el.soil.$chunks(nxz))
+            .zip($col.height_m.$chunks_mut(nx))
+            .zip($col.energy_j.$chunks_mut(nx))
+            .zip($col.power_w.$chunks_mut(nx))
+            .zip($col.undisturbed_m.$chunks(nx))
+            .zip($col.thickness0_m.$chunks(nx))
+            .enumerate()
+            .skip($j0)
+            .take($rows)
+            .map(
+                |(
+                    j,
+                    (
+                        ((((((((((rho, rho_p), h), sigma), energy), mass), soil), height), col_energy), power), undisturbed),
+                        thickness0,
+                    ),
+                )| {
+                    (j, Row { rho, rho_p, h, sigma, energy, mass, soil, height, col_energy, power, undisturbed, thickness0 })
+                },
+            )
+    }};
+}
+
 /// Advances every column of `region` by one step under `cells` (or, for the point-load
 /// method, `contacts`). Returns (energy, peak sinkage, elements advanced), reduced in row order.
 /// `cell_offset` is where this terrain's column (0, 0) lies in the cells' grid (a tile of a
@@ -458,62 +494,18 @@ pub fn step_region(
         dt_s,
         nz,
     };
-    let nxz = nx * nz;
     let rows = region.j1 - region.j0 + 1;
     let columns = rows * (region.i1 - region.i0 + 1);
     if columns * nz < SEQUENTIAL_BELOW {
         // Too little work to pay for waking the pool's workers (tens of µs on a small machine):
         // the same rows in the same order on this thread, so the result is bitwise the same.
         rows_out.clear();
-        let it = el
-            .rho_kg_m3
-            .chunks_mut(nxz)
-            .zip(el.rho_plastic_kg_m3.chunks_mut(nxz))
-            .zip(el.thickness_m.chunks_mut(nxz))
-            .zip(el.sigma_last_pa.chunks_mut(nxz))
-            .zip(el.energy_j.chunks_mut(nxz))
-            .zip(el.mass_kg_m2.chunks(nxz))
-            .zip(el.soil.chunks(nxz))
-            .zip(col.height_m.chunks_mut(nx))
-            .zip(col.energy_j.chunks_mut(nx))
-            .zip(col.power_w.chunks_mut(nx))
-            .zip(col.undisturbed_m.chunks(nx))
-            .zip(col.thickness0_m.chunks(nx))
-            .enumerate()
-            .skip(region.j0)
-            .take(rows);
-        for (
-            j,
-            (((((((((((rho, rho_p), h), sigma), energy), mass), soil), height), col_energy), power), undisturbed), thickness0),
-        ) in it
-        {
-            let row = Row { rho, rho_p, h, sigma, energy, mass, soil, height, col_energy, power, undisturbed, thickness0 };
-            rows_out.push(step_row(&ctx, j, region.i0, region.i1, row));
-        }
+        let rows = region_rows!(el, col, nx, nz, region.j0, rows, chunks_mut, chunks);
+        rows_out.extend(rows.map(|(j, row)| step_row(&ctx, j, region.i0, region.i1, row)));
     } else {
-        (
-            el.rho_kg_m3.par_chunks_mut(nxz),
-            el.rho_plastic_kg_m3.par_chunks_mut(nxz),
-            el.thickness_m.par_chunks_mut(nxz),
-            el.sigma_last_pa.par_chunks_mut(nxz),
-            el.energy_j.par_chunks_mut(nxz),
-            el.mass_kg_m2.par_chunks(nxz),
-            el.soil.par_chunks(nxz),
-            col.height_m.par_chunks_mut(nx),
-            col.energy_j.par_chunks_mut(nx),
-            col.power_w.par_chunks_mut(nx),
-            col.undisturbed_m.par_chunks(nx),
-            col.thickness0_m.par_chunks(nx),
-        )
-            .into_par_iter()
-            .enumerate()
-            .skip(region.j0)
-            .take(rows)
+        region_rows!(el, col, nx, nz, region.j0, rows, par_chunks_mut, par_chunks)
             .with_max_len(1)
-            .map(|(j, (rho, rho_p, h, sigma, energy, mass, soil, height, col_energy, power, undisturbed, thickness0))| {
-                let row = Row { rho, rho_p, h, sigma, energy, mass, soil, height, col_energy, power, undisturbed, thickness0 };
-                step_row(&ctx, j, region.i0, region.i1, row)
-            })
+            .map(|(j, row)| step_row(&ctx, j, region.i0, region.i1, row))
             .collect_into_vec(rows_out);
     }
     rows_out.iter().fold((0.0, 0.0f64, 0), |(e, p, t), r| (e + r.0, p.max(r.1), t + r.2))
@@ -526,11 +518,8 @@ pub struct CpuBackend {
     pool: rayon::ThreadPool,
     threads: usize,
     loads: LoadGrid,
-    /// Columns within reach of last tick's loads, as disjoint regions (they must be updated
-    /// once more on unloading).
-    active: Vec<Region>,
-    /// Columns updated last tick (their power is cleared when they drop out).
-    updated: Vec<Region>,
+    /// The columns the last step reached and updated.
+    active: crate::ActiveRegions,
     /// This tick's regions and the loaded cells of each.
     regions: Vec<Region>,
     current: Vec<Region>,
@@ -559,8 +548,7 @@ impl CpuBackend {
             pool,
             threads,
             loads: LoadGrid::default(),
-            active: Vec::new(),
-            updated: Vec::new(),
+            active: crate::ActiveRegions::default(),
             regions: Vec::new(),
             current: Vec::new(),
             region_cells: Vec::new(),
@@ -616,13 +604,10 @@ impl SoilBackend for CpuBackend {
         // Disjoint regions: the loads' reach boxes merged where they overlap (the wheels of a
         // vehicle are often farther apart than twice the reach), with last tick's regions.
         reach_regions_into(&self.loads.cells, reach, size, &mut self.current);
-        self.regions.clear();
-        self.regions.extend(self.current.iter().chain(&self.active).copied());
-        merge_overlapping(&mut self.regions);
-        std::mem::swap(&mut self.active, &mut self.current);
+        let previous = self.active.advance(&self.current, &mut self.regions);
         // Columns updated last tick but not now had their last (recovery) power: clear it.
         let nx = size[0];
-        for prev in &self.updated {
+        for prev in previous {
             for j in prev.j0..=prev.j1 {
                 for i in prev.i0..=prev.i1 {
                     if !self.regions.iter().any(|r| r.contains(i, j)) {
@@ -631,8 +616,6 @@ impl SoilBackend for CpuBackend {
                 }
             }
         }
-        self.updated.clear();
-        self.updated.extend(&self.regions);
         let (mut energy, mut peak, mut touched) = (0.0, 0.0f64, 0);
         for r in self.regions.iter().copied() {
             // A cell's reach lies inside one region, so each region needs only its own cells;
@@ -680,10 +663,10 @@ impl SoilBackend for CpuBackend {
     }
 
     fn step_memory(&self) -> crate::StepMemory {
-        crate::StepMemory { active: self.active.clone(), updated: self.updated.clone() }
+        self.active.memory()
     }
 
     fn set_step_memory(&mut self, memory: crate::StepMemory) {
-        (self.active, self.updated) = (memory.active, memory.updated);
+        self.active = crate::ActiveRegions::from_memory(memory);
     }
 }

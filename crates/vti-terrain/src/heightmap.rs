@@ -98,16 +98,8 @@ impl Heightmap {
         if !(gu >= 0.0 && gv >= 0.0 && gu <= nx as f64 && gv <= ny as f64) {
             return None;
         }
-        let axis = |g: f64, n: usize| -> (usize, usize, f64) {
-            if n == 1 {
-                return (0, 0, 0.0);
-            }
-            let g = (g - 0.5).clamp(0.0, (n - 1) as f64);
-            let i0 = (g.floor() as usize).min(n - 2);
-            (i0, i0 + 1, g - i0 as f64)
-        };
-        let (i0, i1, wx) = axis(gu, nx);
-        let (j0, j1, wy) = axis(gv, ny);
+        let (i0, i1, wx) = crate::stencil::axis(gu - 0.5, nx);
+        let (j0, j1, wy) = crate::stencil::axis(gv - 0.5, ny);
         let h = |i: usize, j: usize| self.heights_m[j * nx + i];
         let z =
             h(i0, j0) * (1.0 - wx) * (1.0 - wy) + h(i1, j0) * wx * (1.0 - wy) + h(i0, j1) * (1.0 - wx) * wy + h(i1, j1) * wx * wy;

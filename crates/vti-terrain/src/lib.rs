@@ -27,6 +27,7 @@ pub mod openflight;
 pub mod patch;
 pub mod points;
 pub mod soilmap;
+pub mod stencil;
 pub mod tables;
 pub mod terrain;
 pub mod tiles;
@@ -42,7 +43,7 @@ pub(crate) fn fuzz_rng(mut seed: u64) -> impl FnMut() -> u64 {
     }
 }
 
-pub use backend::{SoilBackend, StateError, StepMemory, StepReport};
+pub use backend::{ActiveRegions, HullPlan, SoilBackend, StateError, StepMemory, StepReport};
 pub use config::{ConfigError, Surface, TerrainConfig};
 pub use cpu::{CpuBackend, StressMethod};
 pub use loads::{ContactForce, StepError};

@@ -77,13 +77,8 @@ impl GridPlace {
     /// onto the edge columns in the outer half cell). `None` outside the grid.
     fn shares(&self, x: f64, y: f64) -> Option<[(usize, usize, f64); 4]> {
         let (gu, gv) = self.coords(x, y)?;
-        let axis = |g: f64, n: usize| -> (usize, usize, f64) {
-            let g = (g - 0.5).clamp(0.0, (n - 1) as f64);
-            let i0 = (g.floor() as usize).min(n - 2);
-            (i0, i0 + 1, g - i0 as f64)
-        };
-        let (i0, i1, wx) = axis(gu, self.columns[0]);
-        let (j0, j1, wy) = axis(gv, self.columns[1]);
+        let (i0, i1, wx) = crate::stencil::axis(gu - 0.5, self.columns[0]);
+        let (j0, j1, wy) = crate::stencil::axis(gv - 0.5, self.columns[1]);
         Some([(i0, j0, (1.0 - wx) * (1.0 - wy)), (i1, j0, wx * (1.0 - wy)), (i0, j1, (1.0 - wx) * wy), (i1, j1, wx * wy)])
     }
 }

@@ -97,8 +97,7 @@ impl Terrain {
         config.validate()?;
         let [nx, ny] = config.columns;
         let nz = config.layers;
-        let reach =
-            reach.unwrap_or_else(|| ((config.influence_radius_m / config.spacing_m).ceil() as usize).clamp(1, nx.max(ny) - 1));
+        let reach = reach.unwrap_or_else(|| config.reach_columns());
         let tables = ground.tables(&config, reach);
         // One column's undisturbed elements per distinct stack of soils, settled under the
         // overburden when that is on.
@@ -296,13 +295,8 @@ impl Terrain {
     #[inline]
     pub fn bilinear_stencil(&self, gu: f64, gv: f64) -> ([usize; 2], [usize; 2], f64, f64) {
         let [nx, ny] = self.config.columns;
-        let clamp = |g: f64, n: usize| -> (usize, usize, f64) {
-            let g = g.clamp(0.0, (n - 1) as f64);
-            let i0 = (g.floor() as usize).min(n - 2);
-            (i0, i0 + 1, g - i0 as f64)
-        };
-        let (i0, i1, wx) = clamp(gu, nx);
-        let (j0, j1, wy) = clamp(gv, ny);
+        let (i0, i1, wx) = crate::stencil::axis(gu, nx);
+        let (j0, j1, wy) = crate::stencil::axis(gv, ny);
         ([i0, i1], [j0, j1], wx, wy)
     }
 

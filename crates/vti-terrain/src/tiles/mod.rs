@@ -119,8 +119,7 @@ pub struct TiledTerrain {
     loads: LoadGrid,
     todo: Vec<[u32; 2]>,
     /// World columns within reach of last tick's loads, and those updated last tick.
-    active: Option<Region>,
-    updated: Option<Region>,
+    active: crate::ActiveRegions,
     /// The last failure to evict or bring back a tile, if any.
     pub last_error: Option<String>,
     /// Largest sinkage among the columns the last step updated, m.
@@ -148,8 +147,7 @@ impl TiledTerrain {
         let tile_cfg = config.tiles.clone().ok_or_else(|| ConfigError::Tiles("the config has no `tiles` section".into()))?;
         config.validate()?;
         let ground = Arc::new(Ground::resolve(&config)?);
-        let [nx, ny] = config.columns;
-        let reach = ((config.influence_radius_m / config.spacing_m).ceil() as usize).clamp(1, nx.max(ny) - 1);
+        let reach = config.reach_columns();
         let (spill_dir, owns) = if tile_cfg.spill_dir.as_os_str().is_empty() {
             // One folder per world: the process id and a counter (several worlds may be alive).
             static WORLDS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
@@ -176,8 +174,7 @@ impl TiledTerrain {
             rows: Vec::new(),
             loads: LoadGrid::default(),
             todo: Vec::new(),
-            active: None,
-            updated: None,
+            active: crate::ActiveRegions::default(),
             last_error: None,
             last_peak_m: 0.0,
             tick: 0,
@@ -447,10 +444,8 @@ impl TiledTerrain {
         self.loads.distribute_sparse(&grid, contacts);
         let [nx, ny] = grid.columns;
         let current = crate::cpu::reach_region(&self.loads.cells, self.reach, [nx, ny]);
-        let region = match (current, self.active) {
-            (Some(a), Some(b)) => Some(a.union(b)),
-            (a, b) => a.or(b),
-        };
+        let plan = self.active.plan_hull(current);
+        let region = plan.region;
         let t = self.tile_cfg.tile_columns;
         let stamp = self.clock + 1;
         // Every tile this step changes, brought in first: if one cannot come back from disk the
@@ -465,7 +460,7 @@ impl TiledTerrain {
                     let touches = self.loads.cells.iter().any(|c| {
                         let (ci, cj) = (c.i as usize, c.j as usize);
                         ci + self.reach >= oi && ci < oi + t + self.reach && cj + self.reach >= oj && cj < oj + t + self.reach
-                    }) || self.active.is_some_and(|a| a.i0 < oi + t && a.i1 >= oi && a.j0 < oj + t && a.j1 >= oj);
+                    }) || plan.active.is_some_and(|a| a.i0 < oi + t && a.i1 >= oi && a.j0 < oj + t && a.j1 >= oj);
                     if touches {
                         todo.push([ti as u32, tj as u32]);
                     }
@@ -473,7 +468,7 @@ impl TiledTerrain {
             }
         }
         let stepped = todo.len();
-        if let Some(prev) = self.updated {
+        if let Some(prev) = plan.updated {
             for tj in prev.j0 / t..=prev.j1 / t {
                 for ti in prev.i0 / t..=prev.i1 / t {
                     if !todo[..stepped].contains(&[ti as u32, tj as u32]) {
@@ -489,7 +484,7 @@ impl TiledTerrain {
             }
         }
         // Power of columns updated last tick but not now is cleared (as the CPU backend does).
-        if let Some(prev) = self.updated {
+        if let Some(prev) = plan.updated {
             for &idx in &todo {
                 let (oi, oj) = (idx[0] as usize * t, idx[1] as usize * t);
                 let Some(Slot::Resident(tile)) = self.tiles.get_mut(&idx).map(|e| &mut e.slot) else { continue };
@@ -531,8 +526,7 @@ impl TiledTerrain {
             }
         }
         self.todo = todo;
-        self.active = current;
-        self.updated = region;
+        self.active.commit_hull(current, plan);
         self.last_peak_m = peak;
         self.tick += 1;
         self.energy_total_j += energy;
@@ -631,12 +625,11 @@ impl SoilBackend for TiledTerrain {
     }
 
     fn step_memory(&self) -> crate::StepMemory {
-        crate::StepMemory { active: self.active.into_iter().collect(), updated: self.updated.into_iter().collect() }
+        self.active.memory()
     }
 
     fn set_step_memory(&mut self, memory: crate::StepMemory) {
-        self.active = crate::StepMemory::hull(&memory.active);
-        self.updated = crate::StepMemory::hull(&memory.updated);
+        self.active = crate::ActiveRegions::from_memory(memory);
     }
 }
 
