@@ -85,7 +85,12 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
     cfg.validate()?;
     let config = dir.join("daemon.toml");
     std::fs::write(&config, toml::to_string(&cfg)?)?;
-    let daemon = spawn("daemon", &["serve".into(), "--config".into(), config.display().to_string()], &dir.join("daemon.log"))?;
+    let mut serve = vec!["serve".to_string(), "--config".into(), config.display().to_string()];
+    if let Some(hz) = a.record_hz {
+        let rrd = a.out.join(format!("wr-{wheels}.rrd"));
+        serve.extend(["--record".into(), rrd.display().to_string(), "--view-rate-hz".into(), hz.to_string()]);
+    }
+    let daemon = spawn("daemon", &serve, &dir.join("daemon.log"))?;
     // Up when it answers a Stats request (building the W4 terrain takes a few seconds).
     let mut probe = Client::<ipc::Service>::connect(&instance, "bench-rt", Duration::from_secs(120))
         .with_context(|| format!("the daemon did not come up: see {}", dir.join("daemon.log").display()))?;

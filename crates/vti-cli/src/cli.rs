@@ -133,6 +133,10 @@ pub struct BenchRtArgs {
     /// Output directory (logs, summaries, report).
     #[arg(long, default_value = "out/bench-rt")]
     pub out: PathBuf,
+    /// The daemon records a Rerun view of each run into the output directory
+    /// (`wr-<wheels>.rrd`) at this many frames a second: the view's cost on the tick.
+    #[arg(long)]
+    pub record_hz: Option<f64>,
 }
 
 /// Flags of `vti bench-bus`.

@@ -431,6 +431,7 @@ fn simulate(
             bulldozing_n: forces.bulldozing_n,
         });
         if let Some(rec) = recorder.as_deref_mut().filter(|r| r.due(k, k + 1 == total)) {
+            let t_view = Instant::now();
             let row = rows.last().expect("pushed above");
             let wheel = view::WheelFrame {
                 id: 0,
@@ -453,6 +454,7 @@ fn simulate(
             };
             let health = view::Health { soil_step_ms: Some(step_ms), patch_ms: Some(patch_ms), ..Default::default() };
             rec.offer(view::Frame { tick: k, time_s: row.time_s, wheels: vec![wheel], health });
+            rec.charge(t_view.elapsed());
         }
         if k + 1 == total {
             final_contacts = forces.contacts;
@@ -564,8 +566,14 @@ pub fn run(a: &RunArgs) -> Result<()> {
         run_over_bus(&sc, &out, recorder.as_mut(), progress)?
     };
     if let Some(r) = recorder {
-        let (frames, dropped) = r.finish()?;
-        eprintln!("  view: {frames} frames{}", if dropped > 0 { format!(", {dropped} dropped") } else { String::new() });
+        let (frames, dropped, spent) = r.finish()?;
+        let dropped = if dropped > 0 { format!(", {dropped} dropped") } else { String::new() };
+        eprintln!(
+            "  view: {frames} frames{dropped}; {:.1} ms of the run's thread made them ({:.2} % of {:.2} s)",
+            spent.as_secs_f64() * 1e3,
+            100.0 * spent.as_secs_f64() / result.wall.as_secs_f64(),
+            result.wall.as_secs_f64()
+        );
     }
     write_csv(&out.join("timeseries.csv"), &result.rows)?;
     Snapshot::of(&result.terrain).write(&out.join("final.snap"))?;

@@ -140,8 +140,10 @@ impl Recorder {
 
     pub fn offer_with(&mut self, _make: impl FnOnce() -> Frame + Send + 'static) {}
 
-    pub fn finish(self) -> Result<(u64, u64)> {
-        Ok((0, 0))
+    pub fn charge(&mut self, _d: std::time::Duration) {}
+
+    pub fn finish(self) -> Result<(u64, u64, std::time::Duration)> {
+        Ok((0, 0, Default::default()))
     }
 }
 
@@ -159,6 +161,8 @@ mod rr {
         thread: Option<JoinHandle<Result<u64>>>,
         every_ticks: u64,
         dropped: u64,
+        /// Time the stepping thread spent making and handing over frames.
+        charged: std::time::Duration,
     }
 
     /// Frames the queue holds before the stepping thread drops one.
@@ -194,7 +198,7 @@ mod rr {
                     Ok(frames)
                 })
                 .context("starting the view's thread")?;
-            Ok(Some(Recorder { tx: Some(tx), thread: Some(thread), every_ticks, dropped: 0 }))
+            Ok(Some(Recorder { tx: Some(tx), thread: Some(thread), every_ticks, dropped: 0, charged: Default::default() }))
         }
 
         /// Whether tick `tick` (or the last tick, `last`) gets a frame.
@@ -207,6 +211,11 @@ mod rr {
             self.offer_with(move || frame);
         }
 
+        /// Counts time the stepping thread spent on the view (making a frame).
+        pub fn charge(&mut self, d: std::time::Duration) {
+            self.charged += d;
+        }
+
         /// As [`Recorder::offer`], the frame made by `make` on the view's thread.
         pub fn offer_with(&mut self, make: impl FnOnce() -> Frame + Send + 'static) {
             if let Some(tx) = &self.tx {
@@ -217,8 +226,8 @@ mod rr {
         }
 
         /// Closes the stream: waits for every queued frame to be written. Returns (frames written,
-        /// frames dropped).
-        pub fn finish(mut self) -> Result<(u64, u64)> {
+        /// frames dropped, time the stepping thread spent on the view).
+        pub fn finish(mut self) -> Result<(u64, u64, std::time::Duration)> {
             self.tx = None;
             let written = match self.thread.take().map(JoinHandle::join) {
                 Some(Ok(r)) => r?,
@@ -228,7 +237,7 @@ mod rr {
             if self.dropped > 0 {
                 tracing::warn!(dropped = self.dropped, "the view could not keep up: frames dropped (lower --view-rate-hz)");
             }
-            Ok((written, self.dropped))
+            Ok((written, self.dropped, self.charged))
         }
     }
 
@@ -236,8 +245,15 @@ mod rr {
         /// Writes what is queued (a daemon stopped by a signal still closes its recording).
         fn drop(&mut self) {
             self.tx = None;
-            if let Some(Ok(Err(e))) = self.thread.take().map(JoinHandle::join) {
-                tracing::error!("the recording: {e:#}");
+            match self.thread.take().map(JoinHandle::join) {
+                Some(Ok(Ok(frames))) => tracing::info!(
+                    frames,
+                    dropped = self.dropped,
+                    tick_thread_ms = self.charged.as_secs_f64() * 1e3,
+                    "view closed: the frames written, those dropped, and the tick thread's time on them"
+                ),
+                Some(Ok(Err(e))) => tracing::error!("the recording: {e:#}"),
+                _ => {}
             }
         }
     }
@@ -375,6 +391,8 @@ pub struct ViewTap {
     interval: std::time::Duration,
     last: Option<std::time::Instant>,
     ground: std::sync::Arc<vti_terrain::terrain::Ground>,
+    /// When the frame being made was asked for (its cost is charged on `offer`).
+    asked: Option<std::time::Instant>,
 }
 
 impl ViewTap {
@@ -384,18 +402,21 @@ impl ViewTap {
             interval: std::time::Duration::from_secs_f64(1.0 / view_rate_hz),
             last: None,
             ground: std::sync::Arc::new(ground),
+            asked: None,
         }
     }
 }
 
 impl vti_server::Tap for ViewTap {
     fn wants(&mut self, tick: u64, real_time: bool, now: std::time::Instant) -> bool {
-        if !real_time {
-            return self.recorder.due(tick, false);
-        }
-        let due = self.last.is_none_or(|t| now.duration_since(t) >= self.interval);
+        let due = if real_time {
+            self.last.is_none_or(|t| now.duration_since(t) >= self.interval)
+        } else {
+            self.recorder.due(tick, false)
+        };
         if due {
             self.last = Some(now);
+            self.asked = Some(now);
         }
         due
     }
@@ -403,6 +424,9 @@ impl vti_server::Tap for ViewTap {
     fn offer(&mut self, f: vti_server::TapFrame) {
         let ground = self.ground.clone();
         self.recorder.offer_with(move || frame_of(f, &ground));
+        if let Some(t) = self.asked.take() {
+            self.recorder.charge(t.elapsed());
+        }
     }
 }
 

@@ -84,7 +84,7 @@ fn record(sc: &Path, out: &Path, rrd: &Path, in_process: bool) -> Value {
     let o = c.output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "vti run failed:\n{}\n{err}", String::from_utf8_lossy(&o.stdout));
-    assert!(err.contains("view: 21 frames\n"), "{err}");
+    assert!(err.contains("view: 21 frames; "), "{err}");
     read_rrd(rrd)
 }
 
