@@ -664,4 +664,23 @@ mod tests {
         let e = sc.validate().unwrap_err().to_string();
         assert!(e.contains("terrain.tiles") && e.contains("vti serve"), "{e}");
     }
+
+    #[test]
+    fn the_shipped_scenarios_load_with_the_papers_values() {
+        let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config");
+        // (file, slip, passes): each the paper's 100 steps of 50 ms per pass, at 1 inch.
+        for (file, slip, passes, sink_m) in
+            [("paper-low-slip", 0.02, 1, 0.1778), ("paper-slip15", 0.15, 1, 0.1778), ("multipass", 0.02, 2, 0.08)]
+        {
+            let sc = Scenario::load(&config.join(format!("{file}.toml"))).unwrap_or_else(|e| panic!("{file}: {e:#}"));
+            sc.validate().unwrap_or_else(|e| panic!("{file}: {e:#}"));
+            assert_eq!(sc.name, file);
+            assert_eq!((sc.slip, sc.passes, sc.sink_m, sc.dt_s), (slip, passes, sink_m, 0.05), "{file}");
+            assert_eq!(sc.terrain.spacing_m, 0.0254, "{file}");
+            assert_eq!(sc.mode, DriveMode::Prescribed, "{file}");
+        }
+        // A daemon config is not a scenario: refused naming a key it does not know.
+        let e = Scenario::load(&config.join("default.toml")).unwrap_err();
+        assert!(format!("{e:#}").contains("unknown field"), "{e:#}");
+    }
 }

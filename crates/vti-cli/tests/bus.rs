@@ -369,12 +369,21 @@ fn a_killed_client_is_released_and_the_others_finish() {
     let _daemon = Proc::spawn("daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("daemon.log"));
     let mut survivors = [drive(&d, &instance, 0, 400), drive(&d, &instance, 2, 400)];
     let mut victim = drive(&d, &instance, 1, 100_000);
-    // Let it get going, then kill it mid-run and reap it (dead-node detection needs the reap).
+    // Let it get going — the daemon's Stats page of wheel 1 shows its contacts of tick 10 —
+    // then kill it mid-run and reap it (dead-node detection needs the reap).
+    let t = Duration::from_secs(30);
+    let mut probe = Client::<ipc::Service>::connect(&instance, "probe", t).unwrap();
     let start = Instant::now();
-    while !log(&d, "daemon.log").contains("registered wheel 1") || start.elapsed() < Duration::from_millis(500) {
-        assert!(start.elapsed() < Duration::from_secs(30), "wheel 1 never registered: {}", log(&d, "daemon.log"));
-        std::thread::sleep(Duration::from_millis(20));
+    loop {
+        let wheel = probe.request(RequestKind::Stats, vti_protocol::STATS_PAGE_WHEEL + 1, "", t).unwrap().values;
+        // [registered, pid, last state tick, last contacts tick] (−1 for none).
+        if wheel[0] == 1.0 && wheel[3] >= 10.0 {
+            break;
+        }
+        assert!(start.elapsed() < t, "wheel 1 never got going: {}", log(&d, "daemon.log"));
+        std::thread::sleep(Duration::from_millis(5));
     }
+    drop(probe);
     victim.signal("-KILL");
     let _ = victim.wait(Duration::from_secs(10));
     for (i, p) in survivors.iter_mut().enumerate() {

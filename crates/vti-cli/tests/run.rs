@@ -205,12 +205,8 @@ fn in_process_and_over_the_bus_give_bitwise_the_same_terrain_at_the_papers_force
 }
 
 #[test]
-fn shipped_scenarios_parse_and_bad_ones_are_named() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    for f in ["paper-low-slip.toml", "paper-slip15.toml", "multipass.toml"] {
-        let text = std::fs::read_to_string(root.join("config").join(f)).unwrap();
-        assert!(text.contains("name = "), "{f}");
-    }
+fn bad_scenarios_are_refused_naming_the_key() {
+    // (The shipped scenarios are loaded and checked by run.rs's unit tests.)
     let d = dir("bad");
     let p = d.join("bad.toml");
     std::fs::write(&p, "name = \"x\"\nslip = 2.0\n").unwrap();

@@ -30,6 +30,7 @@ fn real_time_mode_steps_on_its_clock_with_the_newest_contacts() {
     let instance = format!("rt-{}", std::process::id());
     let cfg = ServerConfig { tick_rate_hz: 200.0, soil_rate_hz: 100.0, ..config(&instance) };
     let (tx, rx) = std::sync::mpsc::channel();
+    let spawned = Instant::now();
     let daemon = std::thread::spawn(move || {
         let mut d = Daemon::<local::Service>::new(cfg).expect("daemon");
         tx.send(d.stop_handle()).unwrap();
@@ -60,7 +61,17 @@ fn real_time_mode_steps_on_its_clock_with_the_newest_contacts() {
     let stats = a.request(RequestKind::Stats, 0, "", t).unwrap();
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     let (daemon_stats, energy) = daemon.join().unwrap();
-    assert!(daemon_stats.ticks >= 2, "the clock stepped the soil without waiting for the silent wheel");
+    // The clock: the soil stepped without waiting for the silent wheel, and never faster than
+    // its 100 Hz over the daemon's whole life — a bound a slow machine cannot break, only a
+    // clock that runs ahead (in real time a tick is a soil step).
+    let lived = spawned.elapsed().as_secs_f64();
+    assert!(daemon_stats.soil_steps >= 2, "the clock stepped the soil without waiting for the silent wheel");
+    assert_eq!(daemon_stats.ticks, daemon_stats.soil_steps);
+    assert!(
+        daemon_stats.soil_steps as f64 <= 100.0 * lived + 1.0,
+        "{} soil steps in {lived:.3} s at 100 Hz",
+        daemon_stats.soil_steps
+    );
     assert!(stats.values[0] >= 1.0);
     assert!(last_energy_tick.is_some(), "energy follows the ticks");
     assert!(energy > 0.0, "the newest contacts were applied");
