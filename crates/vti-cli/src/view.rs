@@ -8,7 +8,7 @@
 //! - `world/surface/<wheel>`: the surface the wheel's patch covers, a mesh coloured by sinkage
 //!   (blue: none, red: the frame's deepest);
 //! - `world/wheel/<wheel>`: the wheel's outline and centre; `…/contacts`: the contact points;
-//!   `…/forces`: the force on the soil at each point, 1 mm per N;
+//!   `…/forces`: the force on the soil at each point, the largest half the wheel's radius long;
 //! - `section/<wheel>`: energy absorbed per element, J/m³, in the vertical section through the
 //!   terrain along the wheel's path (layers × columns; where the terrain is in this process);
 //! - `wheels/<wheel>/{Fx_N, Fz_N, sinkage_m, energy_J, power_W}`: time series;
@@ -336,9 +336,14 @@ mod rr {
             rec.log(format!("world/wheel/{id}/centre"), &rerun::Points3D::new([c.as_vec3().to_array()]).with_radii([0.02]))?;
             let at: Vec<[f32; 3]> = w.contacts.iter().map(|p| p.position_m.map(|x| x as f32)).collect();
             rec.log(format!("world/wheel/{id}/contacts"), &rerun::Points3D::new(at.iter().copied()).with_radii([0.004]))?;
+            // Longest arrow half the wheel's radius: a wheel's points carry from newtons (a
+            // small robot) to 100 kN (the paper's sinking), no fixed scale reads for both.
+            let longest = w.contacts.iter().map(|p| glam::Vec3::from(p.force_n).length() as f64).fold(0.0, f64::max);
+            let m_per_n = if longest > 0.0 { 0.5 * w.radius_m / longest } else { 0.0 };
             rec.log(
                 format!("world/wheel/{id}/forces"),
-                &rerun::Arrows3D::from_vectors(w.contacts.iter().map(|p| p.force_n.map(|x| x * 1e-3))).with_origins(at),
+                &rerun::Arrows3D::from_vectors(w.contacts.iter().map(|p| p.force_n.map(|x| (x as f64 * m_per_n) as f32)))
+                    .with_origins(at),
             )?;
             if let Some(s) = &w.section {
                 let data = rerun::TensorData::new(

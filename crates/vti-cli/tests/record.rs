@@ -160,6 +160,10 @@ fn a_recorded_run_reads_back_with_its_entities_frames_and_the_runs_own_values() 
     assert!(n > 0);
     assert_eq!(last("/world/wheel/0/contacts", "Points3D:positions"), n);
     assert_eq!(last("/world/wheel/0/forces", "Arrows3D:vectors"), n);
+    // The longest arrow is half the wheel's outer radius (the paper's tire, the default: 0.6 m
+    // and 0.025 m lugs).
+    let longest = entities["/world/wheel/0/forces"]["last"]["Arrows3D:vectors"]["longest"].as_f64().unwrap();
+    assert!((longest - 0.5 * 0.625).abs() < 1e-6, "longest arrow {longest} m");
     let verts = last("/world/surface/0", "Mesh3D:vertex_positions");
     assert_eq!(last("/world/surface/0", "Mesh3D:vertex_colors"), verts);
     // The last frame's section is the final snapshot's row through the wheel (y = 0: row 6),

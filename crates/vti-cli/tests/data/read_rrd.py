@@ -29,6 +29,8 @@ def summarise(name, value):
         return {"shape": t["shape"], "names": t["names"], "data_bits": [bits(x) for x in t["buffer"]]}
     if name.startswith("Scalars:"):
         return value[0]
+    if name == "Arrows3D:vectors":
+        return {"count": len(value), "longest": max((sum(c * c for c in v) ** 0.5 for v in value), default=0.0)}
     if isinstance(value, list):
         return {"count": len(value)}
     return value
