@@ -154,6 +154,12 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
     );
     drop(probe);
     signal(&daemon, "-INT");
+    // Let it close down (a recording is written to its end) before the drop kills it.
+    let mut daemon = daemon;
+    let stopping = Instant::now();
+    while daemon.child.try_wait()?.is_none() && stopping.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
     drop(daemon);
     let mut summaries = Vec::new();
     for i in 0..wheels {
