@@ -126,9 +126,157 @@ pub fn read_crg(path: &Path) -> Result<CrgRoad, HeightmapError> {
     parse_crg(path, &bytes)
 }
 
-/// Parses CRG bytes (see [`read_crg`]); `path` names them in errors.
+/// A CRG file's header: the `$ROAD_CRG` keys (lower case, with their values and lines), the
+/// data format, the data channels in their order (with their lines), where the data starts and
+/// the header's number of lines.
+struct Header {
+    road: Vec<(String, f64, usize)>,
+    format: CrgFormat,
+    channels: Vec<(Channel, usize)>,
+    data_start: usize,
+    lines: usize,
+}
+
+impl Header {
+    /// A `$ROAD_CRG` key's value.
+    fn get(&self, k: &str) -> Option<f64> {
+        self.road.iter().find(|(key, _, _)| key == k).map(|(_, v, _)| *v)
+    }
+}
+
+/// Parses CRG bytes (see [`read_crg`]; `path` names them in errors): the header, the data
+/// records, then the road's geometry from them.
 pub fn parse_crg(path: &Path, bytes: &[u8]) -> Result<CrgRoad, HeightmapError> {
-    // The header is text up to and including the line of `$$$$…`.
+    let h = parse_header(path, bytes)?;
+    let (get, channels) = (|k: &str| h.get(k), &h.channels);
+    let sections: Vec<Option<f64>> = channels
+        .iter()
+        .filter_map(|(c, _)| match c {
+            Channel::Section(v) => Some(*v),
+            _ => None,
+        })
+        .collect();
+    let nv = sections.len();
+    if nv < 2 {
+        return Err(fail(path, None, format!("{nv} long sections: need at least 2")));
+    }
+    for ch in [Channel::Phi, Channel::Slope, Channel::Banking] {
+        if let Some((_, l)) = channels.iter().filter(|(c, _)| *c == ch).nth(1) {
+            return Err(fail(path, Some(*l), format!("channel {ch:?} is defined twice")));
+        }
+    }
+    // The C library's defaults for absent keys.
+    let u0 = get("reference_line_start_u").unwrap_or(0.0);
+    let du = get("reference_line_increment").unwrap_or(DEFAULT_INCREMENT_M);
+    if du.is_nan() || du <= 0.0 {
+        return Err(fail(path, None, format!("reference_line_increment = {du} must be > 0")));
+    }
+    // Lateral positions.
+    let v: Vec<f64> = if sections.iter().all(Option::is_some) {
+        sections.iter().map(|v| v.unwrap_or(0.0)).collect()
+    } else {
+        // As the C library: from the right edge by the increment (`long_section_v_left` is not
+        // used to derive it), each with its default.
+        let right = get("long_section_v_right").unwrap_or(0.0);
+        let inc = get("long_section_v_increment").unwrap_or(DEFAULT_INCREMENT_M);
+        (0..nv).map(|j| right + j as f64 * inc).collect()
+    };
+    if !v.windows(2).all(|w| w[1] > w[0]) {
+        return Err(fail(path, None, "the long sections' v positions must increase strictly"));
+    }
+    let values = read_values(path, bytes, &h, u0, du)?;
+    let nch = h.channels.len();
+    let nu = values.len() / nch;
+    if nu < 2 {
+        return Err(fail(path, None, format!("{nu} cross sections: need at least 2")));
+    }
+    let mut z = Vec::with_capacity(nu * nv);
+    let (mut phi, mut slope, mut bank) = (None::<Vec<f64>>, None::<Vec<f64>>, None::<Vec<f64>>);
+    for (c, (ch, _)) in channels.iter().enumerate() {
+        let col = || (0..nu).map(|i| values[i * nch + c]).collect::<Vec<f64>>();
+        match ch {
+            Channel::Phi => phi = Some(col()),
+            Channel::Slope => slope = Some(col()),
+            Channel::Banking => bank = Some(col()),
+            Channel::Section(_) => {}
+        }
+    }
+    let section_cols: Vec<usize> =
+        channels.iter().enumerate().filter(|(_, (c, _))| matches!(c, Channel::Section(_))).map(|(k, _)| k).collect();
+    for i in 0..nu {
+        let row: Vec<f64> = section_cols.iter().map(|&c| values[i * nch + c]).collect();
+        if row.iter().all(|x| x.is_nan()) {
+            return Err(fail(path, None, format!("cross section {i} (u = {}) has no elevation", u0 + i as f64 * du)));
+        }
+        z.extend(row);
+    }
+    let (phi_rad, ref_z_m, bank) = reference_line(path, &h, nu, du, [phi, slope, bank])?;
+    let start_xy_m = [get("reference_line_start_x").unwrap_or(0.0), get("reference_line_start_y").unwrap_or(0.0)];
+    Ok(CrgRoad { u0_m: u0, du_m: du, v_m: v, z_m: z, start_xy_m, phi_rad, ref_z_m, bank })
+}
+
+/// Heading of each of the `nu − 1` segments (rad), z and banking of each record.
+type ReferenceLine = (Vec<f64>, Vec<f64>, Vec<f64>);
+
+/// The reference line from its channels (phi, slope, banking; each optional) or, without them,
+/// from the `$ROAD_CRG` keys.
+fn reference_line(
+    path: &Path,
+    h: &Header,
+    nu: usize,
+    du: f64,
+    channels: [Option<Vec<f64>>; 3],
+) -> Result<ReferenceLine, HeightmapError> {
+    let [phi, slope, bank] = channels;
+    let finite_after_first = |name: &str, ch: &Option<Vec<f64>>| -> Result<(), HeightmapError> {
+        if let Some(c) = ch {
+            if let Some(i) = c.iter().skip(1).position(|x| !x.is_finite()) {
+                return Err(fail(path, None, format!("{name} of record {} is not a number", i + 1)));
+            }
+        }
+        Ok(())
+    };
+    finite_after_first("reference line phi", &phi)?;
+    finite_after_first("reference line slope", &slope)?;
+    let start_phi = h.get("reference_line_start_phi").unwrap_or(0.0);
+    let phi_rad: Vec<f64> = match &phi {
+        Some(p) => p[1..].to_vec(),
+        None => vec![start_phi; nu - 1],
+    };
+    let z0 = h.get("reference_line_start_z").unwrap_or(0.0);
+    // Without a slope channel the C library keeps the start z (the end z is not a ramp target)
+    // and follows a start slope where one is given.
+    let ref_z_m: Vec<f64> = match (&slope, h.get("reference_line_start_s")) {
+        (Some(s), _) => {
+            let mut acc = z0;
+            let mut out = vec![z0];
+            for &si in &s[1..] {
+                acc += du * si;
+                out.push(acc);
+            }
+            out
+        }
+        (None, Some(s0)) => (0..nu).map(|i| z0 + s0 * i as f64 * du).collect(),
+        (None, None) => vec![z0; nu],
+    };
+    let bank: Vec<f64> = match bank {
+        Some(b) => {
+            if let Some(i) = b.iter().position(|x| !x.is_finite()) {
+                return Err(fail(path, None, format!("reference line banking of record {i} is not a number")));
+            }
+            b
+        }
+        None => {
+            let b0 = h.get("reference_line_start_b").unwrap_or(0.0);
+            let b1 = h.get("reference_line_end_b").unwrap_or(b0);
+            (0..nu).map(|i| b0 + (b1 - b0) * i as f64 / (nu - 1) as f64).collect()
+        }
+    };
+    Ok((phi_rad, ref_z_m, bank))
+}
+
+/// The header: text up to and including the line of `$$$$…`.
+fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header, HeightmapError> {
     let mut pos = 0;
     let mut line_no = 0;
     let mut block = String::new();
@@ -186,26 +334,7 @@ pub fn parse_crg(path: &Path, bytes: &[u8]) -> Result<CrgRoad, HeightmapError> {
                     // The independent channel (reference line u): the C library ignores it;
                     // u comes from $ROAD_CRG's start and increment.
                 } else if let Some(d) = t.strip_prefix("D:") {
-                    let name = d.split(',').next().unwrap_or("").trim().to_ascii_lowercase();
-                    let ch =
-                        if name == "reference line phi" {
-                            Channel::Phi
-                        } else if name == "reference line slope" {
-                            Channel::Slope
-                        } else if name == "reference line banking" {
-                            Channel::Banking
-                        } else if let Some(rest) = name.strip_prefix("long section at v =") {
-                            let v: f64 =
-                                rest.trim().parse().ok().filter(|v: &f64| v.is_finite()).ok_or_else(|| {
-                                    fail(path, Some(line_no), format!("`{name}`: the v position is not a number"))
-                                })?;
-                            Channel::Section(Some(v))
-                        } else if name.starts_with("long section") {
-                            Channel::Section(None)
-                        } else {
-                            return Err(fail(path, Some(line_no), format!("unknown data channel `{name}`")));
-                        };
-                    channels.push((ch, line_no));
+                    channels.push((channel(path, line_no, d)?, line_no));
                 } else {
                     return Err(fail(path, Some(line_no), format!("`{t}` is not a channel definition")));
                 }
@@ -215,46 +344,39 @@ pub fn parse_crg(path: &Path, bytes: &[u8]) -> Result<CrgRoad, HeightmapError> {
     }
     let data_start = header_end.ok_or_else(|| fail(path, None, "no `$$$$…` line ends the header (truncated file?)"))?;
     let format = format.ok_or_else(|| fail(path, None, "$KD_DEFINITION has no `#:` format line"))?;
-    let get = |k: &str| road.iter().find(|(key, _, _)| key == k).map(|(_, v, _)| *v);
-    let sections: Vec<Option<f64>> = channels
-        .iter()
-        .filter_map(|(c, _)| match c {
-            Channel::Section(v) => Some(*v),
-            _ => None,
-        })
-        .collect();
-    let nv = sections.len();
-    if nv < 2 {
-        return Err(fail(path, None, format!("{nv} long sections: need at least 2")));
-    }
-    for ch in [Channel::Phi, Channel::Slope, Channel::Banking] {
-        if let Some((_, l)) = channels.iter().filter(|(c, _)| *c == ch).nth(1) {
-            return Err(fail(path, Some(*l), format!("channel {ch:?} is defined twice")));
-        }
-    }
-    // The C library's defaults for absent keys.
-    let u0 = get("reference_line_start_u").unwrap_or(0.0);
-    let du = get("reference_line_increment").unwrap_or(DEFAULT_INCREMENT_M);
-    if du.is_nan() || du <= 0.0 {
-        return Err(fail(path, None, format!("reference_line_increment = {du} must be > 0")));
-    }
-    // Lateral positions.
-    let v: Vec<f64> = if sections.iter().all(Option::is_some) {
-        sections.iter().map(|v| v.unwrap_or(0.0)).collect()
+    Ok(Header { road, format, channels, data_start, lines: line_no })
+}
+
+/// The channel a `D:` line defines.
+fn channel(path: &Path, line_no: usize, d: &str) -> Result<Channel, HeightmapError> {
+    let name = d.split(',').next().unwrap_or("").trim().to_ascii_lowercase();
+    Ok(if name == "reference line phi" {
+        Channel::Phi
+    } else if name == "reference line slope" {
+        Channel::Slope
+    } else if name == "reference line banking" {
+        Channel::Banking
+    } else if let Some(rest) = name.strip_prefix("long section at v =") {
+        let v: f64 = rest
+            .trim()
+            .parse()
+            .ok()
+            .filter(|v: &f64| v.is_finite())
+            .ok_or_else(|| fail(path, Some(line_no), format!("`{name}`: the v position is not a number")))?;
+        Channel::Section(Some(v))
+    } else if name.starts_with("long section") {
+        Channel::Section(None)
     } else {
-        // As the C library: from the right edge by the increment (`long_section_v_left` is not
-        // used to derive it), each with its default.
-        let right = get("long_section_v_right").unwrap_or(0.0);
-        let inc = get("long_section_v_increment").unwrap_or(DEFAULT_INCREMENT_M);
-        (0..nv).map(|j| right + j as f64 * inc).collect()
-    };
-    if !v.windows(2).all(|w| w[1] > w[0]) {
-        return Err(fail(path, None, "the long sections' v positions must increase strictly"));
-    }
-    // Records.
-    let nch = channels.len();
+        return Err(fail(path, Some(line_no), format!("unknown data channel `{name}`")));
+    })
+}
+
+/// The data records' values, record by record (`h.channels.len()` a record), checked against
+/// the record count the header declares.
+fn read_values(path: &Path, bytes: &[u8], h: &Header, u0: f64, du: f64) -> Result<Vec<f64>, HeightmapError> {
+    let (nch, data_start) = (h.channels.len(), h.data_start);
     let data = &bytes[data_start..];
-    let declared_nu = match get("reference_line_end_u") {
+    let declared_nu = match h.get("reference_line_end_u") {
         Some(end) => {
             let n = (end - u0) / du;
             if !(n.is_finite() && n >= 0.0 && (n - n.round()).abs() < 1e-3 && n < MAX_CRG_VALUES as f64) {
@@ -264,10 +386,10 @@ pub fn parse_crg(path: &Path, bytes: &[u8]) -> Result<CrgRoad, HeightmapError> {
         }
         None => None,
     };
-    let values: Vec<f64> = match format.text_layout() {
-        Some((width, per_line)) => read_text(path, data, line_no, width, per_line, nch)?,
+    let values: Vec<f64> = match h.format.text_layout() {
+        Some((width, per_line)) => read_text(path, data, h.lines, width, per_line, nch)?,
         None => {
-            let size = if format == CrgFormat::Krbi { 4 } else { 8 };
+            let size = if h.format == CrgFormat::Krbi { 4 } else { 8 };
             let nu = declared_nu.ok_or_else(|| fail(path, None, "binary data needs `reference_line_end_u` in $ROAD_CRG"))?;
             let need = nu.checked_mul(nch).filter(|n| *n <= MAX_CRG_VALUES).ok_or_else(|| fail(path, None, "too many values"))?;
             if data.len() < need * size {
@@ -299,75 +421,7 @@ pub fn parse_crg(path: &Path, bytes: &[u8]) -> Result<CrgRoad, HeightmapError> {
             return Err(fail(path, None, format!("{nu} records of data, the header declares {d}")));
         }
     }
-    if nu < 2 {
-        return Err(fail(path, None, format!("{nu} cross sections: need at least 2")));
-    }
-    let mut z = Vec::with_capacity(nu * nv);
-    let (mut phi, mut slope, mut bank) = (None::<Vec<f64>>, None::<Vec<f64>>, None::<Vec<f64>>);
-    for (c, (ch, _)) in channels.iter().enumerate() {
-        let col = || (0..nu).map(|i| values[i * nch + c]).collect::<Vec<f64>>();
-        match ch {
-            Channel::Phi => phi = Some(col()),
-            Channel::Slope => slope = Some(col()),
-            Channel::Banking => bank = Some(col()),
-            Channel::Section(_) => {}
-        }
-    }
-    let section_cols: Vec<usize> =
-        channels.iter().enumerate().filter(|(_, (c, _))| matches!(c, Channel::Section(_))).map(|(k, _)| k).collect();
-    for i in 0..nu {
-        let row: Vec<f64> = section_cols.iter().map(|&c| values[i * nch + c]).collect();
-        if row.iter().all(|x| x.is_nan()) {
-            return Err(fail(path, None, format!("cross section {i} (u = {}) has no elevation", u0 + i as f64 * du)));
-        }
-        z.extend(row);
-    }
-    let finite_after_first = |name: &str, ch: &Option<Vec<f64>>| -> Result<(), HeightmapError> {
-        if let Some(c) = ch {
-            if let Some(i) = c.iter().skip(1).position(|x| !x.is_finite()) {
-                return Err(fail(path, None, format!("{name} of record {} is not a number", i + 1)));
-            }
-        }
-        Ok(())
-    };
-    finite_after_first("reference line phi", &phi)?;
-    finite_after_first("reference line slope", &slope)?;
-    let start_phi = get("reference_line_start_phi").unwrap_or(0.0);
-    let phi_rad: Vec<f64> = match &phi {
-        Some(p) => p[1..].to_vec(),
-        None => vec![start_phi; nu - 1],
-    };
-    let z0 = get("reference_line_start_z").unwrap_or(0.0);
-    // Without a slope channel the C library keeps the start z (the end z is not a ramp target)
-    // and follows a start slope where one is given.
-    let ref_z_m: Vec<f64> = match (&slope, get("reference_line_start_s")) {
-        (Some(s), _) => {
-            let mut acc = z0;
-            let mut out = vec![z0];
-            for &si in &s[1..] {
-                acc += du * si;
-                out.push(acc);
-            }
-            out
-        }
-        (None, Some(s0)) => (0..nu).map(|i| z0 + s0 * i as f64 * du).collect(),
-        (None, None) => vec![z0; nu],
-    };
-    let bank: Vec<f64> = match bank {
-        Some(b) => {
-            if let Some(i) = b.iter().position(|x| !x.is_finite()) {
-                return Err(fail(path, None, format!("reference line banking of record {i} is not a number")));
-            }
-            b
-        }
-        None => {
-            let b0 = get("reference_line_start_b").unwrap_or(0.0);
-            let b1 = get("reference_line_end_b").unwrap_or(b0);
-            (0..nu).map(|i| b0 + (b1 - b0) * i as f64 / (nu - 1) as f64).collect()
-        }
-    };
-    let start_xy_m = [get("reference_line_start_x").unwrap_or(0.0), get("reference_line_start_y").unwrap_or(0.0)];
-    Ok(CrgRoad { u0_m: u0, du_m: du, v_m: v, z_m: z, start_xy_m, phi_rad, ref_z_m, bank })
+    Ok(values)
 }
 
 /// The values of a text data section: fixed-width fields, a record starting on a new line.
