@@ -99,6 +99,36 @@ impl GpuBackend {
         let device = &ctx.device;
         let n = terrain.elements.rho_kg_m3.len();
         let m = terrain.columns.height_m.len();
+        let (elem_bytes, table_bytes) = Self::check_limits(&ctx, &terrain)?;
+        let (layout, pipelines) = Self::pipelines(device);
+        let (elem, cols, soils, datum) = Self::state_arrays(&terrain);
+        let buf = Self::buffers(device, elem_bytes, 5 * m as u64 * 4, table_bytes, (soils.len() * size_of::<Soil>()) as u64);
+        debug_assert_eq!(elem.len(), 7 * n);
+        let q = &ctx.queue;
+        q.write_buffer(&buf.elem, 0, bytemuck::cast_slice(&elem));
+        q.write_buffer(&buf.cols, 0, bytemuck::cast_slice(&cols));
+        q.write_buffer(&buf.tables, 0, bytemuck::cast_slice(terrain.tables().raw()));
+        q.write_buffer(&buf.soils, 0, bytemuck::cast_slice(&soils));
+        let bind = Self::bind_group(device, &layout, &buf);
+        Ok(GpuBackend {
+            ctx,
+            shadow: terrain,
+            dirty: false,
+            pipelines,
+            layout,
+            bind,
+            buf,
+            contacts: Vec::new(),
+            active: vti_terrain::ActiveRegions::default(),
+            datum,
+        })
+    }
+
+    /// Refuses a terrain whose buffers the adapter cannot bind; returns the element state's and
+    /// the influence tables' sizes, bytes.
+    fn check_limits(ctx: &GpuContext, terrain: &Terrain) -> Result<(u64, u64), GpuError> {
+        let n = terrain.elements.rho_kg_m3.len();
+        let m = terrain.columns.height_m.len();
         let max = ctx.limits.max_storage_buffer_binding_size;
         let elem_bytes = 7 * n as u64 * 4;
         let table_bytes = terrain.tables().raw().len() as u64 * 4;
@@ -111,6 +141,11 @@ impl GpuBackend {
                 return Err(GpuError::TooLarge(format!("{what} need {bytes} bytes, the adapter binds at most {max}")));
             }
         }
+        Ok((elem_bytes, table_bytes))
+    }
+
+    /// The bind group layout every stage shares and one compute pipeline per stage.
+    fn pipelines(device: &wgpu::Device) -> (wgpu::BindGroupLayout, Vec<wgpu::ComputePipeline>) {
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("vti"),
             entries: &(0..8)
@@ -135,7 +170,7 @@ impl GpuBackend {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let pipelines = STAGES
+        let pipelines: Vec<wgpu::ComputePipeline> = STAGES
             .iter()
             .map(|(name, src)| {
                 let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -153,7 +188,15 @@ impl GpuBackend {
             })
             .collect();
 
-        // Resident state.
+        (layout, pipelines)
+    }
+
+    /// The terrain as the device holds it: the element arrays (seven f32 arrays end to end),
+    /// the column arrays (sinkage, energy, power, initial thickness, undisturbed height about
+    /// the datum), the soils, and the datum (the undisturbed height at the centre).
+    fn state_arrays(terrain: &Terrain) -> (Vec<f32>, Vec<f32>, Vec<Soil>, f64) {
+        let n = terrain.elements.rho_kg_m3.len();
+        let m = terrain.columns.height_m.len();
         let e = &terrain.elements;
         let mut elem = Vec::with_capacity(7 * n);
         for a in [&e.rho_kg_m3, &e.rho_plastic_kg_m3, &e.thickness_m, &e.sigma_last_pa, &e.energy_j, &e.mass_kg_m2] {
@@ -191,7 +234,13 @@ impl GpuBackend {
                 }
             })
             .collect();
-        let buf = Buffers {
+        (elem, cols, soils, datum)
+    }
+
+    /// The device buffers: the state's at their sizes, the others at their first sizes (they
+    /// grow with the work).
+    fn buffers(device: &wgpu::Device, elem_bytes: u64, cols_bytes: u64, table_bytes: u64, soils_bytes: u64) -> Buffers {
+        Buffers {
             params: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("params"),
                 size: size_of::<Params>() as u64,
@@ -199,9 +248,9 @@ impl GpuBackend {
                 mapped_at_creation: false,
             }),
             elem: storage(device, "elem", elem_bytes),
-            cols: storage(device, "cols", 5 * m as u64 * 4),
+            cols: storage(device, "cols", cols_bytes),
             tables: storage(device, "tables", table_bytes),
-            soils: storage(device, "soils", (soils.len() * size_of::<Soil>()) as u64),
+            soils: storage(device, "soils", soils_bytes),
             contacts: storage(device, "contacts", 1024 * size_of::<Contact>() as u64),
             work: storage(device, "work", 1 << 20),
             patch_out: storage(device, "patch", 4096 * PATCH_NODE_FLOATS as u64 * 4),
@@ -217,25 +266,7 @@ impl GpuBackend {
                 usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             }),
-        };
-        let q = &ctx.queue;
-        q.write_buffer(&buf.elem, 0, bytemuck::cast_slice(&elem));
-        q.write_buffer(&buf.cols, 0, bytemuck::cast_slice(&cols));
-        q.write_buffer(&buf.tables, 0, bytemuck::cast_slice(terrain.tables().raw()));
-        q.write_buffer(&buf.soils, 0, bytemuck::cast_slice(&soils));
-        let bind = Self::bind_group(device, &layout, &buf);
-        Ok(GpuBackend {
-            ctx,
-            shadow: terrain,
-            dirty: false,
-            pipelines,
-            layout,
-            bind,
-            buf,
-            contacts: Vec::new(),
-            active: vti_terrain::ActiveRegions::default(),
-            datum,
-        })
+        }
     }
 
     fn bind_group(device: &wgpu::Device, layout: &wgpu::BindGroupLayout, b: &Buffers) -> wgpu::BindGroup {
