@@ -60,27 +60,8 @@ pub struct ProfileRow {
 
 /// Runs the plate test and writes its outputs.
 pub fn run(args: &PlateArgs) -> Result<()> {
-    let a = positive("--radius-m", args.radius_m, "the plate radius in metres")?;
-    let q = positive("--pressure-pa", args.pressure_pa, "the peak plate pressure in pascals")?;
-    let s = positive("--spacing-m", args.spacing_m, "the grid spacing in metres")?;
-    let h = positive("--layer-m", args.layer_m, "the element thickness in metres")?;
-    let depth = positive("--depth-m", args.depth_m, "the depth of the soil bed in metres")?;
-    let dt = positive("--dt-s", args.dt_s, "the time step in seconds")?;
-    if vti_soil::check_concentration_factor(args.nu).is_err() {
-        bail!(
-            "--nu = {}: the Fröhlich concentration factor must be between 2 and 10 (3 elastic, 4 firm, 5 medium, 6 soft)",
-            args.nu
-        );
-    }
-    if args.steps == 0 {
-        bail!("--steps = 0: the ramp needs at least one step");
-    }
-    if depth < h {
-        bail!("--depth-m = {depth} is thinner than one layer (--layer-m = {h})");
-    }
-    if a < s {
-        bail!("--radius-m = {a} is smaller than one grid cell (--spacing-m = {s}): refine the grid");
-    }
+    let c = checked(args)?;
+    let Checked { a, q, s, h, depth, dt } = c;
     let soil = load_soil(&args.soil)?;
     let layers = (depth / h).round() as usize;
     let half_cells = ((2.0 * a) / s).ceil() as usize;
@@ -104,18 +85,7 @@ pub fn run(args: &PlateArgs) -> Result<()> {
     let mut backend = vti_server::backend::backend_over(terrain, args.backend.into(), args.threads)?;
     tracing::info!(backend = %backend.name(), columns = n, layers, "plate test");
 
-    // Unit-pressure contact points on the disc: SUBSAMPLES² per cell.
-    let sub = s / SUBSAMPLES as f64;
-    let m = (a / sub).ceil() as i64;
-    let mut unit = Vec::new();
-    for ix in -m..m {
-        for iy in -m..m {
-            let (x, y) = ((ix as f64 + 0.5) * sub, (iy as f64 + 0.5) * sub);
-            if x * x + y * y <= a * a {
-                unit.push([x, y]);
-            }
-        }
-    }
+    let unit = disc_points(a, s);
     // Each point carries an equal share of the plate force q·πa², so the total is exact.
     let plate_area = std::f64::consts::PI * a * a;
     let share = plate_area / unit.len() as f64;
@@ -196,7 +166,93 @@ pub fn run(args: &PlateArgs) -> Result<()> {
         &samples.iter().map(|s| (s.time_s, s.pressure_pa, s.sinkage_centre_m, s.sinkage_mean_m)).collect::<Vec<_>>(),
     )?;
 
-    // Summary.
+    let o = summary(
+        args,
+        &c,
+        &soil,
+        [n, layers],
+        &backend.name(),
+        unit.len(),
+        &profile,
+        &samples,
+        peak_index,
+        (step_time, wall, schedule.len()),
+        &png,
+    )?;
+    std::io::stdout().write_all(o.as_bytes())?;
+    Ok(())
+}
+
+/// The plate test's numbers, checked.
+#[derive(Debug, Clone, Copy)]
+struct Checked {
+    a: f64,
+    q: f64,
+    s: f64,
+    h: f64,
+    depth: f64,
+    dt: f64,
+}
+
+/// Every flag checked against the others; errors name the flag and the remedy.
+fn checked(args: &PlateArgs) -> Result<Checked> {
+    let a = positive("--radius-m", args.radius_m, "the plate radius in metres")?;
+    let q = positive("--pressure-pa", args.pressure_pa, "the peak plate pressure in pascals")?;
+    let s = positive("--spacing-m", args.spacing_m, "the grid spacing in metres")?;
+    let h = positive("--layer-m", args.layer_m, "the element thickness in metres")?;
+    let depth = positive("--depth-m", args.depth_m, "the depth of the soil bed in metres")?;
+    let dt = positive("--dt-s", args.dt_s, "the time step in seconds")?;
+    if vti_soil::check_concentration_factor(args.nu).is_err() {
+        bail!(
+            "--nu = {}: the Fröhlich concentration factor must be between 2 and 10 (3 elastic, 4 firm, 5 medium, 6 soft)",
+            args.nu
+        );
+    }
+    if args.steps == 0 {
+        bail!("--steps = 0: the ramp needs at least one step");
+    }
+    if depth < h {
+        bail!("--depth-m = {depth} is thinner than one layer (--layer-m = {h})");
+    }
+    if a < s {
+        bail!("--radius-m = {a} is smaller than one grid cell (--spacing-m = {s}): refine the grid");
+    }
+    Ok(Checked { a, q, s, h, depth, dt })
+}
+
+/// Unit-pressure contact points on a disc of radius `a`: SUBSAMPLES² per cell of `s`.
+fn disc_points(a: f64, s: f64) -> Vec<[f64; 2]> {
+    let sub = s / SUBSAMPLES as f64;
+    let m = (a / sub).ceil() as i64;
+    let mut unit = Vec::new();
+    for ix in -m..m {
+        for iy in -m..m {
+            let (x, y) = ((ix as f64 + 0.5) * sub, (iy as f64 + 0.5) * sub);
+            if x * x + y * y <= a * a {
+                unit.push([x, y]);
+            }
+        }
+    }
+    unit
+}
+
+/// The report `vti plate` prints.
+#[allow(clippy::too_many_arguments)]
+fn summary(
+    args: &PlateArgs,
+    c: &Checked,
+    soil: &SoilParams,
+    [n, layers]: [usize; 2],
+    backend: &str,
+    points: usize,
+    profile: &[ProfileRow],
+    samples: &[Sample],
+    peak_index: usize,
+    (step_time, wall, steps): (std::time::Duration, std::time::Duration, usize),
+    png: &Path,
+) -> Result<String> {
+    let Checked { a, q, s, h, dt, .. } = *c;
+    let plate_area = std::f64::consts::PI * a * a;
     let worst = profile
         .iter()
         .filter(|r| (0.05..=0.3).contains(&r.depth_m))
@@ -214,14 +270,9 @@ pub fn run(args: &PlateArgs) -> Result<()> {
         "  plate     radius {a} m, peak pressure {:.1} kPa, force {:.2} kN on {} contact points",
         q / 1e3,
         q * plate_area / 1e3,
-        unit.len()
+        points
     )?;
-    writeln!(
-        o,
-        "  soil bed  {n} × {n} columns of {s} m, {layers} layers of {h} m ({} elements), {}",
-        n * n * layers,
-        backend.name()
-    )?;
+    writeln!(o, "  soil bed  {n} × {n} columns of {s} m, {layers} layers of {h} m ({} elements), {}", n * n * layers, backend)?;
     writeln!(o, "  schedule  ramp {} + hold {} + release {} steps of {dt} s", args.steps, args.hold_steps, args.release_steps)?;
     writeln!(
         o,
@@ -248,7 +299,7 @@ pub fn run(args: &PlateArgs) -> Result<()> {
     writeln!(
         o,
         "  time      {:.1} ms per step ({:.2} s total)",
-        step_time.as_secs_f64() * 1e3 / schedule.len() as f64,
+        step_time.as_secs_f64() * 1e3 / steps as f64,
         wall.as_secs_f64()
     )?;
     writeln!(
@@ -258,8 +309,7 @@ pub fn run(args: &PlateArgs) -> Result<()> {
         args.out.join("sinkage.csv").display(),
         png.display()
     )?;
-    std::io::stdout().write_all(o.as_bytes())?;
-    Ok(())
+    Ok(o)
 }
 
 fn write_profile(path: &Path, rows: &[ProfileRow]) -> Result<()> {
