@@ -5,6 +5,7 @@ use anyhow::{anyhow, Result};
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::Path;
+use vti_client::ContactPoint;
 use vti_terrain::Terrain;
 
 fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
@@ -125,110 +126,13 @@ pub fn write_all(dir: &Path, sc: &Scenario, r: &RunResult) -> Result<()> {
     let t = &r.terrain;
     write_vtk(dir, t, t.tick)?;
     crate::plot::register_font();
-    let [nx, ny] = t.size();
+    let ny = t.size()[1];
     // The row of columns under the path.
     let (_, y0) = t.column_centre(0, 0);
     let j = (((sc.start_m[1] - y0) / t.spacing()).round().max(0.0) as usize).min(ny - 1);
-    // Fig. 6: undeformed vs deformed surface along the path.
-    {
-        let path = dir.join("fig6_surface.png");
-        let root = BitMapBackend::new(&path, (1200, 450)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let pts: Vec<(f64, f64, f64)> = (0..nx)
-            .map(|i| {
-                let c = t.column_index(i, j);
-                (t.column_centre(i, j).0, t.columns.undisturbed_m[c], t.columns.height_m[c])
-            })
-            .collect();
-        let lo = pts.iter().map(|p| p.2).fold(f64::INFINITY, f64::min);
-        let hi = pts.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
-        let pad = ((hi - lo) * 0.1).max(1e-3);
-        let mut c = ChartBuilder::on(&root)
-            .caption(format!("{}: surface along the path (y = {:.3} m)", sc.name, sc.start_m[1]), ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(pts[0].0..pts[nx - 1].0, lo - pad..hi + pad)
-            .map_err(err)?;
-        c.configure_mesh().x_desc("x (m)").y_desc("height (m)").draw().map_err(err)?;
-        c.draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), BLACK.stroke_width(1)))
-            .map_err(err)?
-            .label("undeformed")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK));
-        c.draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.2)), RED.stroke_width(2)))
-            .map_err(err)?
-            .label("deformed")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RED));
-        c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
-        root.present().map_err(err)?;
-    }
-    // Figs. 7/10: tire–terrain force vectors at the final step (x–z plane), force on the soil.
-    {
-        let path = dir.join("fig7_forces.png");
-        let root = BitMapBackend::new(&path, (900, 600)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let cs = &r.final_contacts;
-        let fmax = cs.iter().map(|c| ((c.force_n[0] as f64).powi(2) + (c.force_n[2] as f64).powi(2)).sqrt()).fold(1e-9, f64::max);
-        let (xlo, xhi) =
-            cs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), c| (a.min(c.position_m[0]), b.max(c.position_m[0])));
-        let (zlo, zhi) =
-            cs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), c| (a.min(c.position_m[2]), b.max(c.position_m[2])));
-        let (xlo, xhi, zlo, zhi) =
-            if cs.is_empty() { (0.0, 1.0, 0.0, 1.0) } else { (xlo - 0.1, xhi + 0.1, zlo - 0.1, zhi + 0.05) };
-        let scale = 0.08 / fmax;
-        let mut c = ChartBuilder::on(&root)
-            .caption(
-                format!("{}: force on the soil at the last step ({} points, max {:.1} N)", sc.name, cs.len(), fmax),
-                ("sans-serif", 16),
-            )
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(xlo..xhi, zlo..zhi)
-            .map_err(err)?;
-        c.configure_mesh().x_desc("x (m)").y_desc("z (m)").draw().map_err(err)?;
-        c.draw_series(cs.iter().map(|p| {
-            let (x, z) = (p.position_m[0], p.position_m[2]);
-            PathElement::new([(x, z), (x + p.force_n[0] as f64 * scale, z + p.force_n[2] as f64 * scale)], BLUE.stroke_width(1))
-        }))
-        .map_err(err)?;
-        root.present().map_err(err)?;
-    }
-    // Fig. 8: energy per step and cumulative.
-    {
-        let path = dir.join("fig8_energy.png");
-        let root = BitMapBackend::new(&path, (1000, 450)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let tmax = r.rows.last().map_or(1.0, |x| x.time_s);
-        let emax = r.rows.iter().map(|x| x.energy_total_j).fold(1e-9, f64::max);
-        let smax = r.rows.iter().map(|x| x.energy_step_j.abs()).fold(1e-9, f64::max);
-        let mut c = ChartBuilder::on(&root)
-            .caption(format!("{}: soil deformation energy", sc.name), ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .right_y_label_area_size(60)
-            .build_cartesian_2d(0.0..tmax, 0.0..emax * 1.05)
-            .map_err(err)?
-            .set_secondary_coord(0.0..tmax, -smax * 0.1..smax * 1.05);
-        c.configure_mesh().x_desc("time (s)").y_desc("cumulative energy (J)").draw().map_err(err)?;
-        c.configure_secondary_axes().y_desc("energy per step (J)").draw().map_err(err)?;
-        c.draw_series(LineSeries::new(r.rows.iter().map(|x| (x.time_s, x.energy_total_j)), RED.stroke_width(2)))
-            .map_err(err)?
-            .label("cumulative")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RED));
-        c.draw_secondary_series(LineSeries::new(r.rows.iter().map(|x| (x.time_s, x.energy_step_j)), BLUE.stroke_width(1)))
-            .map_err(err)?
-            .label("per step")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLUE));
-        c.configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()
-            .map_err(err)?;
-        root.present().map_err(err)?;
-    }
+    surface_figure(dir, sc, t, j)?;
+    forces_figure(dir, sc, &r.final_contacts)?;
+    energy_figure(dir, sc, r)?;
     // Fig. 9: vertical displacement field; Fig. 11: deformation energy density field.
     slice_figure(
         &dir.join("fig9_displacement.png"),
@@ -248,5 +152,110 @@ pub fn write_all(dir: &Path, sc: &Scenario, r: &RunResult) -> Result<()> {
         j,
         &|c, k| (t.elements.energy_j[c * nz + k] as f64 / vol).max(0.0),
     )?;
+    Ok(())
+}
+
+/// Fig. 6: the undeformed and the deformed surface along row `j` (the path).
+fn surface_figure(dir: &Path, sc: &Scenario, t: &Terrain, j: usize) -> Result<()> {
+    let nx = t.size()[0];
+    let path = dir.join("fig6_surface.png");
+    let root = BitMapBackend::new(&path, (1200, 450)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let pts: Vec<(f64, f64, f64)> = (0..nx)
+        .map(|i| {
+            let c = t.column_index(i, j);
+            (t.column_centre(i, j).0, t.columns.undisturbed_m[c], t.columns.height_m[c])
+        })
+        .collect();
+    let lo = pts.iter().map(|p| p.2).fold(f64::INFINITY, f64::min);
+    let hi = pts.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+    let pad = ((hi - lo) * 0.1).max(1e-3);
+    let mut c = ChartBuilder::on(&root)
+        .caption(format!("{}: surface along the path (y = {:.3} m)", sc.name, sc.start_m[1]), ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(pts[0].0..pts[nx - 1].0, lo - pad..hi + pad)
+        .map_err(err)?;
+    c.configure_mesh().x_desc("x (m)").y_desc("height (m)").draw().map_err(err)?;
+    c.draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), BLACK.stroke_width(1)))
+        .map_err(err)?
+        .label("undeformed")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK));
+    c.draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.2)), RED.stroke_width(2)))
+        .map_err(err)?
+        .label("deformed")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RED));
+    c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Figs. 7/10: the tire–terrain force vectors at the final step (x–z plane), force on the soil.
+fn forces_figure(dir: &Path, sc: &Scenario, cs: &[ContactPoint]) -> Result<()> {
+    let path = dir.join("fig7_forces.png");
+    let root = BitMapBackend::new(&path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let fmax = cs.iter().map(|c| ((c.force_n[0] as f64).powi(2) + (c.force_n[2] as f64).powi(2)).sqrt()).fold(1e-9, f64::max);
+    let (xlo, xhi) =
+        cs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), c| (a.min(c.position_m[0]), b.max(c.position_m[0])));
+    let (zlo, zhi) =
+        cs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), c| (a.min(c.position_m[2]), b.max(c.position_m[2])));
+    let (xlo, xhi, zlo, zhi) = if cs.is_empty() { (0.0, 1.0, 0.0, 1.0) } else { (xlo - 0.1, xhi + 0.1, zlo - 0.1, zhi + 0.05) };
+    let scale = 0.08 / fmax;
+    let mut c = ChartBuilder::on(&root)
+        .caption(
+            format!("{}: force on the soil at the last step ({} points, max {:.1} N)", sc.name, cs.len(), fmax),
+            ("sans-serif", 16),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(xlo..xhi, zlo..zhi)
+        .map_err(err)?;
+    c.configure_mesh().x_desc("x (m)").y_desc("z (m)").draw().map_err(err)?;
+    c.draw_series(cs.iter().map(|p| {
+        let (x, z) = (p.position_m[0], p.position_m[2]);
+        PathElement::new([(x, z), (x + p.force_n[0] as f64 * scale, z + p.force_n[2] as f64 * scale)], BLUE.stroke_width(1))
+    }))
+    .map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Fig. 8: the energy per step and cumulative.
+fn energy_figure(dir: &Path, sc: &Scenario, r: &RunResult) -> Result<()> {
+    let path = dir.join("fig8_energy.png");
+    let root = BitMapBackend::new(&path, (1000, 450)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let tmax = r.rows.last().map_or(1.0, |x| x.time_s);
+    let emax = r.rows.iter().map(|x| x.energy_total_j).fold(1e-9, f64::max);
+    let smax = r.rows.iter().map(|x| x.energy_step_j.abs()).fold(1e-9, f64::max);
+    let mut c = ChartBuilder::on(&root)
+        .caption(format!("{}: soil deformation energy", sc.name), ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .right_y_label_area_size(60)
+        .build_cartesian_2d(0.0..tmax, 0.0..emax * 1.05)
+        .map_err(err)?
+        .set_secondary_coord(0.0..tmax, -smax * 0.1..smax * 1.05);
+    c.configure_mesh().x_desc("time (s)").y_desc("cumulative energy (J)").draw().map_err(err)?;
+    c.configure_secondary_axes().y_desc("energy per step (J)").draw().map_err(err)?;
+    c.draw_series(LineSeries::new(r.rows.iter().map(|x| (x.time_s, x.energy_total_j)), RED.stroke_width(2)))
+        .map_err(err)?
+        .label("cumulative")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RED));
+    c.draw_secondary_series(LineSeries::new(r.rows.iter().map(|x| (x.time_s, x.energy_step_j)), BLUE.stroke_width(1)))
+        .map_err(err)?
+        .label("per step")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLUE));
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)?;
     Ok(())
 }
