@@ -73,14 +73,15 @@ pub fn parse_openflight(path: &Path, b: &[u8]) -> Result<FltMesh, HeightmapError
     if b.len() < 4 || be_u16(b, 0) != 1 {
         return Err(fail(path, 0, "not an OpenFlight file (the first record is not a header, opcode 1)"));
     }
-    let mut scale = 1.0;
-    let mut palette_start = None::<usize>;
-    let mut vertices: std::collections::HashMap<usize, [f64; 3]> = std::collections::HashMap::new();
-    let mut stack: Vec<Matrix> = vec![IDENTITY];
-    // The matrix of the node just read, applied to its children at the next push.
-    let mut node_matrix = IDENTITY;
-    let mut face_open = false;
-    let mut mesh = FltMesh::default();
+    let mut walk = Walk {
+        scale: 1.0,
+        palette_start: None,
+        vertices: std::collections::HashMap::new(),
+        stack: vec![IDENTITY],
+        node_matrix: IDENTITY,
+        face_open: false,
+        mesh: FltMesh::default(),
+    };
     let mut pos = 0;
     while pos < b.len() {
         if pos + 4 > b.len() {
@@ -91,7 +92,35 @@ pub fn parse_openflight(path: &Path, b: &[u8]) -> Result<FltMesh, HeightmapError
         if len < 4 || pos + len > b.len() {
             return Err(fail(path, pos, format!("record opcode {op} has length {len}, {} bytes are left", b.len() - pos)));
         }
-        let rec = &b[pos..pos + len];
+        walk.record(path, pos, op, &b[pos..pos + len])?;
+        pos += len;
+    }
+    if walk.mesh.triangles.is_empty() {
+        return Err(fail(path, b.len(), "the database has no faces"));
+    }
+    Ok(walk.mesh)
+}
+
+/// What the record walk carries from one record to the next.
+struct Walk {
+    /// Metres per vertex unit (the header's).
+    scale: f64,
+    /// Where the vertex palette starts: vertex lists point at offsets from it.
+    palette_start: Option<usize>,
+    vertices: std::collections::HashMap<usize, [f64; 3]>,
+    /// The transforms of the levels pushed so far, each composed with its parents'.
+    stack: Vec<Matrix>,
+    /// The matrix of the node just read, applied to its children at the next push.
+    node_matrix: Matrix,
+    /// A face was read on this level: its vertex list follows.
+    face_open: bool,
+    mesh: FltMesh,
+}
+
+impl Walk {
+    /// One record (`rec`, opcode `op`, at byte `pos`).
+    fn record(&mut self, path: &Path, pos: usize, op: u16, rec: &[u8]) -> Result<(), HeightmapError> {
+        let len = rec.len();
         let need = |n: usize, what: &str| {
             if len < n {
                 Err(fail(path, pos, format!("{what} record (opcode {op}) is {len} bytes, needs {n}")))
@@ -102,7 +131,7 @@ pub fn parse_openflight(path: &Path, b: &[u8]) -> Result<FltMesh, HeightmapError
         match op {
             1 => {
                 need(63, "header")?;
-                scale = match rec[62] {
+                self.scale = match rec[62] {
                     0 => 1.0,
                     1 => 1000.0,
                     4 => 0.3048,
@@ -113,90 +142,88 @@ pub fn parse_openflight(path: &Path, b: &[u8]) -> Result<FltMesh, HeightmapError
             }
             67 => {
                 need(8, "vertex palette")?;
-                palette_start = Some(pos);
+                self.palette_start = Some(pos);
             }
             68..=71 => {
                 need(32, "vertex")?;
-                let start = palette_start.ok_or_else(|| fail(path, pos, "a vertex record before the vertex palette"))?;
+                let start = self.palette_start.ok_or_else(|| fail(path, pos, "a vertex record before the vertex palette"))?;
                 let p = [be_f64(rec, 8), be_f64(rec, 16), be_f64(rec, 24)];
                 if p.iter().any(|v| !v.is_finite()) {
                     return Err(fail(path, pos, format!("vertex {p:?} is not finite")));
                 }
-                vertices.insert(pos - start, p);
+                self.vertices.insert(pos - start, p);
             }
             10 => {
-                let top = *stack.last().unwrap_or(&IDENTITY);
-                stack.push(mul(&node_matrix, &top));
-                node_matrix = IDENTITY;
-                if stack.len() > 10_000 {
+                let top = *self.stack.last().unwrap_or(&IDENTITY);
+                self.stack.push(mul(&self.node_matrix, &top));
+                self.node_matrix = IDENTITY;
+                if self.stack.len() > 10_000 {
                     return Err(fail(path, pos, "more than 10000 nested levels"));
                 }
             }
             11 => {
-                if stack.len() <= 1 {
+                if self.stack.len() <= 1 {
                     return Err(fail(path, pos, "pop level without a push"));
                 }
-                stack.pop();
-                node_matrix = IDENTITY;
-                face_open = false;
+                self.stack.pop();
+                self.node_matrix = IDENTITY;
+                self.face_open = false;
             }
             49 => {
                 need(68, "matrix")?;
-                let mut m = [[0.0; 4]; 4];
-                for (i, row) in m.iter_mut().enumerate() {
-                    for (j, v) in row.iter_mut().enumerate() {
-                        let at = 4 + 4 * (4 * i + j);
-                        *v = f32::from_be_bytes([rec[at], rec[at + 1], rec[at + 2], rec[at + 3]]) as f64;
-                    }
-                }
-                if m.iter().flatten().any(|v| !v.is_finite()) {
-                    return Err(fail(path, pos, "the matrix is not finite"));
-                }
-                node_matrix = m;
+                self.node_matrix = matrix(path, pos, rec)?;
             }
             5 => {
-                face_open = true;
-                node_matrix = IDENTITY;
+                self.face_open = true;
+                self.node_matrix = IDENTITY;
             }
-            72 => {
-                if !face_open {
-                    // A vertex list belongs to the face (or light point) before its push.
-                    pos += len;
-                    continue;
-                }
-                let m = *stack.last().unwrap_or(&IDENTITY);
-                let n = (len - 4) / 4;
-                let mut poly = Vec::with_capacity(n);
-                for k in 0..n {
-                    let off = be_i32(rec, 4 + 4 * k);
-                    let v = usize::try_from(off).ok().and_then(|o| vertices.get(&o)).ok_or_else(|| {
-                        fail(
-                            path,
-                            pos + 4 + 4 * k,
-                            format!("vertex list entry {k} points at palette offset {off}, where no vertex is"),
-                        )
-                    })?;
-                    let w = apply(&m, [v[0] * scale, v[1] * scale, v[2] * scale]);
-                    poly.push(w);
-                }
-                for k in 1..poly.len().saturating_sub(1) {
-                    mesh.triangles.push([poly[0], poly[k], poly[k + 1]]);
-                }
-                if mesh.triangles.len() > MAX_TRIANGLES {
-                    return Err(fail(path, pos, format!("more than {MAX_TRIANGLES} triangles")));
-                }
-            }
+            // A vertex list belongs to the face (or light point) before its push.
+            72 if self.face_open => self.vertex_list(path, pos, rec)?,
+            72 => {}
             84..=86 => return Err(fail(path, pos, "mesh records (opcodes 84–86) are not supported; export faces instead")),
             63 => return Err(fail(path, pos, "external references (opcode 63) are not supported; flatten the database")),
-            2 | 4 | 73 | 14 | 55 => node_matrix = IDENTITY, // group, object, LOD, DOF, binary separating plane
-            _ => {}                                         // palettes, comments, long IDs, extensions, …: no geometry
+            2 | 4 | 73 | 14 | 55 => self.node_matrix = IDENTITY, // group, object, LOD, DOF, binary separating plane
+            _ => {}                                              // palettes, comments, long IDs, extensions, …: no geometry
         }
-        pos += len;
+        Ok(())
     }
-    if mesh.triangles.is_empty() {
-        return Err(fail(path, b.len(), "the database has no faces"));
+
+    /// A face's vertex list: its polygon in world coordinates, as a fan of triangles.
+    fn vertex_list(&mut self, path: &Path, pos: usize, rec: &[u8]) -> Result<(), HeightmapError> {
+        let m = *self.stack.last().unwrap_or(&IDENTITY);
+        let n = (rec.len() - 4) / 4;
+        let mut poly = Vec::with_capacity(n);
+        for k in 0..n {
+            let off = be_i32(rec, 4 + 4 * k);
+            let v = usize::try_from(off).ok().and_then(|o| self.vertices.get(&o)).ok_or_else(|| {
+                fail(path, pos + 4 + 4 * k, format!("vertex list entry {k} points at palette offset {off}, where no vertex is"))
+            })?;
+            let s = self.scale;
+            poly.push(apply(&m, [v[0] * s, v[1] * s, v[2] * s]));
+        }
+        for k in 1..poly.len().saturating_sub(1) {
+            self.mesh.triangles.push([poly[0], poly[k], poly[k + 1]]);
+        }
+        if self.mesh.triangles.len() > MAX_TRIANGLES {
+            return Err(fail(path, pos, format!("more than {MAX_TRIANGLES} triangles")));
+        }
+        Ok(())
     }
-    Ok(mesh)
+}
+
+/// A matrix record's 4 × 4 single-precision matrix.
+fn matrix(path: &Path, pos: usize, rec: &[u8]) -> Result<Matrix, HeightmapError> {
+    let mut m = [[0.0; 4]; 4];
+    for (i, row) in m.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            let at = 4 + 4 * (4 * i + j);
+            *v = f32::from_be_bytes([rec[at], rec[at + 1], rec[at + 2], rec[at + 3]]) as f64;
+        }
+    }
+    if m.iter().flatten().any(|v| !v.is_finite()) {
+        return Err(fail(path, pos, "the matrix is not finite"));
+    }
+    Ok(m)
 }
 
 impl FltMesh {
