@@ -446,13 +446,42 @@ impl TiledTerrain {
         let current = crate::cpu::reach_region(&self.loads.cells, self.reach, [nx, ny]);
         let plan = self.active.plan_hull(current);
         let region = plan.region;
-        let t = self.tile_cfg.tile_columns;
         let stamp = self.clock + 1;
         // Every tile this step changes, brought in first: if one cannot come back from disk the
         // step fails before any soil has changed.
         let mut todo = std::mem::take(&mut self.todo);
+        let stepped = self.tiles_of(&plan, &mut todo);
+        for &idx in &todo {
+            if let Err(e) = self.touch(idx) {
+                self.todo = todo;
+                return Err(StepError::Tile(e.to_string()));
+            }
+        }
+        self.clear_dropped_power(&plan, &todo);
+        let (energy, peak) = match region {
+            Some(r) => self.step_tiles(r, &todo[..stepped], contacts, dt_s),
+            None => (0.0, 0.0),
+        };
+        self.todo = todo;
+        self.active.commit_hull(current, plan);
+        self.last_peak_m = peak;
+        self.tick += 1;
+        self.energy_total_j += energy;
+        if let Err(e) = self.enforce_budget(stamp) {
+            // The tiles stay resident: memory goes over the budget rather than state being lost.
+            self.stats.eviction_errors += 1;
+            self.last_error = Some(e.to_string());
+        }
+        Ok(energy)
+    }
+
+    /// The tiles a step of `plan` changes into `todo`: first those it steps (within reach of a
+    /// load or of the last step's reach), then those only last step updated (their power is
+    /// cleared); returns how many it steps.
+    fn tiles_of(&self, plan: &crate::HullPlan, todo: &mut Vec<[u32; 2]>) -> usize {
+        let t = self.tile_cfg.tile_columns;
         todo.clear();
-        if let Some(r) = region {
+        if let Some(r) = plan.region {
             for tj in r.j0 / t..=r.j1 / t {
                 for ti in r.i0 / t..=r.i1 / t {
                     let (oi, oj) = (ti * t, tj * t);
@@ -477,65 +506,59 @@ impl TiledTerrain {
                 }
             }
         }
-        for &idx in &todo {
-            if let Err(e) = self.touch(idx) {
-                self.todo = todo;
-                return Err(StepError::Tile(e.to_string()));
-            }
-        }
-        // Power of columns updated last tick but not now is cleared (as the CPU backend does).
+        stepped
+    }
+
+    /// Clears the power of the columns the last step updated and this one does not (as the
+    /// CPU backend does), on the tiles in `todo`.
+    fn clear_dropped_power(&mut self, plan: &crate::HullPlan, todo: &[[u32; 2]]) {
+        let t = self.tile_cfg.tile_columns;
         if let Some(prev) = plan.updated {
-            for &idx in &todo {
+            for &idx in todo {
                 let (oi, oj) = (idx[0] as usize * t, idx[1] as usize * t);
                 let Some(Slot::Resident(tile)) = self.tiles.get_mut(&idx).map(|e| &mut e.slot) else { continue };
                 let [tx, ty] = tile.size();
                 for j in prev.j0.max(oj)..=prev.j1.min(oj + ty - 1) {
                     for i in prev.i0.max(oi)..=prev.i1.min(oi + tx - 1) {
-                        if !region.is_some_and(|r| r.contains(i, j)) {
+                        if !plan.region.is_some_and(|r| r.contains(i, j)) {
                             tile.columns.power_w[(j - oj) * tx + (i - oi)] = 0.0;
                         }
                     }
                 }
             }
         }
+    }
+
+    /// Steps region `r` of the world on each of `tiles` (resident); returns the energy and the
+    /// peak sinkage.
+    fn step_tiles(&mut self, r: Region, tiles: &[[u32; 2]], contacts: &[ContactForce], dt_s: f64) -> (f64, f64) {
+        let t = self.tile_cfg.tile_columns;
         let mut energy = 0.0;
         let mut peak = 0.0f64;
-        if let Some(r) = region {
-            for &idx in &todo[..stepped] {
-                let (oi, oj) = (idx[0] as usize * t, idx[1] as usize * t);
-                // Out of the map for the step, so the scratch fields can be borrowed too.
-                let mut entry = self.tiles.remove(&idx).expect("brought in above");
-                let Slot::Resident(tile) = &mut entry.slot else { unreachable!("brought in above") };
-                let [tx, ty] = tile.size();
-                let local = Region {
-                    i0: r.i0.max(oi) - oi,
-                    i1: r.i1.min(oi + tx - 1) - oi,
-                    j0: r.j0.max(oj) - oj,
-                    j1: r.j1.min(oj + ty - 1) - oj,
-                };
-                let (cells, scratch, rows) = (&self.loads.cells, &mut self.scratch, &mut self.rows);
-                let (e, p, touched) = self
-                    .pool
-                    .install(|| step_region(tile, StressMethod::Direct, cells, [oi, oj], contacts, local, dt_s, scratch, rows));
-                peak = peak.max(p);
-                self.stats.elements_touched += touched as u64;
-                tile.tick += 1;
-                tile.energy_total_j += e;
-                energy += e;
-                self.tiles.insert(idx, entry);
-            }
+        for &idx in tiles {
+            let (oi, oj) = (idx[0] as usize * t, idx[1] as usize * t);
+            // Out of the map for the step, so the scratch fields can be borrowed too.
+            let mut entry = self.tiles.remove(&idx).expect("step brought every tile in");
+            let Slot::Resident(tile) = &mut entry.slot else { unreachable!("step brought every tile in") };
+            let [tx, ty] = tile.size();
+            let local = Region {
+                i0: r.i0.max(oi) - oi,
+                i1: r.i1.min(oi + tx - 1) - oi,
+                j0: r.j0.max(oj) - oj,
+                j1: r.j1.min(oj + ty - 1) - oj,
+            };
+            let (cells, scratch, rows) = (&self.loads.cells, &mut self.scratch, &mut self.rows);
+            let (e, p, touched) = self
+                .pool
+                .install(|| step_region(tile, StressMethod::Direct, cells, [oi, oj], contacts, local, dt_s, scratch, rows));
+            peak = peak.max(p);
+            self.stats.elements_touched += touched as u64;
+            tile.tick += 1;
+            tile.energy_total_j += e;
+            energy += e;
+            self.tiles.insert(idx, entry);
         }
-        self.todo = todo;
-        self.active.commit_hull(current, plan);
-        self.last_peak_m = peak;
-        self.tick += 1;
-        self.energy_total_j += energy;
-        if let Err(e) = self.enforce_budget(stamp) {
-            // The tiles stay resident: memory goes over the budget rather than state being lost.
-            self.stats.eviction_errors += 1;
-            self.last_error = Some(e.to_string());
-        }
-        Ok(energy)
+        (energy, peak)
     }
 }
 
