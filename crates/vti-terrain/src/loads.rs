@@ -42,9 +42,10 @@ pub enum StepError {
     /// A bad time step.
     #[error("time step dt_s = {0} must be finite and > 0")]
     BadTimeStep(f64),
-    /// A tile of a tiled terrain could not be created or brought back from disk.
-    #[error("{0}")]
-    Tile(String),
+    /// A tile of a tiled terrain could not be created or brought back from disk (the tile
+    /// file and what is wrong with it, or the configuration that cannot make it).
+    #[error(transparent)]
+    Tile(crate::tiles::TileError),
     /// The device refused the step (a buffer over its limits, a failed read-back); the state
     /// on the device is as it was before the step, or the backend is not to be used further.
     #[error("device: {0}")]

@@ -55,7 +55,7 @@ impl TileConfig {
 }
 
 /// Why a tile could not be brought back.
-#[derive(Debug, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TileError {
     #[error("tile file {path}: {problem}")]
     File { path: PathBuf, problem: String },
@@ -454,7 +454,7 @@ impl TiledTerrain {
         for &idx in &todo {
             if let Err(e) = self.touch(idx) {
                 self.todo = todo;
-                return Err(StepError::Tile(e.to_string()));
+                return Err(StepError::Tile(e));
             }
         }
         self.clear_dropped_power(&plan, &todo);
