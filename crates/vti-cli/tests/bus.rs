@@ -401,7 +401,12 @@ fn a_client_started_before_the_daemon_connects_once_it_is_up() {
     let instance = format!("e2ee-{}", std::process::id());
     let path = write_config(&d, &config(&instance, 1));
     let mut wheel = drive(&d, &instance, 0, 50);
-    std::thread::sleep(Duration::from_millis(800));
+    // Started before the daemon: the client says it waits for one.
+    let start = Instant::now();
+    while !log(&d, "wheel0.log").contains("waiting for the VTI daemon") {
+        assert!(start.elapsed() < Duration::from_secs(30), "the wheel never said it waits: {}", log(&d, "wheel0.log"));
+        std::thread::sleep(Duration::from_millis(20));
+    }
     let _daemon = Proc::spawn("daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("daemon.log"));
     let s = wheel.wait(DEADLINE);
     assert!(s.success(), "{}\ndaemon: {}", log(&d, "wheel0.log"), log(&d, "daemon.log"));

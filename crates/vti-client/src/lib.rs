@@ -199,12 +199,20 @@ impl<S: Service> Client<S> {
             .create::<S>()
             .map_err(bus("node"))?;
         let start = Instant::now();
+        let mut said = false;
+        let mut waiting = |why: &str| {
+            // Once, so a client started before its daemon says what it waits for.
+            if !std::mem::replace(&mut said, true) {
+                tracing::info!(instance, timeout_s = timeout.as_secs_f64(), "waiting for the VTI daemon ({why})");
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
         let ports = loop {
             // Services outlive a daemon killed with -9 while old clients hold them: opening
             // them proves nothing, so the daemon's node must be alive too.
             match open_all(&node, instance) {
                 Ok(p) if live_daemon(&node, instance).is_some() => break p,
-                Ok(_) if start.elapsed() < timeout => std::thread::sleep(Duration::from_millis(20)),
+                Ok(_) if start.elapsed() < timeout => waiting("its services are there, its node is not"),
                 Ok(_) => {
                     return Err(ClientError::NoDaemon {
                         instance: instance.to_string(),
@@ -212,7 +220,7 @@ impl<S: Service> Client<S> {
                         detail: " (its services are left from a daemon that died)".into(),
                     })
                 }
-                Err(_) if start.elapsed() < timeout => std::thread::sleep(Duration::from_millis(20)),
+                Err(_) if start.elapsed() < timeout => waiting("none serves this instance yet"),
                 Err(e) => {
                     // A service that exists with other types means another protocol build.
                     let detail = if e.contains("DoesNotExist") || e == DAEMON_STARTING {
