@@ -90,7 +90,7 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
         let rrd = a.out.join(format!("wr-{wheels}.rrd"));
         serve.extend(["--record".into(), rrd.display().to_string(), "--view-rate-hz".into(), hz.to_string()]);
     }
-    let daemon = spawn("daemon", &serve, &dir.join("daemon.log"))?;
+    let mut daemon = spawn("daemon", &serve, &dir.join("daemon.log"))?;
     // Up when it answers a Stats request (building the W4 terrain takes a few seconds).
     let mut probe = Client::<ipc::Service>::connect(&instance, "bench-rt", Duration::from_secs(120))
         .with_context(|| format!("the daemon did not come up: see {}", dir.join("daemon.log").display()))?;
@@ -155,7 +155,6 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
     drop(probe);
     signal(&daemon, "-INT");
     // Let it close down (a recording is written to its end) before the drop kills it.
-    let mut daemon = daemon;
     let stopping = Instant::now();
     while daemon.child.try_wait()?.is_none() && stopping.elapsed() < Duration::from_secs(60) {
         std::thread::sleep(Duration::from_millis(20));

@@ -74,13 +74,6 @@ fn storage(device: &wgpu::Device, label: &str, bytes: u64) -> wgpu::Buffer {
     })
 }
 
-fn union(a: Option<Region>, b: Option<Region>) -> Option<Region> {
-    match (a, b) {
-        (Some(a), Some(b)) => Some(Region { i0: a.i0.min(b.i0), i1: a.i1.max(b.i1), j0: a.j0.min(b.j0), j1: a.j1.max(b.j1) }),
-        (a, b) => a.or(b),
-    }
-}
-
 fn extent(r: Option<Region>) -> (u32, u32, u32, u32) {
     r.map_or((0, 0, 0, 0), |r| (r.i0 as u32, r.j0 as u32, (r.i1 - r.i0 + 1) as u32, (r.j1 - r.j0 + 1) as u32))
 }
@@ -97,13 +90,17 @@ impl GpuBackend {
     /// Uploads `terrain` and builds the pipelines (once).
     pub fn new(ctx: Arc<GpuContext>, terrain: Terrain) -> Result<GpuBackend, GpuError> {
         let device = &ctx.device;
-        let n = terrain.elements.rho_kg_m3.len();
-        let m = terrain.columns.height_m.len();
         let (elem_bytes, table_bytes) = Self::check_limits(&ctx, &terrain)?;
         let (layout, pipelines) = Self::pipelines(device);
         let (elem, cols, soils, datum) = Self::state_arrays(&terrain);
-        let buf = Self::buffers(device, elem_bytes, 5 * m as u64 * 4, table_bytes, (soils.len() * size_of::<Soil>()) as u64);
-        debug_assert_eq!(elem.len(), 7 * n);
+        let bytes = |len: usize, size: usize| (len * size) as u64;
+        let buf = Self::buffers(
+            device,
+            elem_bytes,
+            bytes(cols.len(), size_of::<f32>()),
+            table_bytes,
+            bytes(soils.len(), size_of::<Soil>()),
+        );
         let q = &ctx.queue;
         q.write_buffer(&buf.elem, 0, bytemuck::cast_slice(&elem));
         q.write_buffer(&buf.cols, 0, bytemuck::cast_slice(&cols));
@@ -425,7 +422,7 @@ impl SoilBackend for GpuBackend {
                 unreachable!("validate() refused contacts outside the grid")
             };
             let ([i0, i1], [j0, j1], _, _) = self.shadow.bilinear_stencil(gu, gv);
-            window = union(window, Some(Region { i0, i1, j0, j1 }));
+            window = Region::union_of(window, Some(Region { i0, i1, j0, j1 }));
             self.contacts.push(Contact {
                 x: (c.position_m[0] - cfg.origin_m[0]) as f32,
                 y: (c.position_m[1] - cfg.origin_m[1]) as f32,

@@ -82,7 +82,7 @@ impl StepMemory {
 /// has its power cleared. The CPU backend steps disjoint regions ([`ActiveRegions::advance`]);
 /// the GPU backend and tiled worlds one rectangle ([`ActiveRegions::plan_hull`], then
 /// [`ActiveRegions::commit_hull`] once the step cannot fail any more).
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Default)]
 pub struct ActiveRegions {
     memory: StepMemory,
     /// The regions updated the step before the last `advance` (reused buffer).
@@ -103,14 +103,7 @@ pub struct HullPlan {
 impl HullPlan {
     /// Every column this step touches: the updated region, and last step's for its power.
     pub fn columns(&self) -> Option<Region> {
-        union(self.region, self.updated)
-    }
-}
-
-fn union(a: Option<Region>, b: Option<Region>) -> Option<Region> {
-    match (a, b) {
-        (Some(a), Some(b)) => Some(a.union(b)),
-        (a, b) => a.or(b),
+        Region::union_of(self.region, self.updated)
     }
 }
 
@@ -144,7 +137,7 @@ impl ActiveRegions {
     /// only once it cannot).
     pub fn plan_hull(&self, current: Option<Region>) -> HullPlan {
         let active = StepMemory::hull(&self.memory.active);
-        HullPlan { region: union(current, active), active, updated: StepMemory::hull(&self.memory.updated) }
+        HullPlan { region: Region::union_of(current, active), active, updated: StepMemory::hull(&self.memory.updated) }
     }
 
     /// Records a one-rectangle step made with `plan` for `current`.

@@ -114,6 +114,14 @@ impl Region {
     pub fn union(self, o: Region) -> Region {
         Region { i0: self.i0.min(o.i0), i1: self.i1.max(o.i1), j0: self.j0.min(o.j0), j1: self.j1.max(o.j1) }
     }
+    /// The smallest region holding both, where there are any.
+    pub fn union_of(a: Option<Region>, b: Option<Region>) -> Option<Region> {
+        match (a, b) {
+            (Some(a), Some(b)) => Some(a.union(b)),
+            (a, b) => a.or(b),
+        }
+    }
+
     /// Whether the two regions share a column.
     pub fn overlaps(&self, o: &Region) -> bool {
         self.i0 <= o.i1 && o.i0 <= self.i1 && self.j0 <= o.j1 && o.j0 <= self.j1
