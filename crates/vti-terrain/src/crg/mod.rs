@@ -8,16 +8,23 @@
 //! section lies along the mitre of its two segments' normals, scaled by 1/cos(Δφ/2), so
 //! adjacent quads share edges; inside a quad, position and elevation are bilinear in (u, v).
 //! The elevation is the grid value plus the reference line's z (integrated from the slope)
-//! plus banking·v. The file's own coordinates are used: OpenCRG's default modifiers (which
-//! move the road's start to the origin at heading 0) are not applied, and files that carry a
-//! `$ROAD_CRG_MODS` block are refused rather than half-understood. The header is read as the
-//! C library reads it (checked on hand-written files in `tests/crg_handwritten.rs`): `!` starts
-//! a comment anywhere, `U:` lines are ignored, a field with a leading `*` is NaN, text may be
-//! ISO-8859-1, absent keys take the library's defaults.
+//! plus banking·v (v clipped at `long_section_v_left`, as the C library clips it). The header
+//! is read as the C library reads it (checked on hand-written files in
+//! `tests/crg_handwritten.rs`): `!` starts a comment anywhere, `U:` lines are ignored, a text
+//! field with a character no number has is NaN (`**unused**` and blank fields are 0), text may
+//! be ISO-8859-1, absent keys take the library's defaults, `$ROAD_CRG_FILE` references are
+//! followed (relative names from the referencing file's folder, `$NAME` from the environment;
+//! the referencing file's `$ROAD_CRG_MODS` and `$ROAD_CRG_OPTS` blocks replace the referenced
+//! file's), and a `$ROAD_CRG_MODS` block is applied as the library applies it (`crg/mods.rs`).
+//! A file without one is read in its own frame: OpenCRG's default modifiers (which move the
+//! road's start to the origin at heading 0 and fill NaNs) are not applied. `$ROAD_CRG_OPTS`
+//! (evaluation options: border modes beyond the road, search, warnings, logs) is read and has
+//! no effect: VTI rasterises the road itself, and off the road the base terrain shows.
 
 use crate::heightmap::HeightmapError;
 use std::path::Path;
 
+mod mods;
 mod raster;
 mod write;
 
@@ -44,6 +51,10 @@ pub struct CrgRoad {
     pub ref_z_m: Vec<f64>,
     /// Banking (cross slope) at each cross section, m/m.
     pub bank: Vec<f64>,
+    /// The largest v banking applies to: beyond it the banking's rise stays at its value
+    /// there. The C library clips v at `long_section_v_left` (0 where absent, so a file
+    /// without the key banks only its right side), m.
+    pub bank_v_max_m: f64,
 }
 
 /// The data formats of the `#:` line.
@@ -126,28 +137,135 @@ pub fn read_crg(path: &Path) -> Result<CrgRoad, HeightmapError> {
     parse_crg(path, &bytes)
 }
 
-/// A CRG file's header: the `$ROAD_CRG` keys (lower case, with their values and lines), the
-/// data format, the data channels in their order (with their lines), where the data starts and
-/// the header's number of lines.
+/// A `key = value` line of a header block: the key in lower case, its value, its line.
+pub(crate) type Entry = (String, f64, usize);
+
+/// A CRG file's header: the `$ROAD_CRG` keys, the data format, the data channels in their
+/// order (with their lines), where the data starts and the header's number of lines; a
+/// `$ROAD_CRG_FILE` reference (the name and its line) and the `$ROAD_CRG_MODS` and
+/// `$ROAD_CRG_OPTS` blocks (`Some` where the file has the block, even empty).
 struct Header {
-    road: Vec<(String, f64, usize)>,
-    format: CrgFormat,
+    road: Vec<Entry>,
+    format: Option<CrgFormat>,
     channels: Vec<(Channel, usize)>,
-    data_start: usize,
+    data_start: Option<usize>,
     lines: usize,
+    file_ref: Option<(String, usize)>,
+    mods: Option<Vec<Entry>>,
+    opts: Option<Vec<Entry>>,
 }
 
 impl Header {
-    /// A `$ROAD_CRG` key's value.
+    /// A `$ROAD_CRG` key's value (the last, where a key is given twice).
     fn get(&self, k: &str) -> Option<f64> {
-        self.road.iter().find(|(key, _, _)| key == k).map(|(_, v, _)| *v)
+        self.road.iter().rev().find(|(key, _, _)| key == k).map(|(_, v, _)| *v)
     }
 }
 
-/// Parses CRG bytes (see [`read_crg`]; `path` names them in errors): the header, the data
-/// records, then the road's geometry from them.
+/// How deep `$ROAD_CRG_FILE` references may nest (a guard against a file that includes itself).
+pub const MAX_CRG_NESTING: usize = 8;
+
+/// A file's header with its `$ROAD_CRG_FILE` reference followed: the file that holds the data
+/// (its path and bytes) and the header to read it by — that file's, with the referencing
+/// file's `$ROAD_CRG` keys over its own and the referencing file's `$ROAD_CRG_MODS` and
+/// `$ROAD_CRG_OPTS` blocks in place of its own (the C library's rule: the top file's blocks
+/// win, an empty block included).
+fn resolve<'a>(
+    path: &Path,
+    bytes: std::borrow::Cow<'a, [u8]>,
+    depth: usize,
+) -> Result<(std::path::PathBuf, std::borrow::Cow<'a, [u8]>, Header), HeightmapError> {
+    let mut h = parse_header(path, &bytes)?;
+    let Some((name, line)) = h.file_ref.take() else {
+        if h.data_start.is_none() {
+            return Err(fail(path, None, "no `$$$$…` line ends the header (truncated file?)"));
+        }
+        return Ok((path.to_path_buf(), bytes, h));
+    };
+    if h.data_start.is_some() {
+        return Err(fail(path, Some(line), "$ROAD_CRG_FILE: a file with a file reference cannot hold data of its own"));
+    }
+    if depth >= MAX_CRG_NESTING {
+        return Err(fail(
+            path,
+            Some(line),
+            format!("$ROAD_CRG_FILE: references nest deeper than {MAX_CRG_NESTING} files (a loop?)"),
+        ));
+    }
+    let target = reference_path(path, line, &name)?;
+    let read = std::fs::read(&target)
+        .map_err(|e| fail(path, Some(line), format!("$ROAD_CRG_FILE `{name}`: cannot read {}: {e}", target.display())))?;
+    let (data_path, data, mut inner) = resolve(&target, std::borrow::Cow::Owned(read), depth + 1)?;
+    inner.road.extend(h.road);
+    if h.mods.is_some() {
+        inner.mods = h.mods;
+    }
+    if h.opts.is_some() {
+        inner.opts = h.opts;
+    }
+    Ok((data_path, std::borrow::Cow::Owned(data.into_owned()), inner))
+}
+
+/// The file a `$ROAD_CRG_FILE` name refers to: `$NAME` parts replaced by the environment
+/// variable (up to the next `/`), a relative path taken from the referencing file's folder.
+fn reference_path(path: &Path, line: usize, name: &str) -> Result<std::path::PathBuf, HeightmapError> {
+    let mut out = String::new();
+    let mut rest = name;
+    while let Some(k) = rest.find('$') {
+        out.push_str(&rest[..k]);
+        let var = &rest[k + 1..];
+        let end = var.find('/').unwrap_or(var.len());
+        let value = std::env::var(&var[..end]).map_err(|_| {
+            fail(path, Some(line), format!("$ROAD_CRG_FILE `{name}`: the environment variable `{}` is not set", &var[..end]))
+        })?;
+        out.push_str(&value);
+        rest = &var[end..];
+    }
+    out.push_str(rest);
+    if out.is_empty() {
+        return Err(fail(path, Some(line), "$ROAD_CRG_FILE names no file"));
+    }
+    let p = std::path::PathBuf::from(out);
+    Ok(if p.is_relative() { path.parent().unwrap_or(Path::new(".")).join(p) } else { p })
+}
+
+/// Parses CRG bytes (see [`read_crg`]; `path` names them in errors): the header (following a
+/// `$ROAD_CRG_FILE` reference), the data records, the `$ROAD_CRG_MODS` block's scaling and NaN
+/// handling, the road's geometry, then the block's move to a new place.
 pub fn parse_crg(path: &Path, bytes: &[u8]) -> Result<CrgRoad, HeightmapError> {
-    let h = parse_header(path, bytes)?;
+    let (path, bytes, h) = resolve(path, std::borrow::Cow::Borrowed(bytes), 0)?;
+    let path = path.as_path();
+    let mods = mods::Modifiers::parse(path, h.mods.as_deref().unwrap_or(&[]))?;
+    let mut raw = raw_road(path, &bytes, &h)?;
+    mods.scale_and_fill(path, &mut raw)?;
+    let mut road = raw.build(path)?;
+    mods.place(path, &mut road, raw.start_phi)?;
+    Ok(road)
+}
+
+/// The road as its file gives it, before the reference line is built: what the
+/// `$ROAD_CRG_MODS` scaling and NaN handling change.
+pub(crate) struct RawRoad {
+    pub u0: f64,
+    pub du: f64,
+    pub v: Vec<f64>,
+    /// `nu × nv`, cross section major.
+    pub z: Vec<f64>,
+    pub phi: Option<Vec<f64>>,
+    pub slope: Option<Vec<f64>>,
+    pub bank: Option<Vec<f64>>,
+    pub start_xy: [f64; 2],
+    /// The reference line's heading at its start (`reference_line_start_phi`), rad.
+    pub start_phi: f64,
+    pub start_z: f64,
+    pub start_slope: Option<f64>,
+    pub start_bank: f64,
+    /// `long_section_v_left` (0 where absent): where the C library clips v for banking.
+    pub bank_v_max: f64,
+}
+
+/// The header's channels and keys and the data records as a [`RawRoad`].
+fn raw_road(path: &Path, bytes: &[u8], h: &Header) -> Result<RawRoad, HeightmapError> {
     let (get, channels) = (|k: &str| h.get(k), &h.channels);
     let sections: Vec<Option<f64>> = channels
         .iter()
@@ -184,7 +302,7 @@ pub fn parse_crg(path: &Path, bytes: &[u8]) -> Result<CrgRoad, HeightmapError> {
     if !v.windows(2).all(|w| w[1] > w[0]) {
         return Err(fail(path, None, "the long sections' v positions must increase strictly"));
     }
-    let values = read_values(path, bytes, &h, u0, du)?;
+    let values = read_values(path, bytes, h, u0, du)?;
     let nch = h.channels.len();
     let nu = values.len() / nch;
     if nu < 2 {
@@ -210,80 +328,106 @@ pub fn parse_crg(path: &Path, bytes: &[u8]) -> Result<CrgRoad, HeightmapError> {
         }
         z.extend(row);
     }
-    let (phi_rad, ref_z_m, bank) = reference_line(path, &h, nu, du, [phi, slope, bank])?;
-    let start_xy_m = [get("reference_line_start_x").unwrap_or(0.0), get("reference_line_start_y").unwrap_or(0.0)];
-    Ok(CrgRoad { u0_m: u0, du_m: du, v_m: v, z_m: z, start_xy_m, phi_rad, ref_z_m, bank })
+    Ok(RawRoad {
+        u0,
+        du,
+        v,
+        z,
+        phi,
+        slope,
+        bank,
+        start_xy: [get("reference_line_start_x").unwrap_or(0.0), get("reference_line_start_y").unwrap_or(0.0)],
+        start_phi: get("reference_line_start_phi").unwrap_or(0.0),
+        start_z: get("reference_line_start_z").unwrap_or(0.0),
+        start_slope: get("reference_line_start_s"),
+        start_bank: get("reference_line_start_b").unwrap_or(0.0),
+        bank_v_max: get("long_section_v_left").unwrap_or(0.0),
+    })
 }
 
-/// Heading of each of the `nu − 1` segments (rad), z and banking of each record.
-type ReferenceLine = (Vec<f64>, Vec<f64>, Vec<f64>);
-
-/// The reference line from its channels (phi, slope, banking; each optional) or, without them,
-/// from the `$ROAD_CRG` keys.
-fn reference_line(
-    path: &Path,
-    h: &Header,
-    nu: usize,
-    du: f64,
-    channels: [Option<Vec<f64>>; 3],
-) -> Result<ReferenceLine, HeightmapError> {
-    let [phi, slope, bank] = channels;
-    let finite_after_first = |name: &str, ch: &Option<Vec<f64>>| -> Result<(), HeightmapError> {
-        if let Some(c) = ch {
-            if let Some(i) = c.iter().skip(1).position(|x| !x.is_finite()) {
-                return Err(fail(path, None, format!("{name} of record {} is not a number", i + 1)));
+impl RawRoad {
+    /// The road: its reference line from the phi, slope and banking channels or, without them,
+    /// from the start values.
+    fn build(&self, path: &Path) -> Result<CrgRoad, HeightmapError> {
+        let nu = self.z.len() / self.v.len();
+        let finite_after_first = |name: &str, ch: &Option<Vec<f64>>| -> Result<(), HeightmapError> {
+            if let Some(c) = ch {
+                if let Some(i) = c.iter().skip(1).position(|x| !x.is_finite()) {
+                    return Err(fail(path, None, format!("{name} of record {} is not a number", i + 1)));
+                }
             }
-        }
-        Ok(())
-    };
-    finite_after_first("reference line phi", &phi)?;
-    finite_after_first("reference line slope", &slope)?;
-    let start_phi = h.get("reference_line_start_phi").unwrap_or(0.0);
-    let phi_rad: Vec<f64> = match &phi {
-        Some(p) => p[1..].to_vec(),
-        None => vec![start_phi; nu - 1],
-    };
-    let z0 = h.get("reference_line_start_z").unwrap_or(0.0);
-    // Without a slope channel the C library keeps the start z (the end z is not a ramp target)
-    // and follows a start slope where one is given.
-    let ref_z_m: Vec<f64> = match (&slope, h.get("reference_line_start_s")) {
-        (Some(s), _) => {
-            let mut acc = z0;
-            let mut out = vec![z0];
-            for &si in &s[1..] {
-                acc += du * si;
-                out.push(acc);
+            Ok(())
+        };
+        finite_after_first("reference line phi", &self.phi)?;
+        finite_after_first("reference line slope", &self.slope)?;
+        let phi_rad: Vec<f64> = match &self.phi {
+            Some(p) => p[1..].to_vec(),
+            None => vec![self.start_phi; nu - 1],
+        };
+        let (z0, du) = (self.start_z, self.du);
+        // Without a slope channel the C library keeps the start z (the end z is not a ramp
+        // target) and follows a start slope where one is given.
+        let ref_z_m: Vec<f64> = match (&self.slope, self.start_slope) {
+            (Some(s), _) => {
+                let mut acc = z0;
+                let mut out = vec![z0];
+                for &si in &s[1..] {
+                    acc += du * si;
+                    out.push(acc);
+                }
+                out
             }
-            out
-        }
-        (None, Some(s0)) => (0..nu).map(|i| z0 + s0 * i as f64 * du).collect(),
-        (None, None) => vec![z0; nu],
-    };
-    let bank: Vec<f64> = match bank {
-        Some(b) => {
-            if let Some(i) = b.iter().position(|x| !x.is_finite()) {
-                return Err(fail(path, None, format!("reference line banking of record {i} is not a number")));
+            (None, Some(s0)) => (0..nu).map(|i| z0 + s0 * i as f64 * du).collect(),
+            (None, None) => vec![z0; nu],
+        };
+        // Without a banking channel the C library keeps the start banking (the end banking is
+        // not a ramp target).
+        let bank = match &self.bank {
+            Some(b) => {
+                if let Some(i) = b.iter().position(|x| !x.is_finite()) {
+                    return Err(fail(path, None, format!("reference line banking of record {i} is not a number")));
+                }
+                b.clone()
             }
-            b
-        }
-        None => {
-            let b0 = h.get("reference_line_start_b").unwrap_or(0.0);
-            let b1 = h.get("reference_line_end_b").unwrap_or(b0);
-            (0..nu).map(|i| b0 + (b1 - b0) * i as f64 / (nu - 1) as f64).collect()
-        }
-    };
-    Ok((phi_rad, ref_z_m, bank))
+            None => vec![self.start_bank; nu],
+        };
+        Ok(CrgRoad {
+            u0_m: self.u0,
+            du_m: du,
+            v_m: self.v.clone(),
+            z_m: self.z.clone(),
+            start_xy_m: self.start_xy,
+            phi_rad,
+            ref_z_m,
+            bank,
+            bank_v_max_m: self.bank_v_max,
+        })
+    }
 }
 
-/// The header: text up to and including the line of `$$$$…`.
+/// A number as C's `atof` reads one: the longest prefix that is a number (`2.0+e00` is 2), as
+/// the C library reads `$ROAD_CRG_MODS` and `$ROAD_CRG_OPTS` values.
+fn c_number(s: &str) -> Option<f64> {
+    let s = s.trim();
+    (1..=s.len()).rev().filter(|&k| s.is_char_boundary(k)).find_map(|k| s[..k].parse::<f64>().ok()).filter(|v| v.is_finite())
+}
+
+/// The header: text up to and including the line of `$$$$…` (a file that only refers to
+/// another by `$ROAD_CRG_FILE` may have none).
 fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header, HeightmapError> {
     let mut pos = 0;
     let mut line_no = 0;
     let mut block = String::new();
-    let mut road: Vec<(String, f64, usize)> = Vec::new();
-    let mut format = None;
-    let mut channels: Vec<(Channel, usize)> = Vec::new();
-    let mut header_end = None;
+    let mut h = Header {
+        road: Vec::new(),
+        format: None,
+        channels: Vec::new(),
+        data_start: None,
+        lines: 0,
+        file_ref: None,
+        mods: None,
+        opts: None,
+    };
     while pos < bytes.len() {
         let end = bytes[pos..].iter().position(|&b| b == b'\n').map_or(bytes.len(), |k| pos + k);
         line_no += 1;
@@ -293,7 +437,7 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header, HeightmapError> {
         // A `!` starts a comment anywhere on a header line, as in the C library.
         let t = line.split('!').next().unwrap_or("").trim();
         if t.starts_with("$$$$") {
-            header_end = Some(pos);
+            h.data_start = Some(pos);
             break;
         }
         if t.is_empty() || t.starts_with('*') {
@@ -301,18 +445,18 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header, HeightmapError> {
         }
         if let Some(name) = t.strip_prefix('$') {
             let name = name.trim().to_ascii_uppercase();
-            if name.is_empty() {
-                block.clear();
-            } else {
-                if name == "ROAD_CRG_MODS" {
-                    return Err(fail(path, Some(line_no), "$ROAD_CRG_MODS: modifiers are not supported; apply them to the data"));
-                }
-                if name == "ROAD_CRG_FILE" {
-                    return Err(fail(path, Some(line_no), "$ROAD_CRG_FILE: file references are not supported"));
+            // In a file reference, an indented `$NAME/…` line is a file name with an environment
+            // variable; a `$` in the first column ends the block (as in the C library).
+            if block != "ROAD_CRG_FILE" || line.starts_with('$') {
+                match name.as_str() {
+                    "ROAD_CRG_FILE" => h.file_ref = Some((String::new(), line_no)),
+                    "ROAD_CRG_MODS" => h.mods = Some(Vec::new()),
+                    "ROAD_CRG_OPTS" => h.opts = Some(Vec::new()),
+                    _ => {}
                 }
                 block = name;
+                continue;
             }
-            continue;
         }
         match block.as_str() {
             "ROAD_CRG" => {
@@ -323,28 +467,46 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header, HeightmapError> {
                 if !value.is_finite() {
                     return Err(fail(path, Some(line_no), format!("`{}` = {value} is not finite", k.trim())));
                 }
-                road.push((k.trim().to_ascii_lowercase(), value, line_no));
+                h.road.push((k.trim().to_ascii_lowercase(), value, line_no));
+            }
+            "ROAD_CRG_MODS" | "ROAD_CRG_OPTS" => {
+                let what = if block == "ROAD_CRG_MODS" { "$ROAD_CRG_MODS" } else { "$ROAD_CRG_OPTS" };
+                let (k, v) =
+                    t.split_once('=').ok_or_else(|| fail(path, Some(line_no), format!("{what}: `{t}` is not `key = value`")))?;
+                let value = c_number(v).ok_or_else(|| {
+                    fail(path, Some(line_no), format!("{what}: `{}`: `{}` is not a number", k.trim(), v.trim()))
+                })?;
+                let list = if block == "ROAD_CRG_MODS" { &mut h.mods } else { &mut h.opts };
+                list.get_or_insert_with(Vec::new).push((k.trim().to_ascii_lowercase(), value, line_no));
+            }
+            "ROAD_CRG_FILE" => {
+                // The name, possibly split over several lines.
+                if let Some((name, _)) = &mut h.file_ref {
+                    name.push_str(t);
+                }
             }
             "KD_DEFINITION" => {
                 if let Some(f) = t.strip_prefix("#:") {
-                    format = Some(CrgFormat::parse(f).ok_or_else(|| {
+                    h.format = Some(CrgFormat::parse(f).ok_or_else(|| {
                         fail(path, Some(line_no), format!("data format `{}`: known are LRFI, LDFI, KRBI, KDBI", f.trim()))
                     })?);
                 } else if t.starts_with("U:") {
                     // The independent channel (reference line u): the C library ignores it;
                     // u comes from $ROAD_CRG's start and increment.
                 } else if let Some(d) = t.strip_prefix("D:") {
-                    channels.push((channel(path, line_no, d)?, line_no));
+                    h.channels.push((channel(path, line_no, d)?, line_no));
                 } else {
                     return Err(fail(path, Some(line_no), format!("`{t}` is not a channel definition")));
                 }
             }
-            _ => {} // $CT comments, $ROAD_CRG_OPTS (evaluation options) and unknown blocks
+            _ => {} // $CT comments and unknown blocks
         }
     }
-    let data_start = header_end.ok_or_else(|| fail(path, None, "no `$$$$…` line ends the header (truncated file?)"))?;
-    let format = format.ok_or_else(|| fail(path, None, "$KD_DEFINITION has no `#:` format line"))?;
-    Ok(Header { road, format, channels, data_start, lines: line_no })
+    h.lines = line_no;
+    if h.data_start.is_some() && h.format.is_none() {
+        return Err(fail(path, None, "$KD_DEFINITION has no `#:` format line"));
+    }
+    Ok(h)
 }
 
 /// The channel a `D:` line defines.
@@ -374,7 +536,10 @@ fn channel(path: &Path, line_no: usize, d: &str) -> Result<Channel, HeightmapErr
 /// The data records' values, record by record (`h.channels.len()` a record), checked against
 /// the record count the header declares.
 fn read_values(path: &Path, bytes: &[u8], h: &Header, u0: f64, du: f64) -> Result<Vec<f64>, HeightmapError> {
-    let (nch, data_start) = (h.channels.len(), h.data_start);
+    let (Some(format), Some(data_start)) = (h.format, h.data_start) else {
+        return Err(fail(path, None, "no `$$$$…` line ends the header (truncated file?)"));
+    };
+    let nch = h.channels.len();
     let data = &bytes[data_start..];
     let declared_nu = match h.get("reference_line_end_u") {
         Some(end) => {
@@ -386,10 +551,10 @@ fn read_values(path: &Path, bytes: &[u8], h: &Header, u0: f64, du: f64) -> Resul
         }
         None => None,
     };
-    let values: Vec<f64> = match h.format.text_layout() {
+    let values: Vec<f64> = match format.text_layout() {
         Some((width, per_line)) => read_text(path, data, h.lines, width, per_line, nch)?,
         None => {
-            let size = if h.format == CrgFormat::Krbi { 4 } else { 8 };
+            let size = if format == CrgFormat::Krbi { 4 } else { 8 };
             let nu = declared_nu.ok_or_else(|| fail(path, None, "binary data needs `reference_line_end_u` in $ROAD_CRG"))?;
             let need = nu.checked_mul(nch).filter(|n| *n <= MAX_CRG_VALUES).ok_or_else(|| fail(path, None, "too many values"))?;
             if data.len() < need * size {
@@ -424,6 +589,25 @@ fn read_values(path: &Path, bytes: &[u8], h: &Header, u0: f64, du: f64) -> Resul
     Ok(values)
 }
 
+/// A text data field as the C library reads it: exactly `**unused**` is 0; a field with a
+/// character that cannot be part of a number (`*`, letters other than an exponent's) is NaN;
+/// a blank field is 0; otherwise the number (`None` where it is not one, e.g. `1.2.3`,
+/// where the C library would read a prefix).
+fn text_value(field: &str) -> Option<f64> {
+    if field == "**unused**" {
+        return Some(0.0);
+    }
+    if !field.chars().all(|c| c.is_ascii_digit() || "+-.eEdD ".contains(c)) {
+        return Some(f64::NAN);
+    }
+    let t = field.trim();
+    if t.is_empty() {
+        return Some(0.0);
+    }
+    // (A Fortran `D` exponent is refused: C's atof would read `1.5D+02` as 1.5.)
+    t.parse::<f64>().ok().filter(|v| v.is_finite())
+}
+
 /// The values of a text data section: fixed-width fields, a record starting on a new line.
 fn read_text(
     path: &Path,
@@ -452,18 +636,11 @@ fn read_text(
             return Err(fail(path, Some(n), format!("{fields} values of {width} characters, this line needs {expect}")));
         }
         for f in 0..expect {
-            let s = &line[f * width..((f + 1) * width).min(line.len())];
-            let s = s.trim();
-            // A field with a leading `*` is NaN (`**********`, `*missing*`, `*`).
-            let v = if s.starts_with('*') {
-                f64::NAN
-            } else {
-                s.parse::<f64>()
-                    .ok()
-                    .filter(|v| v.is_finite())
-                    .ok_or_else(|| fail(path, Some(n), format!("value {} `{s}` is not a number", f + 1)))?
-            };
-            values.push(v);
+            let field = &line[f * width..((f + 1) * width).min(line.len())];
+            values.push(
+                text_value(field)
+                    .ok_or_else(|| fail(path, Some(n), format!("value {} `{}` is not a number", f + 1, field.trim())))?,
+            );
         }
         if values.len() > MAX_CRG_VALUES {
             return Err(fail(path, Some(n), "too many values"));
@@ -507,10 +684,17 @@ impl CrgRoad {
             .collect()
     }
 
-    /// Total elevation (grid + reference line + banking) at node (i, j).
-    pub(crate) fn node_z(&self, i: usize, j: usize) -> f64 {
+    /// Elevation in quad (i, j) at fractions (s along u, t along v; outside [0, 1] past the
+    /// quad), as the C library evaluates it: the grid bilinear, plus the reference line's z
+    /// and banking linear in u, the banking times v clipped at [`CrgRoad::bank_v_max_m`].
+    /// NaN where a corner of the quad has no data.
+    pub(crate) fn quad_z(&self, i: usize, j: usize, s: f64, t: f64) -> f64 {
         let nv = self.v_m.len();
-        self.z_m[i * nv + j] + self.ref_z_m[i] + self.bank[i] * self.v_m[j]
+        let g = |i: usize, j: usize| self.z_m[i * nv + j];
+        let grid = (1.0 - s) * ((1.0 - t) * g(i, j) + t * g(i, j + 1)) + s * ((1.0 - t) * g(i + 1, j) + t * g(i + 1, j + 1));
+        let lerp = |a: &[f64]| a[i] + s * (a[i + 1] - a[i]);
+        let v = self.v_m[j] + t * (self.v_m[j + 1] - self.v_m[j]);
+        grid + lerp(&self.ref_z_m) + lerp(&self.bank) * v.min(self.bank_v_max_m)
     }
 
     /// The cell (i, j) and fractions (s along u, t along v) of (u, v); `None` outside.
@@ -537,8 +721,7 @@ impl CrgRoad {
     /// Elevation at road coordinates (u, v): bilinear in the grid cell; `None` off the road.
     pub fn uv_to_z(&self, u: f64, v: f64) -> Option<f64> {
         let (i, j, s, t) = self.locate(u, v)?;
-        let z = (1.0 - s) * ((1.0 - t) * self.node_z(i, j) + t * self.node_z(i, j + 1))
-            + s * ((1.0 - t) * self.node_z(i + 1, j) + t * self.node_z(i + 1, j + 1));
+        let z = self.quad_z(i, j, s, t);
         z.is_finite().then_some(z)
     }
 
@@ -570,6 +753,7 @@ mod tests {
             phi_rad: vec![0.3, 0.32, 0.35, 0.33, 0.3],
             ref_z_m: vec![1.0, 1.01, 1.03, 1.02, 1.0, 0.99],
             bank: vec![0.02, 0.02, 0.01, 0.0, -0.01, -0.01],
+            bank_v_max_m: 1.5,
         }
     }
 
@@ -630,7 +814,13 @@ mod tests {
             (good.replace("D:reference line banking", "D:bogus channel"), "unknown data channel `bogus channel`"),
             (good.replace("reference_line_increment  = 5e-1", "reference_line_increment  = -1"), "must be > 0"),
             (good.replace(&"$".repeat(72), "* no end"), "ends the header"),
-            (good.replace("$ROAD_CRG\n", "$ROAD_CRG_MODS\n"), "modifiers"),
+            (good.replace("$KD_DEFINITION", "$ROAD_CRG_MODS\ngrid_nan_mode = 7\n$\n$KD_DEFINITION"), "grid_nan_mode = 7"),
+            (
+                good.replace("$KD_DEFINITION", "$ROAD_CRG_MODS\nscale_width = -1\n$\n$KD_DEFINITION"),
+                "scale_width = -1 must be > 0",
+            ),
+            (good.replace("$KD_DEFINITION", "$ROAD_CRG_MODS\nrefpoint_u = 99\n$\n$KD_DEFINITION"), "is not on the road"),
+            (good.replace("$KD_DEFINITION", "$ROAD_CRG_FILE\n$\n$KD_DEFINITION"), "cannot hold data"),
             (good[..good.len() - 30].to_string(), "line"),
             (good.replacen("2.000000000000e-2", "2.0000000x0000e-2", 1), "not a number"),
         ];

@@ -68,8 +68,7 @@ impl CrgRoad {
                         continue;
                     }
                     let c = [p(i, j), p(i + 1, j), p(i, j + 1), p(i + 1, j + 1)];
-                    let zc = [self.node_z(i, j), self.node_z(i + 1, j), self.node_z(i, j + 1), self.node_z(i + 1, j + 1)];
-                    if zc.iter().any(|z| !z.is_finite()) {
+                    if !self.quad_z(i, j, 0.5, 0.5).is_finite() {
                         continue;
                     }
                     // A point on the edge needs the four cell centres around it: up to √2 cells
@@ -106,8 +105,7 @@ impl CrgRoad {
                                 inverse_bilinear(&c, x)
                             };
                             if let Some((s, t)) = st {
-                                let z =
-                                    (1.0 - s) * (1.0 - t) * zc[0] + s * (1.0 - t) * zc[1] + (1.0 - s) * t * zc[2] + s * t * zc[3];
+                                let z = self.quad_z(i, j, s, t);
                                 if h.is_nan() || z > *h {
                                     *h = z;
                                 }

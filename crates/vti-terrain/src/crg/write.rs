@@ -26,7 +26,9 @@ pub fn crg_bytes(road: &CrgRoad, format: CrgFormat) -> Vec<u8> {
     kv(&mut h, "reference_line_start_y", road.start_xy_m[1]);
     let (refxy, last) = (road.reference_xy(), nu - 1);
     kv(&mut h, "long_section_v_right", road.v_m[0]);
-    kv(&mut h, "long_section_v_left", road.v_m[nv - 1]);
+    // (The C library clips v for banking at the left edge's key: the road's own clip, which
+    // beyond the road's left edge changes nothing.)
+    kv(&mut h, "long_section_v_left", road.bank_v_max_m.min(road.v_m[nv - 1]));
     kv(&mut h, "reference_line_end_x", refxy[last][0]);
     kv(&mut h, "reference_line_end_y", refxy[last][1]);
     kv(&mut h, "reference_line_start_z", road.ref_z_m[0]);

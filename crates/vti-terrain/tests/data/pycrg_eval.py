@@ -1,16 +1,21 @@
 """Evaluates OpenCRG files with the OpenCRG C library (pycrg, no modifiers: the file's own
 coordinates) for tests/crg_handwritten.rs.
 
-Usage: python3 pycrg_eval.py FILE.crg...   For each FILE writes FILE.csv: a first row
-`range,u0,u1,v0,v1`, then rows `uv,u,v,x,y,z` on a 21 x 7 grid inside the road.
+Usage: python3 pycrg_eval.py [--modifiers] FILE.crg...   For each FILE writes FILE.csv: a
+first row `range,u0,u1,v0,v1`, then rows `uv,u,v,x,y,z` on a 21 x 7 grid inside the road.
+With `--modifiers` the files after it are read with their $ROAD_CRG_MODS block applied.
 """
 import sys
 
 import numpy as np
 import pycrg
 
+modifiers = False
 for path in sys.argv[1:]:
-    d = pycrg.DataSet.open(path, apply_modifiers=False)
+    if path == "--modifiers":
+        modifiers = True
+        continue
+    d = pycrg.DataSet.open(path, apply_modifiers=modifiers)
     cp = d.create_contact_point()
     (u0, u1), (v0, v1) = d.u_range(), d.v_range()
     rows = [f"range,{u0!r},{u1!r},{v0!r},{v1!r}"]
