@@ -54,3 +54,46 @@ fn the_crg_soil_map_and_tiled_examples_build() {
     let mut b = make_backend(&cfg).unwrap();
     assert!(b.snapshot().is_err() && b.name().contains("tiled"));
 }
+
+#[test]
+fn a_road_on_a_landscape_replaces_the_ground_where_it_has_data() {
+    use vti_terrain::heightmap::{read_any, Budget};
+    let t = ground("road-on-landscape.toml");
+    let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../config/data");
+    let hills = read_any(&data.join("sample-landscape.asc"), 0.05, Budget::default()).unwrap();
+    let road = vti_terrain::crg::read_crg(&data.join("sample-curved-road.crg")).unwrap();
+    let raster = road.to_heightmap(0.05, Budget::default()).unwrap();
+    let (mut on_road, mut off_road, mut hole) = (0, 0, 0);
+    let [nx, ny] = t.size();
+    for j in 0..ny {
+        for i in 0..nx {
+            let (x, y) = (5.0 + (i as f64 + 0.5) * 0.05, 3.5 + (j as f64 + 0.5) * 0.05);
+            let z = t.columns.undisturbed_m[t.column_index(i, j)];
+            match raster.height(x, y) {
+                Some(r) => {
+                    assert_eq!(z, r, "column ({i}, {j}) on the road");
+                    on_road += 1;
+                }
+                None => {
+                    assert_eq!(z, hills.height(x, y).unwrap(), "column ({i}, {j}) off the road");
+                    off_road += 1;
+                    // Inside the road's outline (u, v within it) but without data: the hole.
+                    let near = (0..=56).any(|k| {
+                        let p = road.uv_to_xy(7.0 + (k as f64 / 56.0 - 0.5) * 0.4, 0.5).unwrap();
+                        (p[0] - x).hypot(p[1] - y) < 0.1
+                    });
+                    hole += near as usize;
+                }
+            }
+        }
+    }
+    // The road is 3 m wide across the 6 m square; the hole's centre lies in it.
+    assert!(on_road > 3000 && off_road > 3000, "{on_road} columns on the road, {off_road} off it");
+    assert!(hole > 10, "{hole} columns in the road's hole show the hills");
+    // The road lies 5 cm above the hills at its centre line (less its crown off the centre).
+    let p = road.uv_to_xy(5.0, 0.0).unwrap();
+    let (i, j) = (((p[0] - 5.0) / 0.05) as usize, ((p[1] - 3.5) / 0.05) as usize);
+    let rise = t.columns.undisturbed_m[t.column_index(i, j)]
+        - hills.height(5.0 + (i as f64 + 0.5) * 0.05, 3.5 + (j as f64 + 0.5) * 0.05).unwrap();
+    assert!((rise - 0.05).abs() < 0.01, "the road stands {rise} m above the hills");
+}

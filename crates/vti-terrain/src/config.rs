@@ -67,6 +67,34 @@ impl Surface {
 /// Raster cell for heightmap formats that are not grids (OpenCRG, OpenFlight), m.
 pub const DEFAULT_RASTER_CELL_M: f64 = 0.05;
 
+/// A road laid onto the base surface (`[[terrain.roads]]`): an OpenCRG file (or any heightmap
+/// file) rasterised at `raster_cell_m`, plus `offset_m`. Where the road has data it replaces
+/// the base surface; off the road and in its NaN holes the base shows. A later road lies on an
+/// earlier one where they overlap; detail layers apply on top of both.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Road {
+    pub path: std::path::PathBuf,
+    #[serde(default)]
+    pub offset_m: f64,
+    /// Raster cell, m; default 0.05.
+    #[serde(default)]
+    pub raster_cell_m: Option<f64>,
+}
+
+impl Road {
+    /// The road's raster, read from its file.
+    pub fn resolve(
+        &self,
+        index: usize,
+        budget: crate::heightmap::Budget,
+    ) -> Result<(crate::heightmap::Heightmap, f64), ConfigError> {
+        let map = crate::heightmap::read_any(&self.path, self.raster_cell_m.unwrap_or(DEFAULT_RASTER_CELL_M), budget)
+            .map_err(|error| ConfigError::Road { index, error })?;
+        Ok((map, self.offset_m))
+    }
+}
+
 /// A surface ready to be evaluated.
 #[derive(Debug, Clone)]
 pub enum ResolvedSurface {
@@ -101,6 +129,8 @@ pub struct TerrainConfig {
     pub layer_thickness_m: f64,
     /// Undisturbed surface.
     pub surface: Surface,
+    /// Roads laid onto the surface (OpenCRG files), in order.
+    pub roads: Vec<Road>,
     /// The soil of every element.
     pub soil: SoilParams,
     /// Fröhlich concentration factor ν (3 elastic/rigid, 4 firm — the paper's, 5 medium, 6 soft).
@@ -139,6 +169,7 @@ impl Default for TerrainConfig {
             layers: 35,
             layer_thickness_m: 0.0254,
             surface: Surface::default(),
+            roads: Vec::new(),
             soil: SoilParams::paper_cl(),
             concentration_nu: 4.0,
             driver: DriverStress::SigmaZ,
@@ -165,6 +196,9 @@ pub enum ConfigError {
     /// kept whole and shown in this message (not as a source, which would print it twice).
     #[error("terrain `surface`: {0}")]
     Heightmap(crate::heightmap::HeightmapError),
+    /// A road that cannot be read: `roads[index]`, the reader's error.
+    #[error("terrain `roads[{index}]`: {error}")]
+    Road { index: usize, error: crate::heightmap::HeightmapError },
     /// A heightmap that does not cover column (i, j) of the terrain, or has no data there;
     /// `why` names the file and compares its extent with the terrain's.
     #[error("terrain `surface`: the heightmap does not cover column ({i}, {j}) at ({x:.3}, {y:.3}) m: {why}")]
@@ -205,6 +239,11 @@ impl TerrainConfig {
         if let Surface::Heightmap { path, .. } = &mut self.surface {
             if path.is_relative() {
                 *path = dir.join(&*path);
+            }
+        }
+        for r in &mut self.roads {
+            if r.path.is_relative() {
+                r.path = dir.join(&r.path);
             }
         }
         for d in &mut self.detail {
@@ -263,6 +302,12 @@ impl TerrainConfig {
         }
         if let Surface::Waves { wavelength_m, .. } = self.surface {
             range("surface.wavelength_m", wavelength_m, wavelength_m.is_finite() && wavelength_m > 0.0, "wavelength_m > 0")?;
+        }
+        for r in &self.roads {
+            range("roads.offset_m", r.offset_m, r.offset_m.is_finite(), "a finite number")?;
+            if let Some(c) = r.raster_cell_m {
+                range("roads.raster_cell_m", c, c.is_finite() && c > 0.0, "raster_cell_m > 0")?;
+            }
         }
         vti_soil::SoilModel::new(&self.soil)?;
         Ok(())

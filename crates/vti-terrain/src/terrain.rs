@@ -380,6 +380,8 @@ impl Footprint {
 #[derive(Debug)]
 pub struct Ground {
     surface: crate::config::ResolvedSurface,
+    /// The roads' rasters and offsets, in the config's order.
+    roads: Vec<(crate::heightmap::Heightmap, f64)>,
     details: Vec<crate::detail::ResolvedDetail>,
     soils: Vec<SoilModel>,
     map: Option<crate::soilmap::SoilMap>,
@@ -414,6 +416,7 @@ impl Ground {
     pub fn resolve(config: &TerrainConfig) -> Result<Ground, ConfigError> {
         config.validate()?;
         let surface = config.surface.resolve(config.budget())?;
+        let roads = config.roads.iter().enumerate().map(|(k, r)| r.resolve(k, config.budget())).collect::<Result<Vec<_>, _>>()?;
         let details = config.detail.iter().map(|d| d.resolve().map_err(ConfigError::Detail)).collect::<Result<Vec<_>, _>>()?;
         let (soils, map) = match &config.soil_map {
             Some(m) => {
@@ -422,12 +425,14 @@ impl Ground {
             }
             None => (vec![SoilModel::new(&config.soil)?], None),
         };
-        Ok(Ground { surface, details, soils, map, tables: std::sync::Mutex::new(None) })
+        Ok(Ground { surface, roads, details, soils, map, tables: std::sync::Mutex::new(None) })
     }
 
-    /// Undisturbed surface height at (x, y): base + every detail layer; `None` off the base map.
+    /// Undisturbed surface height at (x, y): the last road with data there, else the base; plus
+    /// every detail layer. `None` where neither a road nor the base has a height.
     pub fn height(&self, x: f64, y: f64) -> Option<f64> {
-        let z = self.surface.height(x, y)?;
+        let road = self.roads.iter().rev().find_map(|(m, offset)| m.height(x, y).map(|z| z + offset));
+        let z = road.or_else(|| self.surface.height(x, y))?;
         Some(z + self.details.iter().map(|d| d.height(x, y)).sum::<f64>())
     }
 
@@ -592,6 +597,70 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(err.contains("missing.asc") && err.contains("cannot read"), "{err}");
+    }
+
+    #[test]
+    fn roads_replace_the_base_where_they_have_data_the_later_on_top() {
+        let d = std::env::temp_dir().join(format!("vti-roads-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        // Two 3 × 5 patches of 0.2 m cells: a road at 1 m over x 0 … 0.6 m (with one no-data
+        // cell), a second at 2 m over x 0.4 … 1.0 m; on a plane base 1.4 m wide.
+        let write = |name: &str, corner: [f64; 2], z: f64, hole: Option<usize>| {
+            let mut heights = vec![z; 3 * 5];
+            if let Some(k) = hole {
+                heights[k] = f64::NAN;
+            }
+            let p = d.join(name);
+            crate::heightmap::write_esri_ascii(
+                &p,
+                &crate::heightmap::Heightmap { corner_m: corner, cell_m: 0.2, size: [3, 5], heights_m: heights },
+            )
+            .unwrap();
+            crate::config::Road { path: p, offset_m: 0.0, raster_cell_m: None }
+        };
+        // Cell (0, 2) of the first road (x 0 … 0.2, y 0.4 … 0.6) has no data.
+        let roads = vec![write("a.asc", [0.0, 0.0], 1.0, Some(2 * 3)), write("b.asc", [0.4, 0.0], 2.0, None)];
+        let base = Surface::Plane { height_m: 0.5, slope_x: 0.1, slope_y: 0.0 };
+        let t = Terrain::new(TerrainConfig {
+            columns: [28, 10],
+            spacing_m: 0.05,
+            layers: 2,
+            surface: base.clone(),
+            roads,
+            ..Default::default()
+        })
+        .unwrap();
+        let (mut seen, [nx, ny]) = ([0; 3], t.size());
+        for j in 0..ny {
+            for i in 0..nx {
+                let (x, y) = t.column_centre(i, j);
+                let z = t.columns.undisturbed_m[t.column_index(i, j)];
+                // Where a stencil touches the hole, or past the patches' outer half cells, the
+                // base shows: bilinear between cell centres never mixes a road with the base.
+                let (road_a, road_b) = (x < 0.4 && !(x < 0.3 && y > 0.3), (0.4..1.0).contains(&x));
+                let expect = if road_b {
+                    2.0
+                } else if road_a {
+                    1.0
+                } else {
+                    base.height(x, y)
+                };
+                assert_eq!(z, expect, "column ({i}, {j}) at ({x}, {y})");
+                seen[if road_b {
+                    2
+                } else if road_a {
+                    1
+                } else {
+                    0
+                }] += 1;
+            }
+        }
+        assert!(seen.iter().all(|&n| n > 10), "{seen:?}");
+        // A road that cannot be read names its entry.
+        let roads = vec![crate::config::Road { path: d.join("missing.crg"), offset_m: 0.0, raster_cell_m: None }];
+        let err = Terrain::new(TerrainConfig { columns: [4, 4], roads, ..Default::default() }).unwrap_err().to_string();
+        assert!(err.starts_with("terrain `roads[0]`: ") && err.contains("missing.crg"), "{err}");
+        let _ = std::fs::remove_dir_all(&d);
     }
 
     #[test]
