@@ -46,6 +46,7 @@ fn a_small_road_file_that_rasterises_to_gigabytes_is_refused() {
         phi_rad: vec![0.0; 5],
         ref_z_m: vec![0.0; 6],
         bank: vec![0.0; 6],
+        end_xy_m: None,
         bank_v_max_m: 1500.0,
     };
     let bytes = crg_bytes(&road, CrgFormat::Kdbi);

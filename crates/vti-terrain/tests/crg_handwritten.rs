@@ -7,8 +7,8 @@
 //! without a channel and clipped at `long_section_v_left`, `$ROAD_CRG_FILE` references (a
 //! relative name split over two lines, an environment variable, a referencing file whose own
 //! `$ROAD_CRG_MODS` block replaces the referenced file's), the `$ROAD_CRG_MODS` scaling, NaN
-//! handling and moves (read by the C library with its modifiers applied), and a curved,
-//! banked, sloped road with holes.
+//! handling and moves (read by the C library with its modifiers applied), a reference line
+//! whose end x/y the integrated headings miss, and a curved, banked, sloped road with holes.
 //!
 //! Needs python3 with pycrg (scripts/test.sh installs it); skips without it unless
 //! VTI_REQUIRE_TOOLS=1.
@@ -154,6 +154,14 @@ fn files() -> (Vec<File>, Vec<(&'static str, Vec<u8>)>) {
     // environment variable whose own modifier block replaces the referenced file's.
     let reference =
         "$CT\nrefers to sub/road.crg\n$\n$ROAD_CRG_FILE ! the road\n* a comment line\n  sub/ro   ! split\n  ad.crg\n$\n";
+    // End x/y off the integrated line's end by (0.3, −0.4) m: the C library pulls the line
+    // onto them.
+    let end = (1..12).fold([3.0f64, -2.0], |[x, y], i| {
+        let a = 0.3 + 0.04 * i as f64;
+        [x + a.cos(), y + a.sin()]
+    });
+    let end_xy =
+        curved(&format!("reference_line_end_x = {}\nreference_line_end_y = {}\n", end[0] + 0.3, end[1] - 0.4), "", |_, _| false);
     let reference_env = format!("$ROAD_CRG_FILE\n  $VTI_CRG_TEST_SUB/road_moved.crg\n$\n{refpoint}");
     (
         vec![
@@ -166,6 +174,7 @@ fn files() -> (Vec<File>, Vec<(&'static str, Vec<u8>)>) {
             ("bank_keys.crg", bank_keys.into_bytes(), false),
             ("bank_v_left.crg", bank_v_left.into_bytes(), false),
             ("holes.crg", curved("", "", holes).into_bytes(), false),
+            ("end_xy.crg", end_xy.into_bytes(), false),
             ("mods_scale.crg", curved("", scale, holes).into_bytes(), true),
             ("mods_refpoint.crg", curved("", refpoint, |_, _| false).into_bytes(), true),
             ("mods_refline.crg", curved("", refline, holes).into_bytes(), true),

@@ -4,9 +4,12 @@
 //!
 //! Geometry, as the OpenCRG C library evaluates it (checked against `pycrg`, which wraps it,
 //! in `tests/crg_pycrg.rs`): the reference line is a polyline of `nu` cross sections `du`
-//! apart; `phi[i]` (i ≥ 1) is the heading of the segment from section i − 1 to i. A cross
-//! section lies along the mitre of its two segments' normals, scaled by 1/cos(Δφ/2), so
-//! adjacent quads share edges; inside a quad, position and elevation are bilinear in (u, v).
+//! apart; `phi[i]` (i ≥ 1) is the heading of the segment from section i − 1 to i, integrated
+//! from the start (and, where the file gives the end x/y too, pulled onto it as the library
+//! does). A cross section lies along the normal of the chord through its neighbours, over its
+//! cosine with the quad's own segment ([`CrgRoad::quad_directions`]: the mitre, 1/cos(Δφ/2)
+//! long, on a line of equal segments); inside a quad, position and elevation are bilinear in
+//! (u, v).
 //! The elevation is the grid value plus the reference line's z (integrated from the slope)
 //! plus banking·v (v clipped at `long_section_v_left`, as the C library clips it). The header
 //! is read as the C library reads it (checked on hand-written files in
@@ -51,6 +54,9 @@ pub struct CrgRoad {
     pub ref_z_m: Vec<f64>,
     /// Banking (cross slope) at each cross section, m/m.
     pub bank: Vec<f64>,
+    /// The reference line's end (x, y) where the file gives it with a phi channel: the C
+    /// library then pulls the integrated line onto it (see [`CrgRoad::reference_xy`]).
+    pub end_xy_m: Option<[f64; 2]>,
     /// The largest v banking applies to: beyond it the banking's rise stays at its value
     /// there. The C library clips v at `long_section_v_left` (0 where absent, so a file
     /// without the key banks only its right side), m.
@@ -255,6 +261,8 @@ pub(crate) struct RawRoad {
     pub slope: Option<Vec<f64>>,
     pub bank: Option<Vec<f64>>,
     pub start_xy: [f64; 2],
+    /// `reference_line_end_x` and `_y`, where both are given.
+    pub end_xy: Option<[f64; 2]>,
     /// The reference line's heading at its start (`reference_line_start_phi`), rad.
     pub start_phi: f64,
     pub start_z: f64,
@@ -337,6 +345,7 @@ fn raw_road(path: &Path, bytes: &[u8], h: &Header) -> Result<RawRoad, HeightmapE
         slope,
         bank,
         start_xy: [get("reference_line_start_x").unwrap_or(0.0), get("reference_line_start_y").unwrap_or(0.0)],
+        end_xy: get("reference_line_end_x").zip(get("reference_line_end_y")).map(|(x, y)| [x, y]),
         start_phi: get("reference_line_start_phi").unwrap_or(0.0),
         start_z: get("reference_line_start_z").unwrap_or(0.0),
         start_slope: get("reference_line_start_s"),
@@ -400,6 +409,8 @@ impl RawRoad {
             phi_rad,
             ref_z_m,
             bank,
+            // (The C library pulls the line onto the end only where phi comes from a channel.)
+            end_xy_m: self.end_xy.filter(|_| self.phi.is_some()),
             bank_v_max_m: self.bank_v_max,
         })
     }
@@ -659,27 +670,58 @@ impl CrgRoad {
         self.ref_z_m.len()
     }
 
-    /// Reference line position at each cross section.
+    /// Reference line position at each cross section: the headings integrated from the start,
+    /// or, where the file gives the end too ([`CrgRoad::end_xy_m`]), as the C library computes
+    /// it: integrated back from the end, then forward from the start with section i + 1
+    /// weighted (i + 1)/(nu − 1) toward the backward line, so the line meets both ends.
     pub fn reference_xy(&self) -> Vec<[f64; 2]> {
+        let step = |a: f64| [self.du_m * a.cos(), self.du_m * a.sin()];
         let mut p = vec![self.start_xy_m];
         for &a in &self.phi_rad {
-            let [x, y] = *p.last().unwrap_or(&self.start_xy_m);
-            p.push([x + self.du_m * a.cos(), y + self.du_m * a.sin()]);
+            let ([x, y], [dx, dy]) = (*p.last().unwrap_or(&self.start_xy_m), step(a));
+            p.push([x + dx, y + dy]);
+        }
+        if let Some(end) = self.end_xy_m {
+            let n = p.len();
+            let mut back = vec![end; n];
+            for i in (1..n).rev() {
+                let [dx, dy] = step(self.phi_rad[i - 1]);
+                back[i - 1] = [back[i][0] - dx, back[i][1] - dy];
+            }
+            for i in 0..n - 1 {
+                let f = (i + 1) as f64 / (n - 1) as f64;
+                let [dx, dy] = step(self.phi_rad[i]);
+                p[i + 1] = [(1.0 - f) * (p[i][0] + dx) + f * back[i + 1][0], (1.0 - f) * (p[i][1] + dy) + f * back[i + 1][1]];
+            }
         }
         p
     }
 
-    /// The lateral direction of each cross section: the mitre of its segments' left normals
-    /// (length 1/cos(Δφ/2)).
-    pub fn section_directions(&self) -> Vec<[f64; 2]> {
-        let n = |a: f64| [-a.sin(), a.cos()];
-        let nu = self.nu();
-        (0..nu)
-            .map(|i| {
-                let a = n(self.phi_rad[i.saturating_sub(1).min(nu - 2)]);
-                let b = n(self.phi_rad[i.min(nu - 2)]);
-                let d = 1.0 + a[0] * b[0] + a[1] * b[1];
-                [(a[0] + b[0]) / d, (a[1] + b[1]) / d]
+    /// The lateral directions at the start and the end of each quad (segment q → q + 1 of the
+    /// reference line `r`), as the C library's uv → xy builds them: the unit left normal of the
+    /// chord from the point before to the point after, over its cosine with the segment's own
+    /// normal (the segment's normal at the road's ends). On a line of equal segments this is
+    /// the mitre of the two segments' normals, length 1/cos(Δφ/2), shared by adjacent quads.
+    pub fn quad_directions(r: &[[f64; 2]]) -> Vec<[[f64; 2]; 2]> {
+        let normal = |a: [f64; 2], b: [f64; 2]| {
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let l = dx.hypot(dy);
+            [-dy / l, dx / l]
+        };
+        let over = |chord: [f64; 2], seg: [f64; 2]| {
+            let d = chord[0] * seg[0] + chord[1] * seg[1];
+            if d.abs() > 1e-10 {
+                [chord[0] / d, chord[1] / d]
+            } else {
+                chord
+            }
+        };
+        (0..r.len() - 1)
+            .map(|q| {
+                let seg = normal(r[q], r[q + 1]);
+                let start = if q > 0 { normal(r[q - 1], r[q + 1]) } else { seg };
+                let end = if q + 2 < r.len() { normal(r[q], r[q + 2]) } else { seg };
+                [over(start, seg), over(end, seg)]
             })
             .collect()
     }
@@ -728,9 +770,9 @@ impl CrgRoad {
     /// World position of road coordinates (u, v).
     pub fn uv_to_xy(&self, u: f64, v: f64) -> Option<[f64; 2]> {
         let (i, _, s, _) = self.locate(u, v.clamp(self.v_m[0], self.v_m[self.v_m.len() - 1]))?;
-        let (r, m) = (self.reference_xy(), self.section_directions());
-        let at = |k: usize| [r[k][0] + v * m[k][0], r[k][1] + v * m[k][1]];
-        let (a, b) = (at(i), at(i + 1));
+        let r = self.reference_xy();
+        let d = Self::quad_directions(&r)[i];
+        let (a, b) = ([r[i][0] + v * d[0][0], r[i][1] + v * d[0][1]], [r[i + 1][0] + v * d[1][0], r[i + 1][1] + v * d[1][1]]);
         Some([(1.0 - s) * a[0] + s * b[0], (1.0 - s) * a[1] + s * b[1]])
     }
 }
@@ -753,6 +795,7 @@ mod tests {
             phi_rad: vec![0.3, 0.32, 0.35, 0.33, 0.3],
             ref_z_m: vec![1.0, 1.01, 1.03, 1.02, 1.0, 0.99],
             bank: vec![0.02, 0.02, 0.01, 0.0, -0.01, -0.01],
+            end_xy_m: None,
             bank_v_max_m: 1.5,
         }
     }

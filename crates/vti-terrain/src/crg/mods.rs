@@ -182,12 +182,15 @@ impl Modifiers {
         }
         if let Some(f) = self.scale_length {
             raw.du *= f;
+            // The header's end x/y no longer hold (as the C library drops them).
+            raw.end_xy = None;
         }
         if let Some(f) = self.scale_width {
             raw.v.iter_mut().for_each(|v| *v *= f);
             raw.bank_v_max *= f;
         }
         if let (Some(f), Some(phi)) = (self.scale_curvature, &mut raw.phi) {
+            raw.end_xy = None;
             let p0 = raw.start_phi;
             phi.iter_mut().skip(1).for_each(|p| *p = p0 + f * (*p - p0));
         }
@@ -265,8 +268,12 @@ impl CrgRoad {
     /// `dz`.
     pub(crate) fn rigid_move(&mut self, center: [f64; 2], angle: f64, shift: [f64; 2], dz: f64) {
         let (s, c) = angle.sin_cos();
-        let [dx, dy] = [self.start_xy_m[0] - center[0], self.start_xy_m[1] - center[1]];
-        self.start_xy_m = [center[0] + c * dx - s * dy + shift[0], center[1] + s * dx + c * dy + shift[1]];
+        let turn = |p: [f64; 2]| {
+            let [dx, dy] = [p[0] - center[0], p[1] - center[1]];
+            [center[0] + c * dx - s * dy + shift[0], center[1] + s * dx + c * dy + shift[1]]
+        };
+        self.start_xy_m = turn(self.start_xy_m);
+        self.end_xy_m = self.end_xy_m.map(turn);
         self.phi_rad.iter_mut().for_each(|p| *p += angle);
         self.ref_z_m.iter_mut().for_each(|z| *z += dz);
     }

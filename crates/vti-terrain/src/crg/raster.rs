@@ -35,13 +35,17 @@ impl CrgRoad {
         if !(cell_m.is_finite() && cell_m > 0.0) {
             return Err(format!("raster cell {cell_m} m must be > 0"));
         }
-        let (r, m) = (self.reference_xy(), self.section_directions());
+        let r = self.reference_xy();
+        let m = CrgRoad::quad_directions(&r);
         let (nu, nv) = (self.nu(), self.v_m.len());
-        let p = |i: usize, j: usize| [r[i][0] + self.v_m[j] * m[i][0], r[i][1] + self.v_m[j] * m[i][1]];
+        // Corner `end` (0 start, 1 end) of quad i on long section j.
+        let p = |i: usize, end: usize, j: usize| {
+            [r[i + end][0] + self.v_m[j] * m[i][end][0], r[i + end][1] + self.v_m[j] * m[i][end][1]]
+        };
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for i in 0..nu {
-            for j in [0, nv - 1] {
-                let q = p(i, j);
+        for i in 0..nu - 1 {
+            for (end, j) in [(0, 0), (0, nv - 1), (1, 0), (1, nv - 1)] {
+                let q = p(i, end, j);
                 for a in 0..2 {
                     lo[a] = lo[a].min(q[a]);
                     hi[a] = hi[a].max(q[a]);
@@ -67,7 +71,7 @@ impl CrgRoad {
                     if ring && !outside.contains(&true) {
                         continue;
                     }
-                    let c = [p(i, j), p(i + 1, j), p(i, j + 1), p(i + 1, j + 1)];
+                    let c = [p(i, 0, j), p(i, 1, j), p(i, 0, j + 1), p(i, 1, j + 1)];
                     if !self.quad_z(i, j, 0.5, 0.5).is_finite() {
                         continue;
                     }
