@@ -268,12 +268,14 @@ impl CrgRoad {
     /// `dz`.
     pub(crate) fn rigid_move(&mut self, center: [f64; 2], angle: f64, shift: [f64; 2], dz: f64) {
         let (s, c) = angle.sin_cos();
-        let turn = |p: [f64; 2]| {
+        let turn = |p: &mut [f64; 2]| {
             let [dx, dy] = [p[0] - center[0], p[1] - center[1]];
-            [center[0] + c * dx - s * dy + shift[0], center[1] + s * dx + c * dy + shift[1]]
+            *p = [center[0] + c * dx - s * dy + shift[0], center[1] + s * dx + c * dy + shift[1]];
         };
-        self.start_xy_m = turn(self.start_xy_m);
-        self.end_xy_m = self.end_xy_m.map(turn);
+        turn(&mut self.start_xy_m);
+        if let Some(end) = &mut self.end_xy_m {
+            turn(end);
+        }
         self.phi_rad.iter_mut().for_each(|p| *p += angle);
         self.ref_z_m.iter_mut().for_each(|z| *z += dz);
     }
