@@ -98,6 +98,8 @@ fn files() -> (Vec<File>, Vec<(&'static str, Vec<u8>)>) {
         lrfi_rows()
     );
     let start_slope = end_z.replace("reference_line_end_z = 1.5", "reference_line_start_s = 0.05");
+    // A start slope that misses the end z: integrated back from the end and blended.
+    let slope_end_z = end_z.replace("reference_line_end_z = 1.5", "reference_line_end_z = 1.5\nreference_line_start_s = 0.05");
     let minimal = format!(
         "$KD_DEFINITION\n#:LDFI\nD:long section at v = -0.004,m\nD:long section at v = 0.006,m\n$\n{DOLLARS}\n{}",
         (0..6).map(|i| format!("{:>20.10e}{:>20.10e}\n", 0.001 * i as f64, -0.002 * i as f64 + 0.01)).collect::<String>()
@@ -175,6 +177,9 @@ fn files() -> (Vec<File>, Vec<(&'static str, Vec<u8>)>) {
             ("bank_v_left.crg", bank_v_left.into_bytes(), false),
             ("holes.crg", curved("", "", holes).into_bytes(), false),
             ("end_xy.crg", end_xy.into_bytes(), false),
+            ("slope_end_z.crg", slope_end_z.into_bytes(), false),
+            // A slope channel whose integral misses the end z by 0.3 m.
+            ("channel_end_z.crg", curved("reference_line_end_z = 0.9\n", "", |_, _| false).into_bytes(), false),
             ("mods_scale.crg", curved("", scale, holes).into_bytes(), true),
             ("mods_refpoint.crg", curved("", refpoint, |_, _| false).into_bytes(), true),
             ("mods_refline.crg", curved("", refline, holes).into_bytes(), true),

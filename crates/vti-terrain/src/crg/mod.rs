@@ -266,6 +266,8 @@ pub(crate) struct RawRoad {
     /// The reference line's heading at its start (`reference_line_start_phi`), rad.
     pub start_phi: f64,
     pub start_z: f64,
+    /// `reference_line_end_z`, where given.
+    pub end_z: Option<f64>,
     pub start_slope: Option<f64>,
     pub start_bank: f64,
     /// `long_section_v_left` (0 where absent): where the C library clips v for banking.
@@ -348,6 +350,7 @@ fn raw_road(path: &Path, bytes: &[u8], h: &Header) -> Result<RawRoad, HeightmapE
         end_xy: get("reference_line_end_x").zip(get("reference_line_end_y")).map(|(x, y)| [x, y]),
         start_phi: get("reference_line_start_phi").unwrap_or(0.0),
         start_z: get("reference_line_start_z").unwrap_or(0.0),
+        end_z: get("reference_line_end_z"),
         start_slope: get("reference_line_start_s"),
         start_bank: get("reference_line_start_b").unwrap_or(0.0),
         bank_v_max: get("long_section_v_left").unwrap_or(0.0),
@@ -374,20 +377,35 @@ impl RawRoad {
             None => vec![self.start_phi; nu - 1],
         };
         let (z0, du) = (self.start_z, self.du);
-        // Without a slope channel the C library keeps the start z (the end z is not a ramp
-        // target) and follows a start slope where one is given.
-        let ref_z_m: Vec<f64> = match (&self.slope, self.start_slope) {
-            (Some(s), _) => {
-                let mut acc = z0;
-                let mut out = vec![z0];
-                for &si in &s[1..] {
-                    acc += du * si;
-                    out.push(acc);
+        // As the C library: z is integrated only from a slope channel or a non-zero start slope
+        // (otherwise the start z throughout: the end z is no ramp target); where the end z is
+        // given too, integrated back from it and blended forward with weight i/(nu − 1)
+        // toward that, so the line meets both ends.
+        let s0 = self.start_slope.unwrap_or(0.0);
+        let slope = |i: usize| self.slope.as_ref().map_or(s0, |s| s[i]);
+        let ref_z_m: Vec<f64> = if self.slope.is_none() && s0 == 0.0 {
+            vec![z0; nu]
+        } else {
+            let mut out = vec![z0; nu];
+            match self.end_z {
+                None => {
+                    for i in 0..nu - 1 {
+                        out[i + 1] = out[i] + slope(i + 1) * du;
+                    }
                 }
-                out
+                Some(z1) => {
+                    let mut back = vec![z1; nu];
+                    for i in (1..nu).rev() {
+                        back[i - 1] = back[i] - slope(i) * du;
+                    }
+                    for i in 0..nu - 2 {
+                        let f = i as f64 / (nu - 1) as f64;
+                        out[i + 1] = (1.0 - f) * (out[i] + slope(i + 1) * du) + f * back[i + 1];
+                    }
+                    out[nu - 1] = z1;
+                }
             }
-            (None, Some(s0)) => (0..nu).map(|i| z0 + s0 * i as f64 * du).collect(),
-            (None, None) => vec![z0; nu],
+            out
         };
         // Without a banking channel the C library keeps the start banking (the end banking is
         // not a ramp target).

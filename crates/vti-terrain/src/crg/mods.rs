@@ -173,6 +173,8 @@ impl Modifiers {
                 s.iter_mut().for_each(|x| *x *= f);
             }
             raw.start_slope = raw.start_slope.map(|s| s * f);
+            // The header's end z no longer holds (as the C library drops it).
+            raw.end_z = None;
         }
         if let Some(f) = self.scale_banking {
             if let Some(b) = &mut raw.bank {
@@ -182,8 +184,9 @@ impl Modifiers {
         }
         if let Some(f) = self.scale_length {
             raw.du *= f;
-            // The header's end x/y no longer hold (as the C library drops them).
+            // The header's end x/y and z no longer hold (as the C library drops them).
             raw.end_xy = None;
+            raw.end_z = None;
         }
         if let Some(f) = self.scale_width {
             raw.v.iter_mut().for_each(|v| *v *= f);
