@@ -185,6 +185,8 @@ fn files() -> (Vec<File>, Vec<(&'static str, Vec<u8>)>) {
             ("mods_refline.crg", curved("", refline, holes).into_bytes(), true),
             ("mods_nan_set.crg", curved("", nan_set, edges).into_bytes(), true),
             ("mods_nan_last.crg", curved("", nan_last, edges).into_bytes(), true),
+            // Evaluation options (border modes, search, warnings): no effect on the road itself.
+            ("opts.crg", curved("", "$ROAD_CRG_OPTS\nBORDER_MODE_U = 1\nborder_offset_u = 0.5\nborder_mode_v = 0 ! NaN\nrefline_search_far = 2.5\nwarn_msgs = 0\nlog_eval = 20\n$\n", holes).into_bytes(), false),
             ("reference.crg", reference.as_bytes().to_vec(), false),
             ("reference_env.crg", reference_env.into_bytes(), true),
         ],
@@ -263,7 +265,7 @@ fn hand_written_headers_read_as_the_opencrg_library_reads_them() {
         // The C library keeps elevations in single precision.
         assert!(worst_z < 2e-6, "{name}: z(u, v) differs from the C library's by {worst_z} m");
         // The files with holes have points without data, the filled ones none.
-        let holes = ["nan.crg", "holes.crg", "mods_scale.crg", "mods_refline.crg", "reference.crg"];
+        let holes = ["nan.crg", "holes.crg", "mods_scale.crg", "mods_refline.crg", "reference.crg", "opts.crg"];
         assert_eq!(no_data > 0, holes.contains(&name.as_ref()), "{name}: {no_data} points without data");
     }
     let _ = std::fs::remove_dir_all(&dir);
