@@ -63,9 +63,24 @@ pub enum Command {
     /// Write the wheel FMUs for FMI tools: vti-wheel.fmu (FMI 3.0) and vti-wheel-fmi2.fmu
     /// (FMI 2.0), co-simulation, each instance one wheel on a running daemon.
     Fmu(FmuArgs),
+    /// Draw the undisturbed ground a config builds (base surface, roads, detail) as a shaded
+    /// relief map, and print its extent and height range: to check a road sits where it
+    /// should before serving it. Writes ground.png.
+    Ground(GroundArgs),
     /// The bare iceoryx2 echo of `bench-bus` (started by it).
     #[command(hide = true)]
     BenchPong(BenchPongArgs),
+}
+
+/// Flags of `vti ground`.
+#[derive(Debug, clap::Args)]
+pub struct GroundArgs {
+    /// Daemon config (TOML). Without it the built-in defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The picture to write.
+    #[arg(long, default_value = "ground.png")]
+    pub out: PathBuf,
 }
 
 /// Flags of `vti status`.

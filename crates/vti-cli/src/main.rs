@@ -9,6 +9,7 @@ mod benchworld;
 mod cli;
 mod drive;
 mod fmu;
+mod ground;
 mod outputs;
 mod plate;
 mod plot;
@@ -51,6 +52,7 @@ fn main() -> ExitCode {
         Command::Fmu(args) => fmu::run(args),
         Command::Status(args) => status::run(args),
         Command::Top(args) => top::run(args),
+        Command::Ground(args) => ground::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,16 +1,13 @@
 //! Outputs of `vti run`: VTK files for ParaView and the paper's figures as PNG.
 
+use crate::plot::err;
 use crate::run::{RunResult, Scenario};
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::Path;
 use vti_client::ContactPoint;
 use vti_terrain::Terrain;
-
-fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow!("drawing a figure failed: {e:?}")
-}
 
 /// Vertical displacement (down, m) of the centre of element k of column c: the column stands on
 /// a fixed base, so it is the thickness lost below the centre.
