@@ -70,7 +70,54 @@ struct Soil {
     friction_rad: f32,
     janosi_k_m: f32,
     uscs: f32,
+    // The three-line law (three_line = 1): initial plastic void ratio, x1, x2, e2, k2.
+    three_line: f32,
+    e_init: f32,
+    x1: f32,
+    x2: f32,
+    e2: f32,
+    k2: f32,
     _pad0: f32,
+    _pad1: f32,
+    _pad2: f32,
+}
+
+// The plastic target at x = ln(sigma/sigma_ref) >= 0 (vti_soil CompressionLine::plastic_target):
+// the virgin line's rebound label, or the three-line law's initial state up to x1 and its
+// recompression segment up to x2.
+fn plastic_target(soil: Soil, x: f32) -> f32 {
+    if (soil.three_line != 0.0) {
+        if (x <= soil.x1) {
+            return soil.e_init;
+        }
+        if (x <= soil.x2) {
+            return soil.e2 - (soil.k2 - soil.kappa) * x;
+        }
+    }
+    return soil.e_lambda - (soil.lambda - soil.kappa) * x;
+}
+
+// ln(sigma_pc/sigma_ref) of the rebound line e_p (CompressionLine::preconsolidation_log).
+fn preconsolidation_log(soil: Soil, e_p: f32) -> f32 {
+    let virgin = (soil.e_lambda - e_p) / (soil.lambda - soil.kappa);
+    if (soil.three_line != 0.0) {
+        if (e_p >= soil.e_init) {
+            return soil.x1;
+        }
+        if (virgin < soil.x2) {
+            return (soil.e2 - e_p) / (soil.k2 - soil.kappa);
+        }
+    }
+    return virgin;
+}
+
+// The slope of the loading line at x = ln(sigma/sigma_ref): k2 on the three-line law's
+// recompression segment, lambda on the virgin line.
+fn loading_slope(soil: Soil, x: f32) -> f32 {
+    if (soil.three_line != 0.0 && x < soil.x2) {
+        return soil.k2;
+    }
+    return soil.lambda;
 }
 
 // A contact relative to the grid origin: position (m) and force on the soil (N).

@@ -59,7 +59,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     let shift = soil.shear_d * max(eta, 0.0) * (1.0 + e_p) / (soil.lambda - soil.kappa);
     let log_eff = max(ln_ratio + shift, 0.0);
-    let e_virgin_p = soil.e_lambda - (soil.lambda - soil.kappa) * log_eff;
+    let e_virgin_p = plastic_target(soil, log_eff);
     if (e_virgin_p < e_p) {
         let rho_target = soil.rho_s / (1.0 + e_virgin_p);
         var lag = 1.0;

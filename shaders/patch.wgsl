@@ -39,10 +39,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         let sigma = max(sigma_last, soil.sigma_ref);
         let void_ratio = soil.rho_s / elem[e] - 1.0;
         let e_p = soil.rho_s / elem[n + e] - 1.0;
-        let sigma_pc = soil.sigma_ref * exp((soil.e_lambda - e_p) / (soil.lambda - soil.kappa));
+        let sigma_pc = soil.sigma_ref * exp(preconsolidation_log(soil, e_p));
         var slope = soil.kappa;
         if (sigma_last >= sigma_pc * (1.0 - 1.0e-3)) {
-            slope = soil.lambda;
+            slope = loading_slope(soil, log(sigma / soil.sigma_ref));
         }
         let modulus = (1.0 + void_ratio) * sigma / slope;
         compliance = compliance + elem[2u * n + e] * influence / modulus;

@@ -215,6 +215,7 @@ impl GpuBackend {
             .map(|s| {
                 let p = s.params();
                 let l = s.line();
+                let r = l.recompression;
                 Soil {
                     rho_s: p.particle_density_kg_m3 as f32,
                     lambda: l.lambda as f32,
@@ -227,7 +228,17 @@ impl GpuBackend {
                     friction_rad: p.friction_angle_rad as f32,
                     janosi_k_m: p.janosi_k_m as f32,
                     uscs: p.uscs.code() as f32,
+                    three_line: if r.is_some() { 1.0 } else { 0.0 },
+                    // The initial state in f32 as the device computes an undisturbed
+                    // element's (ρ_s / ρ_p − 1), so it sits on it.
+                    e_init: r.map_or(0.0, |_| p.particle_density_kg_m3 as f32 / p.bulk_density_kg_m3 as f32 - 1.0),
+                    x1: r.map_or(0.0, |r| r.x1 as f32),
+                    x2: r.map_or(0.0, |r| r.x2 as f32),
+                    e2: r.map_or(0.0, |r| r.e2 as f32),
+                    k2: r.map_or(0.0, |r| r.k2 as f32),
                     _pad0: 0.0,
+                    _pad1: 0.0,
+                    _pad2: 0.0,
                 }
             })
             .collect();

@@ -64,7 +64,18 @@ pub struct Soil {
     pub friction_rad: f32,
     pub janosi_k_m: f32,
     pub uscs: f32,
+    /// 1 for the three-line law (then the four below and `k2` hold), 0 otherwise.
+    pub three_line: f32,
+    /// The three-line law's initial plastic void ratio, x₁, x₂, e₂ and k₂
+    /// (`vti_soil::Recompression`).
+    pub e_init: f32,
+    pub x1: f32,
+    pub x2: f32,
+    pub e2: f32,
+    pub k2: f32,
     pub _pad0: f32,
+    pub _pad1: f32,
+    pub _pad2: f32,
 }
 
 /// Mirror of WGSL `Contact`.
@@ -104,12 +115,12 @@ pub fn mirrors() -> Vec<Mirror> {
         (
             "Soil",
             size_of::<Soil>(),
-            fields!(Soil; rho_s, lambda, kappa, e_lambda, sigma_ref, tau_s, shear_d, cohesion_pa, friction_rad, janosi_k_m, uscs, _pad0),
+            fields!(Soil; rho_s, lambda, kappa, e_lambda, sigma_ref, tau_s, shear_d, cohesion_pa, friction_rad, janosi_k_m, uscs, three_line, e_init, x1, x2, e2, k2, _pad0, _pad1, _pad2),
         ),
         ("Contact", size_of::<Contact>(), fields!(Contact; x, y, fx, fy, fz, _pad0, _pad1, _pad2)),
     ]
 }
 
 const _: () = assert!(size_of::<Params>() == 160);
-const _: () = assert!(size_of::<Soil>() == 48);
+const _: () = assert!(size_of::<Soil>() == 80);
 const _: () = assert!(size_of::<Contact>() == 32);

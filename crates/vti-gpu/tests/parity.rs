@@ -175,3 +175,23 @@ fn gpu_matches_cpu_on_a_layered_soil_map() {
     assert_eq!(Terrain::new(cfg.clone()).unwrap().soils().len(), 3);
     compare(cfg, "soil map");
 }
+
+#[test]
+fn gpu_matches_cpu_on_the_three_line_law() {
+    // SoilFlex's three-line soil (crates/vti-soil's test case): the loads of the history reach
+    // its recompression segment and beyond.
+    let soil = vti_soil::SoilParams {
+        particle_density_kg_m3: 2670.0,
+        bulk_density_kg_m3: 1550.0,
+        compression: vti_soil::CompressionLaw::ThreeLine { n: 1.9392, lambda: 0.06037, kappa: 0.00608, k2: 0.01916, m: 1.3 },
+        ..vti_soil::SoilParams::paper_cl()
+    };
+    let cfg = TerrainConfig { columns: [18, 16], layers: 10, influence_radius_m: 0.25, soil, ..Default::default() };
+    let mut cpu = CpuBackend::new(Terrain::new(cfg.clone()).unwrap(), Some(2)).unwrap();
+    for contacts in history() {
+        cpu.step(&contacts, 0.05).unwrap();
+    }
+    let most = cpu.terrain().elements.rho_plastic_kg_m3.iter().fold(0.0f32, |a, &b| a.max(b));
+    assert!(most > 1550.0 * 1.01, "the history compacts the three-line soil: ρ_p up to {most}");
+    compare(cfg, "three-line law");
+}

@@ -161,7 +161,41 @@ impl ServerConfig {
             toml::from_str(&text).map_err(|source| ServerConfigError::Parse { path: path.into(), source })?;
         cfg.terrain.anchor_paths(path.parent().unwrap_or(std::path::Path::new(".")));
         cfg.validate()?;
+        for w in cfg.warnings() {
+            tracing::warn!("{}: {w}", path.display());
+        }
         Ok(cfg)
+    }
+
+    /// What is allowed but probably not meant: a σ_z driver with soils whose parameters are
+    /// fitted in the mean stress p (critical state, three-line; SoilFlex drives them by p).
+    pub fn warnings(&self) -> Vec<String> {
+        let t = &self.terrain;
+        if t.driver != vti_soil::DriverStress::SigmaZ {
+            return Vec::new();
+        }
+        let mut soils = vec![("terrain.soil".to_string(), t.soil.clone())];
+        if let Some(map) = &t.soil_map {
+            soils.clear();
+            for (name, layers) in &map.profiles {
+                soils.extend(
+                    layers
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(k, l)| l.soil.params().ok().map(|p| (format!("terrain.soil_map.profiles.{name}[{k}]"), p))),
+                );
+            }
+        }
+        soils
+            .into_iter()
+            .filter(|(_, p)| !matches!(p.compression, vti_soil::CompressionLaw::Casagrande { .. }))
+            .map(|(at, _)| {
+                format!(
+                    "`{at}` has compression parameters fitted in the mean stress p (critical state or three-line), \
+                     but terrain `driver` is sigma_z: set `driver = \"mean_p\"` as SoilFlex does, or keep σ_z knowingly"
+                )
+            })
+            .collect()
     }
 
     /// Checks every field.
@@ -215,6 +249,19 @@ impl ServerConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_sigma_z_driver_on_soils_fitted_in_p_is_warned() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config");
+        let three = ServerConfig::load(&dir.join("three-line-example.toml")).unwrap();
+        assert!(three.warnings().is_empty(), "the example drives by p");
+        let mut sz = three.clone();
+        sz.terrain.driver = vti_soil::DriverStress::SigmaZ;
+        let w = sz.warnings();
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(w[0].contains("`terrain.soil`") && w[0].contains("driver = \"mean_p\""), "{w:?}");
+        assert!(ServerConfig::default().warnings().is_empty(), "the paper's Casagrande soil by σ_z");
+    }
 
     #[test]
     fn default_toml_equals_the_defaults() {

@@ -38,7 +38,7 @@ fn heightmap_formats_give_the_same_sample_ground() {
 }
 
 #[test]
-fn the_crg_soil_map_and_tiled_examples_build() {
+fn the_crg_soil_map_three_line_and_tiled_examples_build() {
     let road = ground("crg-example.toml");
     let h = &road.columns.undisturbed_m;
     let (lo, hi) = h.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
@@ -50,6 +50,9 @@ fn the_crg_soil_map_and_tiled_examples_build() {
         soils.soil_of((x / s) as usize, (y / s) as usize, k).params().uscs.symbol()
     };
     assert_eq!((at(0.3, 0.5, 0), at(0.3, 0.5, 10), at(0.9, 0.5, 0), at(1.5, 0.5, 0)), ("CL", "CH", "SC", "SM"));
+    let three = ground("three-line-example.toml");
+    let r = three.soils()[0].line().recompression.expect("the three-line law");
+    assert!(r.x1 > 0.0 && r.x2 > r.x1, "{r:?}");
     let cfg = load("tiled-example.toml");
     let mut b = make_backend(&cfg).unwrap();
     assert!(b.snapshot().is_err() && b.name().contains("tiled"));

@@ -174,9 +174,10 @@ pub(crate) fn advance_full(
     // and stress memory all use σ_eff, so the lag and the memory stay consistent.
     let shift = p.shear_compaction_d * drive.shear_ratio.max(0.0) * (1.0 + e_p) / (line.lambda - line.kappa);
     let log_eff = (ln_ratio + shift).max(0.0);
-    let e_virgin_p = line.e_lambda - (line.lambda - line.kappa) * log_eff;
+    let e_virgin_p = line.plastic_target(log_eff);
     if e_virgin_p < e_p {
-        // Yielding: relax toward the static target, the virgin point at σ_eff.
+        // Yielding: relax toward the static target, the virgin point at σ_eff (or the three-line
+        // law's recompression point).
         let rho_target = rho_s / (1.0 + e_virgin_p);
         rho_p += (rho_target - rho_p) * lag_fraction(dt_s, p.viscous_time_s);
     }
@@ -351,7 +352,7 @@ pub fn tangent_modulus_pa(model: &SoilModel, s: &ElementState) -> f64 {
     let sigma = (s.sigma_last_pa as f64).max(line.sigma_ref_pa);
     let e = model.void_ratio(s.rho_kg_m3 as f64);
     let virgin = s.sigma_last_pa as f64 >= preconsolidation_pa(model, s) * (1.0 - 1e-3);
-    let slope = if virgin { line.lambda } else { line.kappa };
+    let slope = if virgin { line.loading_slope(line.log_stress(sigma)) } else { line.kappa };
     // λ = C_c / ln 10, so (1+e) σ ln10 / C_c = (1+e) σ / λ.
     (1.0 + e) * sigma / slope
 }

@@ -21,7 +21,7 @@ pub mod stress;
 
 pub use compaction::{advance, advance_along, advance_from_stress, path, Drive, DriverStress, ElementState, ElementStep, Path};
 pub use influence::{CellIntegrator, LoadKind};
-pub use params::{CompressionLaw, CompressionLine, ParamError, SoilModel, SoilParams, Uscs};
+pub use params::{CompressionLaw, CompressionLine, ParamError, Recompression, SoilModel, SoilParams, Uscs};
 pub use stress::Stress;
 
 /// Checks a Fröhlich concentration factor: ν must be a finite number ≥ 2 (3 is Boussinesq;

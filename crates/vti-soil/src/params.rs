@@ -151,6 +151,12 @@ pub enum CompressionLaw {
     /// v = N − λ ln(p / 1 kPa), rebound slope κ. The initial preconsolidation stress follows from
     /// where the rebound line through the initial density meets the virgin line.
     CriticalState { n: f64, lambda: f64, kappa: f64 },
+    /// SoilFlex's three-line model (O'Sullivan & Robertson 1996; Keller et al. 2007), in
+    /// v–ln σ with σ in kPa: the virgin line v = N − λ ln σ, a yield line parallel to it `m` to
+    /// its left in ln σ, rebound slope κ, and a recompression line of slope `k2` (κ < k2 < λ)
+    /// from where loading the initial state meets the yield line to the virgin line
+    /// (docs/PHYSICS.md §3.2).
+    ThreeLine { n: f64, lambda: f64, kappa: f64, k2: f64, m: f64 },
 }
 
 /// Measured or preset properties of one soil. Plain data (serde); [`SoilModel::new`] validates
@@ -241,9 +247,12 @@ impl SoilParams {
     }
 }
 
-/// The semilogarithmic compression line shared by both forms of the law, in natural logs:
+/// The semilogarithmic compression line shared by the forms of the law, in natural logs:
 /// virgin line e = e_λ − λ ln(σ/σ_ref); rebound lines e = e_p − κ ln(σ/σ_ref), where e_p (the
-/// "plastic void ratio") labels the rebound line the element is on.
+/// "plastic void ratio") labels the rebound line the element is on. The plastic target of a
+/// load σ — the e_p an element is left on after loading to σ — is the virgin line's label
+/// e_λ − (λ − κ) x (x = ln(σ/σ_ref)), or, for the three-line law, the initial state until x₁,
+/// then the recompression segment, then the virgin line ([`Recompression`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CompressionLine {
     /// Virgin slope λ (= C_c / ln 10).
@@ -254,13 +263,36 @@ pub struct CompressionLine {
     pub e_lambda: f64,
     /// Log floor σ_ref, Pa.
     pub sigma_ref_pa: f64,
+    /// The three-line law's yield and recompression lines; `None` for the two-line forms.
+    pub recompression: Option<Recompression>,
+}
+
+/// The three-line law's plastic target below the virgin line, in x = ln(σ/σ_ref): the initial
+/// state's e_p up to x₁ (where its rebound line meets the yield line), then the recompression
+/// segment's e_p = e₂ − (k₂ − κ) x up to x₂ (where the recompression line meets the virgin
+/// line), then the virgin line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Recompression {
+    /// Plastic void ratio of the initial state (as the terrain stores it).
+    pub e_initial: f64,
+    pub x1: f64,
+    pub x2: f64,
+    /// The recompression line e = e₂ − k₂ x, as its rebound label e₂ − (k₂ − κ) x.
+    pub e2: f64,
+    pub k2: f64,
 }
 
 impl CompressionLine {
     /// The Casagrande line through the virgin point (σ_pc, e_pc) with indices C_c, C_s.
     pub fn casagrande(c_c: f64, c_s: f64, e_pc: f64, sigma_pc_pa: f64, sigma_ref_pa: f64) -> Self {
         let (lambda, kappa) = (c_c / LN_10, c_s / LN_10);
-        CompressionLine { lambda, kappa, e_lambda: e_pc + lambda * (sigma_pc_pa / sigma_ref_pa).ln(), sigma_ref_pa }
+        CompressionLine {
+            lambda,
+            kappa,
+            e_lambda: e_pc + lambda * (sigma_pc_pa / sigma_ref_pa).ln(),
+            sigma_ref_pa,
+            recompression: None,
+        }
     }
 
     /// ln(σ/σ_ref) with the floor.
@@ -275,10 +307,23 @@ impl CompressionLine {
         self.e_lambda - self.lambda * self.log_stress(sigma_pa)
     }
 
-    /// The rebound-line label e_p of the virgin point at σ.
+    /// The plastic target at x = ln(σ/σ_ref) ≥ 0: the rebound label an element is left on
+    /// after a load to σ from the initial state (see [`CompressionLine`]).
+    #[inline]
+    pub fn plastic_target(&self, x: f64) -> f64 {
+        let virgin = self.e_lambda - (self.lambda - self.kappa) * x;
+        match &self.recompression {
+            Some(r) if x <= r.x1 => r.e_initial,
+            Some(r) if x <= r.x2 => r.e2 - (r.k2 - self.kappa) * x,
+            _ => virgin,
+        }
+    }
+
+    /// The rebound-line label e_p of a load to σ from the initial state (the virgin point's
+    /// for the two-line forms).
     #[inline]
     pub fn virgin_plastic_void_ratio(&self, sigma_pa: f64) -> f64 {
-        self.e_lambda - (self.lambda - self.kappa) * self.log_stress(sigma_pa)
+        self.plastic_target(self.log_stress(sigma_pa))
     }
 
     /// Void ratio at σ on the rebound line labelled e_p.
@@ -287,10 +332,34 @@ impl CompressionLine {
         e_p - self.kappa * self.log_stress(sigma_pa)
     }
 
-    /// Preconsolidation stress of the rebound line e_p: where it meets the virgin line.
+    /// ln(σ_pc/σ_ref) of the rebound line e_p: the load that leaves an element on it (the
+    /// inverse of [`CompressionLine::plastic_target`]; x₁ for a state at least as loose as
+    /// the three-line law's initial one).
+    #[inline]
+    pub fn preconsolidation_log(&self, e_p: f64) -> f64 {
+        let virgin = (self.e_lambda - e_p) / (self.lambda - self.kappa);
+        match &self.recompression {
+            Some(r) if e_p >= r.e_initial => r.x1,
+            Some(r) if virgin < r.x2 => (r.e2 - e_p) / (r.k2 - self.kappa),
+            _ => virgin,
+        }
+    }
+
+    /// The slope of the loading line at x = ln(σ/σ_ref): the three-line law's k₂ on its
+    /// recompression segment, λ on the virgin line.
+    #[inline]
+    pub fn loading_slope(&self, x: f64) -> f64 {
+        match &self.recompression {
+            Some(r) if x < r.x2 => r.k2,
+            _ => self.lambda,
+        }
+    }
+
+    /// Preconsolidation stress of the rebound line e_p: the largest load its state remembers
+    /// (where it meets the virgin line, for the two-line forms).
     #[inline]
     pub fn preconsolidation_pa(&self, e_p: f64) -> f64 {
-        self.sigma_ref_pa * ((self.e_lambda - e_p) / (self.lambda - self.kappa)).exp()
+        self.sigma_ref_pa * self.preconsolidation_log(e_p).exp()
     }
 }
 
@@ -347,12 +416,31 @@ impl SoilModel {
                 let e_pc = e0 - c_s / LN_10 * (spc / sigma_ref).ln();
                 CompressionLine::casagrande(c_c, c_s, e_pc, spc, sigma_ref)
             }
-            CompressionLaw::CriticalState { n, lambda, kappa } => {
+            CompressionLaw::CriticalState { n, lambda, kappa } | CompressionLaw::ThreeLine { n, lambda, kappa, .. } => {
                 let n = check("compression.n", n, 1.2, 5.0)?;
                 let lambda = check("compression.lambda", lambda, 1e-4, 1.5)?;
                 check("compression.kappa", kappa, 1e-6, lambda * (1.0 - 1e-9))?;
                 let e_lambda = n - 1.0 - lambda * (sigma_ref / 1000.0).ln();
-                let line = CompressionLine { lambda, kappa, e_lambda, sigma_ref_pa: sigma_ref };
+                let mut line = CompressionLine { lambda, kappa, e_lambda, sigma_ref_pa: sigma_ref, recompression: None };
+                if let CompressionLaw::ThreeLine { k2, m, .. } = p.compression {
+                    let k2 = check("compression.k2", k2, kappa * (1.0 + 1e-9), lambda * (1.0 - 1e-9))?;
+                    let m = check("compression.m", m, 0.0, 20.0)?;
+                    // The initial state as the terrain stores it (f32), so an undisturbed
+                    // element is exactly on it.
+                    let e_i = rho_s / ((rho_s / (1.0 + e0)) as f32) as f64 - 1.0;
+                    // The yield line e = e_λ − λm − λx meets the initial rebound line at x₁; the
+                    // recompression line through that point meets the virgin line at x₂.
+                    let x1 = (e_lambda - lambda * m - e_i) / (lambda - kappa);
+                    if x1 < 0.0 {
+                        return Err(ParamError::Inconsistent(format!(
+                            "bulk_density_kg_m3 = {rho0} is looser than the yield line (N = {n}, λ = {lambda}, m = {m}) \
+                             at σ_ref = {sigma_ref} Pa: it would compact unloaded"
+                        )));
+                    }
+                    let e2 = e_i - kappa * x1 + k2 * x1;
+                    let x2 = (e_lambda - e2) / (lambda - k2);
+                    line.recompression = Some(Recompression { e_initial: e_i, x1, x2, e2, k2 });
+                }
                 if line.preconsolidation_pa(e0) < sigma_ref {
                     return Err(ParamError::Inconsistent(format!(
                         "bulk_density_kg_m3 = {rho0} is looser than the virgin line N = {n}, λ = {lambda} allows \
@@ -363,7 +451,7 @@ impl SoilModel {
                 line
             }
         };
-        let rho_plastic_min = rho_s / (1.0 + line.e_lambda) * (1.0 + 1e-12);
+        let rho_plastic_min = rho_s / (1.0 + line.plastic_target(0.0)) * (1.0 + 1e-12);
         // The undisturbed element's plastic density as the terrain stores it (f32), its void
         // ratio as the law computes it, and the largest shear shift of such a state.
         let rho_plastic_elastic = ((rho_s / (1.0 + e0)) as f32) as f64;
@@ -371,7 +459,7 @@ impl SoilModel {
         let (lk, d) = (line.lambda - line.kappa, p.shear_compaction_d);
         let shift_max = d * crate::compaction::MAX_SHEAR_RATIO * (1.0 + e_pe) / lk;
         let sigma_elastic_pa = if rho_plastic_elastic >= rho_plastic_min {
-            line.sigma_ref_pa * ((line.e_lambda - e_pe) / lk - shift_max).exp() * (1.0 - 1e-6)
+            line.sigma_ref_pa * (line.preconsolidation_log(e_pe) - shift_max).exp() * (1.0 - 1e-6)
         } else {
             0.0
         };

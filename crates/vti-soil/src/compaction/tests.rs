@@ -57,7 +57,7 @@ fn every_path_is_the_full_law_to_the_bit() {
     let nc =
         SoilParams { compression: CompressionLaw::CriticalState { n: 2.2, lambda: 0.1, kappa: 0.01 }, ..SoilParams::paper_cl() };
     let mut taken = [0usize; 4];
-    for (soil, params) in [("cl", SoilParams::paper_cl()), ("nc", nc)] {
+    for (soil, params) in [("cl", SoilParams::paper_cl()), ("nc", nc), ("three-line", soilflex_params())] {
         let Ok(m) = SoilModel::new(&params) else { continue };
         let q = *m.quiet();
         let top = if q.sigma_elastic_pa > 0.0 { 2.0 * q.sigma_elastic_pa } else { 1e5 };
@@ -340,4 +340,96 @@ fn drive_from_stress_clamps_tension() {
     // Nearly cancelled mean stress under strong shear: the ratio is capped.
     let s = Stress { xx: -5e3, zz: 5.001e3, xz: 3e3, ..Default::default() };
     assert_eq!(Drive::from_stress(&s, DriverStress::SigmaZ, 0.0).shear_ratio, MAX_SHEAR_RATIO);
+}
+
+/// The three-line case of issue 14 (a SoilFlex run): N = 1.9392, λ = 0.06037, κ = 0.00608,
+/// k₂ = 0.01916, m = 1.3, initial density 1.55 Mg/m³, particle density 2.67 Mg/m³ (the value
+/// that reproduces the reference; the issue does not state it); no shear compaction, no lag.
+fn soilflex_params() -> SoilParams {
+    SoilParams {
+        particle_density_kg_m3: 2670.0,
+        bulk_density_kg_m3: 1550.0,
+        compression: CompressionLaw::ThreeLine { n: 1.9392, lambda: 0.06037, kappa: 0.00608, k2: 0.01916, m: 1.3 },
+        viscous_time_s: 0.0,
+        shear_compaction_d: 0.0,
+        ..SoilParams::paper_cl()
+    }
+}
+
+/// The three-line law worked by hand from docs/PHYSICS.md §3.2 (σ in kPa, σ_ref = 1 kPa):
+/// v_i = 2.67/1.55 = 1.7225806; the yield line N − λm = 1.860719 meets the rebound line at
+/// x₁ = (1.860719 − 1.7225806)/(λ − κ) = 2.544453 (12.74 kPa); N₂ = v_i + (k₂ − κ)x₁ =
+/// 1.755862; x₂ = (N − N₂)/(λ − k₂) = 4.448869 (85.5 kPa). A load of 50 kPa (x = 3.912023)
+/// leaves v = N₂ − (k₂ − κ)x = 1.704693, ρ = 1.566265 Mg/m³ (the reference 1.5663; the
+/// two-line law stays at 1.5500), under load v = N₂ − k₂x = 1.680908.
+#[test]
+fn the_three_line_law_reproduces_the_soilflex_case() {
+    let m = SoilModel::new(&soilflex_params()).unwrap();
+    let r = m.line().recompression.unwrap();
+    assert_relative_eq!(r.x1, 2.544453, max_relative = 1e-6);
+    assert_relative_eq!(r.x2, 4.448869, max_relative = 1e-6);
+    assert_relative_eq!(1.0 + r.e2, 1.755862, max_relative = 1e-6);
+    assert_relative_eq!(m.initial_preconsolidation_pa(), 1000.0 * 2.544453f64.exp(), max_relative = 1e-5);
+    let s0 = ElementState::undisturbed(&m, 0.05);
+    let loaded = load(&m, s0, 50e3, 0.01).state;
+    assert_relative_eq!(loaded.rho_kg_m3 as f64, 2670.0 / 1.680908, max_relative = 1e-6);
+    let unloaded = load(&m, loaded, 0.0, 0.01).state;
+    assert_relative_eq!(unloaded.rho_kg_m3 as f64, 1566.265, max_relative = 1e-6);
+    assert!((unloaded.rho_kg_m3 as f64 / 1566.3 - 1.0).abs() < 1e-4, "{} vs the reference 1566.3", unloaded.rho_kg_m3);
+    // The same soil as two lines (no recompression): nothing plastic at 50 kPa.
+    let two = SoilModel::new(&SoilParams {
+        compression: CompressionLaw::CriticalState { n: 1.9392, lambda: 0.06037, kappa: 0.00608 },
+        ..soilflex_params()
+    })
+    .unwrap();
+    let back = load(&two, load(&two, ElementState::undisturbed(&two, 0.05), 50e3, 0.01).state, 0.0, 0.01).state;
+    assert_relative_eq!(back.rho_kg_m3 as f64, 1550.0, max_relative = 1e-6);
+}
+
+/// Each segment under load: the rebound line up to x₁, the recompression line to x₂, the
+/// virgin line beyond; the target is continuous and falls monotonically; its inverse is the
+/// preconsolidation; memory holds (a repeated load compacts no more, a larger one goes on).
+#[test]
+fn the_three_line_segments_memory_and_preconsolidation() {
+    let m = SoilModel::new(&soilflex_params()).unwrap();
+    let (line, r) = (m.line(), m.line().recompression.unwrap());
+    let v_i = 1.0 + r.e_initial;
+    let n2 = 1.0 + r.e2;
+    for (sigma_kpa, v_expect) in
+        [(8.0, v_i - 0.00608 * 8f64.ln()), (50.0, n2 - 0.01916 * 50f64.ln()), (300.0, 1.9392 - 0.06037 * 300f64.ln())]
+    {
+        let st = load(&m, ElementState::undisturbed(&m, 0.05), sigma_kpa * 1e3, 0.01).state;
+        assert_relative_eq!(2670.0 / st.rho_kg_m3 as f64, v_expect, max_relative = 1e-6);
+    }
+    for x in [r.x1, r.x2] {
+        assert_relative_eq!(line.plastic_target(x - 1e-9), line.plastic_target(x + 1e-9), epsilon = 1e-9);
+    }
+    let mut last = f64::INFINITY;
+    for k in 0..=700 {
+        let x = k as f64 * 0.01;
+        let e = line.plastic_target(x);
+        assert!(e <= last, "the target rises at x = {x}");
+        last = e;
+        if x > r.x1 + 1e-6 {
+            assert_relative_eq!(line.preconsolidation_log(e), x, max_relative = 1e-9);
+        }
+    }
+    let first = load(&m, ElementState::undisturbed(&m, 0.05), 50e3, 0.01).state;
+    let again = load(&m, load(&m, first, 0.0, 0.01).state, 50e3, 0.01).state;
+    assert_eq!(again.rho_plastic_kg_m3, first.rho_plastic_kg_m3, "a repeated load compacts no more");
+    assert_relative_eq!(preconsolidation_pa(&m, &first), 50e3, max_relative = 1e-5);
+    let more = load(&m, again, 80e3, 0.01).state;
+    assert!(more.rho_plastic_kg_m3 > first.rho_plastic_kg_m3);
+    // Bad parameters name the field.
+    for (law, field) in [
+        (CompressionLaw::ThreeLine { n: 1.9392, lambda: 0.06037, kappa: 0.00608, k2: 0.07, m: 1.3 }, "compression.k2"),
+        (CompressionLaw::ThreeLine { n: 1.9392, lambda: 0.06037, kappa: 0.00608, k2: 0.01916, m: -1.0 }, "compression.m"),
+        (
+            CompressionLaw::ThreeLine { n: 1.9392, lambda: 0.06037, kappa: 0.00608, k2: 0.01916, m: 5.0 },
+            "looser than the yield line",
+        ),
+    ] {
+        let e = SoilModel::new(&SoilParams { compression: law, ..soilflex_params() }).unwrap_err().to_string();
+        assert!(e.contains(field), "{field}: {e}");
+    }
 }
