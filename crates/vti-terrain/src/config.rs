@@ -135,6 +135,9 @@ pub struct TerrainConfig {
     pub soil: SoilParams,
     /// Fröhlich concentration factor ν (3 elastic/rigid, 4 firm — the paper's, 5 medium, 6 soft).
     pub concentration_nu: f64,
+    /// ν by depth, as SoilFlex lets it vary: each entry's ν from its `from_m` down to the next
+    /// entry's (the stress at a depth takes that depth's ν); above the first, `concentration_nu`.
+    pub concentration_nu_by_depth: Vec<NuFrom>,
     /// Stress that drives compaction: σ_z (the paper's vertical model) or the mean stress p.
     pub driver: DriverStress,
     /// Add the geostatic overburden γz to the driver stress (PHYSICS.md §3.2 option; off).
@@ -155,6 +158,15 @@ pub struct TerrainConfig {
     pub memory_budget_mib: u64,
 }
 
+/// The concentration factor from a depth down (`[[terrain.concentration_nu_by_depth]]`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NuFrom {
+    /// Depth below the undisturbed surface where this ν starts, m.
+    pub from_m: f64,
+    pub nu: f64,
+}
+
 /// Bytes of state per soil element (six f32 arrays and a u16 soil index) and per column
 /// (five f64 arrays), as `Terrain` holds them.
 pub const ELEMENT_BYTES: u64 = 26;
@@ -172,6 +184,7 @@ impl Default for TerrainConfig {
             roads: Vec::new(),
             soil: SoilParams::paper_cl(),
             concentration_nu: 4.0,
+            concentration_nu_by_depth: Vec::new(),
             driver: DriverStress::SigmaZ,
             overburden: false,
             influence_radius_m: 1.0,
@@ -226,6 +239,16 @@ impl TerrainConfig {
     pub fn reach_columns(&self) -> usize {
         let [nx, ny] = self.columns;
         ((self.influence_radius_m / self.spacing_m).ceil() as usize).clamp(1, nx.max(ny) - 1)
+    }
+
+    /// The concentration factor at a depth below the undisturbed surface (m).
+    pub fn nu_at(&self, depth_m: f64) -> f64 {
+        self.concentration_nu_by_depth.iter().rev().find(|e| depth_m >= e.from_m).map_or(self.concentration_nu, |e| e.nu)
+    }
+
+    /// ν of each layer, at its element centres' depth.
+    pub fn layer_nus(&self) -> Vec<f64> {
+        (0..self.layers).map(|k| self.nu_at((k as f64 + 0.5) * self.layer_thickness_m)).collect()
     }
 
     /// The memory budget readers and the grid are checked against.
@@ -291,6 +314,14 @@ impl TerrainConfig {
         }
         let nu = self.concentration_nu;
         range("concentration_nu", nu, vti_soil::check_concentration_factor(nu).is_ok(), "2 ≤ concentration_nu ≤ 10")?;
+        let mut last = -1.0;
+        for e in &self.concentration_nu_by_depth {
+            let ok = vti_soil::check_concentration_factor(e.nu).is_ok();
+            range("concentration_nu_by_depth.nu", e.nu, ok, "2 ≤ nu ≤ 10")?;
+            let deeper = e.from_m.is_finite() && e.from_m >= 0.0 && e.from_m > last;
+            range("concentration_nu_by_depth.from_m", e.from_m, deeper, "from_m ≥ 0, each entry deeper than the one before")?;
+            last = e.from_m;
+        }
         let r = self.influence_radius_m;
         range("influence_radius_m", r, r.is_finite() && r > 0.0, "influence_radius_m > 0")?;
         for (field, v) in [("origin_m[0]", self.origin_m[0]), ("origin_m[1]", self.origin_m[1])] {

@@ -54,7 +54,8 @@ enum StressSource<'a> {
     /// ([`StressSource::full`]; the same bits as summing all six at once).
     Direct { tables: &'a InfluenceTables, cells: &'a [LoadedCell], offset: [usize; 2], drv: &'a [usize] },
     /// Point loads (the paper's method).
-    Points { nu: f32, loads: &'a [PointLoad], depths: &'a [f32], spacing: f32 },
+    /// `nus`: the concentration factor of each layer.
+    Points { nus: &'a [f32], loads: &'a [PointLoad], depths: &'a [f32], spacing: f32 },
 }
 
 impl StressSource<'_> {
@@ -77,9 +78,15 @@ impl StressSource<'_> {
             StressSource::Direct { tables, cells, offset, drv } => {
                 layer_stress(tables, cells, i + offset[0], j + offset[1], 0, drv, out)
             }
-            StressSource::Points { nu, loads, depths, spacing } => {
+            StressSource::Points { nus, loads, depths, spacing } => {
                 let (x, y) = ((i as f32 + 0.5) * spacing, (j as f32 + 0.5) * spacing);
-                point_column_stress(*nu, loads, x, y, depths, out)
+                // Each run of layers with one ν in one call.
+                let mut k0 = 0;
+                while k0 < depths.len() {
+                    let k1 = (k0..depths.len()).find(|&k| nus[k] != nus[k0]).unwrap_or(depths.len());
+                    point_column_stress(nus[k0], loads, x, y, &depths[k0..k1], &mut out[k0..k1]);
+                    k0 = k1;
+                }
             }
         }
     }
@@ -379,6 +386,13 @@ fn step_row_with(
     (energy, peak, touched)
 }
 
+/// A stress query at a point that is not below the surface.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StressQueryError {
+    #[error("stress at ({x}, {y}) m, {depth_m} m deep: the point must be finite and below the surface (depth > 0)")]
+    BadPoint { x: f64, y: f64, depth_m: f64 },
+}
+
 /// Scratch of the stress methods, kept between steps.
 #[derive(Debug, Default)]
 pub struct StressScratch {
@@ -387,6 +401,7 @@ pub struct StressScratch {
     part: Vec<f32>,
     points: Vec<PointLoad>,
     depths: Vec<f32>,
+    nus: Vec<f32>,
 }
 
 /// Rows `j0 .. j0 + rows` of the element and column arrays, each with its index, as the
@@ -485,8 +500,10 @@ pub fn step_region(
             }));
             scratch.depths.clear();
             scratch.depths.extend((0..nz).map(|k| ((k as f64 + 0.5) * config.layer_thickness_m) as f32));
+            scratch.nus.clear();
+            scratch.nus.extend((0..nz).map(|k| config.nu_at((k as f64 + 0.5) * config.layer_thickness_m) as f32));
             StressSource::Points {
-                nu: config.concentration_nu as f32,
+                nus: &scratch.nus,
                 loads: &scratch.points,
                 depths: &scratch.depths,
                 spacing: config.spacing_m as f32,
@@ -575,6 +592,32 @@ impl CpuBackend {
     /// The stress method in use.
     pub fn method(&self) -> StressMethod {
         self.method
+    }
+
+    /// The wheel-induced stress tensor at world (x, y) and `depth_m` below the undisturbed
+    /// surface (material depth, as the step takes it) from the loads of the last step: every
+    /// loaded cell's tractions integrated exactly over the cell (docs/PHYSICS.md §2.4) with the
+    /// concentration factor of that depth, and no influence-radius cut-off. Pa, compression
+    /// positive; the driver stress is `vti_soil::Drive::driver_pa` of it. At an element's
+    /// centre it is the step's stress to the tables' f32 rounding.
+    pub fn stress_at(&self, x: f64, y: f64, depth_m: f64) -> Result<Stress, StressQueryError> {
+        if !(x.is_finite() && y.is_finite() && depth_m.is_finite() && depth_m > 0.0) {
+            return Err(StressQueryError::BadPoint { x, y, depth_m });
+        }
+        let cfg = self.terrain.config();
+        let integrator = vti_soil::CellIntegrator::new(cfg.nu_at(depth_m));
+        let s = cfg.spacing_m;
+        let mut out = Stress::default();
+        for c in &self.loads.cells {
+            let (cx, cy) = (cfg.origin_m[0] + (c.i as f64 + 0.5) * s, cfg.origin_m[1] + (c.j as f64 + 0.5) * s);
+            let inf = integrator.square(cx - x, cy - y, s, depth_m);
+            for (k, t) in [c.normal_pa, c.shear_x_pa, c.shear_y_pa].into_iter().enumerate() {
+                if t != 0.0 {
+                    out = out.add_scaled(t as f64, inf[k]);
+                }
+            }
+        }
+        Ok(out)
     }
 
     /// The current state.

@@ -45,7 +45,7 @@ pub(crate) fn fuzz_rng(mut seed: u64) -> impl FnMut() -> u64 {
 
 pub use backend::{ActiveRegions, HullPlan, SoilBackend, StateError, StepMemory, StepReport};
 pub use config::{ConfigError, Surface, TerrainConfig};
-pub use cpu::{CpuBackend, StressMethod};
+pub use cpu::{CpuBackend, StressMethod, StressQueryError};
 pub use loads::{ContactForce, StepError};
 pub use patch::{Patch, PatchNode, PatchRequest};
 pub use terrain::{EnergySection, Footprint, Terrain};

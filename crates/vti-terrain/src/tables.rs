@@ -28,7 +28,13 @@ impl InfluenceTables {
     /// `spacing_m`, for offsets up to `reach` cells in x and y. The field point of layer k is at
     /// the material depth of its centre, (k + ½)·`layer_m`.
     pub fn new(nu: f64, spacing_m: f64, layer_m: f64, layers: usize, reach: usize) -> Self {
-        let integrator = CellIntegrator::new(nu);
+        Self::with_layer_nus(&vec![nu; layers], spacing_m, layer_m, reach)
+    }
+
+    /// As [`InfluenceTables::new`] with a concentration factor per layer (`nus.len()` layers).
+    pub fn with_layer_nus(nus: &[f64], spacing_m: f64, layer_m: f64, reach: usize) -> Self {
+        let layers = nus.len();
+        let integrators: Vec<CellIntegrator> = nus.iter().map(|&nu| CellIntegrator::new(nu)).collect();
         let side = reach + 1;
         let mut data = vec![0.0f32; side * side * layers * ENTRY];
         data.par_chunks_mut(layers * ENTRY).enumerate().for_each(|(offset, chunk)| {
@@ -37,7 +43,7 @@ impl InfluenceTables {
             let (cu, cv) = (-(di as f64) * spacing_m, -(dj as f64) * spacing_m);
             for k in 0..layers {
                 let z = (k as f64 + 0.5) * layer_m;
-                let inf = integrator.square(cu, cv, spacing_m, z);
+                let inf = integrators[k].square(cu, cv, spacing_m, z);
                 let e = &mut chunk[k * ENTRY..(k + 1) * ENTRY];
                 for (c, v) in inf[0].to_array().iter().chain(inf[1].to_array().iter()).enumerate() {
                     e[c] = *v as f32;

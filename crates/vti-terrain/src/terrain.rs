@@ -453,11 +453,10 @@ impl Ground {
                 return t.clone();
             }
         }
-        let t = std::sync::Arc::new(InfluenceTables::new(
-            config.concentration_nu,
+        let t = std::sync::Arc::new(InfluenceTables::with_layer_nus(
+            &config.layer_nus(),
             config.spacing_m,
             config.layer_thickness_m,
-            config.layers,
             reach,
         ));
         *cached = Some((reach, t.clone()));
