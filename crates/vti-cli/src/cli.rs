@@ -67,9 +67,27 @@ pub enum Command {
     /// relief map, and print its extent and height range: to check a road sits where it
     /// should before serving it. Writes ground.png.
     Ground(GroundArgs),
+    /// Will these tyres compact this soil, and how deep? From tyre data sheets (Keller 2005
+    /// contact stress) and a soil profile, each pass through the soil step: stress,
+    /// precompression stress and density per layer. Writes risk.csv and risk.png.
+    Risk(RiskArgs),
     /// The bare iceoryx2 echo of `bench-bus` (started by it).
     #[command(hide = true)]
     BenchPong(BenchPongArgs),
+}
+
+/// Flags of `vti risk`.
+#[derive(Debug, clap::Args)]
+pub struct RiskArgs {
+    /// The tyres and the soil profile (TOML; see config/risk-example.toml).
+    #[arg(long)]
+    pub input: PathBuf,
+    /// Folder for risk.csv and risk.png.
+    #[arg(long, default_value = "risk")]
+    pub out: PathBuf,
+    /// Worker threads of the soil step (default: one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
 }
 
 /// Flags of `vti ground`.

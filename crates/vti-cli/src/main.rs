@@ -13,6 +13,7 @@ mod ground;
 mod outputs;
 mod plate;
 mod plot;
+mod risk;
 mod run;
 mod serve;
 mod soak;
@@ -53,6 +54,7 @@ fn main() -> ExitCode {
         Command::Status(args) => status::run(args),
         Command::Top(args) => top::run(args),
         Command::Ground(args) => ground::run(args),
+        Command::Risk(args) => risk::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -13,6 +13,7 @@
 //! Conventions: SI units, depth z positive down from the surface, compressive stress positive.
 
 pub mod compaction;
+pub mod contact;
 pub mod influence;
 pub mod params;
 pub mod pedotransfer;
