@@ -126,6 +126,8 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
             &speed.to_string(),
             "--connect-timeout-s",
             "120",
+            "--patch-timeout-ms",
+            &a.patch_timeout_ms.to_string(),
             "--summary",
             &dir.join(format!("wheel-{i}.toml")).display().to_string(),
         ]

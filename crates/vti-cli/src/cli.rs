@@ -170,6 +170,10 @@ pub struct BenchRtArgs {
     /// (`wr-<wheels>.rrd`) at this many frames a second: the view's cost on the tick.
     #[arg(long)]
     pub record_hz: Option<f64>,
+    /// How long a client's tick waits for its patches before counting them missing, ms (the
+    /// CI's short run waits long, so its count is of states never answered, whatever the load).
+    #[arg(long, default_value_t = 100)]
+    pub patch_timeout_ms: u64,
 }
 
 /// Flags of `vti bench-bus`.
@@ -262,6 +266,9 @@ pub struct DriveArgs {
     /// How long to wait for a patch or energy message, s.
     #[arg(long, default_value_t = 10.0)]
     pub step_timeout_s: f64,
+    /// Real time: how long a tick waits for its patches before counting them missing, ms.
+    #[arg(long, default_value_t = 100)]
+    pub patch_timeout_ms: u64,
     /// Wait this long in every tick before sending the contacts, ms: a slow tire model.
     #[arg(long, default_value_t = 0.0)]
     pub tick_delay_ms: f64,

@@ -158,7 +158,7 @@ pub fn w4_wheel_contacts(x: f64, y: f64) -> Vec<vti_client::ContactPoint> {
 
 /// `vti drive --real-time`: each wheel drives straight along +x from (x0 + offset, y0),
 /// ticks paced by the wall clock; each tick sends the states, waits for the patches (up to
-/// 0.1 s), then sends the contacts.
+/// `--patch-timeout-ms`, 0.1 s by default), then sends the contacts.
 fn real_time(a: &DriveArgs) -> Result<()> {
     let t = Duration::from_secs_f64(a.step_timeout_s);
     let mut c = Client::<ipc::Service>::connect(&a.instance, &a.name, Duration::from_secs_f64(a.connect_timeout_s))?;
@@ -175,7 +175,7 @@ fn real_time(a: &DriveArgs) -> Result<()> {
     let (mut latency, mut lag) = (Vec::with_capacity((ticks as usize) * ids.len()), Vec::with_capacity(ticks as usize));
     let (mut late, mut missing) = (0u64, 0u64);
     let mut soil = (u64::MAX, 0u64);
-    let wait = Duration::from_millis(100);
+    let wait = Duration::from_millis(a.patch_timeout_ms);
     let t0 = Instant::now();
     for k in 0..ticks {
         let due = t0 + period * k as u32;

@@ -24,7 +24,9 @@ fn a_short_real_time_run_answers_every_state_and_steps_the_soil_on_its_own() {
     let out = std::env::temp_dir().join(format!("vti-bench-rt-test-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let mut child = Command::new(env!("CARGO_BIN_EXE_vti"))
-        .args(["bench-rt", "--terrain", "small", "--seconds", "2", "--wheels", "2", "--out"])
+        // A patch may take up to 2 s before it counts as missing: the count is of states never
+        // answered, not of a loaded machine's slow ones.
+        .args(["bench-rt", "--terrain", "small", "--seconds", "2", "--wheels", "2", "--patch-timeout-ms", "2000", "--out"])
         .arg(&out)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
