@@ -35,6 +35,7 @@ pub struct ViewArgs {
 }
 
 /// A patch's surface: heights on a grid and how far each node sank.
+#[cfg_attr(not(feature = "view"), allow(dead_code, reason = "the frame is built, and only the viewer reads it"))]
 #[derive(Debug, Clone)]
 pub struct Surface {
     /// World (x, y) of node (0, 0), m.
@@ -75,6 +76,7 @@ impl Surface {
 }
 
 /// One wheel in a frame.
+#[cfg_attr(not(feature = "view"), allow(dead_code, reason = "the frame is built, and only the viewer reads it"))]
 #[derive(Debug, Clone)]
 pub struct WheelFrame {
     pub id: u32,
@@ -95,6 +97,7 @@ pub struct WheelFrame {
 }
 
 /// The daemon's health in a frame.
+#[cfg_attr(not(feature = "view"), allow(dead_code, reason = "the frame is built, and only the viewer reads it"))]
 #[derive(Debug, Clone, Default)]
 pub struct Health {
     pub soil_step_ms: Option<f64>,
@@ -106,6 +109,7 @@ pub struct Health {
 }
 
 /// What the view shows at one tick.
+#[cfg_attr(not(feature = "view"), allow(dead_code, reason = "the frame is built, and only the viewer reads it"))]
 #[derive(Debug, Clone)]
 pub struct Frame {
     pub tick: u64,

@@ -250,15 +250,20 @@ fn a_daemon_killed_with_sigkill_resumes_from_its_checkpoint_and_its_client_recon
     let _one = serial();
     let d = dir("resume");
     const TICKS: u64 = 400;
-    let drive_args = |instance: &str, ticks: u64, name: &str| -> Vec<String> {
+    // `delay_ms`: a slow tire model, so the daemon is killed well before the run ends (a fast
+    // machine drove all 400 ticks before the kill landed); the bits do not depend on it.
+    let drive_args = |instance: &str, ticks: u64, name: &str, delay_ms: &str| -> Vec<String> {
         ["drive", "--instance", instance, "--wheel", "0", "--ticks", &ticks.to_string(), "--x0", "0.1", "--y0", "0.4"]
             .into_iter()
             .map(String::from)
-            .chain(["--name", name, "--connect-timeout-s", "30", "--step-timeout-s", "30"].map(String::from))
+            .chain(
+                ["--name", name, "--connect-timeout-s", "30", "--step-timeout-s", "30", "--tick-delay-ms", delay_ms]
+                    .map(String::from),
+            )
             .collect()
     };
-    let spawn_drive = |instance: &str, ticks: u64, name: &str| {
-        let args = drive_args(instance, ticks, name);
+    let spawn_drive = |instance: &str, ticks: u64, name: &str, delay_ms: &str| {
+        let args = drive_args(instance, ticks, name, delay_ms);
         Proc::spawn(name, &args.iter().map(String::as_str).collect::<Vec<_>>(), &d.join(format!("{name}.log")))
     };
 
@@ -267,7 +272,7 @@ fn a_daemon_killed_with_sigkill_resumes_from_its_checkpoint_and_its_client_recon
     let ref_cfg = config(&reference, 1);
     let path = write_config(&d, &ref_cfg);
     let mut daemon = Proc::spawn("reference", &["serve", "--config", path.to_str().unwrap()], &d.join("reference.log"));
-    let mut w = spawn_drive(&reference, TICKS, "ref-wheel");
+    let mut w = spawn_drive(&reference, TICKS, "ref-wheel", "0");
     assert!(w.wait(DEADLINE).success(), "{}", log(&d, "ref-wheel.log"));
     let expected = snapshot_of(&reference, &ref_cfg, "ref.snap");
     daemon.signal("-TERM");
@@ -282,7 +287,7 @@ fn a_daemon_killed_with_sigkill_resumes_from_its_checkpoint_and_its_client_recon
     let path = d.join("k9.toml");
     std::fs::write(&path, toml::to_string(&cfg).unwrap()).unwrap();
     let mut first = Proc::spawn("first daemon", &["serve", "--config", path.to_str().unwrap()], &d.join("first.log"));
-    let mut old_client = spawn_drive(&instance, TICKS, "old-wheel");
+    let mut old_client = spawn_drive(&instance, TICKS, "old-wheel", "3");
     let checkpoint = vti_server::snapshot::checkpoint_path(&cfg.snapshot_dir, &instance);
     eventually(Duration::from_secs(60), || log(&d, "first.log"), || Snapshot::read(&checkpoint).is_ok_and(|s| s.tick >= 40));
     first.signal("-KILL");
