@@ -92,6 +92,12 @@ pub fn run(args: &RiskArgs) -> Result<()> {
     if input.tyres.is_empty() {
         bail!("{}: no [[tyres]]", args.input.display());
     }
+    if let Some(t) = input.tyres.iter().find(|t| t.passes == 0) {
+        bail!("{}: tyre `{}` has passes = 0 (at least 1)", args.input.display(), t.name);
+    }
+    if input.soil.layers.is_empty() {
+        bail!("{}: [soil] has no [[soil.layers]]", args.input.display());
+    }
     let s = &input.soil;
     if !(s.layer_m >= 0.005 && s.layer_m <= 0.2 && s.depth_m > s.layer_m && s.depth_m <= 3.0) {
         bail!("[soil]: layer_m = {} must be 0.005 … 0.2 m and depth_m = {} more than it and ≤ 3 m", s.layer_m, s.depth_m);
