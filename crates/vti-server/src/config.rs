@@ -153,6 +153,11 @@ pub enum ServerConfigError {
     Terrain(#[from] vti_terrain::ConfigError),
 }
 
+/// Whether a soil's compression parameters are fitted in the mean stress p.
+fn fitted_in_p(p: &vti_soil::SoilParams) -> bool {
+    !matches!(p.compression, vti_soil::CompressionLaw::Casagrande { .. })
+}
+
 impl ServerConfig {
     /// Reads and validates a TOML file.
     pub fn load(path: &std::path::Path) -> Result<ServerConfig, ServerConfigError> {
@@ -160,6 +165,14 @@ impl ServerConfig {
         let mut cfg: ServerConfig =
             toml::from_str(&text).map_err(|source| ServerConfigError::Parse { path: path.into(), source })?;
         cfg.terrain.anchor_paths(path.parent().unwrap_or(std::path::Path::new(".")));
+        // Without a `driver` the driver follows the soils' parameters: the mean stress p where
+        // they are all fitted in p (critical state, three-line), as SoilFlex drives them.
+        let explicit = text.parse::<toml::Table>().ok().and_then(|t| t.get("terrain")?.get("driver").cloned()).is_some();
+        let soils = cfg.soils();
+        if !explicit && !soils.is_empty() && soils.iter().all(|(_, p)| fitted_in_p(p)) {
+            cfg.terrain.driver = vti_soil::DriverStress::MeanP;
+            tracing::info!("{}: terrain `driver` not given: mean_p, as the soils' parameters are fitted in p", path.display());
+        }
         cfg.validate()?;
         for w in cfg.warnings() {
             tracing::warn!("{}: {w}", path.display());
@@ -167,35 +180,46 @@ impl ServerConfig {
         Ok(cfg)
     }
 
-    /// What is allowed but probably not meant: a σ_z driver with soils whose parameters are
-    /// fitted in the mean stress p (critical state, three-line; SoilFlex drives them by p).
-    pub fn warnings(&self) -> Vec<String> {
+    /// Every soil of the terrain with where the config names it.
+    fn soils(&self) -> Vec<(String, vti_soil::SoilParams)> {
         let t = &self.terrain;
-        if t.driver != vti_soil::DriverStress::SigmaZ {
-            return Vec::new();
-        }
-        let mut soils = vec![("terrain.soil".to_string(), t.soil.clone())];
-        if let Some(map) = &t.soil_map {
-            soils.clear();
-            for (name, layers) in &map.profiles {
-                soils.extend(
-                    layers
-                        .iter()
-                        .enumerate()
-                        .filter_map(|(k, l)| l.soil.params().ok().map(|p| (format!("terrain.soil_map.profiles.{name}[{k}]"), p))),
-                );
-            }
+        let Some(map) = &t.soil_map else { return vec![("terrain.soil".to_string(), t.soil.clone())] };
+        let mut soils = Vec::new();
+        for (name, layers) in &map.profiles {
+            soils.extend(
+                layers
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(k, l)| l.soil.params().ok().map(|p| (format!("terrain.soil_map.profiles.{name}[{k}]"), p))),
+            );
         }
         soils
-            .into_iter()
-            .filter(|(_, p)| !matches!(p.compression, vti_soil::CompressionLaw::Casagrande { .. }))
-            .map(|(at, _)| {
-                format!(
-                    "`{at}` has compression parameters fitted in the mean stress p (critical state or three-line), \
-                     but terrain `driver` is sigma_z: set `driver = \"mean_p\"` as SoilFlex does, or keep σ_z knowingly"
-                )
-            })
-            .collect()
+    }
+
+    /// What is allowed but probably not meant: a σ_z driver with soils whose parameters are
+    /// fitted in the mean stress p (critical state, three-line; SoilFlex drives them by p), and
+    /// a soil map that mixes such soils with Casagrande ones (one driver drives them all).
+    pub fn warnings(&self) -> Vec<String> {
+        let soils = self.soils();
+        let in_p = soils.iter().filter(|(_, p)| fitted_in_p(p)).count();
+        let mut out = Vec::new();
+        if in_p > 0 && in_p < soils.len() {
+            out.push(format!(
+                "the soils mix compression parameters fitted in σ_z (Casagrande) and in p (critical state, three-line), \
+                 and one terrain `driver` ({:?}) drives them all",
+                self.terrain.driver
+            ));
+        }
+        if self.terrain.driver != vti_soil::DriverStress::SigmaZ {
+            return out;
+        }
+        out.extend(soils.into_iter().filter(|(_, p)| fitted_in_p(p)).map(|(at, _)| {
+            format!(
+                "`{at}` has compression parameters fitted in the mean stress p (critical state or three-line), \
+                 but terrain `driver` is sigma_z: set `driver = \"mean_p\"` as SoilFlex does, or keep σ_z knowingly"
+            )
+        }));
+        out
     }
 
     /// Checks every field.
@@ -251,7 +275,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_sigma_z_driver_on_soils_fitted_in_p_is_warned() {
+    fn the_driver_follows_the_soils_parameters_and_a_mismatch_is_warned() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config");
         let three = ServerConfig::load(&dir.join("three-line-example.toml")).unwrap();
         assert!(three.warnings().is_empty(), "the example drives by p");
@@ -261,6 +285,23 @@ mod tests {
         assert_eq!(w.len(), 1, "{w:?}");
         assert!(w[0].contains("`terrain.soil`") && w[0].contains("driver = \"mean_p\""), "{w:?}");
         assert!(ServerConfig::default().warnings().is_empty(), "the paper's Casagrande soil by σ_z");
+        // Without `driver` the three-line soil is driven by p; the paper's soil stays on σ_z.
+        let d = std::env::temp_dir().join(format!("vti-driver-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let text = std::fs::read_to_string(dir.join("three-line-example.toml")).unwrap().replace("driver = \"mean_p\"\n", "");
+        std::fs::write(d.join("t.toml"), &text).unwrap();
+        assert_eq!(ServerConfig::load(&d.join("t.toml")).unwrap().terrain.driver, vti_soil::DriverStress::MeanP);
+        std::fs::write(d.join("cl.toml"), "[terrain]\ncolumns = [8, 8]\n").unwrap();
+        assert_eq!(ServerConfig::load(&d.join("cl.toml")).unwrap().terrain.driver, vti_soil::DriverStress::SigmaZ);
+        // A soil map mixing the families is warned about whatever the driver.
+        let mut mixed = ServerConfig::load(&dir.join("soilmap-example.toml")).unwrap();
+        assert!(mixed.warnings().is_empty());
+        let three = three.terrain.soil.clone();
+        let map = mixed.terrain.soil_map.as_mut().unwrap();
+        map.profiles.get_mut("sand").unwrap()[0].soil = vti_terrain::soilmap::SoilSpec::Full(Box::new(three));
+        let w = mixed.warnings();
+        assert!(w.iter().any(|m| m.contains("mix")) && w.iter().any(|m| m.contains("profiles.sand[0]")), "{w:?}");
+        let _ = std::fs::remove_dir_all(&d);
     }
 
     #[test]
