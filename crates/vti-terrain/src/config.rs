@@ -212,6 +212,10 @@ pub enum ConfigError {
     /// A road that cannot be read: `roads[index]`, the reader's error.
     #[error("terrain `roads[{index}]`: {error}")]
     Road { index: usize, error: crate::heightmap::HeightmapError },
+    /// A road whose raster lies wholly outside the terrain: `why` names the file and both
+    /// extents.
+    #[error("terrain `roads[{index}]`: {why}")]
+    RoadOutside { index: usize, why: String },
     /// A heightmap that does not cover column (i, j) of the terrain, or has no data there;
     /// `why` names the file and compares its extent with the terrain's.
     #[error("terrain `surface`: the heightmap does not cover column ({i}, {j}) at ({x:.3}, {y:.3}) m: {why}")]

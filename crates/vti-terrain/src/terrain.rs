@@ -417,6 +417,24 @@ impl Ground {
         config.validate()?;
         let surface = config.surface.resolve(config.budget())?;
         let roads = config.roads.iter().enumerate().map(|(k, r)| r.resolve(k, config.budget())).collect::<Result<Vec<_>, _>>()?;
+        // A road wholly off the terrain is a mistake of coordinates, not a road to ignore.
+        let s = config.spacing_m;
+        let [ox, oy] = config.origin_m;
+        let (tx1, ty1) = (ox + config.columns[0] as f64 * s, oy + config.columns[1] as f64 * s);
+        for (index, (m, _)) in roads.iter().enumerate() {
+            let [x0, y0] = m.corner_m;
+            let (x1, y1) = (x0 + m.size[0] as f64 * m.cell_m, y0 + m.size[1] as f64 * m.cell_m);
+            if x1 <= ox || x0 >= tx1 || y1 <= oy || y0 >= ty1 {
+                return Err(ConfigError::RoadOutside {
+                    index,
+                    why: format!(
+                        "{} spans x {x0:.3} … {x1:.3}, y {y0:.3} … {y1:.3} m, wholly outside the terrain x {ox:.3} … {tx1:.3}, \
+                         y {oy:.3} … {ty1:.3} m (check the road's coordinates, its `offset_m` is a height, or `origin_m`)",
+                        config.roads[index].path.display()
+                    ),
+                });
+            }
+        }
         let details = config.detail.iter().map(|d| d.resolve().map_err(ConfigError::Detail)).collect::<Result<Vec<_>, _>>()?;
         let (soils, map) = match &config.soil_map {
             Some(m) => {
@@ -659,6 +677,14 @@ mod tests {
         let roads = vec![crate::config::Road { path: d.join("missing.crg"), offset_m: 0.0, raster_cell_m: None }];
         let err = Terrain::new(TerrainConfig { columns: [4, 4], roads, ..Default::default() }).unwrap_err().to_string();
         assert!(err.starts_with("terrain `roads[0]`: ") && err.contains("missing.crg"), "{err}");
+        // A road wholly off the terrain is named with both extents.
+        let far = write("far.asc", [10.0, 10.0], 1.0, None);
+        let err =
+            Terrain::new(TerrainConfig { columns: [4, 4], roads: vec![far], ..Default::default() }).unwrap_err().to_string();
+        assert!(
+            err.contains("roads[0]") && err.contains("far.asc spans x 10.000 … 10.600") && err.contains("wholly outside"),
+            "{err}"
+        );
         let _ = std::fs::remove_dir_all(&d);
     }
 
