@@ -104,6 +104,9 @@ pub struct Client<S: Service> {
     next_request: u64,
     patches: Vec<Option<Patch>>,
     energy: Vec<Option<SoilEnergy>>,
+    /// Per wheel: the step energy of the messages received since [`Client::take_energy`] last
+    /// took them, J, and how many there were.
+    unread_energy: Vec<(f64, u32)>,
     total_energy: Option<SoilEnergy>,
 }
 
@@ -258,6 +261,7 @@ impl<S: Service> Client<S> {
             next_request: 1,
             patches: (0..MAX_WHEELS).map(|_| None).collect(),
             energy: vec![None; MAX_WHEELS],
+            unread_energy: vec![(0.0, 0); MAX_WHEELS],
             total_energy: None,
         })
     }
@@ -359,6 +363,7 @@ impl<S: Service> Client<S> {
         self.start_ticks[id as usize] = Some(r.tick);
         self.patches[id as usize] = None;
         self.energy[id as usize] = None;
+        self.unread_energy[id as usize] = (0.0, 0);
         Ok(Registration { wheel_id: id, start_tick: r.tick, spacing_m: r.values[0] })
     }
 
@@ -479,6 +484,8 @@ impl<S: Service> Client<S> {
                     self.received.energy += 1;
                 }
                 *slot = Some(e);
+                let u = &mut self.unread_energy[e.wheel_id as usize];
+                *u = (u.0 + e.energy_step_j, u.1 + 1);
             }
         }
         Ok(())
@@ -492,6 +499,17 @@ impl<S: Service> Client<S> {
     /// The latest patch of a wheel, if any.
     pub fn patch(&self, wheel_id: u32) -> Option<&Patch> {
         self.patches.get(wheel_id as usize).and_then(|p| p.as_ref())
+    }
+
+    /// The energy of a wheel's soil steps since this was last called (after [`Client::poll`]):
+    /// the sum of their step energies, J, with the newest message (its running total), or
+    /// `None` when none came. In real time a client may see several soil steps between two of
+    /// its ticks; [`Client::energy`] keeps only the newest, this loses none.
+    pub fn take_energy(&mut self, wheel_id: u32) -> Option<(f64, SoilEnergy)> {
+        let u = self.unread_energy.get_mut(wheel_id as usize)?;
+        let (sum, n) = std::mem::replace(u, (0.0, 0));
+        let latest = self.energy.get(wheel_id as usize).copied().flatten()?;
+        (n > 0).then_some((sum, latest))
     }
 
     /// The latest energy of a wheel (or the total for [`TOTAL_WHEEL_ID`]).

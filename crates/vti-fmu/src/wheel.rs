@@ -94,8 +94,6 @@ struct Link {
     traction: TractionParams,
     real_time: bool,
     step_timeout: Duration,
-    /// The last soil step whose energy was reported (real time).
-    last_soil_step: u64,
 }
 
 /// The heading and spin of a wheel orientation (a unit quaternion w, x, y, z turning the wheel
@@ -392,7 +390,6 @@ impl Wheel {
             traction,
             real_time: self.value(vr::REAL_TIME) != 0.0,
             step_timeout: step,
-            last_soil_step: 0,
         });
         self.phase = Phase::Step;
         Ok(())
@@ -480,22 +477,20 @@ impl Wheel {
         let lowest = pos[2] - link.tire.lowest_point_m();
         let r_out = link.tire.outer_radius_m();
         let sinkage = surface_ahead(patch, pos, [c, s], r_out).map_or(0.0, |h| (h - lowest).max(0.0));
+        // (energy J of the soil steps this step saw, the newest message)
         let reported = if link.real_time {
+            // Every soil step since the last doStep, however many came (a slow step may see
+            // several), each once.
             link.client.poll()?;
-            match link.client.energy(link.wheel) {
-                Some(e) if e.soil_step > link.last_soil_step => {
-                    link.last_soil_step = e.soil_step;
-                    Some(e)
-                }
-                _ => None,
-            }
+            link.client.take_energy(link.wheel)
         } else if tick > link.first_tick {
-            Some(link.client.wait_energy(link.wheel, tick - 1, link.step_timeout)?)
+            let e = link.client.wait_energy(link.wheel, tick - 1, link.step_timeout)?;
+            Some((e.energy_step_j, e))
         } else {
             None
         };
-        let energy = reported.map_or(0.0, |e| e.energy_step_j);
-        let energy_total = reported.map_or(previous_total, |e| e.energy_total_j);
+        let energy = reported.map_or(0.0, |(j, _)| j);
+        let energy_total = reported.map_or(previous_total, |(_, e)| e.energy_total_j);
         link.client.send_contacts(link.wheel, tick, &forces.contacts)?;
         link.next_tick += 1;
         let slip = slip(spin_rate, link.tire.carcass_radius_m(), v[0] * c + v[1] * s);
