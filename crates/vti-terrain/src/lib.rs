@@ -26,6 +26,7 @@ pub mod loads;
 pub mod openflight;
 pub mod patch;
 pub mod points;
+pub mod query;
 pub mod soilmap;
 pub mod stencil;
 pub mod tables;
@@ -45,7 +46,8 @@ pub(crate) fn fuzz_rng(mut seed: u64) -> impl FnMut() -> u64 {
 
 pub use backend::{ActiveRegions, HullPlan, SoilBackend, StateError, StepMemory, StepReport};
 pub use config::{ConfigError, Surface, TerrainConfig};
-pub use cpu::{CpuBackend, StressMethod, StressQueryError};
+pub use cpu::{CpuBackend, StressMethod};
 pub use loads::{ContactForce, StepError};
 pub use patch::{Patch, PatchNode, PatchRequest};
+pub use query::StressQueryError;
 pub use terrain::{EnergySection, Footprint, Terrain};
