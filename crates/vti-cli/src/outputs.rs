@@ -79,7 +79,8 @@ pub fn write_vtk(dir: &Path, t: &Terrain, step: u64) -> Result<()> {
     Ok(())
 }
 
-fn colour(v: f64, lo: f64, hi: f64) -> RGBColor {
+/// A field value's colour between `lo` and `hi`: white → yellow → red → dark red.
+pub fn colour(v: f64, lo: f64, hi: f64) -> RGBColor {
     let t = if hi > lo { ((v - lo) / (hi - lo)).clamp(0.0, 1.0) } else { 0.0 };
     // White → yellow → red → dark red.
     let (r, g, b) = if t < 0.5 { (1.0, 1.0, 1.0 - 2.0 * t) } else { (1.0 - 0.5 * (t - 0.5), 2.0 * (1.0 - t), 0.0) };

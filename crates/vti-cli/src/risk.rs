@@ -280,7 +280,9 @@ fn figure(
         .collect();
     c.draw_series(cells.iter().filter_map(|&(x, y)| {
         let v = f.stress_kpa(x, y) / f.sigma_max_kpa;
-        (v > 0.0).then(|| Rectangle::new([(x - h / 2.0, y - h / 2.0), (x + h / 2.0, y + h / 2.0)], heat(v).filled()))
+        (v > 0.0).then(|| {
+            Rectangle::new([(x - h / 2.0, y - h / 2.0), (x + h / 2.0, y + h / 2.0)], crate::outputs::colour(v, 0.0, 1.0).filled())
+        })
     }))
     .map_err(err)?;
     // 2: stress against depth.
@@ -352,11 +354,4 @@ fn figure(
         .map_err(err)?;
     root.present().map_err(err)?;
     Ok(())
-}
-
-/// White → yellow → red for t in [0, 1].
-fn heat(t: f64) -> RGBColor {
-    let t = t.clamp(0.0, 1.0);
-    let (r, g, b) = if t < 0.5 { (1.0, 1.0, 1.0 - 2.0 * t) } else { (1.0, 2.0 * (1.0 - t), 0.0) };
-    RGBColor((r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8)
 }
