@@ -8,7 +8,7 @@
 //! sharply peaked kernel into a smooth integrand in (θ, φ).
 
 use crate::quadrature::GaussLegendre;
-use crate::stress::{frohlich_normal, frohlich_tangential_x, transpose_xy, Stress};
+use crate::stress::{frohlich_normal, frohlich_tangential, frohlich_tangential_x, tangential_harmonic, transpose_xy, Stress};
 use std::f64::consts::{FRAC_PI_2, PI};
 
 /// The three unit-traction load kinds a surface cell carries.
@@ -64,23 +64,15 @@ impl CellIntegrator {
     /// rectangle of load positions `[u0, u1] × [v0, v1]`, given relative to the field point's
     /// horizontal position (so the field point is at u = v = 0).
     pub fn rectangle(&self, u0: f64, u1: f64, v0: f64, v1: f64, z: f64) -> Influence {
-        debug_assert!(u1 >= u0 && v1 >= v0 && z > 0.0);
-        // Horizontal distance from the field point to the rectangle.
-        let du = u0.max(-u1).max(0.0);
-        let dv = v0.max(-v1).max(0.0);
-        let ratio = du.hypot(dv) / (u1 - u0).max(v1 - v0);
-        if let Some((_, rule)) = self.far.iter().find(|(min, _)| ratio >= *min) {
-            // Far from the peak: a tensor-product rule on the rectangle is accurate, and avoids
-            // the cancellation of four large corner integrals.
-            return self.cartesian(rule, u0, u1, v0, v1, z);
-        }
-        let g = |u: f64, v: f64| self.corner(u, v, z);
-        let (a, b, c, d) = (g(u1, v1), g(u0, v1), g(u1, v0), g(u0, v0));
-        let mut out = [Stress::default(); 3];
-        for k in 0..3 {
-            out[k] = a[k].add_scaled(-1.0, b[k]).add_scaled(-1.0, c[k]).add_scaled(1.0, d[k]);
-        }
-        out
+        let nu = self.nu;
+        let mut acc = [0.0f64; 18];
+        self.integrate(u0, u1, v0, v1, z, &mut acc, |dx, dy, z, k| {
+            k[..6].copy_from_slice(&frohlich_normal(nu, 1.0, dx, dy, z).to_array());
+            k[6..12].copy_from_slice(&frohlich_tangential_x(nu, 1.0, dx, dy, z).to_array());
+            k[12..].copy_from_slice(&transpose_xy(frohlich_tangential_x(nu, 1.0, dy, dx, z)).to_array());
+        });
+        let at = |k: usize| Stress::from_array(std::array::from_fn(|c| acc[6 * k + c]));
+        [at(0), at(1), at(2)]
     }
 
     /// A square cell of side `size` whose centre is at horizontal offset (`cu`, `cv`) from the
@@ -90,54 +82,94 @@ impl CellIntegrator {
         self.rectangle(cu - h, cu + h, cv - h, cv + h, z)
     }
 
-    fn cartesian(&self, rule: &GaussLegendre, u0: f64, u1: f64, v0: f64, v1: f64, z: f64) -> Influence {
-        // The tangential kernels change sign (with a kink for ν ≠ 3) on u = 0 and v = 0: split
-        // the rectangle there so each piece is smooth.
-        let split = |a: f64, b: f64| {
-            if a < 0.0 && b > 0.0 {
-                vec![(a, 0.0), (0.0, b)]
-            } else {
-                vec![(a, b)]
+    /// The angular harmonics C_3, C_5, …, C_(2n+1) of the tangential kernel
+    /// ([`crate::stress::tangential_harmonic`], unit traction, not scaled by a_k) integrated over
+    /// the square cell of side `size` at offset (`cu`, `cv`), as [`CellIntegrator::square`].
+    pub fn square_harmonics(&self, cu: f64, cv: f64, size: f64, z: f64, n: usize) -> Vec<Stress> {
+        let (nu, h) = (self.nu, 0.5 * size);
+        let mut acc = vec![0.0f64; 6 * n];
+        self.integrate(cu - h, cu + h, cv - h, cv + h, z, &mut acc, |dx, dy, z, k| {
+            for (m, out) in k.chunks_exact_mut(6).enumerate() {
+                out.copy_from_slice(&tangential_harmonic(nu, 2 * m as u32 + 3, dx, dy, z).to_array());
             }
-        };
-        let mut acc = [[0.0f64; 6]; 3];
-        for (a, b) in split(u0, u1) {
-            for (c, d) in split(v0, v1) {
-                self.cartesian_piece(rule, a, b, c, d, z, &mut acc);
-            }
-        }
-        acc.map(Stress::from_array)
+        });
+        acc.chunks_exact(6).map(|c| Stress::from_array(std::array::from_fn(|i| c[i]))).collect()
     }
 
-    fn cartesian_piece(&self, rule: &GaussLegendre, u0: f64, u1: f64, v0: f64, v1: f64, z: f64, acc: &mut [[f64; 6]; 3]) {
+    /// The exact stress of a unit tangential traction along the horizontal unit vector `dir`
+    /// ([`crate::stress::frohlich_tangential`]) over the square cell at offset (`cu`, `cv`):
+    /// the reference the harmonic tables are measured against (docs/PHYSICS.md §7.1). The
+    /// kernel has a kink on the line through the field point perpendicular to `dir`; the
+    /// integral is taken in polar coordinates about the field point, split there and at the
+    /// cell's corners, so every piece is smooth (for `dir` along x or y it equals
+    /// [`CellIntegrator::square`]'s tangential kinds to ~1e-10).
+    pub fn square_along(&self, cu: f64, cv: f64, size: f64, z: f64, dir: [f64; 2]) -> Stress {
         let nu = self.nu;
-        for (u, wu) in rule.points(u0, u1) {
-            for (v, wv) in rule.points(v0, v1) {
-                let w = wu * wv;
-                let (dx, dy) = (-u, -v);
-                let kn = frohlich_normal(nu, 1.0, dx, dy, z).to_array();
-                let kx = frohlich_tangential_x(nu, 1.0, dx, dy, z).to_array();
-                let ky = transpose_xy(frohlich_tangential_x(nu, 1.0, dy, dx, z)).to_array();
-                for c in 0..6 {
-                    acc[0][c] += kn[c] * w;
-                    acc[1][c] += kx[c] * w;
-                    acc[2][c] += ky[c] * w;
+        let h = 0.5 * size;
+        let (u0, u1, v0, v1) = (cu - h, cu + h, cv - h, cv + h);
+        let heading = dir[1].atan2(dir[0]);
+        let kinks = [heading + FRAC_PI_2, heading - FRAC_PI_2];
+        let du = u0.max(-u1).max(0.0);
+        let dv = v0.max(-v1).max(0.0);
+        let ratio = du.hypot(dv) / size;
+        let rule = self.far.iter().find(|(min, _)| ratio >= *min).map_or(&self.gl, |(_, r)| r);
+        let mut acc = [0.0f64; 6];
+        polar_over_rectangle(rule, u0, u1, v0, v1, z, &kinks, |dx, dy, w| {
+            let k = frohlich_tangential(nu, 1.0, dir, dx, dy, z).to_array();
+            for c in 0..6 {
+                acc[c] += k[c] * w;
+            }
+        });
+        Stress::from_array(acc)
+    }
+
+    /// ∫ over the rectangle of the kernels `kernel` writes (6 components each) into `acc`: a
+    /// tensor-product rule far from the field point, else four polar corner integrals.
+    fn integrate(&self, u0: f64, u1: f64, v0: f64, v1: f64, z: f64, acc: &mut [f64], kernel: impl Fn(f64, f64, f64, &mut [f64])) {
+        debug_assert!(u1 >= u0 && v1 >= v0 && z > 0.0);
+        // Horizontal distance from the field point to the rectangle.
+        let du = u0.max(-u1).max(0.0);
+        let dv = v0.max(-v1).max(0.0);
+        let ratio = du.hypot(dv) / (u1 - u0).max(v1 - v0);
+        let mut k = vec![0.0f64; acc.len()];
+        if let Some((_, rule)) = self.far.iter().find(|(min, _)| ratio >= *min) {
+            // Far from the peak: a tensor-product rule on the rectangle is accurate, and avoids
+            // the cancellation of four large corner integrals. The tangential kernels change
+            // sign (with a kink for ν ≠ 3) on u = 0 and v = 0: split the rectangle there so each
+            // piece is smooth.
+            let split = |a: f64, b: f64| if a < 0.0 && b > 0.0 { vec![(a, 0.0), (0.0, b)] } else { vec![(a, b)] };
+            for (a, b) in split(u0, u1) {
+                for (c, d) in split(v0, v1) {
+                    for (u, wu) in rule.points(a, b) {
+                        for (v, wv) in rule.points(c, d) {
+                            let w = wu * wv;
+                            kernel(-u, -v, z, &mut k);
+                            for (a, kv) in acc.iter_mut().zip(&k) {
+                                *a += kv * w;
+                            }
+                        }
+                    }
                 }
             }
+            return;
+        }
+        let mut corners = vec![vec![0.0f64; acc.len()]; 4];
+        for ((a, b), out) in [(u1, v1), (u0, v1), (u1, v0), (u0, v0)].into_iter().zip(corners.iter_mut()) {
+            self.corner(a, b, z, out, &mut k, &kernel);
+        }
+        for (c, a) in acc.iter_mut().enumerate() {
+            *a = corners[0][c] + -1.0 * corners[1][c] + -1.0 * corners[2][c] + 1.0 * corners[3][c];
         }
     }
 
-    /// Oriented integral over [0, a] × [0, b] (load coordinates), all three load kinds.
-    fn corner(&self, a: f64, b: f64, z: f64) -> Influence {
-        let mut out = [Stress::default(); 3];
+    /// Oriented integral over [0, a] × [0, b] (load coordinates) of the kernels, into `out`.
+    fn corner(&self, a: f64, b: f64, z: f64, out: &mut [f64], k: &mut [f64], kernel: &impl Fn(f64, f64, f64, &mut [f64])) {
         if a == 0.0 || b == 0.0 {
-            return out;
+            return;
         }
         let (sa, sb) = (a.signum(), b.signum());
         let (aa, bb) = (a.abs(), b.abs());
         let phi_split = bb.atan2(aa);
-        let nu = self.nu;
-        let mut acc = [[0.0f64; 6]; 3];
         for (p0, p1, upper) in [(0.0, phi_split, false), (phi_split, FRAC_PI_2, true)] {
             for (phi, wphi) in self.gl.points(p0, p1) {
                 let (sp, cp) = phi.sin_cos();
@@ -148,23 +180,76 @@ impl CellIntegrator {
                     let rho = z * st / ct;
                     let jac = z * z * st / (ct * ct * ct) * wt * wphi;
                     // The load sits at (u, v); the field point is offset by (−u, −v) from it.
-                    let (dx, dy) = (-sa * rho * cp, -sb * rho * sp);
-                    let kn = frohlich_normal(nu, 1.0, dx, dy, z).to_array();
-                    let kx = frohlich_tangential_x(nu, 1.0, dx, dy, z).to_array();
-                    let ky = transpose_xy(frohlich_tangential_x(nu, 1.0, dy, dx, z)).to_array();
-                    for c in 0..6 {
-                        acc[0][c] += kn[c] * jac;
-                        acc[1][c] += kx[c] * jac;
-                        acc[2][c] += ky[c] * jac;
+                    kernel(-sa * rho * cp, -sb * rho * sp, z, k);
+                    for (o, kv) in out.iter_mut().zip(k.iter()) {
+                        *o += kv * jac;
                     }
                 }
             }
         }
         let sign = sa * sb;
-        for k in 0..3 {
-            out[k] = Stress::from_array(acc[k].map(|v| v * sign));
+        for o in out.iter_mut() {
+            *o *= sign;
         }
-        out
+    }
+}
+
+/// ∫ over the rectangle of load positions `[u0, u1] × [v0, v1]` (field point at the origin) in
+/// polar coordinates about the field point, ρ = z tan θ: `f(dx, dy, weight)` at each node,
+/// (dx, dy) the field point's offset from the load. The azimuth is split at the rectangle's
+/// corners and at `breaks` (kinks of the integrand), so each piece is smooth.
+fn polar_over_rectangle(rule: &GaussLegendre, u0: f64, u1: f64, v0: f64, v1: f64, z: f64, breaks: &[f64], mut f: impl FnMut(f64, f64, f64)) {
+    use std::f64::consts::TAU;
+    let inside = u0 <= 0.0 && u1 >= 0.0 && v0 <= 0.0 && v1 >= 0.0;
+    let corners = [(u0, v0), (u1, v0), (u1, v1), (u0, v1)];
+    // The azimuth range: all around when the field point is inside, else the rectangle's
+    // angular extent (< π) about its centre's direction.
+    let (lo, hi) = if inside {
+        (0.0, TAU)
+    } else {
+        let mid = (0.5 * (v0 + v1)).atan2(0.5 * (u0 + u1));
+        let wrap = |a: f64| (a - mid + PI).rem_euclid(TAU) - PI;
+        let offs = corners.map(|(u, v)| wrap(v.atan2(u)));
+        (mid + offs.iter().cloned().fold(f64::INFINITY, f64::min), mid + offs.iter().cloned().fold(f64::NEG_INFINITY, f64::max))
+    };
+    let mut cuts: Vec<f64> = vec![lo, hi];
+    for a in corners.iter().map(|&(u, v)| v.atan2(u)).chain(breaks.iter().copied()) {
+        // Every copy of the angle 2π apart that falls inside (lo, hi).
+        let base = a - TAU * ((a - lo) / TAU).floor();
+        if base > lo && base < hi {
+            cuts.push(base);
+        }
+    }
+    cuts.sort_by(f64::total_cmp);
+    for w in cuts.windows(2) {
+        if w[1] - w[0] <= 1e-15 {
+            continue;
+        }
+        for (phi, wphi) in rule.points(w[0], w[1]) {
+            let (sp, cp) = phi.sin_cos();
+            // Where the ray from the field point meets the rectangle (slabs in u and v).
+            let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+            for (d, a, b) in [(cp, u0, u1), (sp, v0, v1)] {
+                if d.abs() < 1e-300 {
+                    if a > 0.0 || b < 0.0 {
+                        t1 = -1.0;
+                    }
+                } else {
+                    let (ta, tb) = (a / d, b / d);
+                    t0 = t0.max(ta.min(tb));
+                    t1 = t1.min(ta.max(tb));
+                }
+            }
+            if t1 <= t0 {
+                continue;
+            }
+            for (theta, wt) in rule.points((t0 / z).atan(), (t1 / z).atan()) {
+                let (st, ct) = theta.sin_cos();
+                let rho = z * st / ct;
+                let jac = z * z * st / (ct * ct * ct) * wt * wphi;
+                f(-rho * cp, -rho * sp, jac);
+            }
+        }
     }
 }
 
@@ -311,6 +396,45 @@ mod tests {
         let t = ci.square(2.0, 1.0, 1.0, 0.7);
         assert_relative_eq!(t[2].zz, a[1].zz, max_relative = 1e-12);
         assert_relative_eq!(t[2].yz, a[1].xz, max_relative = 1e-12);
+    }
+
+    #[test]
+    fn a_cell_along_any_heading() {
+        let ci = CellIntegrator::new(4.0);
+        let three = CellIntegrator::new(3.0);
+        let close = |a: Stress, b: Stress, tol: f64, what: &str| {
+            let (a, b) = (a.to_array(), b.to_array());
+            let scale = b.iter().fold(1e-14f64, |m, v| m.max(v.abs()));
+            for (x, y) in a.iter().zip(b) {
+                assert!((x - y).abs() <= tol * scale, "{what}: {a:?} vs {b:?}");
+            }
+        };
+        // Near, under and far cells, and cells the kink line crosses.
+        for &(cu, cv, z) in &[(0.0, 0.0, 0.5), (1.0, 0.0, 0.5), (0.6, 0.3, 0.2), (2.0, 3.0, 0.5), (-4.0, 1.0, 0.7), (7.0, -7.0, 0.5), (0.0, 3.0, 2.0)] {
+            let sq = ci.square(cu, cv, 1.0, z);
+            // Along the axes the polar integral equals the corner/cartesian one.
+            close(ci.square_along(cu, cv, 1.0, z, [1.0, 0.0]), sq[1], 1e-9, "x");
+            close(ci.square_along(cu, cv, 1.0, z, [0.0, 1.0]), sq[2], 1e-9, "y");
+            close(ci.square_along(cu, cv, 1.0, z, [-1.0, 0.0]), Stress::default().add_scaled(-1.0, sq[1]), 1e-9, "−x");
+            // At ν = 3 the kernel is linear in the direction.
+            let s3 = three.square(cu, cv, 1.0, z);
+            for deg in [30.0f64, 45.0, 160.0] {
+                let (sn, cs) = deg.to_radians().sin_cos();
+                let lin = s3[1].add_scaled(sn / cs, s3[2]);
+                close(three.square_along(cu, cv, 1.0, z, [cs, sn]), Stress::default().add_scaled(cs, lin), 1e-9, "ν = 3");
+            }
+            // Converged: the default rules against 48-point ones everywhere.
+            let hi = CellIntegrator { far: std::array::from_fn(|_| (1.0, GaussLegendre::new(48))), ..CellIntegrator::with_order(4.0, 48) };
+            for deg in [30.0f64, 45.0, 100.0] {
+                let d = [deg.to_radians().cos(), deg.to_radians().sin()];
+                close(ci.square_along(cu, cv, 1.0, z, d), hi.square_along(cu, cv, 1.0, z, d), 1e-8, "order");
+            }
+            // The harmonics, integrated like the kernels, converge too.
+            let (a, b) = (ci.square_harmonics(cu, cv, 1.0, z, 3), hi.square_harmonics(cu, cv, 1.0, z, 3));
+            for (a, b) in a.into_iter().zip(b) {
+                close(a, b, 1e-8, "harmonics");
+            }
+        }
     }
 
     #[test]
