@@ -98,7 +98,7 @@ impl CellIntegrator {
 
     /// The exact stress of a unit tangential traction along the horizontal unit vector `dir`
     /// ([`crate::stress::frohlich_tangential`]) over the square cell at offset (`cu`, `cv`):
-    /// the reference the harmonic tables are measured against (docs/PHYSICS.md §7.1). The
+    /// the reference the harmonic tables are measured against (docs/PHYSICS.md §2.5). The
     /// kernel has a kink on the line through the field point perpendicular to `dir`; the
     /// integral is taken in polar coordinates about the field point, split there and at the
     /// cell's corners, so every piece is smooth (for `dir` along x or y it equals

@@ -131,7 +131,7 @@ pub fn frohlich_tangential_x(nu: f64, q_x: f64, dx: f64, dy: f64, z: f64) -> Str
 }
 
 /// The Fröhlich-type tangential kernel of a traction `q` (N) along the horizontal unit vector
-/// `dir` (docs/PHYSICS.md §7.1): cosα = (d_h · ê)/R. The kernel is not linear in ê for ν ≠ 3,
+/// `dir` (docs/PHYSICS.md §2.5): cosα = (d_h · ê)/R. The kernel is not linear in ê for ν ≠ 3,
 /// so a traction at a heading is not the sum of its x and y parts through the x kernel (at 45°
 /// that gives 0.707× the stress at ν = 4, 0.5× at ν = 5).
 #[inline]
@@ -153,7 +153,7 @@ pub fn frohlich_tangential(nu: f64, q: f64, dir: [f64; 2], dx: f64, dy: f64, z: 
 /// σ_R = ν (ρ/R)^(ν−2) cos kφ / (2π R²), uniaxial along the ray, φ the azimuth of the
 /// horizontal offset (ρ its length). With the coefficients a_k of
 /// [`tangential_harmonic_coefficients`], a traction Q at heading θ is
-/// Q Σ_k a_k [cos kθ C_k + sin kθ S_k], S_k the harmonic with sin kφ (docs/PHYSICS.md §7.1).
+/// Q Σ_k a_k [cos kθ C_k + sin kθ S_k], S_k the harmonic with sin kφ (docs/PHYSICS.md §2.5).
 /// Smooth across the line d_h ⊥ ê where the kernel itself has a kink; 0 straight below the load.
 #[inline]
 pub fn tangential_harmonic(nu: f64, k: u32, dx: f64, dy: f64, z: f64) -> Stress {
@@ -174,7 +174,7 @@ pub fn tangential_harmonic(nu: f64, k: u32, dx: f64, dy: f64, z: f64) -> Stress 
 }
 
 /// Fourier coefficients a_1, a_3, …, a_(2n−1) of the angular factor
-/// |cos ψ|^(ν−2) sign(cos ψ) = Σ a_k cos kψ (k odd; docs/PHYSICS.md §7.1):
+/// |cos ψ|^(ν−2) sign(cos ψ) = Σ a_k cos kψ (k odd; docs/PHYSICS.md §2.5):
 /// a_k = (4/π) ∫₀^{π/2} cos^(ν−2)ψ cos kψ dψ, by Wallis' integral for k = 1 and the recurrence
 /// I_(k+2) = I_k (p − k)/(p + k + 2), p = ν − 2. The series ends at k = ν − 2 for odd integer
 /// ν − 2 (ν = 3: a_1 = 1; ν = 5: 3/4, 1/4) and decays as k^−(ν−1) otherwise.
