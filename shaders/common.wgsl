@@ -54,7 +54,8 @@ struct Params {
     nu: f32,
     footprint_m: f32,
     gravity: f32,
-    _pad0: f32,
+    // Heading harmonics H of the tangential kernel: entries of 12 + 6 (H − 1) floats.
+    harmonics: u32,
 }
 
 // One soil of the palette (derived constants of vti_soil::SoilModel, f32).

@@ -1,7 +1,7 @@
 // Stage 2 — subsoil stress. One invocation per element of the stress region: the sum over the
 // load window of the exact cell-integrated influence tables (one quadrant, mirrored by sign
-// flips) times each cell's tractions, all six tensor components. Mirrors
-// vti_terrain::cpu::column_stress.
+// flips) times each cell's tractions, all six tensor components; a traction off the grid axes
+// adds the heading harmonics (docs/PHYSICS.md §2.5). Mirrors vti_terrain::cpu::column_stress.
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -15,6 +15,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let i = i32(r.i);
     let j = i32(r.j);
     let side = P.reach + 1u;
+    // The harmonics' entries follow all base entries (vti_terrain::tables), 6 (H − 1) each.
+    let hs = 6u * (P.harmonics - 1u);
+    let h0 = side * side * nz * 12u;
     let reach = i32(P.reach);
     var s: array<f32, 6>;
     for (var c = 0u; c < 6u; c = c + 1u) {
@@ -52,15 +55,50 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         s[3] = s[3] + tx * tables[b + 9u] * sy;
         s[4] = s[4] + tx * tables[b + 10u];
         s[5] = s[5] + tx * tables[b + 11u] * sx * sy;
-        if (ty != 0.0) {
-            // Tangential y is tangential x with the axes exchanged: T_y(di, dj) = T_xᵀ(dj, di).
-            let bt = ((adj * side + adi) * nz + k) * 12u + 6u;
-            s[0] = s[0] + ty * tables[bt + 1u] * sy;
-            s[1] = s[1] + ty * tables[bt] * sy;
-            s[2] = s[2] + ty * tables[bt + 2u] * sy;
-            s[3] = s[3] + ty * tables[bt + 3u] * sx;
-            s[4] = s[4] + ty * tables[bt + 5u] * sx * sy;
-            s[5] = s[5] + ty * tables[bt + 4u];
+        if (ty == 0.0) {
+            continue;
+        }
+        // Tangential y is tangential x with the axes exchanged: T_y(di, dj) = T_xᵀ(dj, di).
+        let bt = ((adj * side + adi) * nz + k) * 12u + 6u;
+        s[0] = s[0] + ty * tables[bt + 1u] * sy;
+        s[1] = s[1] + ty * tables[bt] * sy;
+        s[2] = s[2] + ty * tables[bt + 2u] * sy;
+        s[3] = s[3] + ty * tables[bt + 3u] * sx;
+        s[4] = s[4] + ty * tables[bt + 5u] * sx * sy;
+        s[5] = s[5] + ty * tables[bt + 4u];
+        if (P.harmonics == 1u || tx == 0.0) {
+            continue;
+        }
+        // Off the axes: harmonic k = 2h + 1 weighs its cosine table c_k = |Q| cos kθ − Q_x and
+        // its transpose s_k = |Q| sin kθ sin(kπ/2) − Q_y (vti_soil::stress::heading_weights).
+        let m = length(vec2<f32>(tx, ty));
+        let c1 = tx / m;
+        let s1 = ty / m;
+        let c2 = c1 * c1 - s1 * s1;
+        let s2 = 2.0 * c1 * s1;
+        var re = c1;
+        var im = s1;
+        for (var h = 1u; h < P.harmonics; h = h + 1u) {
+            let r = re * c2 - im * s2;
+            im = re * s2 + im * c2;
+            re = r;
+            let sign = select(1.0, -1.0, h % 2u == 1u);
+            let wc = m * re - tx;
+            let ws = sign * m * im - ty;
+            let bh = h0 + ((adi * side + adj) * nz + k) * hs + 6u * (h - 1u);
+            s[0] = s[0] + wc * tables[bh] * sx;
+            s[1] = s[1] + wc * tables[bh + 1u] * sx;
+            s[2] = s[2] + wc * tables[bh + 2u] * sx;
+            s[3] = s[3] + wc * tables[bh + 3u] * sy;
+            s[4] = s[4] + wc * tables[bh + 4u];
+            s[5] = s[5] + wc * tables[bh + 5u] * sx * sy;
+            let bht = h0 + ((adj * side + adi) * nz + k) * hs + 6u * (h - 1u);
+            s[0] = s[0] + ws * tables[bht + 1u] * sy;
+            s[1] = s[1] + ws * tables[bht] * sy;
+            s[2] = s[2] + ws * tables[bht + 2u] * sy;
+            s[3] = s[3] + ws * tables[bht + 3u] * sx;
+            s[4] = s[4] + ws * tables[bht + 5u] * sx * sy;
+            s[5] = s[5] + ws * tables[bht + 4u];
         }
     }
     let o = P.off_stress + 6u * t;

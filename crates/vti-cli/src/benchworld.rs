@@ -95,36 +95,70 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
         methods.push(m);
     }
     anyhow::ensure!(!methods.is_empty(), "--methods: name at least one of point, direct, fft, auto");
+    anyhow::ensure!(args.headings.iter().all(|h| h.is_finite()), "--headings: finite degrees, e.g. 0,30");
     let mut backends = Vec::new();
-    for &m in &methods {
-        let terrain = Terrain::new(cfg.clone()).context("W4 terrain")?;
-        backends.push(CpuBackend::new(terrain, Some(args.threads))?.with_method(m));
+    for &heading in &args.headings {
+        for &m in &methods {
+            let terrain = Terrain::new(cfg.clone()).context("W4 terrain")?;
+            backends.push((heading, CpuBackend::new(terrain, Some(args.threads))?.with_method(m)));
+        }
     }
-    let mut times: Vec<Vec<Duration>> = vec![Vec::new(); methods.len()];
+    let mut times: Vec<Vec<Duration>> = vec![Vec::new(); backends.len()];
     for k in 0..args.ticks + 20 {
         let c = vehicle_contacts(5.0 + speed * dt * k as f64, 25.0, 0.025);
-        for (b, t) in backends.iter_mut().zip(times.iter_mut()) {
+        let mut turned = (f64::NAN, Vec::new());
+        for ((heading, b), t) in backends.iter_mut().zip(times.iter_mut()) {
             if b.method() == StressMethod::PointLoads && k % 10 != 0 {
                 continue;
             }
+            if turned.0 != *heading {
+                turned = (*heading, turn_about(&c, [25.0, 25.0], *heading));
+            }
             let t0 = Instant::now();
-            b.step(&c, dt)?;
+            b.step(&turned.1, dt)?;
             if k >= 20 {
                 t.push(t0.elapsed());
             }
         }
     }
-    for b in &backends {
-        eprintln!("W4 {}: state checksum {:016x}", b.name(), state_checksum(b.terrain()));
+    let label = |heading: f64, b: &CpuBackend| {
+        if args.headings.len() > 1 || heading != 0.0 {
+            format!("{} at {heading}°", b.name())
+        } else {
+            b.name().to_string()
+        }
+    };
+    for (heading, b) in &backends {
+        eprintln!("W4 {}: state checksum {:016x}", label(*heading, b), state_checksum(b.terrain()));
     }
     let base = percentile(&mut times[0], 0.5);
-    for (b, t) in backends.iter().zip(times.iter_mut()) {
+    for ((heading, b), t) in backends.iter().zip(times.iter_mut()) {
         let (med, p99) = (percentile(t, 0.5), percentile(t, 0.99));
-        let name = b.name();
+        let name = label(*heading, b);
         eprintln!("W4 {name}: median {med:.2} ms, p99 {p99:.2} ms over {} ticks", t.len());
         writeln!(report, "| {name} | {med:.2} | {p99:.2} | {:.1}× |", base / med)?;
     }
     Ok(())
+}
+
+/// Contacts turned by `deg` about `centre`: positions and forces.
+fn turn_about(contacts: &[ContactForce], centre: [f64; 2], deg: f64) -> Vec<ContactForce> {
+    if deg == 0.0 {
+        return contacts.to_vec();
+    }
+    let (s, c) = deg.to_radians().sin_cos();
+    let rot = |x: f64, y: f64| [c * x - s * y, s * x + c * y];
+    contacts
+        .iter()
+        .map(|f| {
+            let p = rot(f.position_m[0] - centre[0], f.position_m[1] - centre[1]);
+            let q = rot(f.force_n[0], f.force_n[1]);
+            ContactForce {
+                position_m: [centre[0] + p[0], centre[1] + p[1], f.position_m[2]],
+                force_n: [q[0], q[1], f.force_n[2]],
+            }
+        })
+        .collect()
 }
 
 /// One W4 accuracy drive: the vehicle drives 5 m at 5 m/s (1000 vehicle ticks of 1 ms) over

@@ -365,6 +365,11 @@ pub struct BenchWorldArgs {
     /// the first (the point-load sum by default, stepped on every 10th tick only).
     #[arg(long, value_delimiter = ',', default_value = "point,direct,fft,auto")]
     pub methods: Vec<String>,
+    /// W4: vehicle headings to time side by side, degrees from the grid's x axis (the drive and
+    /// its tractions turned about the terrain's centre): 0 keeps every traction on the axis,
+    /// any other adds the heading harmonics (docs/PHYSICS.md §2.5).
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    pub headings: Vec<f64>,
     /// WL: distance to drive, m.
     #[arg(long, default_value_t = 1000.0)]
     pub distance_m: f64,

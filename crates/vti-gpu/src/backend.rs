@@ -328,6 +328,7 @@ impl GpuBackend {
             area_m2: (cfg.spacing_m * cfg.spacing_m) as f32,
             nu: cfg.concentration_nu as f32,
             gravity: GRAVITY_M_S2 as f32,
+            harmonics: self.shadow.tables().harmonics() as u32,
             ..Params::default()
         }
     }

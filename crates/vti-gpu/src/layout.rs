@@ -46,7 +46,8 @@ pub struct Params {
     pub nu: f32,
     pub footprint_m: f32,
     pub gravity: f32,
-    pub _pad0: f32,
+    /// Heading harmonics H of the tangential kernel (table entries of 12 + 6 (H − 1) floats).
+    pub harmonics: u32,
 }
 
 /// Mirror of WGSL `Soil`.
@@ -110,7 +111,7 @@ pub fn mirrors() -> Vec<Mirror> {
             size_of::<Params>(),
             fields!(Params; nx, ny, nz, reach, r_i0, r_j0, r_nx, r_ny, w_i0, w_j0, w_nx, w_ny, c_i0, c_j0, c_nx, c_ny,
                 n_contacts, driver, overburden, n_soils, off_traction, off_stress, off_de, off_adv, off_col_de, off_col_sink,
-                off_col_adv, p_i0, p_j0, p_nx, p_ny, n_elements, spacing_m, layer_m, dt_s, area_m2, nu, footprint_m, gravity, _pad0),
+                off_col_adv, p_i0, p_j0, p_nx, p_ny, n_elements, spacing_m, layer_m, dt_s, area_m2, nu, footprint_m, gravity, harmonics),
         ),
         (
             "Soil",

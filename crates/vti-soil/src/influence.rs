@@ -112,9 +112,23 @@ impl CellIntegrator {
         let du = u0.max(-u1).max(0.0);
         let dv = v0.max(-v1).max(0.0);
         let ratio = du.hypot(dv) / size;
-        let rule = self.far.iter().find(|(min, _)| ratio >= *min).map_or(&self.gl, |(_, r)| r);
+        let far = self.far.iter().find(|(min, _)| ratio >= *min).map(|(_, r)| r);
         let mut acc = [0.0f64; 6];
-        polar_over_rectangle(rule, u0, u1, v0, v1, z, &kinks, |dx, dy, w| {
+        // Where the kink line misses a far cell, the integrand is smooth on it: a tensor rule.
+        let side = |u: f64, v: f64| (u * dir[0] + v * dir[1]).signum();
+        let crossed = [(u0, v1), (u1, v0), (u1, v1)].iter().any(|&(u, v)| side(u, v) != side(u0, v0));
+        if let (Some(rule), false) = (far, crossed) {
+            for (u, wu) in rule.points(u0, u1) {
+                for (v, wv) in rule.points(v0, v1) {
+                    let k = frohlich_tangential(nu, 1.0, dir, -u, -v, z).to_array();
+                    for c in 0..6 {
+                        acc[c] += k[c] * wu * wv;
+                    }
+                }
+            }
+            return Stress::from_array(acc);
+        }
+        polar_over_rectangle(far.unwrap_or(&self.gl), u0, u1, v0, v1, z, &kinks, |dx, dy, w| {
             let k = frohlich_tangential(nu, 1.0, dir, dx, dy, z).to_array();
             for c in 0..6 {
                 acc[c] += k[c] * w;
@@ -158,7 +172,7 @@ impl CellIntegrator {
             self.corner(a, b, z, out, &mut k, &kernel);
         }
         for (c, a) in acc.iter_mut().enumerate() {
-            *a = corners[0][c] + -1.0 * corners[1][c] + -1.0 * corners[2][c] + 1.0 * corners[3][c];
+            *a = corners[0][c] - corners[1][c] - corners[2][c] + corners[3][c];
         }
     }
 
@@ -198,7 +212,16 @@ impl CellIntegrator {
 /// polar coordinates about the field point, ρ = z tan θ: `f(dx, dy, weight)` at each node,
 /// (dx, dy) the field point's offset from the load. The azimuth is split at the rectangle's
 /// corners and at `breaks` (kinks of the integrand), so each piece is smooth.
-fn polar_over_rectangle(rule: &GaussLegendre, u0: f64, u1: f64, v0: f64, v1: f64, z: f64, breaks: &[f64], mut f: impl FnMut(f64, f64, f64)) {
+fn polar_over_rectangle(
+    rule: &GaussLegendre,
+    u0: f64,
+    u1: f64,
+    v0: f64,
+    v1: f64,
+    z: f64,
+    breaks: &[f64],
+    mut f: impl FnMut(f64, f64, f64),
+) {
     use std::f64::consts::TAU;
     let inside = u0 <= 0.0 && u1 >= 0.0 && v0 <= 0.0 && v1 >= 0.0;
     let corners = [(u0, v0), (u1, v0), (u1, v1), (u0, v1)];
@@ -410,7 +433,15 @@ mod tests {
             }
         };
         // Near, under and far cells, and cells the kink line crosses.
-        for &(cu, cv, z) in &[(0.0, 0.0, 0.5), (1.0, 0.0, 0.5), (0.6, 0.3, 0.2), (2.0, 3.0, 0.5), (-4.0, 1.0, 0.7), (7.0, -7.0, 0.5), (0.0, 3.0, 2.0)] {
+        for &(cu, cv, z) in &[
+            (0.0, 0.0, 0.5),
+            (1.0, 0.0, 0.5),
+            (0.6, 0.3, 0.2),
+            (2.0, 3.0, 0.5),
+            (-4.0, 1.0, 0.7),
+            (7.0, -7.0, 0.5),
+            (0.0, 3.0, 2.0),
+        ] {
             let sq = ci.square(cu, cv, 1.0, z);
             // Along the axes the polar integral equals the corner/cartesian one.
             close(ci.square_along(cu, cv, 1.0, z, [1.0, 0.0]), sq[1], 1e-9, "x");
@@ -424,7 +455,10 @@ mod tests {
                 close(three.square_along(cu, cv, 1.0, z, [cs, sn]), Stress::default().add_scaled(cs, lin), 1e-9, "ν = 3");
             }
             // Converged: the default rules against 48-point ones everywhere.
-            let hi = CellIntegrator { far: std::array::from_fn(|_| (1.0, GaussLegendre::new(48))), ..CellIntegrator::with_order(4.0, 48) };
+            let hi = CellIntegrator {
+                far: std::array::from_fn(|_| (1.0, GaussLegendre::new(48))),
+                ..CellIntegrator::with_order(4.0, 48)
+            };
             for deg in [30.0f64, 45.0, 100.0] {
                 let d = [deg.to_radians().cos(), deg.to_radians().sin()];
                 close(ci.square_along(cu, cv, 1.0, z, d), hi.square_along(cu, cv, 1.0, z, d), 1e-8, "order");

@@ -447,7 +447,10 @@ mod tests {
         // bit (the harmonics' weights are exactly 0); in between, four harmonics take the
         // relative L2 error of σ_z over a ring from the split's 40 % to under 1 %.
         for &(dx, dy, z) in &points {
-            for (q, e) in [([1e3, 0.0], frohlich_tangential_x(4.0, 1e3, dx, dy, z)), ([0.0, -1e3], frohlich_tangential_y(4.0, -1e3, dx, dy, z))] {
+            for (q, e) in [
+                ([1e3, 0.0], frohlich_tangential_x(4.0, 1e3, dx, dy, z)),
+                ([0.0, -1e3], frohlich_tangential_y(4.0, -1e3, dx, dy, z)),
+            ] {
                 assert_eq!(assembled(4.0, 4, q, dx, dy, z), e.add_scaled(1.0, Stress::default()));
             }
         }

@@ -138,6 +138,10 @@ pub struct TerrainConfig {
     /// ν by depth, as SoilFlex lets it vary: each entry's ν from its `from_m` down to the next
     /// entry's (the stress at a depth takes that depth's ν); above the first, `concentration_nu`.
     pub concentration_nu_by_depth: Vec<NuFrom>,
+    /// Angular harmonics H of the tangential kernel (docs/PHYSICS.md §2.5): a traction at any
+    /// heading is exact up to harmonic 2H − 1 and along the grid axes; 1 is the x/y split
+    /// (exact only at ν = 3). Odd integer ν − 2 needs no more than (ν − 1)/2.
+    pub heading_harmonics: usize,
     /// Stress that drives compaction: σ_z (the paper's vertical model) or the mean stress p.
     pub driver: DriverStress,
     /// Add the geostatic overburden γz to the driver stress (PHYSICS.md §3.2 option; off).
@@ -185,6 +189,7 @@ impl Default for TerrainConfig {
             soil: SoilParams::paper_cl(),
             concentration_nu: 4.0,
             concentration_nu_by_depth: Vec::new(),
+            heading_harmonics: 4,
             driver: DriverStress::SigmaZ,
             overburden: false,
             influence_radius_m: 1.0,
@@ -326,6 +331,9 @@ impl TerrainConfig {
             range("concentration_nu_by_depth.from_m", e.from_m, deeper, "from_m ≥ 0, each entry deeper than the one before")?;
             last = e.from_m;
         }
+        let h = self.heading_harmonics;
+        let max_h = crate::tables::MAX_HARMONICS;
+        range("heading_harmonics", h as f64, (1..=max_h).contains(&h), "1 ≤ heading_harmonics ≤ 8")?;
         let r = self.influence_radius_m;
         range("influence_radius_m", r, r.is_finite() && r > 0.0, "influence_radius_m > 0")?;
         for (field, v) in [("origin_m[0]", self.origin_m[0]), ("origin_m[1]", self.origin_m[1])] {

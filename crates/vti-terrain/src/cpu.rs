@@ -227,9 +227,14 @@ pub fn layer_stress(
     out: &mut [[f64; 6]],
 ) {
     let reach = tables.reach() as i64;
+    let (harmonics, hs) = (tables.harmonics(), tables.harmonic_stride());
     for s in out.iter_mut() {
         *s = [0.0; 6];
     }
+    // The y kernel is the x kernel with the axes exchanged: T_y(di, dj) = Tᵀ_x(dj, di); so are
+    // the harmonics' sine partners.
+    const SWAP: [usize; 6] = [1, 0, 2, 3, 5, 4];
+    let mut weights = [0.0f64; 2 * (crate::tables::MAX_HARMONICS - 1)];
     for cell in cells {
         let (di, dj) = (i as i64 - cell.i as i64, j as i64 - cell.j as i64);
         if di.abs() > reach || dj.abs() > reach {
@@ -244,16 +249,35 @@ pub fn layer_stress(
                 acc[c] += tn * (sg[c] * e[c]) as f64 + tx * (sg[6 + c] * e[6 + c]) as f64;
             }
         }
-        if ty != 0.0 {
-            // The y kernel is the x kernel with the axes exchanged: T_y(di, dj) = Tᵀ_x(dj, di).
-            let sg = signs(dj, di);
-            let block = tables.block(dj.unsigned_abs() as usize, di.unsigned_abs() as usize);
-            const SWAP: [usize; 6] = [1, 0, 2, 3, 5, 4];
-            for (k, acc) in (k0..).zip(out.iter_mut()) {
-                let e = &block[k * ENTRY + 6..(k + 1) * ENTRY];
+        if ty == 0.0 {
+            continue;
+        }
+        let sgt = signs(dj, di);
+        let blockt = tables.block(dj.unsigned_abs() as usize, di.unsigned_abs() as usize);
+        for (k, acc) in (k0..).zip(out.iter_mut()) {
+            let e = &blockt[k * ENTRY + 6..(k + 1) * ENTRY];
+            for &c in comps {
+                let src = SWAP[c];
+                acc[c] += ty * (sgt[6 + src] * e[src]) as f64;
+            }
+        }
+        if harmonics == 1 || tx == 0.0 {
+            continue;
+        }
+        // A traction off the axes: the harmonics k = 3 … 2H − 1 (docs/PHYSICS.md §2.5).
+        let w = &mut weights[..2 * (harmonics - 1)];
+        vti_soil::stress::heading_weights(tx, ty, w);
+        let (hb, hbt) = (
+            tables.harmonic_block(di.unsigned_abs() as usize, dj.unsigned_abs() as usize),
+            tables.harmonic_block(dj.unsigned_abs() as usize, di.unsigned_abs() as usize),
+        );
+        for (k, acc) in (k0..).zip(out.iter_mut()) {
+            for (h, w) in w.chunks_exact(2).enumerate() {
+                let at = k * hs + 6 * h;
+                let (e, et) = (&hb[at..at + 6], &hbt[at..at + 6]);
                 for &c in comps {
                     let src = SWAP[c];
-                    acc[c] += ty * (sg[6 + src] * e[src]) as f64;
+                    acc[c] += w[0] * (sg[6 + c] * e[c]) as f64 + w[1] * (sgt[6 + src] * et[src]) as f64;
                 }
             }
         }

@@ -124,36 +124,70 @@ impl Fft2 {
 }
 
 /// Kernel spectra for one transform size and truncation: per layer, 18 spectra (6 tensor
-/// components × normal, tangential-x, tangential-y loads), pre-scaled by 1/(px·py).
+/// components × normal, tangential-x, tangential-y loads), pre-scaled by 1/(px·py); and, made
+/// on the first step with a traction off the grid axes, 12 per heading harmonic (its cosine
+/// and sine kernels, docs/PHYSICS.md §2.5).
 #[derive(Debug)]
 struct Kernels {
     key: (usize, usize, usize, usize),
     fft: Fft2,
     spectra: Vec<C32>,
+    harmonic: std::sync::OnceLock<Vec<C32>>,
 }
 
 impl Kernels {
     fn new(tables: &InfluenceTables, px: usize, py: usize, rx: usize, ry: usize) -> Kernels {
         let fft = Fft2::new(px, py);
-        let nz = tables.layers();
+        let spectra =
+            Self::transform(tables, &fft, (rx, ry), 18, |kernel| if kernel < 12 { (kernel, false) } else { (kernel - 6, true) });
+        Kernels { key: (px, py, rx, ry), fft, spectra, harmonic: std::sync::OnceLock::new() }
+    }
+
+    /// The harmonics' spectra (12 per harmonic and layer: cosine kernel's 6 components, then
+    /// the sine kernel's), made once.
+    fn harmonic(&self, tables: &InfluenceTables) -> &[C32] {
+        self.harmonic.get_or_init(|| {
+            let per = 12 * (tables.harmonics() - 1);
+            let (rx, ry) = (self.key.2, self.key.3);
+            Self::transform(tables, &self.fft, (rx, ry), per, |kernel| (ENTRY + 6 * (kernel / 12) + kernel % 6, kernel % 12 >= 6))
+        })
+    }
+
+    /// `per` spectra a layer: kernel m is table component `at(m).0` of each entry, read at the
+    /// exchanged offset and transposed when `at(m).1` (the y kernel from the x kernel).
+    fn transform(
+        tables: &InfluenceTables,
+        fft: &Fft2,
+        (rx, ry): (usize, usize),
+        per: usize,
+        at: impl Fn(usize) -> (usize, bool) + Sync,
+    ) -> Vec<C32> {
+        let (px, py) = (fft.px, fft.py);
+        let (nz, hs) = (tables.layers(), tables.harmonic_stride());
         let n = fft.h * py;
-        let mut spectra = vec![C32::default(); nz * 18 * n];
+        let mut spectra = vec![C32::default(); nz * per * n];
         let norm = 1.0 / (px * py) as f32;
+        // Component `comp` of layer k at offset (|di|, |dj|): the base entries below ENTRY, the
+        // harmonics' beyond; tangential components take the x kernel's mirror signs (6..12).
+        let read = |k: usize, comp: usize, di: i64, dj: i64| {
+            let (a, b) = (di.unsigned_abs() as usize, dj.unsigned_abs() as usize);
+            let v = if comp < ENTRY {
+                tables.block(a, b)[k * ENTRY + comp]
+            } else {
+                tables.harmonic_block(a, b)[k * hs + comp - ENTRY]
+            };
+            v * signs(di, dj)[if comp < ENTRY { comp } else { 6 + comp % 6 }]
+        };
         spectra.par_chunks_mut(n).enumerate().for_each_init(
             || (fft.scratch(), vec![0.0f32; px * py]),
             |(scratch, real), (idx, spec)| {
-                let (k, kernel) = (idx / 18, idx % 18);
+                let (k, kernel) = (idx / per, idx % per);
+                let (comp, transposed) = at(kernel);
                 real.fill(0.0);
                 for dj in -(ry as i64)..=ry as i64 {
                     for di in -(rx as i64)..=rx as i64 {
-                        let v = if kernel < 12 {
-                            let block = tables.block(di.unsigned_abs() as usize, dj.unsigned_abs() as usize);
-                            block[k * ENTRY + kernel] * signs(di, dj)[kernel]
-                        } else {
-                            let src = 6 + SWAP[kernel - 12];
-                            let block = tables.block(dj.unsigned_abs() as usize, di.unsigned_abs() as usize);
-                            block[k * ENTRY + src] * signs(dj, di)[src]
-                        };
+                        let v =
+                            if !transposed { read(k, comp, di, dj) } else { read(k, comp - comp % 6 + SWAP[comp % 6], dj, di) };
                         let (x, y) = (di.rem_euclid(px as i64) as usize, dj.rem_euclid(py as i64) as usize);
                         real[y * px + x] = v * norm;
                     }
@@ -161,7 +195,7 @@ impl Kernels {
                 fft.forward(real, spec, scratch);
             },
         );
-        Kernels { key: (px, py, rx, ry), fft, spectra }
+        spectra
     }
 }
 
@@ -183,6 +217,9 @@ struct Ready {
     kernels: Arc<Kernels>,
     region: Region,
     present: [bool; 3],
+    /// Which heading-harmonic load fields (cosine, sine of k = 3, 5, …) are non-zero; empty
+    /// when every traction is along a grid axis.
+    harmonic: Vec<bool>,
 }
 
 /// Kernel sets kept for reuse (one per transform size recently seen).
@@ -226,8 +263,13 @@ impl FftStress {
         };
         let fft = &kernels.fft;
         let n = fft.h * py;
+        // Fields: normal, x, y, then the cosine and sine weights of each heading harmonic
+        // (docs/PHYSICS.md §2.5), which are 0 for a traction along x or y.
+        let off_axis = tables.harmonics() > 1 && cells.iter().any(|c| c.shear_x_pa != 0.0 && c.shear_y_pa != 0.0);
+        let fields = if off_axis { 3 + 2 * (tables.harmonics() - 1) } else { 3 };
         self.loads.clear();
-        self.loads.resize(3 * px * py, 0.0);
+        self.loads.resize(fields * px * py, 0.0);
+        let mut w = [0.0f64; 2 * (crate::tables::MAX_HARMONICS - 1)];
         for c in cells {
             let (x, y) = (c.i as usize - region.i0, c.j as usize - region.j0);
             debug_assert!(x < nox && y < noy, "loaded cell outside the region");
@@ -235,17 +277,29 @@ impl FftStress {
             self.loads[at] = c.normal_pa;
             self.loads[px * py + at] = c.shear_x_pa;
             self.loads[2 * px * py + at] = c.shear_y_pa;
+            if off_axis {
+                let w = &mut w[..fields - 3];
+                vti_soil::stress::heading_weights(c.shear_x_pa as f64, c.shear_y_pa as f64, w);
+                for (f, v) in w.iter().enumerate() {
+                    self.loads[(3 + f) * px * py + at] = *v as f32;
+                }
+            }
         }
         self.load_spec.clear();
-        self.load_spec.resize(3 * n, C32::default());
+        self.load_spec.resize(fields * n, C32::default());
         // Tangential components that are zero everywhere (common: no side force) are skipped in
         // the transforms and the products.
         let present = [true, cells.iter().any(|c| c.shear_x_pa != 0.0), cells.iter().any(|c| c.shear_y_pa != 0.0)];
+        let harmonic: Vec<bool> =
+            (3..fields).map(|f| self.loads[f * px * py..(f + 1) * px * py].iter().any(|v| *v != 0.0)).collect();
+        if off_axis {
+            kernels.harmonic(tables);
+        }
         let mut scratch = fft.scratch();
-        for f in (0..3).filter(|&f| present[f]) {
+        for f in (0..fields).filter(|&f| if f < 3 { present[f] } else { harmonic[f - 3] }) {
             fft.forward(&self.loads[f * px * py..(f + 1) * px * py], &mut self.load_spec[f * n..(f + 1) * n], &mut scratch);
         }
-        self.ready = Some(Ready { kernels, region, present });
+        self.ready = Some(Ready { kernels, region, present, harmonic });
         true
     }
 
@@ -266,6 +320,8 @@ impl FftStress {
         let present = ready.present;
         let load_spec = &self.load_spec;
         let spectra = &ready.kernels.spectra;
+        let harmonic_present = &ready.harmonic;
+        let harmonic_spectra: &[C32] = ready.kernels.harmonic.get().map_or(&[], |v| v.as_slice());
         out.par_chunks_mut(plane * stride).enumerate().for_each_init(
             || (fft.scratch(), vec![0.0f32; grid]),
             |(s, real), (k, layer)| {
@@ -294,6 +350,14 @@ impl FftStress {
                             for m in 0..n {
                                 s.spec[m] = kn[m] * ln[m];
                             }
+                        }
+                    }
+                    // The heading harmonics' fields f = 3 + 2h (cosine) and 4 + 2h (sine).
+                    for (f, _) in harmonic_present.iter().enumerate().filter(|(_, p)| **p) {
+                        let kh = &harmonic_spectra[((k * harmonic_present.len() + f) * 6 + c) * n..][..n];
+                        let lh = &load_spec[(3 + f) * n..(4 + f) * n];
+                        for m in 0..n {
+                            s.spec[m] += kh[m] * lh[m];
                         }
                     }
                     fft.inverse(s, noy, real);

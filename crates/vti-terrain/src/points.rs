@@ -13,7 +13,7 @@ pub struct PointLoad {
 }
 
 /// Stress at depth `z` of one column centre (x, y) from point loads, f32, all six components
-/// (Fröhlich normal + Fröhlich-type tangential x and y, as vti_soil::stress). Integer ν − 2
+/// (Fröhlich normal + Fröhlich-type tangential along each load's heading, as vti_soil::stress). Integer ν − 2
 /// uses multiplications, as a straightforward implementation would.
 // Not inlined: inlined into the row loop, LLVM's vectorisation of this loop ran ~10× slower.
 #[inline(never)]
@@ -40,10 +40,14 @@ fn point_sum(nu: f32, loads: &[PointLoad], x: f32, y: f32, depths: &[f32], out: 
             let inv_r = 1.0 / r2.sqrt();
             let (nx, ny, nz) = (dx * inv_r, dy * inv_r, z * inv_r);
             let mut s = l.p * pow(nz);
-            if l.qx != 0.0 {
+            if l.qx != 0.0 && l.qy != 0.0 {
+                // Off the axes: the kernel along the traction's own heading (docs/PHYSICS.md §2.5).
+                let q = l.qx.hypot(l.qy);
+                let c = (nx * l.qx + ny * l.qy) / q;
+                s += q * pow(c.abs()) * c.signum();
+            } else if l.qx != 0.0 {
                 s += l.qx * pow(nx.abs()) * nx.signum();
-            }
-            if l.qy != 0.0 {
+            } else if l.qy != 0.0 {
                 s += l.qy * pow(ny.abs()) * ny.signum();
             }
             let sr = s * (k2pi / r2);

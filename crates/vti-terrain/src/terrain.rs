@@ -476,6 +476,7 @@ impl Ground {
             config.spacing_m,
             config.layer_thickness_m,
             reach,
+            config.heading_harmonics,
         ));
         *cached = Some((reach, t.clone()));
         t

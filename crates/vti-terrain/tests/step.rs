@@ -257,7 +257,8 @@ fn rejected_input_leaves_the_terrain_untouched() {
 
 #[test]
 fn table_stress_equals_the_exact_sum_over_loaded_cells() {
-    // Stress from the tables equals the exact cell integrals summed over the loaded cells.
+    // Stress from the tables equals the exact cell integrals of the kernels they hold (normal,
+    // tangential x and y, heading harmonics) summed over the loaded cells.
     let t = Terrain::new(TerrainConfig { columns: [10, 10], layers: 6, ..Default::default() }).unwrap();
     let mut b = CpuBackend::new(t.clone(), Some(1)).unwrap();
     let mut contacts = patch(0.13, 0.12, 0.03, 5, 3000.0, 700.0);
@@ -268,6 +269,8 @@ fn table_stress_equals_the_exact_sum_over_loaded_cells() {
     let cells = b.loaded_cells().to_vec();
     assert!(cells.iter().all(|c| c.shear_y_pa < 0.0 && c.shear_x_pa > 0.0));
     let ci = vti_soil::CellIntegrator::new(4.0);
+    let a = vti_soil::stress::tangential_harmonic_coefficients(4.0, 4);
+    assert_eq!(t.tables().harmonics(), 4);
     let s = t.spacing();
     let mut out = vec![[0.0; 6]; 6];
     for &(i, j) in &[(5usize, 4usize), (2, 7), (9, 9)] {
@@ -278,10 +281,19 @@ fn table_stress_equals_the_exact_sum_over_loaded_cells() {
             for c in &cells {
                 let (cu, cv) = ((c.i as f64 - i as f64) * s, (c.j as f64 - j as f64) * s);
                 let inf = ci.square(cu, cv, s, z);
+                // The traction is off the axes: the heading harmonics k = 3, 5, 7 (their sine
+                // partners are the transposes, integrated at the exchanged offset).
+                let (h, ht) = (ci.square_harmonics(cu, cv, s, z, 3), ci.square_harmonics(cv, cu, s, z, 3));
+                let mut w = [0.0; 6];
+                vti_soil::stress::heading_weights(c.shear_x_pa as f64, c.shear_y_pa as f64, &mut w);
                 for (m, v) in exact.iter_mut().enumerate() {
                     *v += c.normal_pa as f64 * inf[0].to_array()[m]
                         + c.shear_x_pa as f64 * inf[1].to_array()[m]
                         + c.shear_y_pa as f64 * inf[2].to_array()[m];
+                    for n in 0..3 {
+                        let t = vti_soil::stress::transpose_xy(ht[n]);
+                        *v += a[n + 1] * (w[2 * n] * h[n].to_array()[m] + w[2 * n + 1] * t.to_array()[m]);
+                    }
                 }
             }
             let scale = exact[2].abs().max(1.0);

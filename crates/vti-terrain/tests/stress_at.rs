@@ -32,25 +32,33 @@ fn contacts() -> Vec<ContactForce> {
 
 #[test]
 fn at_element_centres_the_query_is_the_steps_stress() {
-    let mut b = CpuBackend::new(Terrain::new(cfg()).unwrap(), Some(1)).unwrap();
-    b.step(&contacts(), 0.01).unwrap();
-    let cells = b.loaded_cells().to_vec();
-    let t = b.terrain();
-    let mut col = vec![[0.0; 6]; 8];
-    let mut worst = 0.0f64;
-    for (i, j) in [(12, 10), (10, 9), (15, 12), (5, 4)] {
-        column_stress(t.tables(), &cells, i, j, &mut col);
-        let (x, y) = t.column_centre(i, j);
-        for (k, s) in col.iter().enumerate() {
-            let q = b.stress_at(x, y, (k as f64 + 0.5) * 0.05).unwrap().to_array();
-            let scale = s[2].abs().max(1.0);
-            for c in 0..6 {
-                worst = worst.max((q[c] - s[c]).abs() / scale);
+    // Along x the step's tables are the exact integrals in f32; off the axes the step sums
+    // four heading harmonics where the query integrates the kernel along the traction's own
+    // heading (docs/PHYSICS.md §2.5), so they agree to the harmonics' truncation.
+    let along_x: Vec<ContactForce> =
+        contacts().into_iter().map(|c| ContactForce { force_n: [c.force_n[0], 0.0, c.force_n[2]], ..c }).collect();
+    for (loads, tol) in [(along_x, 3e-6), (contacts(), 2e-4)] {
+        let mut b = CpuBackend::new(Terrain::new(cfg()).unwrap(), Some(1)).unwrap();
+        b.step(&loads, 0.01).unwrap();
+        let cells = b.loaded_cells().to_vec();
+        let t = b.terrain();
+        let mut col = vec![[0.0; 6]; 8];
+        let (mut worst, mut peak) = (0.0f64, 0.0f64);
+        for (i, j) in [(12, 10), (10, 9), (15, 12), (5, 4)] {
+            column_stress(t.tables(), &cells, i, j, &mut col);
+            let (x, y) = t.column_centre(i, j);
+            for (k, s) in col.iter().enumerate() {
+                let q = b.stress_at(x, y, (k as f64 + 0.5) * 0.05).unwrap().to_array();
+                peak = peak.max(s[2].abs());
+                for c in 0..6 {
+                    worst = worst.max((q[c] - s[c]).abs());
+                }
             }
         }
+        // The tables hold the same integrals in f32 (6e-8 each), summed over the 24 loaded cells.
+        assert!(worst < tol * peak, "query against the step's stress: {:.2e} of the peak σ_z (allowed {tol:.0e})", worst / peak);
     }
-    // The tables hold the same integrals in f32 (6e-8 each), summed over the 24 loaded cells.
-    assert!(worst < 3e-6, "query against the step's stress: {worst:.2e} of σ_z");
+    let b = CpuBackend::new(Terrain::new(cfg()).unwrap(), Some(1)).unwrap();
     assert!(b.stress_at(0.6, 0.5, 0.0).is_err() && b.stress_at(f64::NAN, 0.5, 0.1).is_err());
 }
 
