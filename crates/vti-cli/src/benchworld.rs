@@ -75,10 +75,14 @@ fn rss_mib() -> f64 {
 }
 
 fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
-    let cfg = w4_terrain(1.0);
+    let cfg = TerrainConfig { heading_harmonics: args.heading_harmonics, ..w4_terrain(1.0) };
     let dt = 1e-3;
     let speed = 10.0; // m/s: 1 cm per tick
-    writeln!(report, "\n## W4: 4 wheels on 50 × 50 m at 0.05 m, 20 layers, 1 kHz, {} threads", args.threads)?;
+    writeln!(
+        report,
+        "\n## W4: 4 wheels on 50 × 50 m at 0.05 m, 20 layers, 1 kHz, {} threads, {} heading harmonics",
+        args.threads, args.heading_harmonics
+    )?;
     writeln!(report, "| stress sum | median ms | p99 ms | ratio to the first |")?;
     writeln!(report, "|---|---|---|---|")?;
     // All backends side by side, tick by tick on the same inputs; the point-load sum (the

@@ -370,6 +370,9 @@ pub struct BenchWorldArgs {
     /// any other adds the heading harmonics (docs/PHYSICS.md §2.5).
     #[arg(long, value_delimiter = ',', default_value = "0")]
     pub headings: Vec<f64>,
+    /// W4: the terrain's `heading_harmonics` (1 = the x/y split, docs/PHYSICS.md §2.5).
+    #[arg(long, default_value_t = 4)]
+    pub heading_harmonics: usize,
     /// WL: distance to drive, m.
     #[arg(long, default_value_t = 1000.0)]
     pub distance_m: f64,
