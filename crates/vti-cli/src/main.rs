@@ -31,7 +31,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(&cli.log));
     let json = cli.log_format == LogFormat::Json;
-    if json {
+    if matches!(cli.command, Command::Top(_)) {
+        // `vti top` owns the terminal: a log line (the client's "waiting for the VTI daemon"
+        // once the daemon is gone) would be drawn over its screen. Its state is on the screen.
+        tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::sink).init();
+    } else if json {
         tracing_subscriber::fmt().json().with_env_filter(filter).with_writer(std::io::stderr).init();
     } else {
         // Escape codes only for a person at a terminal: `vti serve 2>file`, `vti run`'s

@@ -151,6 +151,11 @@ fn vti_top_follows_a_daemon_says_when_it_is_gone_and_quits_cleanly() {
     assert!(daemon.wait(Duration::from_secs(30)).success(), "the daemon stops on SIGTERM");
     let s = top.until("that the daemon is gone", |s| s.contains(&format!("daemon '{instance}' not answering")));
     assert!(s.contains("tick 12"), "{s}");
+    // Its client's reconnection messages are logged, not drawn over the screen (they once
+    // were, and under load hid the "not answering" line).
+    std::thread::sleep(Duration::from_millis(1500));
+    let s = top.text();
+    assert!(!s.contains("INFO") && !s.contains("waiting for the VTI daemon"), "log lines on the screen:\n{s}");
 
     // Ctrl-C quits (raw mode turns it into a key), and the terminal is given back.
     top.key(b"\x03");
