@@ -76,3 +76,37 @@ fn the_risk_report_follows_the_passes() {
     assert!(!run.status.success() && e.contains("tyre `front 540/65R28`") && e.contains("width_m"), "{e}");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// The profile of config/risk-suction-example.toml at a matric suction: the deepest layer
+/// whose density rose by more than 0.1 %, and the density gained over the profile (Mg/m³·layers).
+fn compaction_at_suction(kpa: f64) -> (f64, f64) {
+    let out = std::env::temp_dir().join(format!("vti-risk-suction-{}-{kpa}", std::process::id()));
+    std::fs::create_dir_all(&out).unwrap();
+    let input = out.join("in.toml");
+    let text = std::fs::read_to_string(example().with_file_name("risk-suction-example.toml")).unwrap();
+    assert_eq!(text.matches("matric_suction_kpa = 10.0").count(), 2);
+    std::fs::write(&input, text.replace("matric_suction_kpa = 10.0", &format!("matric_suction_kpa = {kpa:.1}"))).unwrap();
+    let run =
+        Command::new(env!("CARGO_BIN_EXE_vti")).args(["risk", "--input"]).arg(&input).arg("--out").arg(&out).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let csv = std::fs::read_to_string(out.join("risk.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').enumerate().filter(|(k, _)| *k != 1).map(|(_, v)| v.parse().unwrap()).collect())
+        .collect();
+    let last = rows[0].len() - 2; // the last pass's density
+    let depth = rows.iter().filter(|r| r[last] > r[1] * 1.001).map(|r| r[0]).fold(0.0, f64::max);
+    let gained = rows.iter().map(|r| r[last] - r[1]).sum();
+    let _ = std::fs::remove_dir_all(&out);
+    (depth, gained)
+}
+
+#[test]
+fn a_wetter_soil_compacts_deeper() {
+    // de Lima et al. 2020: at lower suction N and λ fall, so the same bulk density sits nearer
+    // the virgin line (a lower precompression stress) and the same tyres compact more.
+    let (wet, dry) = (compaction_at_suction(10.0), compaction_at_suction(300.0));
+    assert!(wet.0 > 0.05 && wet.0 > dry.0, "compacted depth wet {} m vs dry {} m", wet.0, dry.0);
+    assert!(wet.1 > dry.1, "density gained wet {} vs dry {}", wet.1, dry.1);
+}

@@ -1,4 +1,4 @@
-//! Pedotransfer functions: soil parameters from soil measurements (PHYSICS.md §4).
+//! Pedotransfer functions: soil parameters from soil measurements (docs/PHYSICS.md §4, §4.1).
 //!
 //! Each function checks its inputs against the range it was fitted on and refuses to
 //! extrapolate: an input outside it is a [`ParamError::OutsideFit`] naming the input. Where a
@@ -64,6 +64,121 @@ pub fn compsoil_1999(soil: CompsoilSoil, w_pct: f64) -> Result<CriticalStatePara
             CriticalStateParams { n, lambda, kappa: lambda * (0.119 - 0.082 * w / 26.0) }
         }
     })
+}
+
+/// A regression's answer checked for a virgin line at all: N > 1 (a specific volume),
+/// 0 < κ < λ < 1. Outside its data a polynomial fit can give a negative or inverted slope.
+fn virgin_line(function: &'static str, p: CriticalStateParams) -> Result<CriticalStateParams, ParamError> {
+    fit(function, "predicted N", p.n, 1.0, 5.0)?;
+    fit(function, "predicted lambda", p.lambda, p.kappa.max(0.0) + 1e-6, 1.0)?;
+    fit(function, "predicted kappa", p.kappa, 1e-6, p.lambda)?;
+    Ok(p)
+}
+
+/// Matric suction in hPa from kPa: the de Lima regressions take log10 of the suction in hPa,
+/// as their authors' own implementation (the R package soilphysics, by the same authors,
+/// `compressive_properties3`/`4`) states.
+fn suction_hpa(matric_suction_kpa: f64) -> f64 {
+    10.0 * matric_suction_kpa
+}
+
+/// Soils of Défossez et al. (2003).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DefossezSoil {
+    /// Loess soils.
+    Loess,
+    /// Calcareous soils.
+    Calcareous,
+}
+
+/// Défossez, Richard, Boizard & O'Sullivan (2003), Geoderma 116: N and λ of the virgin line
+/// (v–ln p, p in kPa) from the gravimetric water content `w_pct` (%); κ = 0.0058 for both
+/// soils, as the paper assumes. The project's reading of the fitted range: w 5–30 % (the range
+/// the regressions' co-authors plot them over in soilphysics; the paper's tables are not in
+/// the repository), and the answer must still be a virgin line (0 < κ < λ): the loess fit's λ
+/// falls through κ at w ≈ 31 %.
+pub fn defossez_2003(soil: DefossezSoil, w_pct: f64) -> Result<CriticalStateParams, ParamError> {
+    const F: &str = "Défossez et al. 2003";
+    let w = fit(F, "water_content_pct", w_pct, 5.0, 30.0)?;
+    let (n, lambda) = match soil {
+        DefossezSoil::Loess => (
+            1.9997 + 0.2629 * w - 0.02753 * w * w + 0.00111 * w.powi(3) - 1.6e-5 * w.powi(4),
+            0.1402 + 0.00192 * w + 0.00021 * w * w - 1.3e-5 * w.powi(3),
+        ),
+        DefossezSoil::Calcareous => (
+            2.4196 + 0.13767 * w - 0.02035 * w * w + 0.00121 * w.powi(3) - 2.4e-5 * w.powi(4),
+            0.08051 + 0.03131 * w - 0.00502 * w * w + 0.00031 * w.powi(3) - 6e-6 * w.powi(4),
+        ),
+    };
+    virgin_line(F, CriticalStateParams { n, lambda, kappa: 0.0058 })
+}
+
+/// Soils of de Lima et al. (2018).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DeLima2018Soil {
+    /// Sandy loam Oxisol.
+    SandyLoam,
+    /// Sandy clay loam Oxisol.
+    SandyClayLoam,
+}
+
+/// de Lima, da Silva, Giarola, da Silva, Rolim & Keller (2018), Soil & Tillage Research 175
+/// (two Oxisols under no-till): N, λ, κ (v–ln p, p in kPa) from the initial bulk density ρ
+/// (Mg/m³) and y = log10 of the matric suction in hPa (the input is in kPa). The project's
+/// reading of the fitted range: suction 3–100 kPa (30–1000 hPa, the range of the authors'
+/// own examples), ρ 1.3–1.8 Mg/m³; and the answer must be a virgin line (0 < κ < λ).
+pub fn de_lima_2018(
+    soil: DeLima2018Soil,
+    bulk_density_mg_m3: f64,
+    matric_suction_kpa: f64,
+) -> Result<CriticalStateParams, ParamError> {
+    const F: &str = "de Lima et al. 2018";
+    let x = fit(F, "bulk_density_mg_m3", bulk_density_mg_m3, 1.3, 1.8)?;
+    let y = fit(F, "matric_suction_kpa", matric_suction_kpa, 3.0, 100.0).map(|s| suction_hpa(s).log10())?;
+    let p = match soil {
+        DeLima2018Soil::SandyLoam => CriticalStateParams {
+            n: 4.30 - 1.697 * x + 0.307 * y - 0.064 * y * y,
+            lambda: 0.2742 - 0.1749 * x + 0.0679 * y - 0.0142 * y * y,
+            kappa: 0.056 - 0.044 * x + 0.019 * y - 0.0033 * y * y,
+        },
+        DeLima2018Soil::SandyClayLoam => CriticalStateParams {
+            n: 4.036 - 1.727 * x + 0.521 * y - 0.10 * y * y,
+            lambda: 0.137 - 0.158 * x + 0.15 * y - 0.029 * y * y,
+            kappa: 0.051 - 0.052 * x + 0.031 * y - 0.006 * y * y,
+        },
+    };
+    virgin_line(F, p)
+}
+
+/// Layers of de Lima et al. (2020).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DeLima2020Layer {
+    /// The plough layer.
+    PloughLayer,
+    /// The plough pan below it.
+    PloughPan,
+}
+
+/// de Lima, Rolim, Dantas, da Silva & Mendonça (2020), Soil Use and Management (a sandy loam
+/// under sugarcane): N, λ, κ (v–ln p, p in kPa) from x = log10 of the matric suction in hPa
+/// (the input is in kPa). The project's reading of the fitted range: suction 1–1000 kPa
+/// (10–10 000 hPa, the authors' own examples; κ = a·exp(x^−b) has no value at x ≤ 0).
+pub fn de_lima_2020(layer: DeLima2020Layer, matric_suction_kpa: f64) -> Result<CriticalStateParams, ParamError> {
+    const F: &str = "de Lima et al. 2020";
+    let x = fit(F, "matric_suction_kpa", matric_suction_kpa, 1.0, 1000.0).map(|s| suction_hpa(s).log10())?;
+    let p = match layer {
+        DeLima2020Layer::PloughLayer => CriticalStateParams {
+            n: 1.4612 + 0.5080 * x - 0.0723 * x * x,
+            lambda: 0.0233 + 0.0728 * x - 0.0110 * x * x,
+            kappa: 0.0221 * x.powf(-0.4530).exp(),
+        },
+        DeLima2020Layer::PloughPan => CriticalStateParams {
+            n: 1.2726 + 0.4223 * x - 0.0691 * x * x,
+            lambda: 0.0112 + 0.0578 * x - 0.0105 * x * x,
+            kappa: 0.0252 * x.powf(-0.5414).exp(),
+        },
+    };
+    virgin_line(F, p)
 }
 
 /// FAO texture classes used by Saffih-Hdadi et al.
@@ -163,6 +278,37 @@ mod tests {
         assert_relative_eq!(imhoff_2004(1.40, 0.23, 35.0).unwrap(), 27_510.0, max_relative = 1e-9);
         assert_relative_eq!(skempton_cc(40.0).unwrap(), 0.27, max_relative = 1e-12);
         assert_relative_eq!(swelling_index(0.27, 0.1).unwrap(), 0.027, max_relative = 1e-12);
+    }
+
+    #[test]
+    fn defossez_and_de_lima_worked_from_the_published_equations() {
+        // Worked by hand from the regressions (docs/PHYSICS.md §4.1), not from this code.
+        let close = |p: CriticalStateParams, n: f64, l: f64, k: f64| {
+            assert_abs_diff_eq!(p.n, n, epsilon = 5e-7);
+            assert_abs_diff_eq!(p.lambda, l, epsilon = 5e-7);
+            assert_abs_diff_eq!(p.kappa, k, epsilon = 5e-7);
+        };
+        close(defossez_2003(DefossezSoil::Loess, 20.0).unwrap(), 2.565700, 0.158600, 0.0058);
+        close(defossez_2003(DefossezSoil::Calcareous, 15.0).unwrap(), 2.774650, 0.163160, 0.0058);
+        // 10 kPa = 100 hPa: y = 2.
+        close(de_lima_2018(DeLima2018Soil::SandyLoam, 1.5, 10.0).unwrap(), 2.112500, 0.090850, 0.014800);
+        // 30 kPa = 300 hPa.
+        close(de_lima_2018(DeLima2018Soil::SandyClayLoam, 1.6, 30.0).unwrap(), 1.949767, 0.077820, 0.007774);
+        close(de_lima_2020(DeLima2020Layer::PloughLayer, 10.0).unwrap(), 2.188000, 0.124900, 0.045883);
+        close(de_lima_2020(DeLima2020Layer::PloughPan, 100.0).unwrap(), 1.917600, 0.090100, 0.043751);
+        // Outside the data, or where a fit stops being a virgin line, the input is named.
+        for (r, field) in [
+            (defossez_2003(DefossezSoil::Loess, 35.0), "water_content_pct"),
+            (de_lima_2018(DeLima2018Soil::SandyLoam, 1.5, 500.0), "matric_suction_kpa"),
+            (de_lima_2018(DeLima2018Soil::SandyLoam, 2.0, 10.0), "bulk_density_mg_m3"),
+            (de_lima_2018(DeLima2018Soil::SandyLoam, 1.8, 3.0), "predicted kappa"),
+            (de_lima_2020(DeLima2020Layer::PloughPan, 0.5), "matric_suction_kpa"),
+        ] {
+            match r {
+                Err(ParamError::OutsideFit { field: f, .. }) => assert_eq!(f, field),
+                other => panic!("{field}: expected OutsideFit, got {other:?}"),
+            }
+        }
     }
 
     #[test]

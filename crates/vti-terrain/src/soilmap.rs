@@ -8,7 +8,7 @@ use crate::heightmap::{read_esri_ascii, Heightmap};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use vti_soil::pedotransfer::{fao_texture, saffih_hdadi_2009};
+use vti_soil::pedotransfer::{self as pt, fao_texture, saffih_hdadi_2009};
 use vti_soil::{CompressionLaw, SoilModel, SoilParams};
 
 /// One soil.
@@ -29,8 +29,67 @@ pub enum SoilSpec {
         #[serde(default = "default_particle_density")]
         particle_density_kg_m3: f64,
     },
+    /// Critical-state parameters (N, λ, κ in v–ln p) from a pedotransfer regression named by
+    /// `pedotransfer`, on the class's preset (strength, shear, time), with the initial state
+    /// from the measured bulk density: `keller_arvidsson_2007` (densities),
+    /// `compsoil_1999_sandy_loam` / `_clay_loam` and `defossez_2003_loess` / `_calcareous`
+    /// (`water_content_pct`), `de_lima_2018_sandy_loam` / `_sandy_clay_loam`
+    /// (`matric_suction_kpa` and the density), `de_lima_2020_plough_layer` / `_plough_pan`
+    /// (`matric_suction_kpa`). Each refuses inputs outside its fit (vti_soil::pedotransfer).
+    Fitted {
+        uscs: String,
+        pedotransfer: String,
+        #[serde(default)]
+        water_content_pct: Option<f64>,
+        #[serde(default)]
+        matric_suction_kpa: Option<f64>,
+        bulk_density_kg_m3: f64,
+        #[serde(default = "default_particle_density")]
+        particle_density_kg_m3: f64,
+    },
     /// Every parameter given.
     Full(Box<SoilParams>),
+}
+
+/// The names `SoilSpec::Fitted` takes for `pedotransfer`.
+pub const PEDOTRANSFER_NAMES: [&str; 9] = [
+    "keller_arvidsson_2007",
+    "compsoil_1999_sandy_loam",
+    "compsoil_1999_clay_loam",
+    "defossez_2003_loess",
+    "defossez_2003_calcareous",
+    "de_lima_2018_sandy_loam",
+    "de_lima_2018_sandy_clay_loam",
+    "de_lima_2020_plough_layer",
+    "de_lima_2020_plough_pan",
+];
+
+/// N, λ, κ of the regression `name` from the inputs it takes; a missing input is named.
+fn fitted(
+    name: &str,
+    w: Option<f64>,
+    suction: Option<f64>,
+    rho_mg_m3: f64,
+    rho_s_mg_m3: f64,
+) -> Result<pt::CriticalStateParams, String> {
+    let need = |v: Option<f64>, what: &str| v.ok_or_else(|| format!("pedotransfer `{name}` needs `{what}`"));
+    let r = match name {
+        "keller_arvidsson_2007" => pt::keller_arvidsson_2007(rho_s_mg_m3, rho_mg_m3),
+        "compsoil_1999_sandy_loam" => pt::compsoil_1999(pt::CompsoilSoil::SandyLoam, need(w, "water_content_pct")?),
+        "compsoil_1999_clay_loam" => pt::compsoil_1999(pt::CompsoilSoil::ClayLoam, need(w, "water_content_pct")?),
+        "defossez_2003_loess" => pt::defossez_2003(pt::DefossezSoil::Loess, need(w, "water_content_pct")?),
+        "defossez_2003_calcareous" => pt::defossez_2003(pt::DefossezSoil::Calcareous, need(w, "water_content_pct")?),
+        "de_lima_2018_sandy_loam" => {
+            pt::de_lima_2018(pt::DeLima2018Soil::SandyLoam, rho_mg_m3, need(suction, "matric_suction_kpa")?)
+        }
+        "de_lima_2018_sandy_clay_loam" => {
+            pt::de_lima_2018(pt::DeLima2018Soil::SandyClayLoam, rho_mg_m3, need(suction, "matric_suction_kpa")?)
+        }
+        "de_lima_2020_plough_layer" => pt::de_lima_2020(pt::DeLima2020Layer::PloughLayer, need(suction, "matric_suction_kpa")?),
+        "de_lima_2020_plough_pan" => pt::de_lima_2020(pt::DeLima2020Layer::PloughPan, need(suction, "matric_suction_kpa")?),
+        other => return Err(format!("unknown pedotransfer `{other}`: use one of {}", PEDOTRANSFER_NAMES.join(", "))),
+    };
+    r.map_err(|e| e.to_string())
 }
 
 fn default_particle_density() -> f64 {
@@ -51,6 +110,27 @@ impl SoilSpec {
                 if let CompressionLaw::Casagrande { sigma_pc_pa, .. } = &mut p.compression {
                     *sigma_pc_pa = sigma_pc;
                 }
+                p.bulk_density_kg_m3 = *bulk_density_kg_m3;
+                p.particle_density_kg_m3 = *particle_density_kg_m3;
+                Ok(p)
+            }
+            SoilSpec::Fitted {
+                uscs,
+                pedotransfer,
+                water_content_pct,
+                matric_suction_kpa,
+                bulk_density_kg_m3,
+                particle_density_kg_m3,
+            } => {
+                let mut p = SoilParams::preset_named(uscs).map_err(|e| e.to_string())?;
+                let cs = fitted(
+                    pedotransfer,
+                    *water_content_pct,
+                    *matric_suction_kpa,
+                    bulk_density_kg_m3 / 1000.0,
+                    particle_density_kg_m3 / 1000.0,
+                )?;
+                p.compression = CompressionLaw::CriticalState { n: cs.n, lambda: cs.lambda, kappa: cs.kappa };
                 p.bulk_density_kg_m3 = *bulk_density_kg_m3;
                 p.particle_density_kg_m3 = *particle_density_kg_m3;
                 Ok(p)
@@ -322,5 +402,45 @@ mod tests {
         }
         let e = c.resolve(Budget::default()).unwrap_err();
         assert!(e.contains("profile `sand` layer 0") && e.contains("bulk"), "{e}");
+    }
+
+    #[test]
+    fn pedotransfer_soils_from_toml() {
+        // Every regression is reachable from a soil TOML and gives the critical-state law it
+        // computes; the initial state comes from the measured density.
+        let cases = [
+            ("keller_arvidsson_2007", ""),
+            ("compsoil_1999_sandy_loam", "water_content_pct = 15.0,"),
+            ("defossez_2003_loess", "water_content_pct = 20.0,"),
+            ("de_lima_2018_sandy_loam", "matric_suction_kpa = 10.0,"),
+            ("de_lima_2020_plough_pan", "matric_suction_kpa = 100.0,"),
+        ];
+        for (name, input) in cases {
+            let text = format!("soil = {{ uscs = \"SM\", pedotransfer = \"{name}\", {input} bulk_density_kg_m3 = 1500.0 }}");
+            let layer: Layer = toml::from_str(&text).unwrap_or_else(|e| panic!("{text}: {e}"));
+            let p = layer.soil.params().unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert!(matches!(p.compression, CompressionLaw::CriticalState { .. }), "{name}");
+            assert_eq!(p.bulk_density_kg_m3, 1500.0);
+            SoilModel::new(&p).unwrap_or_else(|e| panic!("{name}: {e}"));
+        }
+        let p = toml::from_str::<Layer>("soil = { uscs = \"SM\", pedotransfer = \"de_lima_2018_sandy_loam\", matric_suction_kpa = 10.0, bulk_density_kg_m3 = 1500.0 }")
+            .unwrap()
+            .soil
+            .params()
+            .unwrap();
+        let CompressionLaw::CriticalState { n, lambda, kappa } = p.compression else { unreachable!() };
+        assert_eq!((n, lambda, kappa), {
+            let c = pt::de_lima_2018(pt::DeLima2018Soil::SandyLoam, 1.5, 10.0).unwrap();
+            (c.n, c.lambda, c.kappa)
+        });
+        // A missing input, an unknown name and an input outside the fit are named.
+        for (text, want) in [
+            ("soil = { uscs = \"SM\", pedotransfer = \"defossez_2003_loess\", bulk_density_kg_m3 = 1500.0 }", "needs `water_content_pct`"),
+            ("soil = { uscs = \"SM\", pedotransfer = \"defossez_2004\", water_content_pct = 20.0, bulk_density_kg_m3 = 1500.0 }", "unknown pedotransfer `defossez_2004`"),
+            ("soil = { uscs = \"SM\", pedotransfer = \"de_lima_2020_plough_layer\", matric_suction_kpa = 5000.0, bulk_density_kg_m3 = 1500.0 }", "matric_suction_kpa"),
+        ] {
+            let e = toml::from_str::<Layer>(text).unwrap().soil.params().unwrap_err();
+            assert!(e.contains(want), "{text}: {e}");
+        }
     }
 }
