@@ -228,9 +228,9 @@ pub enum ConfigError {
     /// A detail layer that cannot be read or generated.
     #[error("terrain `detail`: {0}")]
     Detail(String),
-    /// A bad soil map.
+    /// A bad soil map (which profile, layer, polygon or code, and why).
     #[error("terrain `soil_map`: {0}")]
-    SoilMap(String),
+    SoilMap(Box<crate::soilmap::SoilMapError>),
     /// Bad tiling.
     #[error("terrain `tiles`: {0}")]
     Tiles(String),

@@ -11,6 +11,44 @@ use std::path::{Path, PathBuf};
 use vti_soil::pedotransfer::{self as pt, fao_texture, saffih_hdadi_2009};
 use vti_soil::{CompressionLaw, SoilModel, SoilParams};
 
+/// Why a soil spec gives no parameters.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SoilError {
+    /// A preset, a parameter or a pedotransfer input out of range (the field, value, range).
+    #[error(transparent)]
+    Param(#[from] vti_soil::ParamError),
+    /// A pedotransfer regression without an input it takes.
+    #[error("pedotransfer `{pedotransfer}` needs `{input}`")]
+    MissingInput { pedotransfer: String, input: &'static str },
+    /// A pedotransfer name VTI does not know.
+    #[error("unknown pedotransfer `{0}`: use one of {names}", names = PEDOTRANSFER_NAMES.join(", "))]
+    UnknownPedotransfer(String),
+}
+
+/// A bad soil map: names the profile, layer, polygon or raster code.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SoilMapError {
+    #[error("{what} names profile `{name}`, which is not defined (profiles: {known})")]
+    UnknownProfile { what: String, name: String, known: String },
+    #[error("profile `{0}` has no layers")]
+    EmptyProfile(String),
+    #[error("profile `{profile}` layer {layer}: {error}")]
+    Soil { profile: String, layer: usize, error: SoilError },
+    #[error("profile `{profile}` layer {layer}: thickness_m = {thickness_m} must be > 0")]
+    Thickness { profile: String, layer: usize, thickness_m: f64 },
+    #[error("more than 65535 distinct soils")]
+    TooManySoils,
+    #[error("polygon {0}: needs at least 3 finite vertices")]
+    Polygon(usize),
+    /// The raster file cannot be read (the reader's error: file, line, problem).
+    #[error("soil raster: {0}")]
+    Raster(crate::heightmap::HeightmapError),
+    #[error("soil raster code `{0}` is not a whole number")]
+    Code(String),
+    #[error("soil raster {path}: code {code} has no profile in `codes`")]
+    UnmappedCode { path: PathBuf, code: f64 },
+}
+
 /// One soil.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged, deny_unknown_fields)]
@@ -71,8 +109,9 @@ fn fitted(
     suction: Option<f64>,
     rho_mg_m3: f64,
     rho_s_mg_m3: f64,
-) -> Result<pt::CriticalStateParams, String> {
-    let need = |v: Option<f64>, what: &str| v.ok_or_else(|| format!("pedotransfer `{name}` needs `{what}`"));
+) -> Result<pt::CriticalStateParams, SoilError> {
+    let need =
+        |v: Option<f64>, input: &'static str| v.ok_or_else(|| SoilError::MissingInput { pedotransfer: name.to_string(), input });
     let r = match name {
         "keller_arvidsson_2007" => pt::keller_arvidsson_2007(rho_s_mg_m3, rho_mg_m3),
         "compsoil_1999_sandy_loam" => pt::compsoil_1999(pt::CompsoilSoil::SandyLoam, need(w, "water_content_pct")?),
@@ -87,9 +126,9 @@ fn fitted(
         }
         "de_lima_2020_plough_layer" => pt::de_lima_2020(pt::DeLima2020Layer::PloughLayer, need(suction, "matric_suction_kpa")?),
         "de_lima_2020_plough_pan" => pt::de_lima_2020(pt::DeLima2020Layer::PloughPan, need(suction, "matric_suction_kpa")?),
-        other => return Err(format!("unknown pedotransfer `{other}`: use one of {}", PEDOTRANSFER_NAMES.join(", "))),
+        other => return Err(SoilError::UnknownPedotransfer(other.to_string())),
     };
-    r.map_err(|e| e.to_string())
+    Ok(r?)
 }
 
 fn default_particle_density() -> f64 {
@@ -98,15 +137,14 @@ fn default_particle_density() -> f64 {
 
 impl SoilSpec {
     /// The parameters of this soil; errors name the input that is out of range.
-    pub fn params(&self) -> Result<SoilParams, String> {
+    pub fn params(&self) -> Result<SoilParams, SoilError> {
         match self {
-            SoilSpec::Preset { preset } => SoilParams::preset_named(preset).map_err(|e| e.to_string()),
+            SoilSpec::Preset { preset } => Ok(SoilParams::preset_named(preset)?),
             SoilSpec::Measured { uscs, clay_pct, sand_pct, water_content_pct, bulk_density_kg_m3, particle_density_kg_m3 } => {
-                let mut p = SoilParams::preset_named(uscs).map_err(|e| e.to_string())?;
-                let texture = fao_texture(*clay_pct, *sand_pct).map_err(|e| e.to_string())?;
+                let mut p = SoilParams::preset_named(uscs)?;
+                let texture = fao_texture(*clay_pct, *sand_pct)?;
                 // The pedotransfer function answers in Pa.
-                let sigma_pc =
-                    saffih_hdadi_2009(texture, bulk_density_kg_m3 / 1000.0, *water_content_pct).map_err(|e| e.to_string())?;
+                let sigma_pc = saffih_hdadi_2009(texture, bulk_density_kg_m3 / 1000.0, *water_content_pct)?;
                 if let CompressionLaw::Casagrande { sigma_pc_pa, .. } = &mut p.compression {
                     *sigma_pc_pa = sigma_pc;
                 }
@@ -122,7 +160,7 @@ impl SoilSpec {
                 bulk_density_kg_m3,
                 particle_density_kg_m3,
             } => {
-                let mut p = SoilParams::preset_named(uscs).map_err(|e| e.to_string())?;
+                let mut p = SoilParams::preset_named(uscs)?;
                 let cs = fitted(
                     pedotransfer,
                     *water_content_pct,
@@ -205,31 +243,31 @@ impl SoilMapConfig {
 
     /// Checks the map and derives every soil's parameters; errors name the profile, layer,
     /// polygon or code.
-    pub fn resolve(&self, budget: crate::heightmap::Budget) -> Result<SoilMap, String> {
+    pub fn resolve(&self, budget: crate::heightmap::Budget) -> Result<SoilMap, SoilMapError> {
         let mut specs: Vec<SoilParams> = Vec::new();
         let mut soils: Vec<SoilModel> = Vec::new();
         let names: Vec<&String> = self.profiles.keys().collect();
         let index = |name: &str, what: &str| {
-            names.iter().position(|n| n.as_str() == name).ok_or_else(|| {
-                format!(
-                    "{what} names profile `{name}`, which is not defined (profiles: {})",
-                    self.profiles.keys().cloned().collect::<Vec<_>>().join(", ")
-                )
+            names.iter().position(|n| n.as_str() == name).ok_or_else(|| SoilMapError::UnknownProfile {
+                what: what.to_string(),
+                name: name.to_string(),
+                known: self.profiles.keys().cloned().collect::<Vec<_>>().join(", "),
             })
         };
         let mut profiles = Vec::new();
         for (name, layers) in &self.profiles {
             if layers.is_empty() {
-                return Err(format!("profile `{name}` has no layers"));
+                return Err(SoilMapError::EmptyProfile(name.clone()));
             }
             let mut bottom = 0.0;
             let mut out = Vec::new();
             for (k, layer) in layers.iter().enumerate() {
-                let p = layer.soil.params().map_err(|e| format!("profile `{name}` layer {k}: {e}"))?;
+                let soil_error = |error: SoilError| SoilMapError::Soil { profile: name.clone(), layer: k, error };
+                let p = layer.soil.params().map_err(soil_error)?;
                 let idx = match specs.iter().position(|s| *s == p) {
                     Some(i) => i,
                     None => {
-                        soils.push(SoilModel::new(&p).map_err(|e| format!("profile `{name}` layer {k}: {e}"))?);
+                        soils.push(SoilModel::new(&p).map_err(|e| soil_error(e.into()))?);
                         specs.push(p);
                         specs.len() - 1
                     }
@@ -239,7 +277,7 @@ impl SoilMapConfig {
                 } else {
                     let t = layer.thickness_m;
                     if !(t.is_finite() && t > 0.0) {
-                        return Err(format!("profile `{name}` layer {k}: thickness_m = {t} must be > 0"));
+                        return Err(SoilMapError::Thickness { profile: name.clone(), layer: k, thickness_m: t });
                     }
                     bottom += t;
                 }
@@ -248,28 +286,28 @@ impl SoilMapConfig {
             profiles.push(out);
         }
         if soils.len() > u16::MAX as usize {
-            return Err("more than 65535 distinct soils".into());
+            return Err(SoilMapError::TooManySoils);
         }
         let default = index(&self.default, "`default`")?;
         let mut polygons = Vec::new();
         for (k, p) in self.polygons.iter().enumerate() {
             if p.vertices.len() < 3 || p.vertices.iter().flatten().any(|v| !v.is_finite()) {
-                return Err(format!("polygon {k}: needs at least 3 finite vertices"));
+                return Err(SoilMapError::Polygon(k));
             }
             polygons.push((p.vertices.clone(), index(&p.profile, &format!("polygon {k}"))?));
         }
         let raster = match &self.raster {
             Some(r) => {
-                let map = read_esri_ascii(&r.path, budget).map_err(|e| format!("soil raster: {e}"))?;
+                let map = read_esri_ascii(&r.path, budget).map_err(SoilMapError::Raster)?;
                 let mut codes = BTreeMap::new();
                 for (code, profile) in &r.codes {
-                    let c: i64 = code.trim().parse().map_err(|_| format!("soil raster code `{code}` is not a whole number"))?;
+                    let c: i64 = code.trim().parse().map_err(|_| SoilMapError::Code(code.clone()))?;
                     codes.insert(c, index(profile, &format!("raster code {code}"))?);
                 }
                 if let Some(v) =
                     map.heights_m.iter().find(|v| v.is_finite() && (v.fract() != 0.0 || !codes.contains_key(&(**v as i64))))
                 {
-                    return Err(format!("soil raster {}: code {v} has no profile in `codes`", r.path.display()));
+                    return Err(SoilMapError::UnmappedCode { path: r.path.clone(), code: *v });
                 }
                 Some((map, codes))
             }
@@ -378,17 +416,17 @@ mod tests {
         let at = |x| m.soils[m.soil_at(x, 0.5, 0.0) as usize].params().uscs.symbol();
         assert_eq!((at(10.5), at(11.5), at(20.0)), ("CL", "SM", "CL"));
         c.raster.as_mut().unwrap().codes.remove("2");
-        assert!(c.resolve(Budget::default()).unwrap_err().contains("code 2"));
+        assert!(c.resolve(Budget::default()).unwrap_err().to_string().contains("code 2"));
     }
 
     #[test]
     fn bad_maps_are_named() {
         let mut c = config();
         c.default = "loam".into();
-        assert!(c.resolve(Budget::default()).unwrap_err().contains("`loam`"));
+        assert!(c.resolve(Budget::default()).unwrap_err().to_string().contains("`loam`"));
         let mut c = config();
         c.polygons[0].profile = "x".into();
-        assert!(c.resolve(Budget::default()).unwrap_err().contains("polygon 0"));
+        assert!(c.resolve(Budget::default()).unwrap_err().to_string().contains("polygon 0"));
         let mut c = config();
         if let Some(l) = c.profiles.get_mut("sand") {
             l[0].soil = SoilSpec::Measured {
@@ -400,7 +438,15 @@ mod tests {
                 particle_density_kg_m3: 2650.0,
             };
         }
+        // The error keeps where and what: the profile, the layer, and the parameter's own error.
         let e = c.resolve(Budget::default()).unwrap_err();
+        match &e {
+            SoilMapError::Soil { profile, layer: 0, error: SoilError::Param(p) } if profile == "sand" => {
+                assert!(p.to_string().contains("bulk"), "{p}")
+            }
+            other => panic!("expected the sand profile's layer 0 soil error, got {other:?}"),
+        }
+        let e = e.to_string();
         assert!(e.contains("profile `sand` layer 0") && e.contains("bulk"), "{e}");
     }
 
@@ -439,7 +485,7 @@ mod tests {
             ("soil = { uscs = \"SM\", pedotransfer = \"defossez_2004\", water_content_pct = 20.0, bulk_density_kg_m3 = 1500.0 }", "unknown pedotransfer `defossez_2004`"),
             ("soil = { uscs = \"SM\", pedotransfer = \"de_lima_2020_plough_layer\", matric_suction_kpa = 5000.0, bulk_density_kg_m3 = 1500.0 }", "matric_suction_kpa"),
         ] {
-            let e = toml::from_str::<Layer>(text).unwrap().soil.params().unwrap_err();
+            let e = toml::from_str::<Layer>(text).unwrap().soil.params().unwrap_err().to_string();
             assert!(e.contains(want), "{text}: {e}");
         }
     }

@@ -438,7 +438,7 @@ impl Ground {
         let details = config.detail.iter().map(|d| d.resolve().map_err(ConfigError::Detail)).collect::<Result<Vec<_>, _>>()?;
         let (soils, map) = match &config.soil_map {
             Some(m) => {
-                let map = m.resolve(config.budget()).map_err(ConfigError::SoilMap)?;
+                let map = m.resolve(config.budget()).map_err(|e| ConfigError::SoilMap(Box::new(e)))?;
                 (map.soils.clone(), Some(map))
             }
             None => (vec![SoilModel::new(&config.soil)?], None),
