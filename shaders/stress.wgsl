@@ -3,6 +3,29 @@
 // flips) times each cell's tractions, all six tensor components; a traction off the grid axes
 // adds the heading harmonics (docs/PHYSICS.md §2.5). Mirrors vti_terrain::cpu::column_stress.
 
+// A tangential kernel's six components at table entry `b` (the x kernel, or a heading
+// harmonic's cosine table), weighted by `w`: mirroring x flips xx, yy, zz, yz; mirroring y
+// flips xy, yz.
+fn tangential(s: ptr<function, array<f32, 6>>, b: u32, w: f32, sx: f32, sy: f32) {
+    (*s)[0] = (*s)[0] + w * tables[b] * sx;
+    (*s)[1] = (*s)[1] + w * tables[b + 1u] * sx;
+    (*s)[2] = (*s)[2] + w * tables[b + 2u] * sx;
+    (*s)[3] = (*s)[3] + w * tables[b + 3u] * sy;
+    (*s)[4] = (*s)[4] + w * tables[b + 4u];
+    (*s)[5] = (*s)[5] + w * tables[b + 5u] * sx * sy;
+}
+
+// The same kernel with the axes exchanged (the y kernel, a harmonic's sine partner), read at
+// the exchanged offset's entry `b`: T_y(di, dj) = T_xᵀ(dj, di).
+fn transposed(s: ptr<function, array<f32, 6>>, b: u32, w: f32, sx: f32, sy: f32) {
+    (*s)[0] = (*s)[0] + w * tables[b + 1u] * sy;
+    (*s)[1] = (*s)[1] + w * tables[b] * sy;
+    (*s)[2] = (*s)[2] + w * tables[b + 2u] * sy;
+    (*s)[3] = (*s)[3] + w * tables[b + 3u] * sx;
+    (*s)[4] = (*s)[4] + w * tables[b + 5u] * sx * sy;
+    (*s)[5] = (*s)[5] + w * tables[b + 4u];
+}
+
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let r = region_element(gid, nwg);
@@ -48,24 +71,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         s[3] = s[3] + tn * tables[b + 3u] * sx * sy;
         s[4] = s[4] + tn * tables[b + 4u] * sx;
         s[5] = s[5] + tn * tables[b + 5u] * sy;
-        // Tangential x: mirroring x flips xx, yy, zz, yz; mirroring y flips xy, yz.
-        s[0] = s[0] + tx * tables[b + 6u] * sx;
-        s[1] = s[1] + tx * tables[b + 7u] * sx;
-        s[2] = s[2] + tx * tables[b + 8u] * sx;
-        s[3] = s[3] + tx * tables[b + 9u] * sy;
-        s[4] = s[4] + tx * tables[b + 10u];
-        s[5] = s[5] + tx * tables[b + 11u] * sx * sy;
+        tangential(&s, b + 6u, tx, sx, sy);
         if (ty == 0.0) {
             continue;
         }
-        // Tangential y is tangential x with the axes exchanged: T_y(di, dj) = T_xᵀ(dj, di).
-        let bt = ((adj * side + adi) * nz + k) * 12u + 6u;
-        s[0] = s[0] + ty * tables[bt + 1u] * sy;
-        s[1] = s[1] + ty * tables[bt] * sy;
-        s[2] = s[2] + ty * tables[bt + 2u] * sy;
-        s[3] = s[3] + ty * tables[bt + 3u] * sx;
-        s[4] = s[4] + ty * tables[bt + 5u] * sx * sy;
-        s[5] = s[5] + ty * tables[bt + 4u];
+        transposed(&s, ((adj * side + adi) * nz + k) * 12u + 6u, ty, sx, sy);
         if (P.harmonics == 1u || tx == 0.0) {
             continue;
         }
@@ -85,20 +95,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             let sign = select(1.0, -1.0, h % 2u == 1u);
             let wc = m * re - tx;
             let ws = sign * m * im - ty;
-            let bh = h0 + ((adi * side + adj) * nz + k) * hs + 6u * (h - 1u);
-            s[0] = s[0] + wc * tables[bh] * sx;
-            s[1] = s[1] + wc * tables[bh + 1u] * sx;
-            s[2] = s[2] + wc * tables[bh + 2u] * sx;
-            s[3] = s[3] + wc * tables[bh + 3u] * sy;
-            s[4] = s[4] + wc * tables[bh + 4u];
-            s[5] = s[5] + wc * tables[bh + 5u] * sx * sy;
-            let bht = h0 + ((adj * side + adi) * nz + k) * hs + 6u * (h - 1u);
-            s[0] = s[0] + ws * tables[bht + 1u] * sy;
-            s[1] = s[1] + ws * tables[bht] * sy;
-            s[2] = s[2] + ws * tables[bht + 2u] * sy;
-            s[3] = s[3] + ws * tables[bht + 3u] * sx;
-            s[4] = s[4] + ws * tables[bht + 5u] * sx * sy;
-            s[5] = s[5] + ws * tables[bht + 4u];
+            tangential(&s, h0 + ((adi * side + adj) * nz + k) * hs + 6u * (h - 1u), wc, sx, sy);
+            transposed(&s, h0 + ((adj * side + adi) * nz + k) * hs + 6u * (h - 1u), ws, sx, sy);
         }
     }
     let o = P.off_stress + 6u * t;

@@ -55,6 +55,20 @@ impl Stress {
         }
     }
 
+    /// The tensor turned by `theta_rad` about the vertical: R σ Rᵀ, R the rotation by θ in the
+    /// horizontal plane (the stress a load turned by θ puts at the turned point).
+    pub fn turned(self, theta_rad: f64) -> Stress {
+        let (sn, c) = theta_rad.sin_cos();
+        Stress {
+            xx: c * c * self.xx - 2.0 * c * sn * self.xy + sn * sn * self.yy,
+            yy: sn * sn * self.xx + 2.0 * c * sn * self.xy + c * c * self.yy,
+            zz: self.zz,
+            xy: c * sn * (self.xx - self.yy) + (c * c - sn * sn) * self.xy,
+            xz: c * self.xz - sn * self.yz,
+            yz: sn * self.xz + c * self.yz,
+        }
+    }
+
     /// Mean normal stress p = tr σ / 3 (Pa).
     #[inline]
     pub fn mean(&self) -> f64 {
@@ -337,17 +351,7 @@ mod tests {
     fn turned_x_kernel(nu: f64, q: f64, theta: f64, dx: f64, dy: f64, z: f64) -> Stress {
         let (s, c) = theta.sin_cos();
         // The offset in the load's frame (x' along the traction).
-        let (xl, yl) = (c * dx + s * dy, -s * dx + c * dy);
-        let l = frohlich_tangential_x(nu, q, xl, yl, z);
-        // σ = R σ' Rᵀ with R the rotation by θ.
-        Stress {
-            xx: c * c * l.xx - 2.0 * c * s * l.xy + s * s * l.yy,
-            yy: s * s * l.xx + 2.0 * c * s * l.xy + c * c * l.yy,
-            zz: l.zz,
-            xy: c * s * (l.xx - l.yy) + (c * c - s * s) * l.xy,
-            xz: c * l.xz - s * l.yz,
-            yz: s * l.xz + c * l.yz,
-        }
+        frohlich_tangential_x(nu, q, c * dx + s * dy, -s * dx + c * dy, z).turned(theta)
     }
 
     #[test]
@@ -508,6 +512,21 @@ mod tests {
                 assert!(ty.abs() < 1e-6 * 1000.0);
             }
         }
+    }
+
+    #[test]
+    fn a_turned_tensor_keeps_its_invariants() {
+        let s = frohlich_normal(4.0, 1e3, 0.1, 0.05, 0.3).add_scaled(0.3, frohlich_tangential_x(4.0, 1e3, 0.1, 0.05, 0.3));
+        for deg in [30.0f64, 90.0, 200.0] {
+            let t = s.turned(deg.to_radians());
+            assert_relative_eq!(t.mean(), s.mean(), max_relative = 1e-12);
+            assert_relative_eq!(t.deviator_q(), s.deviator_q(), max_relative = 1e-12);
+        }
+        // A quarter turn exchanges the axes: (x, y) → (y, −x).
+        let q = s.turned(std::f64::consts::FRAC_PI_2);
+        assert_relative_eq!(q.xx, s.yy, max_relative = 1e-12);
+        assert_relative_eq!(q.yz, s.xz, max_relative = 1e-12);
+        assert_relative_eq!(q.xz, -s.yz, max_relative = 1e-12);
     }
 
     #[test]

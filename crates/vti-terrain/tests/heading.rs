@@ -38,17 +38,9 @@ fn turned_patch(deg: f64) -> Vec<ContactForce> {
     out
 }
 
-/// σ turned by θ: R σ Rᵀ.
+/// σ turned by `deg`: R σ Rᵀ.
 fn turn(s: Stress, deg: f64) -> Stress {
-    let (sn, c) = deg.to_radians().sin_cos();
-    Stress {
-        xx: c * c * s.xx - 2.0 * c * sn * s.xy + sn * sn * s.yy,
-        yy: sn * sn * s.xx + 2.0 * c * sn * s.xy + c * c * s.yy,
-        zz: s.zz,
-        xy: c * sn * (s.xx - s.yy) + (c * c - sn * sn) * s.xy,
-        xz: c * s.xz - sn * s.yz,
-        yz: sn * s.xz + c * s.yz,
-    }
+    s.turned(deg.to_radians())
 }
 
 /// The sample columns: every other column within 10 of the centre.
