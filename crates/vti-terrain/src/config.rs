@@ -231,12 +231,28 @@ pub enum ConfigError {
     /// A bad soil map (which profile, layer, polygon or code, and why).
     #[error("terrain `soil_map`: {0}")]
     SoilMap(Box<crate::soilmap::SoilMapError>),
-    /// Bad tiling.
+    /// A tiled world where a single terrain was asked for, or the other way round, or its
+    /// worker pool failed.
     #[error("terrain `tiles`: {0}")]
-    Tiles(String),
+    Tiles(TilesError),
     /// The terrain would take more memory than `memory_budget_mib`.
     #[error("{0}")]
     Budget(String),
+}
+
+/// Why a config cannot make the kind of terrain asked for (see [`ConfigError::Tiles`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TilesError {
+    #[error("the config has no `tiles` section (a TiledTerrain needs one)")]
+    Missing,
+    #[error(
+        "a tiled world is a vti_terrain::tiles::TiledTerrain (CPU): `vti serve` serves it and `vti bench-world \
+         --workload wl` drives one; `vti run` and a single Terrain hold whole terrains: remove the `tiles` section"
+    )]
+    NotASingleTerrain,
+    /// The tiles' worker threads could not be made (the thread pool's own message).
+    #[error("thread pool: {0}")]
+    ThreadPool(String),
 }
 
 /// Most layers a column may have (the CPU step keeps one column's stresses on the stack).

@@ -87,12 +87,7 @@ impl Terrain {
     /// is the world's and not limited by the tile's size.
     pub fn with_ground_reach(config: TerrainConfig, ground: &Ground, reach: Option<usize>) -> Result<Terrain, ConfigError> {
         if config.tiles.is_some() {
-            return Err(ConfigError::Tiles(
-                "a tiled world is a vti_terrain::tiles::TiledTerrain (CPU): `vti serve` serves it and \
-                 `vti bench-world --workload wl` drives one; `vti run` and a single Terrain hold whole \
-                 terrains: remove the `tiles` section"
-                    .into(),
-            ));
+            return Err(ConfigError::Tiles(crate::config::TilesError::NotASingleTerrain));
         }
         config.validate()?;
         let [nx, ny] = config.columns;

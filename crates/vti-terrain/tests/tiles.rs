@@ -216,3 +216,20 @@ fn a_world_rebuilt_from_its_exported_state_steps_bitwise_like_the_original() {
     assert_ne!(a.energy_total_j.to_bits(), forgetful.energy_total_j.to_bits(), "the step memory matters");
     let _ = std::fs::remove_dir_all(std::env::temp_dir().join(&dir));
 }
+
+#[test]
+fn the_wrong_kind_of_terrain_is_a_typed_config_error() {
+    use vti_terrain::config::TilesError;
+    use vti_terrain::ConfigError;
+    let tiled = world(64.0, "");
+    // A single terrain from a tiled world's config, a tiled world from an untiled one.
+    assert_eq!(Terrain::new(tiled.clone()).unwrap_err(), ConfigError::Tiles(TilesError::NotASingleTerrain));
+    let untiled = TerrainConfig { tiles: None, ..tiled.clone() };
+    assert_eq!(TiledTerrain::new(untiled, Some(1)).err(), Some(ConfigError::Tiles(TilesError::Missing)));
+    // Out-of-range tiling names the field, like every other number.
+    let small = TerrainConfig { tiles: Some(TileConfig { tile_columns: 8, ..tiled.tiles.clone().unwrap() }), ..tiled };
+    match TiledTerrain::new(small, Some(1)).err() {
+        Some(ConfigError::OutOfRange { field, value, .. }) => assert_eq!((field, value), ("tiles.tile_columns", 8.0)),
+        other => panic!("expected tiles.tile_columns out of range, got {other:?}"),
+    }
+}

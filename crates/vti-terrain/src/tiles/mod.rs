@@ -44,13 +44,17 @@ impl Default for TileConfig {
 
 impl TileConfig {
     pub(crate) fn validate(&self) -> Result<(), ConfigError> {
-        if !(16..=4096).contains(&self.tile_columns) {
-            return Err(ConfigError::Tiles(format!("tile_columns = {}: allowed 16 to 4096", self.tile_columns)));
-        }
-        if !(self.budget_mib.is_finite() && self.budget_mib >= 0.0) {
-            return Err(ConfigError::Tiles(format!("budget_mib = {}: must be ≥ 0", self.budget_mib)));
-        }
-        Ok(())
+        let range = |field, value: f64, ok: bool, allowed| {
+            if ok {
+                Ok(())
+            } else {
+                Err(ConfigError::OutOfRange { field, value, allowed })
+            }
+        };
+        let n = self.tile_columns;
+        range("tiles.tile_columns", n as f64, (16..=4096).contains(&n), "16 ≤ tile_columns ≤ 4096")?;
+        let b = self.budget_mib;
+        range("tiles.budget_mib", b, b.is_finite() && b >= 0.0, "budget_mib ≥ 0")
     }
 }
 
@@ -144,7 +148,7 @@ fn bytes_of(t: &Terrain) -> u64 {
 impl TiledTerrain {
     /// A tiled world for `config` (whose `tiles` section must be set) on `threads` threads.
     pub fn new(config: TerrainConfig, threads: Option<usize>) -> Result<TiledTerrain, ConfigError> {
-        let tile_cfg = config.tiles.clone().ok_or_else(|| ConfigError::Tiles("the config has no `tiles` section".into()))?;
+        let tile_cfg = config.tiles.clone().ok_or(ConfigError::Tiles(crate::config::TilesError::Missing))?;
         config.validate()?;
         let ground = Arc::new(Ground::resolve(&config)?);
         let reach = config.reach_columns();
@@ -156,7 +160,8 @@ impl TiledTerrain {
         } else {
             (tile_cfg.spill_dir.clone(), false)
         };
-        let pool = crate::cpu::worker_pool(threads).map_err(|e| ConfigError::Tiles(format!("thread pool: {e}")))?;
+        let pool = crate::cpu::worker_pool(threads)
+            .map_err(|e| ConfigError::Tiles(crate::config::TilesError::ThreadPool(e.to_string())))?;
         Ok(TiledTerrain {
             world: config,
             tile_cfg,
