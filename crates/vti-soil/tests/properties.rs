@@ -3,7 +3,9 @@
 //! - mass: an element keeps its dry mass, ρ·h = m, whatever it is loaded with;
 //! - monotone sinkage: a larger stress never leaves a less dense element;
 //! - memory: unloading never compacts, and reloading to the previous peak never goes past
-//!   the density that peak gave.
+//!   the density that peak gave;
+//! - heading invariance: a traction turned by any angle gives the field turned, at a point and
+//!   over a cell.
 
 use proptest::prelude::*;
 use vti_soil::{advance, Drive, ElementState, SoilModel, SoilParams};
@@ -56,5 +58,53 @@ proptest! {
         let reloaded = step(&m, unloaded, peak);
         prop_assert!((reloaded.rho_plastic_kg_m3 - loaded.rho_plastic_kg_m3).abs() <= 1e-3 * loaded.rho_plastic_kg_m3,
             "reloading to the remembered peak is elastic");
+    }
+}
+
+// Heading invariance (docs/PHYSICS.md §2.5): the tangential kernel of a traction at any heading
+// is the x kernel in the traction's own frame, turned; so are the cell integrals; and the
+// harmonic assembly the terrain's tables use is exact where the series ends (ν = 5).
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
+
+    #[test]
+    fn a_turned_traction_gives_the_turned_field(
+        deg in 0.0f64..360.0,
+        nu in prop::sample::select(vec![3.0, 3.5, 4.0, 5.0, 6.0]),
+        dx in -0.5f64..0.5,
+        dy in -0.5f64..0.5,
+        z in 0.02f64..0.6,
+    ) {
+        use vti_soil::stress::{frohlich_tangential, frohlich_tangential_x};
+        let t = deg.to_radians();
+        let (s, c) = t.sin_cos();
+        // The point turned by θ about the load, under the traction turned by θ.
+        let got = frohlich_tangential(nu, 1e3, [c, s], c * dx - s * dy, s * dx + c * dy, z);
+        let want = frohlich_tangential_x(nu, 1e3, dx, dy, z).turned(t);
+        let scale = want.to_array().iter().fold(1e-9f64, |m, v| m.max(v.abs()));
+        for (g, w) in got.to_array().iter().zip(want.to_array()) {
+            prop_assert!((g - w).abs() <= 1e-9 * scale, "{g} vs {w}");
+        }
+    }
+
+    #[test]
+    fn a_cell_along_a_quarter_turned_heading_is_the_turned_cell(
+        deg in 0.0f64..90.0,
+        cu in -3.0f64..3.0,
+        cv in -3.0f64..3.0,
+        z in 0.2f64..2.0,
+    ) {
+        // A square turned by 90° is the same square: the integral along θ + 90° over the turned
+        // cell is the turned integral along θ.
+        let ci = vti_soil::CellIntegrator::new(4.0);
+        let t = deg.to_radians();
+        let a = ci.square_along(cu, cv, 1.0, z, [t.cos(), t.sin()]);
+        let q = t + std::f64::consts::FRAC_PI_2;
+        let b = ci.square_along(-cv, cu, 1.0, z, [q.cos(), q.sin()]);
+        let want = a.turned(std::f64::consts::FRAC_PI_2);
+        let scale = want.to_array().iter().fold(1e-12f64, |m, v| m.max(v.abs()));
+        for (g, w) in b.to_array().iter().zip(want.to_array()) {
+            prop_assert!((g - w).abs() <= 1e-8 * scale, "{g} vs {w}");
+        }
     }
 }
