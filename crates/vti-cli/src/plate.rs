@@ -59,13 +59,12 @@ pub struct ProfileRow {
 }
 
 /// Runs the plate test and writes its outputs.
-pub fn run(args: &PlateArgs) -> Result<()> {
-    let c = checked(args)?;
-    let Checked { a, q, s, h, depth, dt } = c;
-    let soil = load_soil(&args.soil)?;
+/// The soil bed under the plate: `n` × `n` columns (the plate's diameter twice over, odd so a
+/// column sits under the centre) of `layers` elements, every load within reach of every element.
+fn soil_bed(args: &PlateArgs, c: &Checked, soil: &SoilParams) -> Result<(TerrainConfig, usize, usize)> {
+    let Checked { a, s, h, depth, .. } = *c;
     let layers = (depth / h).round() as usize;
-    let half_cells = ((2.0 * a) / s).ceil() as usize;
-    let n = 2 * half_cells + 1;
+    let n = 2 * ((2.0 * a) / s).ceil() as usize + 1;
     if n * n * layers > MAX_ELEMENTS {
         bail!("the soil bed would have {} elements ({n}×{n} columns × {layers} layers), over {MAX_ELEMENTS}: use a coarser --spacing-m or --layer-m", n * n * layers);
     }
@@ -80,6 +79,25 @@ pub fn run(args: &PlateArgs) -> Result<()> {
         influence_radius_m: 2.0 * n as f64 * s,
         ..Default::default()
     };
+    Ok((config, n, layers))
+}
+
+/// The plate pressure of every step: a ramp to `q` in `steps`, `hold_steps` at `q`, a ramp
+/// down in `release_steps`.
+fn load_schedule(args: &PlateArgs, q: f64) -> Vec<f64> {
+    (1..=args.steps)
+        .map(|k| q * k as f64 / args.steps as f64)
+        .chain(std::iter::repeat_n(q, args.hold_steps))
+        .chain((1..=args.release_steps).map(|k| q * (1.0 - k as f64 / args.release_steps as f64)))
+        .collect()
+}
+
+pub fn run(args: &PlateArgs) -> Result<()> {
+    let c = checked(args)?;
+    let Checked { a, q, s, dt, .. } = c;
+    let soil = load_soil(&args.soil)?;
+    let (config, n, layers) = soil_bed(args, &c, &soil)?;
+    let half_cells = n / 2;
     let terrain = Terrain::new(config).map_err(|e| anyhow::anyhow!("soil bed: {e}"))?;
     let initial = terrain.clone();
     let mut backend = vti_server::backend::backend_over(terrain, args.backend.into(), args.threads)?;
@@ -101,11 +119,7 @@ pub fn run(args: &PlateArgs) -> Result<()> {
             x * x + y * y <= a * a
         })
         .collect();
-    let schedule: Vec<f64> = (1..=args.steps)
-        .map(|k| q * k as f64 / args.steps as f64)
-        .chain(std::iter::repeat_n(q, args.hold_steps))
-        .chain((1..=args.release_steps).map(|k| q * (1.0 - k as f64 / args.release_steps as f64)))
-        .collect();
+    let schedule = load_schedule(args, q);
     let peak_index = args.steps + args.hold_steps - 1;
     let mut samples =
         vec![Sample { time_s: 0.0, pressure_pa: 0.0, sinkage_centre_m: 0.0, sinkage_mean_m: 0.0, energy_total_j: 0.0 }];

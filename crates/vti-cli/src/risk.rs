@@ -86,7 +86,8 @@ struct PassResult {
     sigma_pc_kpa: Vec<f64>,
 }
 
-pub fn run(args: &RiskArgs) -> Result<()> {
+/// The input file, read and checked: tyres with at least one pass, a profile with layers.
+fn read_input(args: &RiskArgs) -> Result<RiskInput> {
     let text = std::fs::read_to_string(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
     let input: RiskInput = toml::from_str(&text).with_context(|| format!("{}", args.input.display()))?;
     if input.tyres.is_empty() {
@@ -102,7 +103,13 @@ pub fn run(args: &RiskArgs) -> Result<()> {
     if !(s.layer_m >= 0.005 && s.layer_m <= 0.2 && s.depth_m > s.layer_m && s.depth_m <= 3.0) {
         bail!("[soil]: layer_m = {} must be 0.005 … 0.2 m and depth_m = {} more than it and ≤ 3 m", s.layer_m, s.depth_m);
     }
-    let footprints: Vec<(String, Footprint, usize)> = input
+    Ok(input)
+}
+
+/// Each tyre's Keller (2005) footprint, with its name and passes; a tyre outside the model is
+/// named.
+fn footprints(input: &RiskInput) -> Result<Vec<(String, Footprint, usize)>> {
+    input
         .tyres
         .iter()
         .map(|t| {
@@ -117,30 +124,70 @@ pub fn run(args: &RiskArgs) -> Result<()> {
                 .map(|f| (t.name.clone(), f, t.passes))
                 .map_err(|e| anyhow::anyhow!("tyre `{}`: {e}", t.name))
         })
-        .collect::<Result<_>>()?;
-    // The bed: the largest footprint and 0.5 m all round.
+        .collect()
+}
+
+/// The soil bed: the largest footprint and 0.5 m all round, the profile's layers everywhere,
+/// driven by p where the profile's parameters are fitted in p (and then true).
+fn soil_bed(s: &SoilSpecs, footprints: &[(String, Footprint, usize)]) -> (TerrainConfig, bool) {
     let (lx, ly) = footprints.iter().fold((0.0f64, 0.0f64), |(a, b), (_, f, _)| (a.max(f.length_m), b.max(f.width_m)));
     let cols = |len: f64| ((len + 1.0) / SPACING_M).ceil() as usize | 1;
     let columns = [cols(lx), cols(ly)];
-    let layers = (s.depth_m / s.layer_m).round() as usize;
     let profiles = BTreeMap::from([("profile".to_string(), s.layers.clone())]);
     let map = SoilMapConfig { default: "profile".into(), profiles, polygons: Vec::new(), raster: None };
     let fitted_in_p =
         s.layers.iter().filter_map(|l| l.soil.params().ok()).any(|p| !matches!(p.compression, CompressionLaw::Casagrande { .. }));
-    let driver = if fitted_in_p { DriverStress::MeanP } else { DriverStress::SigmaZ };
     let half = [columns[0] as f64 * SPACING_M / 2.0, columns[1] as f64 * SPACING_M / 2.0];
     let cfg = TerrainConfig {
         origin_m: [-half[0], -half[1]],
         columns,
         spacing_m: SPACING_M,
-        layers,
+        layers: (s.depth_m / s.layer_m).round() as usize,
         layer_thickness_m: s.layer_m,
         concentration_nu: s.concentration_nu,
-        driver,
+        driver: if fitted_in_p { DriverStress::MeanP } else { DriverStress::SigmaZ },
         influence_radius_m: half[0].max(half[1]) * 2.0,
         soil_map: Some(map),
         ..Default::default()
     };
+    (cfg, fitted_in_p)
+}
+
+/// One pass of a footprint (ramp, hold, release): σ_z and the driver stress (kPa) under the
+/// centre of every layer at the end of the hold.
+fn one_pass(b: &mut CpuBackend, full: &[ContactForce], layer_m: f64, driver: DriverStress) -> Result<(Vec<f64>, Vec<f64>)> {
+    let layers = b.terrain().layers();
+    let mut at_peak = (Vec::new(), Vec::new());
+    for step in 0..RAMP + HOLD + RELEASE {
+        let scale = if step < RAMP {
+            (step + 1) as f64 / RAMP as f64
+        } else if step < RAMP + HOLD {
+            1.0
+        } else {
+            0.0
+        };
+        let contacts: Vec<ContactForce> =
+            full.iter().map(|c| ContactForce { force_n: c.force_n.map(|v| v * scale), ..*c }).collect();
+        b.step(&contacts, DT_S)?;
+        if step == RAMP + HOLD - 1 {
+            let mut peak = (Vec::with_capacity(layers), Vec::with_capacity(layers));
+            for k in 0..layers {
+                let st = b.stress_at(0.0, 0.0, (k as f64 + 0.5) * layer_m)?;
+                peak.0.push(st.zz / 1000.0);
+                peak.1.push(Drive::driver_pa(&st, driver, 0.0) / 1000.0);
+            }
+            at_peak = peak;
+        }
+    }
+    Ok(at_peak)
+}
+
+pub fn run(args: &RiskArgs) -> Result<()> {
+    let input = read_input(args)?;
+    let s = &input.soil;
+    let footprints = footprints(&input)?;
+    let (cfg, fitted_in_p) = soil_bed(s, &footprints);
+    let (columns, layers, driver) = (cfg.columns, cfg.layers, cfg.driver);
     let terrain = Terrain::new(cfg).map_err(|e| anyhow::anyhow!("the soil profile: {e}"))?;
     let (ci, cj) = (columns[0] / 2, columns[1] / 2);
     let profile = |t: &Terrain| -> (Vec<f64>, Vec<f64>) {
@@ -169,65 +216,52 @@ pub fn run(args: &RiskArgs) -> Result<()> {
         );
         let full = footprint_contacts(f);
         for p in 0..*passes {
-            let mut at_peak = (Vec::new(), Vec::new());
-            for step in 0..RAMP + HOLD + RELEASE {
-                let scale = if step < RAMP {
-                    (step + 1) as f64 / RAMP as f64
-                } else if step < RAMP + HOLD {
-                    1.0
-                } else {
-                    0.0
-                };
-                let contacts: Vec<ContactForce> =
-                    full.iter().map(|c| ContactForce { force_n: c.force_n.map(|v| v * scale), ..*c }).collect();
-                b.step(&contacts, DT_S)?;
-                if step == RAMP + HOLD - 1 {
-                    at_peak = (0..layers)
-                        .map(|k| {
-                            let st = b.stress_at(0.0, 0.0, (k as f64 + 0.5) * s.layer_m).expect("below the surface");
-                            (st.zz / 1000.0, Drive::driver_pa(&st, driver, 0.0) / 1000.0)
-                        })
-                        .unzip();
-                }
-            }
+            let (sigma_z_kpa, driver_kpa) = one_pass(&mut b, &full, s.layer_m, driver)?;
             let (rho, sigma_pc_kpa) = profile(b.terrain());
             let label = if *passes > 1 { format!("{name} (pass {})", p + 1) } else { name.clone() };
-            results.push(PassResult { label, sigma_z_kpa: at_peak.0, driver_kpa: at_peak.1, rho, sigma_pc_kpa });
+            results.push(PassResult { label, sigma_z_kpa, driver_kpa, rho, sigma_pc_kpa });
         }
     }
     let depths: Vec<f64> = (0..layers).map(|k| (k as f64 + 0.5) * s.layer_m).collect();
-    let last = results.last().expect("a pass");
-    let compacted = (0..layers)
-        .filter(|&k| last.rho[k] > rho0[k] * (1.0 + COMPACTED))
-        .map(|k| depths[k] + s.layer_m / 2.0)
-        .fold(0.0, f64::max);
+    let compacted_to = |r: &PassResult| {
+        (0..layers).filter(|&k| r.rho[k] > rho0[k] * (1.0 + COMPACTED)).map(|k| depths[k] + s.layer_m / 2.0).fold(0.0, f64::max)
+    };
     for r in &results {
-        let deep = (0..layers)
-            .filter(|&k| r.rho[k] > rho0[k] * (1.0 + COMPACTED))
-            .map(|k| depths[k] + s.layer_m / 2.0)
-            .fold(0.0, f64::max);
-        println!("after {}: compacted to {:.3} m, top layer {:.4} Mg/m³ (from {:.4})", r.label, deep, r.rho[0], rho0[0]);
+        println!(
+            "after {}: compacted to {:.3} m, top layer {:.4} Mg/m³ (from {:.4})",
+            r.label,
+            compacted_to(r),
+            r.rho[0],
+            rho0[0]
+        );
     }
+    let compacted = results.last().map_or(0.0, compacted_to);
     println!("compacted to {compacted:.3} m deep (plastic density up by more than {:.1} %)", COMPACTED * 100.0);
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let soils: Vec<&str> = (0..layers).map(|k| b.terrain().soil_of(ci, cj, k).params().uscs.symbol()).collect();
+    std::fs::write(args.out.join("risk.csv"), csv(&depths, &soils, &rho0, &pc0, &results)?)?;
+    figure(&args.out.join("risk.png"), &footprints[0], &depths, &rho0, &pc0, &results, compacted)?;
+    println!("wrote {} and {}", args.out.join("risk.csv").display(), args.out.join("risk.png").display());
+    Ok(())
+}
+
+/// risk.csv: per layer its depth, soil, initial density and precompression stress, then per
+/// pass σ_z, the driver stress, the density and the precompression stress after it.
+fn csv(depths: &[f64], soils: &[&str], rho0: &[f64], pc0: &[f64], results: &[PassResult]) -> Result<String> {
     let mut csv = String::from("depth_m,soil,rho0_mg_m3,sigma_pc0_kpa");
-    for r in &results {
+    for r in results {
         let l = r.label.replace(',', ";");
         write!(csv, ",{l}: sigma_z_kpa,{l}: driver_kpa,{l}: rho_mg_m3,{l}: sigma_pc_kpa")?;
     }
     csv.push('\n');
-    for k in 0..layers {
-        let soil = b.terrain().soil_of(ci, cj, k).params().uscs.symbol();
-        write!(csv, "{:.4},{soil},{:.5},{:.3}", depths[k], rho0[k], pc0[k])?;
-        for r in &results {
+    for k in 0..depths.len() {
+        write!(csv, "{:.4},{},{:.5},{:.3}", depths[k], soils[k], rho0[k], pc0[k])?;
+        for r in results {
             write!(csv, ",{:.3},{:.3},{:.5},{:.3}", r.sigma_z_kpa[k], r.driver_kpa[k], r.rho[k], r.sigma_pc_kpa[k])?;
         }
         csv.push('\n');
     }
-    std::fs::write(args.out.join("risk.csv"), csv)?;
-    figure(&args.out.join("risk.png"), &footprints[0], &depths, &rho0, &pc0, &results, compacted)?;
-    println!("wrote {} and {}", args.out.join("risk.csv").display(), args.out.join("risk.png").display());
-    Ok(())
+    Ok(csv)
 }
 
 /// The footprint's stress as point contacts on a 1 cm grid (the soil step spreads them over
