@@ -239,7 +239,58 @@ pub fn run(a: &SoakArgs) -> Result<()> {
     clean_dead_nodes();
     let files_after = bus_files();
 
-    // The invariants.
+    let failures = invariants(
+        &cfg,
+        &snap,
+        &Outcome {
+            n,
+            kills,
+            wall,
+            min_energy,
+            lifetimes,
+            injected,
+            rss: (rss_first, rss_last),
+            files: (files_before, files_after),
+            stopped,
+        },
+    )?;
+    if !failures.is_empty() {
+        bail!("soak: {} invariant(s) broken: {}", failures.len(), failures.join("; "));
+    }
+    println!("soak: every invariant holds");
+    Ok(())
+}
+
+/// What a soak run did and saw, for [`invariants`].
+struct Outcome {
+    n: u64,
+    kills: u32,
+    wall: Duration,
+    min_energy: f64,
+    /// Each daemon's reject and traffic counters (the killed one's, the resumed one's).
+    lifetimes: Vec<([f64; 12], [f64; 4])>,
+    injected: Injected,
+    /// The resumed daemon's resident memory when it had settled, and at the end, MiB.
+    rss: (Option<f64>, f64),
+    /// iceoryx2 files before and after.
+    files: (usize, usize),
+    stopped: std::process::ExitStatus,
+}
+
+/// The soak's invariants on the final snapshot and what the run saw: printed, and the broken
+/// ones returned.
+fn invariants(cfg: &ServerConfig, snap: &Snapshot, o: &Outcome) -> Result<Vec<String>> {
+    let Outcome {
+        n,
+        kills,
+        wall,
+        min_energy,
+        ref lifetimes,
+        ref injected,
+        rss: (rss_first, rss_last),
+        files: (files_before, files_after),
+        stopped,
+    } = *o;
     let mut failures = Vec::new();
     let fresh = Terrain::new(cfg.terrain.clone())?;
     let mass_same = snap.elements.mass_kg_m2 == fresh.elements.mass_kg_m2;
@@ -305,11 +356,7 @@ pub fn run(a: &SoakArgs) -> Result<()> {
         rss_first.unwrap_or(0.0),
         growth * 100.0
     );
-    if !failures.is_empty() {
-        bail!("soak: {} invariant(s) broken: {}", failures.len(), failures.join("; "));
-    }
-    println!("soak: every invariant holds");
-    Ok(())
+    Ok(failures)
 }
 
 /// One tick of the injector's wheel, with a fault now and then (every `every` ticks, in turn).
