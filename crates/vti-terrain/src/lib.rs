@@ -19,6 +19,7 @@ pub mod config;
 pub mod cpu;
 pub mod crg;
 pub mod detail;
+pub mod direct;
 pub mod fft;
 pub mod geotiff;
 pub mod heightmap;
