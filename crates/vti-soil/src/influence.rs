@@ -103,9 +103,9 @@ impl CellIntegrator {
     /// integral is taken in polar coordinates about the field point, split there and at the
     /// cell's corners, so every piece is smooth (for `dir` along x or y it equals
     /// [`CellIntegrator::square`]'s tangential kinds to ~1e-10). Like the corner integrals of
-    /// `square`, it is good to ~1e-8 while the field point is a twentieth of a cell or more from
-    /// the cell's edge lines, less close to one (7e-5 at 6 mm inside an edge of a 1 m cell, 0.2 m
-    /// deep); a terrain's elements sit at column centres.
+    /// `square`, it is good to ~1e-8 while the field point is a fifth of a cell or more from the
+    /// cell's edge lines, less close to one (7e-5 at 6 mm inside an edge of a 1 m cell, 0.2 m
+    /// deep); a terrain's elements sit at column centres, half a cell or more from every edge.
     pub fn square_along(&self, cu: f64, cv: f64, size: f64, z: f64, dir: [f64; 2]) -> Stress {
         let nu = self.nu;
         let h = 0.5 * size;
