@@ -11,7 +11,7 @@ use iceoryx2::prelude::*;
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::time::{Duration, Instant};
-use vti_client::Client;
+use vti_client::{Client, Transport};
 use vti_protocol::{ContactHeader, ContactPoint, PatchHeader, PatchNode, SoilEnergy, WheelState, PROTOCOL_VERSION};
 
 const T: Duration = Duration::from_secs(10);
@@ -169,6 +169,102 @@ fn bare_round_trips(base: &str, nodes: usize, ticks: u64) -> Result<Vec<f64>> {
     Ok(rtt)
 }
 
+/// Local round trips, remote ones (with `--remote`), the patch's nodes, the step's p50 µs.
+type Measured = (Vec<f64>, Option<Vec<f64>>, usize, f64);
+
+/// A tick's round trips through the daemon (100 warm-up ticks first): µs each, and the
+/// patch's node count.
+fn daemon_round_trips(c: &mut Client<ipc::Service>, ticks: u64) -> Result<(Vec<f64>, usize)> {
+    let w = c.register_wheel(None, T)?;
+    let state = WheelState {
+        wheel_id: w,
+        position_m: [0.1, 0.1, 0.0],
+        orientation_wxyz: [1.0, 0.0, 0.0, 0.0],
+        radius_m: 0.05,
+        width_m: 0.05,
+        ..Default::default()
+    };
+    let start = c.start_tick(w).unwrap_or(0);
+    let mut rtt = Vec::with_capacity(ticks as usize);
+    let mut nodes = 0;
+    for k in start..start + ticks + 100 {
+        let t0 = Instant::now();
+        c.send_wheel_state(&WheelState { tick: k, ..state })?;
+        nodes = c.wait_patch(w, k, T)?.nodes.len();
+        c.send_contacts_with(w, k, CONTACTS, |i| ContactPoint {
+            position_m: [0.08 + 0.005 * (i % 6) as f64, 0.08 + 0.005 * (i / 6) as f64, 0.0],
+            force_n: [0.0, 0.0, -1.0],
+            ..Default::default()
+        })?;
+        c.wait_energy(w, k, T)?;
+        if k >= start + 100 {
+            rtt.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    c.release_wheel(w, T)?;
+    Ok((rtt, nodes))
+}
+
+/// A loopback TCP endpoint on a port that was free a moment ago.
+fn free_loopback_endpoint() -> Result<String> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").context("finding a free loopback port")?;
+    Ok(format!("tcp/127.0.0.1:{}", l.local_addr()?.port()))
+}
+
+/// The bare Zenoh echo: two sessions in this process on loopback TCP, the same payload sizes
+/// as a tick (state → patch, contacts → energy) with the bridge's QoS, no daemon.
+fn zenoh_echo_round_trips(nodes: usize, ticks: u64) -> Result<Vec<f64>> {
+    use vti_client::remote;
+    use zenoh::Wait;
+    let ep = free_loopback_endpoint()?;
+    let z = |e: zenoh::Error| anyhow::anyhow!("zenoh: {e}");
+    let echo = remote::session(&[], std::slice::from_ref(&ep)).map_err(anyhow::Error::msg)?;
+    let client = remote::session(std::slice::from_ref(&ep), &[]).map_err(anyhow::Error::msg)?;
+    let pri = zenoh::qos::Priority::RealTime;
+    let back = remote::publisher(&echo, "vtiwb/down".into(), pri)?;
+    let patch = vec![0u8; 72 + 44 * nodes];
+    let energy = vec![0u8; 56];
+    let _up = echo
+        .declare_subscriber("vtiwb/up")
+        .callback(move |s| {
+            let reply = if s.payload().len() == 144 { &patch } else { &energy };
+            let _ = back.put(reply.clone()).wait();
+        })
+        .wait()
+        .map_err(z)?;
+    let (tx, rx) = std::sync::mpsc::channel();
+    let _down = client
+        .declare_subscriber("vtiwb/down")
+        .callback(move |s| {
+            let _ = tx.send(s.payload().len());
+        })
+        .wait()
+        .map_err(z)?;
+    let up = remote::publisher(&client, "vtiwb/up".into(), pri)?;
+    let (state, contacts) = (vec![0u8; 144], vec![0u8; 24 + 48 * CONTACTS]);
+    // Until the echo's subscriber is known to the client.
+    let start = Instant::now();
+    loop {
+        up.put(state.clone()).wait().map_err(z)?;
+        if rx.recv_timeout(Duration::from_millis(100)).is_ok() {
+            break;
+        }
+        if start.elapsed() > T {
+            bail!("the bare Zenoh echo never answered");
+        }
+    }
+    let mut rtt = Vec::with_capacity(ticks as usize);
+    for _ in 0..ticks {
+        let t0 = Instant::now();
+        up.put(state.clone()).wait().map_err(z)?;
+        rx.recv_timeout(T).context("the Zenoh echo's patch")?;
+        up.put(contacts.clone()).wait().map_err(z)?;
+        rx.recv_timeout(T).context("the Zenoh echo's energy")?;
+        rtt.push(t0.elapsed().as_secs_f64() * 1e6);
+    }
+    Ok(rtt)
+}
+
 /// Runs WB and prints/writes the comparison.
 pub fn run(a: &BenchBusArgs) -> Result<()> {
     let exe = std::env::current_exe().context("locating the vti binary")?;
@@ -195,40 +291,38 @@ pub fn run(a: &BenchBusArgs) -> Result<()> {
         .stderr(log)
         .spawn()
         .context("starting the daemon")?;
-    let result = (|| -> Result<(Vec<f64>, usize, f64)> {
-        let mut c = Client::<ipc::Service>::connect(&instance, "wb", T)?;
-        let w = c.register_wheel(None, T)?;
-        let state = WheelState {
-            wheel_id: w,
-            position_m: [0.1, 0.1, 0.0],
-            orientation_wxyz: [1.0, 0.0, 0.0, 0.0],
-            radius_m: 0.05,
-            width_m: 0.05,
-            ..Default::default()
-        };
-        let mut rtt = Vec::with_capacity(a.ticks as usize);
-        let mut nodes = 0;
-        for k in 0..a.ticks + 100 {
-            let t0 = Instant::now();
-            c.send_wheel_state(&WheelState { tick: k, ..state })?;
-            nodes = c.wait_patch(w, k, T)?.nodes.len();
-            c.send_contacts_with(w, k, CONTACTS, |i| ContactPoint {
-                position_m: [0.08 + 0.005 * (i % 6) as f64, 0.08 + 0.005 * (i / 6) as f64, 0.0],
-                force_n: [0.0, 0.0, -1.0],
-                ..Default::default()
-            })?;
-            c.wait_energy(w, k, T)?;
-            if k >= 100 {
-                rtt.push(t0.elapsed().as_secs_f64() * 1e6);
+    let bridge_ep = a.remote.then(free_loopback_endpoint).transpose()?;
+    let mut bridge = match &bridge_ep {
+        Some(ep) => Some(
+            std::process::Command::new(&exe)
+                .args(["--log", "warn", "bridge", "--instance", &instance, "--listen", ep, "--report-every-s", "0"])
+                .stdout(std::fs::File::create(dir.join("bridge.log"))?)
+                .stderr(std::fs::File::create(dir.join("bridge.err"))?)
+                .spawn()
+                .context("starting the bridge")?,
+        ),
+        None => None,
+    };
+    let result = (|| -> Result<Measured> {
+        let mut c = Client::<ipc::Service>::connect_with(&instance, "wb", T, Transport::SharedMemory)?;
+        let (rtt, nodes) = daemon_round_trips(&mut c, a.ticks)?;
+        let remote = match &bridge_ep {
+            Some(ep) => {
+                let mut r = Client::<ipc::Service>::connect_with(&instance, "wb-remote", T, Transport::Zenoh(vec![ep.clone()]))?;
+                Some(daemon_round_trips(&mut r, a.ticks)?.0)
             }
-        }
+            None => None,
+        };
         let stats = c.request(vti_protocol::RequestKind::Stats, 0, "", T)?;
-        c.release_wheel(w, T)?;
-        Ok((rtt, nodes, stats.values[1] * 1e3))
+        Ok((rtt, remote, nodes, stats.values[1] * 1e3))
     })();
+    if let Some(b) = bridge.as_mut() {
+        let _ = b.kill();
+        let _ = b.wait();
+    }
     let _ = daemon.kill();
     let _ = daemon.wait();
-    let (daemon_rtt, nodes, step_p50_us) = result?;
+    let (daemon_rtt, remote_rtt, nodes, step_p50_us) = result?;
     let pong_name = format!("vtiwb-{pid}");
     let mut pong = std::process::Command::new(&exe)
         .args([
@@ -267,6 +361,15 @@ pub fn run(a: &BenchBusArgs) -> Result<()> {
         "soil step inside the daemon's round trip: p50 {step_p50_us:.1} µs; overhead without it: p50 {:.1} µs",
         d50 - b50 - step_p50_us
     )?;
+    if let Some(remote) = remote_rtt {
+        let zenoh = zenoh_echo_round_trips(nodes, a.ticks + 100)?;
+        let (z50, z99, z999) = percentiles(zenoh.into_iter().skip(100).collect());
+        let (r50, r99, r999) = percentiles(remote);
+        writeln!(o, "over Zenoh on loopback TCP (the same daemon, the same run):")?;
+        writeln!(o, "{:<28} {:>10.1} {:>10.1} {:>10.1}", "bare Zenoh echo", z50, z99, z999)?;
+        writeln!(o, "{:<28} {:>10.1} {:>10.1} {:>10.1}", "vti daemon via vti bridge", r50, r99, r999)?;
+        writeln!(o, "{:<28} {:>10.1} {:>10.1} {:>10.1}", "bridge over shared memory", r50 - d50, r99 - d99, r999 - d999)?;
+    }
     std::fs::create_dir_all(&a.out)?;
     std::fs::write(a.out.join("wb.txt"), &o)?;
     std::io::stdout().write_all(o.as_bytes())?;

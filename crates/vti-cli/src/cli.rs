@@ -8,7 +8,7 @@ use std::path::PathBuf;
 #[command(name = "vti", version, about, long_about = None)]
 pub struct Cli {
     /// Log filter (tracing syntax), e.g. `info` or `vti=debug`. Also read from RUST_LOG.
-    #[arg(long, global = true, default_value = "info,iceoryx2=error,wgpu_core=warn,wgpu_hal=warn,naga=warn")]
+    #[arg(long, global = true, default_value = "info,iceoryx2=error,wgpu_core=warn,wgpu_hal=warn,naga=warn,zenoh=warn")]
     pub log: String,
     /// Log lines for people (`text`: colour only on a terminal and without NO_COLOR) or for log
     /// collectors (`json`: one JSON object a line, journald, Loki, ELK; errors included).
@@ -42,6 +42,9 @@ pub enum Command {
     Run(RunArgs),
     /// Run the terrain daemon: tire models connect over iceoryx2 shared memory.
     Serve(ServeArgs),
+    /// Carry a daemon's services over Zenoh, for tire models on other machines (clients with
+    /// `VTI_REMOTE=<endpoint>` or `--remote`): runs beside the daemon until SIGINT/SIGTERM.
+    Bridge(BridgeArgs),
     /// Drive one scripted wheel against a running daemon (a demo tire model; used by tests).
     Drive(DriveArgs),
     /// Bus benchmark (WB): tick round trip through the daemon beside a bare iceoryx2 echo.
@@ -185,6 +188,10 @@ pub struct BenchBusArgs {
     /// Output directory (wb.txt).
     #[arg(long, default_value = "out/bench")]
     pub out: PathBuf,
+    /// Also the same round trips from a remote client through `vti bridge` on loopback TCP,
+    /// beside a bare Zenoh echo of the same payloads (same run).
+    #[arg(long)]
+    pub remote: bool,
 }
 
 /// Flags of `vti bench-pong`.
@@ -214,6 +221,23 @@ pub struct RunArgs {
     pub backend: Option<BackendChoice>,
     #[command(flatten)]
     pub view: crate::view::ViewArgs,
+}
+
+/// Flags of `vti bridge`.
+#[derive(Debug, Clone, Args)]
+pub struct BridgeArgs {
+    /// Daemon instance.
+    #[arg(long, default_value = "default")]
+    pub instance: String,
+    /// Zenoh endpoints to listen on, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "tcp/0.0.0.0:7447")]
+    pub listen: Vec<String>,
+    /// Zenoh endpoints to connect to as well (a router, or other peers), comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    pub connect: Vec<String>,
+    /// Log what the bridge carried every this many seconds (0: only at the end).
+    #[arg(long, default_value_t = 10.0)]
+    pub report_every_s: f64,
 }
 
 /// Flags of `vti serve`.
@@ -260,6 +284,10 @@ pub struct DriveArgs {
     /// Client name in the daemon's logs.
     #[arg(long, default_value = "scripted-wheel")]
     pub name: String,
+    /// Connect over Zenoh through a `vti bridge` at these endpoints (comma-separated; default:
+    /// `$VTI_REMOTE`, else shared memory with a daemon on this machine).
+    #[arg(long)]
+    pub remote: Option<String>,
     /// How long to wait for the daemon to appear, s.
     #[arg(long, default_value_t = 10.0)]
     pub connect_timeout_s: f64,

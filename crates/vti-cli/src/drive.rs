@@ -6,11 +6,24 @@ use crate::cli::DriveArgs;
 use anyhow::{bail, Result};
 use iceoryx2::prelude::ipc;
 use std::time::{Duration, Instant};
-use vti_client::{scripted, Client, ClientError};
+use vti_client::{scripted, Client, ClientError, Transport};
 
 /// Where wheel `i` of a multi-wheel drive runs, relative to (x0, y0), m.
 pub fn offset(i: u32) -> [f64; 2] {
     [0.6 * (i % 8) as f64, 0.3 * (i / 8) as f64]
+}
+
+/// The client, over shared memory or (`--remote`, `VTI_REMOTE`) over Zenoh.
+fn connect(a: &DriveArgs) -> Result<Client<ipc::Service>, ClientError> {
+    let transport = match &a.remote {
+        Some(r) => Transport::Zenoh(r.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect()),
+        None => Transport::FromEnv,
+    };
+    let c = Client::connect_with(&a.instance, &a.name, Duration::from_secs_f64(a.connect_timeout_s), transport)?;
+    if c.is_remote() {
+        tracing::info!("connected over Zenoh (through a vti bridge)");
+    }
+    Ok(c)
 }
 
 /// Drives the wheels for `--ticks` ticks (or, with `--real-time`, for `--seconds` by the wall
@@ -20,7 +33,7 @@ pub fn run(a: &DriveArgs) -> Result<()> {
         return real_time(a);
     }
     let t = Duration::from_secs_f64(a.step_timeout_s);
-    let mut c = Client::<ipc::Service>::connect(&a.instance, &a.name, Duration::from_secs_f64(a.connect_timeout_s))?;
+    let mut c = connect(a)?;
     let mut ids = Vec::with_capacity(a.wheels as usize);
     let mut start = None;
     for i in 0..a.wheels {
@@ -161,7 +174,7 @@ pub fn w4_wheel_contacts(x: f64, y: f64) -> Vec<vti_client::ContactPoint> {
 /// `--patch-timeout-ms`, 0.1 s by default), then sends the contacts.
 fn real_time(a: &DriveArgs) -> Result<()> {
     let t = Duration::from_secs_f64(a.step_timeout_s);
-    let mut c = Client::<ipc::Service>::connect(&a.instance, &a.name, Duration::from_secs_f64(a.connect_timeout_s))?;
+    let mut c = connect(a)?;
     let mut ids = Vec::with_capacity(a.wheels as usize);
     for i in 0..a.wheels {
         ids.push(c.register(a.wheel.map(|w| w + i), t)?.wheel_id);

@@ -6,6 +6,7 @@ mod bench;
 mod benchbus;
 mod benchrt;
 mod benchworld;
+mod bridge;
 mod cli;
 mod drive;
 mod fmu;
@@ -49,6 +50,7 @@ fn main() -> ExitCode {
         Command::BenchWorld(args) => benchworld::run(args),
         Command::Run(args) => run::run(args),
         Command::Serve(args) => serve::run(args),
+        Command::Bridge(args) => bridge::run(args),
         Command::Drive(args) => drive::run(args),
         Command::BenchBus(args) => benchbus::run(args),
         Command::BenchRt(args) => benchrt::run(args),

@@ -7,17 +7,18 @@
 //! STI-style road query on the latest patch: height, slopes and soil properties at (x, y).
 //! Depends on vti-protocol and iceoryx2 only. A C API is in [`capi`] (header `include/vti.h`).
 
+#[cfg(feature = "remote")]
+pub mod bridge;
 pub mod capi;
+#[cfg(feature = "remote")]
+pub mod remote;
 mod road;
 pub mod scripted;
+pub mod shm;
 
 pub use road::{Patch, RoadSample};
+pub use shm::ShmLink;
 
-use iceoryx2::node::NodeView;
-use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use std::time::{Duration, Instant};
 pub use vti_protocol::*;
@@ -76,32 +77,109 @@ pub struct Registration {
     pub spacing_m: f64,
 }
 
+/// The transport a client speaks through.
+enum Link<S: Service> {
+    Shm(ShmLink<S>),
+    #[cfg(feature = "remote")]
+    Remote(Box<remote::RemoteLink>),
+}
+
+/// `link.$m(args)` on either transport.
+macro_rules! via {
+    ($link:expr, $l:ident => $e:expr) => {
+        match $link {
+            Link::Shm($l) => $e,
+            #[cfg(feature = "remote")]
+            Link::Remote($l) => $e,
+        }
+    };
+}
+
+impl<S: Service> Link<S> {
+    fn node_id(&self) -> u128 {
+        via!(self, l => l.node_id())
+    }
+    fn daemon_changed(&self) -> bool {
+        via!(self, l => l.daemon_changed())
+    }
+    fn reopen(&mut self, timeout: Duration) -> Result<(), ClientError> {
+        via!(self, l => l.reopen(timeout))
+    }
+    fn send_request(&mut self, r: ControlRequest) -> Result<(), ClientError> {
+        via!(self, l => l.send_request(r))
+    }
+    fn recv_reply(&mut self) -> Result<Option<ControlReply>, ClientError> {
+        via!(self, l => l.recv_reply())
+    }
+    fn send_state(&mut self, s: WheelState) -> Result<(), ClientError> {
+        via!(self, l => l.send_state(s))
+    }
+    fn send_contacts(&mut self, h: ContactHeader, n: usize, point: impl FnMut(usize) -> ContactPoint) -> Result<(), ClientError> {
+        via!(self, l => l.send_contacts(h, n, point))
+    }
+    fn open_wheel(&mut self, id: u32) -> Result<(), ClientError> {
+        via!(self, l => l.open_wheel(id))
+    }
+    fn close_wheel(&mut self, id: u32) {
+        via!(self, l => l.close_wheel(id))
+    }
+    fn recv_patches(&mut self, f: impl FnMut(u32, &PatchHeader, &[PatchNode])) -> Result<(), ClientError> {
+        via!(self, l => l.recv_patches(f))
+    }
+    fn recv_energy(&mut self) -> Result<Option<SoilEnergy>, ClientError> {
+        via!(self, l => l.recv_energy())
+    }
+    fn wait(&mut self, wheel: Option<u32>, timeout: Duration) {
+        match self {
+            Link::Shm(l) => l.wait(wheel, timeout),
+            #[cfg(feature = "remote")]
+            Link::Remote(l) => l.wait(timeout),
+        }
+    }
+}
+
+/// Which transport [`Client::connect_with`] uses.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub enum Transport {
+    /// `VTI_REMOTE` set (and not empty): Zenoh to the bridge at those endpoints; else shared
+    /// memory. What [`Client::connect`] does.
+    #[default]
+    FromEnv,
+    /// iceoryx2 shared memory with a daemon on this machine.
+    SharedMemory,
+    /// Zenoh, through a `vti bridge` at these endpoints (`tcp/10.0.0.2:7447`).
+    Zenoh(Vec<String>),
+}
+
+impl Transport {
+    /// What `VTI_REMOTE` says.
+    pub fn from_env() -> Transport {
+        match std::env::var(REMOTE_ENV) {
+            Ok(v) if !v.trim().is_empty() => {
+                Transport::Zenoh(v.split(',').map(str::trim).filter(|s| !s.is_empty()).map(String::from).collect())
+            }
+            _ => Transport::SharedMemory,
+        }
+    }
+}
+
+/// The environment variable that sends [`Client::connect`] over Zenoh (the bridge's
+/// endpoints, comma-separated).
+pub const REMOTE_ENV: &str = "VTI_REMOTE";
+
 /// A connection to one daemon instance. Dropping it releases every wheel it still holds
 /// (without waiting for the replies; the daemon also releases the wheels of a client that
 /// left without a word).
 pub struct Client<S: Service> {
-    node: Node<S>,
-    control_pub: Publisher<S, ControlRequest, ()>,
-    control_sub: Subscriber<S, ControlReply, ()>,
-    wheel_pub: Publisher<S, WheelState, ()>,
-    contact_pub: Publisher<S, [ContactPoint], ContactHeader>,
-    /// The patch subscriber of each wheel this client registered (`patch/<wheel_id>`).
-    patch_subs: Vec<Option<Subscriber<S, [PatchNode], PatchHeader>>>,
-    /// Per registered wheel: woken when its patch is published.
-    wheel_listeners: Vec<Option<Listener<S>>>,
-    /// The tick each registered wheel started at.
-    start_ticks: Vec<Option<u64>>,
-    energy_sub: Subscriber<S, SoilEnergy, ()>,
-    notifier: Notifier<S>,
-    listener: Listener<S>,
+    link: Link<S>,
     instance: String,
     name: String,
     received: Received,
     /// How long to look for a new daemon when the one served goes away.
     reconnect_timeout: Duration,
-    /// The node id of the daemon connected to (0 where the node list is not available).
-    daemon_node: Option<u128>,
     next_request: u64,
+    /// The tick each registered wheel started at.
+    start_ticks: Vec<Option<u64>>,
     patches: Vec<Option<Patch>>,
     energy: Vec<Option<SoilEnergy>>,
     /// Per wheel: the step energy of the messages received since [`Client::take_energy`] last
@@ -112,153 +190,43 @@ pub struct Client<S: Service> {
 
 impl<S: Service> std::fmt::Debug for Client<S> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Client").field("name", &self.name).finish()
+        f.debug_struct("Client").field("name", &self.name).field("remote", &self.is_remote()).finish()
     }
-}
-
-/// The ports of a client, opened together.
-type Opened<S> = (
-    Publisher<S, ControlRequest, ()>,
-    Subscriber<S, ControlReply, ()>,
-    Publisher<S, WheelState, ()>,
-    Publisher<S, [ContactPoint], ContactHeader>,
-    Subscriber<S, SoilEnergy, ()>,
-    Notifier<S>,
-    Listener<S>,
-);
-
-fn open_all<S: Service>(node: &Node<S>, instance: &str) -> Result<Opened<S>, String> {
-    let n = |t: &str| ServiceName::new(&service_name(instance, t)).map_err(|e| format!("{e:?}"));
-    let e = |e: &dyn std::fmt::Debug| format!("{e:?}");
-    let req =
-        node.service_builder(&n(topic::CONTROL_REQUEST)?).publish_subscribe::<ControlRequest>().open().map_err(|x| e(&x))?;
-    let rep = node.service_builder(&n(topic::CONTROL_REPLY)?).publish_subscribe::<ControlReply>().open().map_err(|x| e(&x))?;
-    let wheel = node.service_builder(&n(topic::WHEEL_STATE)?).publish_subscribe::<WheelState>().open().map_err(|x| e(&x))?;
-    let contacts = node
-        .service_builder(&n(topic::CONTACTS)?)
-        .publish_subscribe::<[ContactPoint]>()
-        .user_header::<ContactHeader>()
-        .open()
-        .map_err(|x| e(&x))?;
-    let energy = node.service_builder(&n(topic::ENERGY)?).publish_subscribe::<SoilEnergy>().open().map_err(|x| e(&x))?;
-    let wake_d = node.service_builder(&n(topic::WAKE_DAEMON)?).event().open().map_err(|x| e(&x))?;
-    let wake_c = node.service_builder(&n(topic::WAKE_CLIENTS)?).event().open().map_err(|x| e(&x))?;
-    // The daemon creates its wake/clients notifier last: until it exists, a request could
-    // reach no subscriber of the daemon's (a daemon starting over its predecessor's services).
-    if wake_c.dynamic_config().number_of_notifiers() == 0 {
-        return Err(DAEMON_STARTING.into());
-    }
-    Ok((
-        req.publisher_builder().create().map_err(|x| e(&x))?,
-        rep.subscriber_builder().create().map_err(|x| e(&x))?,
-        wheel.publisher_builder().create().map_err(|x| e(&x))?,
-        contacts
-            .publisher_builder()
-            .initial_max_slice_len(qos::INITIAL_CONTACT_POINTS)
-            .allocation_strategy(AllocationStrategy::PowerOfTwo)
-            .create()
-            .map_err(|x| e(&x))?,
-        energy.subscriber_builder().create().map_err(|x| e(&x))?,
-        wake_d.notifier_builder().create().map_err(|x| e(&x))?,
-        wake_c.listener_builder().create().map_err(|x| e(&x))?,
-    ))
 }
 
 /// How often a waiting client looks whether its daemon is still alive.
 const DAEMON_CHECK: Duration = Duration::from_millis(250);
 
-/// What `open_all` says while the daemon's ports are not all there yet.
-const DAEMON_STARTING: &str = "the daemon is starting";
-
-/// The live daemon of `instance`: `Some(its node id)` when listed, `Some(0)` where the node
-/// list is not available (it must list this client's own node to count as working), `None`
-/// when no daemon of the instance is alive.
-fn live_daemon<S: Service>(me: &Node<S>, instance: &str) -> Option<u128> {
-    let (name, own) = (format!("vti-daemon-{instance}"), me.id().value());
-    let (mut daemon, mut listed_self) = (None, false);
-    let _ = Node::<S>::list(me.config(), |state| {
-        if let NodeState::Alive(view) = state {
-            listed_self |= view.id().value() == own;
-            if view.details().as_ref().is_some_and(|d| d.name().as_str() == name) {
-                daemon = Some(view.id().value());
-            }
-        }
-        CallbackProgression::Continue
-    });
-    if listed_self {
-        daemon
-    } else {
-        Some(0)
-    }
-}
-
 impl<S: Service> Client<S> {
     /// Connects to the daemon serving `instance`, retrying until `timeout` (a client may start
-    /// before the daemon). `name` appears in the daemon's logs.
+    /// before the daemon). `name` appears in the daemon's logs. Over shared memory, or over
+    /// Zenoh where `VTI_REMOTE` names a bridge ([`Transport::FromEnv`]).
     pub fn connect(instance: &str, name: &str, timeout: Duration) -> Result<Client<S>, ClientError> {
-        let node = NodeBuilder::new()
-            .name(&NodeName::new(&format!("vti-client-{name}")).map_err(bus("node name"))?)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<S>()
-            .map_err(bus("node"))?;
-        let start = Instant::now();
-        let mut said = false;
-        let mut waiting = |why: &str| {
-            // Once, so a client started before its daemon says what it waits for.
-            if !std::mem::replace(&mut said, true) {
-                tracing::info!(instance, timeout_s = timeout.as_secs_f64(), "waiting for the VTI daemon ({why})");
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        };
-        let ports = loop {
-            // Services outlive a daemon killed with -9 while old clients hold them: opening
-            // them proves nothing, so the daemon's node must be alive too.
-            match open_all(&node, instance) {
-                Ok(p) if live_daemon(&node, instance).is_some() => break p,
-                Ok(_) if start.elapsed() < timeout => waiting("its services are there, its node is not"),
-                Ok(_) => {
-                    return Err(ClientError::NoDaemon {
-                        instance: instance.to_string(),
-                        waited_s: start.elapsed().as_secs_f64(),
-                        detail: " (its services are left from a daemon that died)".into(),
-                    })
-                }
-                Err(_) if start.elapsed() < timeout => waiting("none serves this instance yet"),
-                Err(e) => {
-                    // A service that exists with other types means another protocol build.
-                    let detail = if e.contains("DoesNotExist") || e == DAEMON_STARTING {
-                        String::new()
-                    } else {
-                        format!(" (or it speaks another protocol build: opening failed with {e}; this client speaks version {PROTOCOL_VERSION})")
-                    };
-                    return Err(ClientError::NoDaemon {
-                        instance: instance.to_string(),
-                        waited_s: start.elapsed().as_secs_f64(),
-                        detail,
-                    });
-                }
+        Client::connect_with(instance, name, timeout, Transport::FromEnv)
+    }
+
+    /// [`Client::connect`] over the transport given.
+    pub fn connect_with(instance: &str, name: &str, timeout: Duration, transport: Transport) -> Result<Client<S>, ClientError> {
+        let transport = if transport == Transport::FromEnv { Transport::from_env() } else { transport };
+        let link = match transport {
+            Transport::FromEnv | Transport::SharedMemory => Link::Shm(ShmLink::connect(instance, name, timeout)?),
+            #[cfg(feature = "remote")]
+            Transport::Zenoh(endpoints) => Link::Remote(Box::new(remote::RemoteLink::connect(instance, &endpoints, timeout)?)),
+            #[cfg(not(feature = "remote"))]
+            Transport::Zenoh(endpoints) => {
+                return Err(ClientError::Invalid(format!(
+                "asked to connect over Zenoh ({endpoints:?}, {REMOTE_ENV}), but this build of vti-client has no `remote` feature"
+            )))
             }
         };
-        let (control_pub, control_sub, wheel_pub, contact_pub, energy_sub, notifier, listener) = ports;
-        let daemon_node = live_daemon(&node, instance);
         Ok(Client {
-            node,
-            control_pub,
-            control_sub,
-            wheel_pub,
-            contact_pub,
-            patch_subs: (0..MAX_WHEELS).map(|_| None).collect(),
-            wheel_listeners: (0..MAX_WHEELS).map(|_| None).collect(),
-            start_ticks: vec![None; MAX_WHEELS],
-            energy_sub,
-            notifier,
-            listener,
+            link,
             instance: instance.to_string(),
             name: name.to_string(),
             received: Received::default(),
             reconnect_timeout: timeout,
-            daemon_node,
             next_request: 1,
+            start_ticks: vec![None; MAX_WHEELS],
             patches: (0..MAX_WHEELS).map(|_| None).collect(),
             energy: vec![None; MAX_WHEELS],
             unread_energy: vec![(0.0, 0); MAX_WHEELS],
@@ -266,8 +234,13 @@ impl<S: Service> Client<S> {
         })
     }
 
+    /// Whether this client speaks over Zenoh (through a bridge).
+    pub fn is_remote(&self) -> bool {
+        !matches!(self.link, Link::Shm(_))
+    }
+
     fn node_id(&self) -> [u64; 2] {
-        split_node_id(self.node.id().value())
+        split_node_id(self.link.node_id())
     }
 
     /// A request of this client with the next request id.
@@ -295,13 +268,11 @@ impl<S: Service> Client<S> {
         timeout: Duration,
     ) -> Result<ControlReply, ClientError> {
         let req = self.next_request(kind, wheel_id, path);
-        self.control_pub.send_copy(req).map_err(bus("send request"))?;
-        let _ = self.notifier.notify();
+        self.link.send_request(req)?;
         let start = Instant::now();
         loop {
-            while let Some(r) = self.control_sub.receive().map_err(bus("receive reply"))? {
+            while let Some(r) = self.link.recv_reply()? {
                 if r.node_id == req.node_id && r.request_id == req.request_id {
-                    let r = *r.payload();
                     return match Status::from_u32(r.status) {
                         Some(Status::Ok) => Ok(r),
                         Some(Status::VersionMismatch) => {
@@ -318,7 +289,7 @@ impl<S: Service> Client<S> {
                     waited_s: start.elapsed().as_secs_f64(),
                 });
             }
-            let _ = self.listener.timed_wait(|_| {}, Duration::from_millis(5));
+            self.link.wait(None, Duration::from_millis(5));
         }
     }
 
@@ -334,32 +305,10 @@ impl<S: Service> Client<S> {
     pub fn register(&mut self, wanted: Option<u32>, timeout: Duration) -> Result<Registration, ClientError> {
         let r = self.request(RequestKind::Register, wanted.unwrap_or(u32::MAX), "", timeout)?;
         let id = r.wheel_id;
-        let Some(slot) = self.patch_subs.get_mut(id as usize) else {
+        if id as usize >= MAX_WHEELS {
             return Err(ClientError::Bus(format!("the daemon gave wheel id {id}, beyond {MAX_WHEELS}")));
-        };
-        let service = ServiceName::new(&service_name(&self.instance, &topic::patch(id))).map_err(bus("patch service name"))?;
-        let sub = self
-            .node
-            .service_builder(&service)
-            .publish_subscribe::<[PatchNode]>()
-            .user_header::<PatchHeader>()
-            .open()
-            .map_err(bus("open patch/<wheel>"))?
-            .subscriber_builder()
-            .create()
-            .map_err(bus("patch subscriber"))?;
-        *slot = Some(sub);
-        let wake = ServiceName::new(&service_name(&self.instance, &topic::wake_wheel(id))).map_err(bus("wake service name"))?;
-        let listener = self
-            .node
-            .service_builder(&wake)
-            .event()
-            .open()
-            .map_err(bus("open wake/wheel/<wheel>"))?
-            .listener_builder()
-            .create()
-            .map_err(bus("wheel listener"))?;
-        self.wheel_listeners[id as usize] = Some(listener);
+        }
+        self.link.open_wheel(id)?;
         self.start_ticks[id as usize] = Some(r.tick);
         self.patches[id as usize] = None;
         self.energy[id as usize] = None;
@@ -380,19 +329,16 @@ impl<S: Service> Client<S> {
     }
 
     fn forget(&mut self, wheel_id: u32) {
-        if let Some(slot) = self.patch_subs.get_mut(wheel_id as usize) {
-            *slot = None;
-            self.wheel_listeners[wheel_id as usize] = None;
-            self.start_ticks[wheel_id as usize] = None;
+        if let Some(t) = self.start_ticks.get_mut(wheel_id as usize) {
+            *t = None;
+            self.link.close_wheel(wheel_id);
         }
     }
 
     /// Sends a wheel state (the daemon answers with a patch).
     pub fn send_wheel_state(&mut self, state: &WheelState) -> Result<(), ClientError> {
         let s = WheelState { version: PROTOCOL_VERSION, ..*state };
-        self.wheel_pub.send_copy(s).map_err(bus("send wheel state"))?;
-        let _ = self.notifier.notify();
-        Ok(())
+        self.link.send_state(s)
     }
 
     /// Sends a wheel's contacts for `tick`, each point written in place in shared memory by
@@ -407,11 +353,8 @@ impl<S: Service> Client<S> {
         if count > MAX_CONTACTS {
             return Err(ClientError::Invalid(format!("{count} contact points, at most {MAX_CONTACTS}")));
         }
-        let mut sample = self.contact_pub.loan_slice_uninit(count).map_err(bus("loan contacts"))?;
-        *sample.user_header_mut() = ContactHeader { version: PROTOCOL_VERSION, wheel_id, tick, count: count as u32, _pad: 0 };
-        sample.write_from_fn(point).send().map_err(bus("send contacts"))?;
-        let _ = self.notifier.notify();
-        Ok(())
+        let header = ContactHeader { version: PROTOCOL_VERSION, wheel_id, tick, count: count as u32, _pad: 0 };
+        self.link.send_contacts(header, count, point)
     }
 
     /// Sends a wheel's contacts for `tick` by copying `points`.
@@ -423,27 +366,19 @@ impl<S: Service> Client<S> {
     /// the daemon's validation.
     #[doc(hidden)]
     pub fn send_raw_contacts(&mut self, header: ContactHeader, points: &[ContactPoint]) -> Result<(), ClientError> {
-        let mut sample = self.contact_pub.loan_slice_uninit(points.len()).map_err(bus("loan contacts"))?;
-        *sample.user_header_mut() = header;
-        sample.write_from_fn(|i| points[i]).send().map_err(bus("send contacts"))?;
-        let _ = self.notifier.notify();
-        Ok(())
+        self.link.send_contacts(header, points.len(), |i| points[i])
     }
 
     /// Sends a control request exactly as given: for tests of the daemon's validation.
     #[doc(hidden)]
     pub fn send_raw_request(&mut self, req: ControlRequest) -> Result<(), ClientError> {
-        self.control_pub.send_copy(req).map_err(bus("send request"))?;
-        let _ = self.notifier.notify();
-        Ok(())
+        self.link.send_request(req)
     }
 
     /// Sends a wheel state exactly as given: for tests of the daemon's validation.
     #[doc(hidden)]
     pub fn send_raw_wheel_state(&mut self, state: WheelState) -> Result<(), ClientError> {
-        self.wheel_pub.send_copy(state).map_err(bus("send wheel state"))?;
-        let _ = self.notifier.notify();
-        Ok(())
+        self.link.send_state(state)
     }
 
     /// Closes the connection without releasing its wheels (the node closes normally): for
@@ -460,23 +395,19 @@ impl<S: Service> Client<S> {
 
     /// Takes whatever patches and energy messages have arrived.
     pub fn poll(&mut self) -> Result<(), ClientError> {
-        for (sub, slot) in self.patch_subs.iter().zip(self.patches.iter_mut()) {
-            let Some(sub) = sub else { continue };
-            while let Some(s) = sub.receive().map_err(bus("receive patch"))? {
-                self.received.patches += 1;
-                let h = *s.user_header();
-                match slot {
-                    Some(p) => {
-                        p.header = h;
-                        p.nodes.clear();
-                        p.nodes.extend_from_slice(s.payload());
-                    }
-                    None => *slot = Some(Patch { header: h, nodes: s.payload().to_vec() }),
+        let (patches, received) = (&mut self.patches, &mut self.received);
+        self.link.recv_patches(|w, h, nodes| {
+            received.patches += 1;
+            match &mut patches[w as usize] {
+                Some(p) => {
+                    p.header = *h;
+                    p.nodes.clear();
+                    p.nodes.extend_from_slice(nodes);
                 }
+                slot => *slot = Some(Patch { header: *h, nodes: nodes.to_vec() }),
             }
-        }
-        while let Some(s) = self.energy_sub.receive().map_err(bus("receive energy"))? {
-            let e = *s.payload();
+        })?;
+        while let Some(e) = self.link.recv_energy()? {
             if e.wheel_id == TOTAL_WHEEL_ID {
                 self.total_energy = Some(e);
             } else if let Some(slot) = self.energy.get_mut(e.wheel_id as usize) {
@@ -542,12 +473,12 @@ impl<S: Service> Client<S> {
             if last_check.elapsed() >= DAEMON_CHECK {
                 last_check = Instant::now();
                 // The daemon this client registered with (a new one of the same name is not it).
-                if live_daemon(&self.node, &self.instance) != self.daemon_node {
+                if self.link.daemon_changed() {
                     return Err(self.reconnect()?);
                 }
             }
             self.poll()?;
-            while let Some(r) = self.control_sub.receive().map_err(bus("receive notice"))? {
+            while let Some(r) = self.link.recv_reply()? {
                 if r.request_id == 0 && r.node_id == me {
                     return Err(ClientError::Rejected(read_str(&r.message)));
                 }
@@ -558,8 +489,7 @@ impl<S: Service> Client<S> {
             if start.elapsed() >= timeout {
                 return Err(ClientError::Timeout { what: label(), waited_s: start.elapsed().as_secs_f64() });
             }
-            let own = wheel.and_then(|w| self.wheel_listeners.get(w as usize)).and_then(Option::as_ref);
-            let _ = own.unwrap_or(&self.listener).timed_wait(|_| {}, Duration::from_millis(5));
+            self.link.wait(wheel, Duration::from_millis(5));
         }
     }
 
@@ -569,26 +499,8 @@ impl<S: Service> Client<S> {
     fn reconnect(&mut self) -> Result<ClientError, ClientError> {
         let wheels: Vec<u32> = (0..MAX_WHEELS as u32).filter(|&w| self.start_tick(w).is_some()).collect();
         tracing::warn!(instance = %self.instance, "the VTI daemon went away; waiting for it to come back (wheels {wheels:?})");
-        self.patch_subs.iter_mut().for_each(|s| *s = None);
-        self.wheel_listeners.iter_mut().for_each(|s| *s = None);
         self.start_ticks.iter_mut().for_each(|t| *t = None);
-        let start = Instant::now();
-        let ports = loop {
-            match open_all(&self.node, &self.instance) {
-                Ok(p) if live_daemon(&self.node, &self.instance).is_some() => break p,
-                _ if start.elapsed() < self.reconnect_timeout => std::thread::sleep(Duration::from_millis(20)),
-                _ => {
-                    return Err(ClientError::NoDaemon {
-                        instance: self.instance.clone(),
-                        waited_s: start.elapsed().as_secs_f64(),
-                        detail: " (it went away and did not come back)".into(),
-                    })
-                }
-            }
-        };
-        (self.control_pub, self.control_sub, self.wheel_pub, self.contact_pub, self.energy_sub, self.notifier, self.listener) =
-            ports;
-        self.daemon_node = live_daemon(&self.node, &self.instance);
+        self.link.reopen(self.reconnect_timeout)?;
         self.patches.iter_mut().for_each(|p| *p = None);
         self.energy.iter_mut().for_each(|e| *e = None);
         self.total_energy = None;
@@ -627,8 +539,7 @@ impl<S: Service> Drop for Client<S> {
         let held: Vec<u32> = (0..MAX_WHEELS as u32).filter(|&w| self.start_tick(w).is_some()).collect();
         for wheel_id in held {
             let req = self.next_request(RequestKind::Release, wheel_id, "");
-            let _ = self.control_pub.send_copy(req);
+            let _ = self.link.send_request(req);
         }
-        let _ = self.notifier.notify();
     }
 }

@@ -7,7 +7,10 @@
 //! Services are named `vti/<instance>/<topic>` ([`service_name`]); the daemon creates them all
 //! with the QoS in [`qos`], clients only open them.
 
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
+
+pub mod frame;
 
 /// Version of this contract. Every message carries it; the daemon refuses other versions.
 pub const PROTOCOL_VERSION: u32 = 3;
@@ -99,7 +102,7 @@ pub mod qos {
 
 /// A wheel spindle's state at the start of a tick (client → daemon). World frame (ISO 8855).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("vti::WheelState")]
 pub struct WheelState {
     pub version: u32,
@@ -123,7 +126,7 @@ pub struct WheelState {
 
 /// Header of a contact message (client → daemon).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("vti::ContactHeader")]
 pub struct ContactHeader {
     pub version: u32,
@@ -137,7 +140,7 @@ pub struct ContactHeader {
 
 /// One contact point: the force the tire puts on the soil there.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("vti::ContactPoint")]
 pub struct ContactPoint {
     /// World position, m.
@@ -152,7 +155,7 @@ pub struct ContactPoint {
 
 /// Header of a patch (daemon → clients).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("vti::PatchHeader")]
 pub struct PatchHeader {
     pub version: u32,
@@ -181,7 +184,7 @@ pub const NO_TICK: u64 = u64::MAX;
 
 /// One patch node (a terrain column centre).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("vti::PatchNode")]
 pub struct PatchNode {
     /// Surface height relative to the header's datum, m.
@@ -207,7 +210,7 @@ pub struct PatchNode {
 /// Soil energy of a tick (daemon → clients): one message per wheel, then one with
 /// `wheel_id == TOTAL_WHEEL_ID`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("vti::SoilEnergy")]
 pub struct SoilEnergy {
     pub version: u32,
@@ -293,7 +296,7 @@ impl Status {
 
 /// A control request (client → daemon).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("vti::ControlRequest")]
 pub struct ControlRequest {
     pub version: u32,
@@ -331,7 +334,7 @@ impl Default for ControlRequest {
 /// The reply to a [`ControlRequest`] (daemon → clients; a client keeps those with its node id
 /// and request id).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("vti::ControlReply")]
 pub struct ControlReply {
     pub version: u32,

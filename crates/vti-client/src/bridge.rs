@@ -1,0 +1,406 @@
+//! The bridge: the daemon's services over Zenoh for clients on other machines (`vti bridge`;
+//! docs/PROTOCOL.md "Over the network"). It runs beside the daemon and speaks to it as
+//! clients do, through shared memory:
+//!
+//! - **one node per remote client** (a [`ShmLink`] of its own, created at the client's first
+//!   message), so the daemon sees each remote client as a client: it owns its wheels, its
+//!   messages are checked as any client's, a message for a wheel it does not own is rejected
+//!   as `not_owner`, and its rejection notices come back to it alone;
+//! - **uplink** (Zenoh → daemon): the remote clients' requests, wheel states and contacts, on
+//!   a thread of their own that blocks on what Zenoh's callbacks hand it; a frame of the wrong
+//!   length never reaches the daemon and is answered with a notice naming it;
+//! - **downlink** (daemon → Zenoh): replies (each to its client), the patches of the wheels
+//!   remote clients registered (subscribed when the Register reply passes, before the client
+//!   sees it, so no patch is lost) and the energy messages, on the calling thread, which
+//!   sleeps on the daemon's wake-ups;
+//! - **liveness**: a liveliness token `vti/<instance>/daemon/<node>` while the daemon's node is
+//!   alive (clients reconnect as they do locally when it changes); a remote client whose token
+//!   goes (it closed, died or lost the network) has its wheels released and its node closed.
+
+use crate::remote::{self, keys};
+use crate::{ClientError, ShmLink};
+use iceoryx2::prelude::ipc;
+use std::collections::{BTreeSet, HashMap};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{mpsc, Arc, Mutex};
+use std::time::{Duration, Instant};
+use vti_protocol::*;
+use zenoh::pubsub::Publisher;
+use zenoh::qos::Priority;
+use zenoh::sample::SampleKind;
+use zenoh::Wait;
+
+/// Where the bridge listens and which daemon it serves.
+#[derive(Debug, Clone)]
+pub struct BridgeOptions {
+    /// The daemon's instance.
+    pub instance: String,
+    /// Zenoh endpoints to listen on (`tcp/0.0.0.0:7447`).
+    pub listen: Vec<String>,
+    /// Zenoh endpoints to connect to (a router, or peers), if any.
+    pub connect: Vec<String>,
+}
+
+/// What the bridge has done (shared with whoever started it).
+#[derive(Debug, Default)]
+pub struct BridgeCounters {
+    /// Remote clients seen, and those connected now.
+    pub clients_seen: AtomicU64,
+    pub clients_now: AtomicU64,
+    /// Messages forwarded to the daemon, and to remote clients.
+    pub up: AtomicU64,
+    pub down: AtomicU64,
+    /// Frames from remote clients that did not decode (never forwarded).
+    pub bad_frames: AtomicU64,
+    /// Remote clients that went away holding wheels (released for them).
+    pub departed: AtomicU64,
+}
+
+/// One remote client, as both threads know it.
+#[derive(Debug)]
+struct Remote {
+    zid: u128,
+    wheels: BTreeSet<u32>,
+}
+
+/// What the two threads share: the proxies' node ids → their remote clients.
+#[derive(Debug, Default)]
+struct Shared {
+    by_node: HashMap<u128, Remote>,
+    /// Wheels whose remote client went: the downlink closes their patch subscriptions.
+    closed: Vec<u32>,
+}
+
+type SharedRef = Arc<Mutex<Shared>>;
+
+fn lock(s: &SharedRef) -> std::sync::MutexGuard<'_, Shared> {
+    s.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// What Zenoh's callbacks hand the uplink.
+#[derive(Debug)]
+enum Up {
+    Request(u128, Vec<u8>),
+    State(u128, Vec<u8>),
+    Contacts(u128, Vec<u8>),
+    Gone(u128),
+    /// The daemon changed: every proxy belongs to the old one.
+    Reset,
+    /// The bridge stops.
+    Stop,
+}
+
+/// A notice the bridge itself gives a remote client (a frame that never reached the daemon).
+fn bridge_notice(zid: u128, message: &str) -> ControlReply {
+    let mut n = ControlReply {
+        request_id: 0,
+        node_id: split_node_id(zid),
+        status: Status::BadRequest as u32,
+        wheel_id: u32::MAX,
+        ..ControlReply::default()
+    };
+    write_str(&mut n.message, message);
+    n
+}
+
+/// Runs the bridge until `stop` is set or SIGINT/SIGTERM. Waits for the daemon first.
+pub fn run(opts: &BridgeOptions, stop: Arc<AtomicBool>, counters: Arc<BridgeCounters>) -> Result<(), ClientError> {
+    let session = remote::session(&opts.connect, &opts.listen).map_err(ClientError::Bus)?;
+    let instance = opts.instance.clone();
+    let zerr = |e: zenoh::Error| ClientError::Bus(format!("zenoh: {e}"));
+    let (tx, rx) = mpsc::channel::<Up>();
+    let mut subs = Vec::new();
+    for (topic, make) in [
+        (topic::CONTROL_REQUEST, Up::Request as fn(u128, Vec<u8>) -> Up),
+        (topic::WHEEL_STATE, Up::State),
+        (topic::CONTACTS, Up::Contacts),
+    ] {
+        let t = tx.clone();
+        subs.push(
+            session
+                .declare_subscriber(format!("{}/*", keys::topic(&instance, topic)))
+                .callback(move |s| {
+                    if let Some(zid) = keys::trailing_id(s.key_expr().as_str()) {
+                        let _ = t.send(make(zid, s.payload().to_bytes().into_owned()));
+                    }
+                })
+                .wait()
+                .map_err(zerr)?,
+        );
+    }
+    let t = tx.clone();
+    let _clients = session
+        .liveliness()
+        .declare_subscriber(keys::topic(&instance, "client/*"))
+        .callback(move |s| {
+            if let (SampleKind::Delete, Some(zid)) = (s.kind(), keys::trailing_id(s.key_expr().as_str())) {
+                let _ = t.send(Up::Gone(zid));
+            }
+        })
+        .wait()
+        .map_err(zerr)?;
+    let shared = SharedRef::default();
+    let uplink = {
+        let (shared, counters, instance, session) = (shared.clone(), counters.clone(), instance.clone(), session.clone());
+        std::thread::Builder::new()
+            .name("vti-bridge-up".into())
+            .spawn(move || uplink(&instance, &session, rx, &shared, &counters))
+            .map_err(|e| ClientError::Bus(format!("spawn the bridge's uplink thread: {e}")))?
+    };
+    let result = downlink(&instance, &session, &shared, &counters, &stop, &tx);
+    let _ = tx.send(Up::Stop);
+    let _ = uplink.join();
+    drop(subs);
+    result
+}
+
+/// A remote client's node on the daemon's bus.
+struct Proxy {
+    link: ShmLink<ipc::Service>,
+    next_request: u64,
+}
+
+fn uplink(instance: &str, session: &zenoh::Session, rx: mpsc::Receiver<Up>, shared: &SharedRef, counters: &BridgeCounters) {
+    let mut proxies: HashMap<u128, Proxy> = HashMap::new();
+    let mut notices: HashMap<u128, Publisher<'static>> = HashMap::new();
+    let mut points = Vec::new();
+    let mut notify = |zid: u128, why: String| {
+        counters.bad_frames.fetch_add(1, Ordering::Relaxed);
+        tracing::warn!(instance, client = %format!("{zid:032x}"), "dropped a frame from a remote client: {why}");
+        if let std::collections::hash_map::Entry::Vacant(v) = notices.entry(zid) {
+            match remote::publisher(session, keys::of_client(instance, topic::CONTROL_REPLY, zid), Priority::Data) {
+                Ok(p) => {
+                    v.insert(p);
+                }
+                Err(e) => tracing::warn!("{e}"),
+            }
+        }
+        if let Some(p) = notices.get(&zid) {
+            let _ = p.put(frame::bytes_of(&bridge_notice(zid, &format!("was sent a malformed frame: {why}"))).to_vec()).wait();
+        }
+    };
+    while let Ok(m) = rx.recv() {
+        let (zid, outcome) = match m {
+            Up::Stop => break,
+            Up::Reset => {
+                // The daemon these nodes spoke to is gone; its successor knows none of them.
+                proxies.clear();
+                lock(shared).by_node.clear();
+                counters.clients_now.store(0, Ordering::Relaxed);
+                continue;
+            }
+            Up::Gone(zid) => {
+                if let Some(mut p) = proxies.remove(&zid) {
+                    let node = p.link.node_id();
+                    let wheels = lock(shared).by_node.remove(&node).map(|r| r.wheels).unwrap_or_default();
+                    if !wheels.is_empty() {
+                        counters.departed.fetch_add(1, Ordering::Relaxed);
+                        tracing::info!(instance, client = %format!("{zid:032x}"), ?wheels, "a remote client went away: releasing its wheels");
+                    }
+                    for &w in &wheels {
+                        let req = ControlRequest {
+                            kind: RequestKind::Release as u32,
+                            request_id: p.next_request,
+                            node_id: split_node_id(node),
+                            pid: std::process::id(),
+                            wheel_id: w,
+                            ..ControlRequest::default()
+                        };
+                        p.next_request += 1;
+                        let _ = p.link.send_request(req);
+                    }
+                    lock(shared).closed.extend(wheels);
+                    counters.clients_now.store(proxies.len() as u64, Ordering::Relaxed);
+                }
+                continue;
+            }
+            Up::Request(zid, b) => (
+                zid,
+                frame::read::<ControlRequest>("vti::ControlRequest", &b).map(|mut req| {
+                    let p = proxy(instance, zid, &read_str(&req.client_name), &mut proxies, shared, counters)?;
+                    req.node_id = split_node_id(p.link.node_id());
+                    p.link.send_request(req)
+                }),
+            ),
+            Up::State(zid, b) => (
+                zid,
+                frame::read::<WheelState>("vti::WheelState", &b)
+                    .map(|s| proxy(instance, zid, "", &mut proxies, shared, counters)?.link.send_state(s)),
+            ),
+            Up::Contacts(zid, b) => (
+                zid,
+                frame::read_slice::<ContactHeader, ContactPoint>("vti::ContactHeader + [vti::ContactPoint]", &b, &mut points)
+                    .map(|h| {
+                        let p = proxy(instance, zid, "", &mut proxies, shared, counters)?;
+                        if points.len() > MAX_CONTACTS {
+                            // Shared memory could not carry it either: the daemon would never see it.
+                            return Err(ClientError::Invalid(format!("{} contact points, at most {MAX_CONTACTS}", points.len())));
+                        }
+                        p.link.send_contacts(h, points.len(), |i| points[i])
+                    }),
+            ),
+        };
+        match outcome {
+            Ok(Ok(())) => {
+                counters.up.fetch_add(1, Ordering::Relaxed);
+            }
+            Ok(Err(e)) => notify(zid, e.to_string()),
+            Err(e) => notify(zid, e.to_string()),
+        }
+    }
+}
+
+/// The proxy of remote client `zid`, made at its first message.
+fn proxy<'a>(
+    instance: &str,
+    zid: u128,
+    name: &str,
+    proxies: &'a mut HashMap<u128, Proxy>,
+    shared: &SharedRef,
+    counters: &BridgeCounters,
+) -> Result<&'a mut Proxy, ClientError> {
+    let n = proxies.len();
+    match proxies.entry(zid) {
+        std::collections::hash_map::Entry::Occupied(o) => Ok(o.into_mut()),
+        std::collections::hash_map::Entry::Vacant(v) => {
+            let short = format!("{zid:032x}");
+            let label = if name.is_empty() { format!("remote-{}", &short[..8]) } else { format!("{name}@{}", &short[..8]) };
+            let link = ShmLink::connect(instance, &label, Duration::from_secs(2))?;
+            tracing::info!(instance, client = %label, "a remote client connected");
+            lock(shared).by_node.insert(link.node_id(), Remote { zid, wheels: BTreeSet::new() });
+            counters.clients_seen.fetch_add(1, Ordering::Relaxed);
+            counters.clients_now.store(n as u64 + 1, Ordering::Relaxed);
+            Ok(v.insert(Proxy { link, next_request: 1 << 62 }))
+        }
+    }
+}
+
+/// Lazily declared Zenoh publishers by key.
+struct Pubs<'s> {
+    session: &'s zenoh::Session,
+    by_key: HashMap<String, Publisher<'static>>,
+}
+
+impl Pubs<'_> {
+    fn put(&mut self, key: String, priority: Priority, bytes: &[u8]) -> Result<(), ClientError> {
+        if !self.by_key.contains_key(&key) {
+            let p = remote::publisher(self.session, key.clone(), priority)?;
+            self.by_key.insert(key.clone(), p);
+        }
+        self.by_key[&key].put(bytes.to_vec()).wait().map_err(|e| ClientError::Bus(format!("zenoh put on {key}: {e}")))
+    }
+}
+
+fn downlink(
+    instance: &str,
+    session: &zenoh::Session,
+    shared: &SharedRef,
+    counters: &BridgeCounters,
+    stop: &AtomicBool,
+    up: &mpsc::Sender<Up>,
+) -> Result<(), ClientError> {
+    let mut said = false;
+    let connect = |said: &mut bool| -> Result<Option<ShmLink<ipc::Service>>, ClientError> {
+        match ShmLink::connect(instance, &format!("bridge-{instance}"), Duration::from_millis(500)) {
+            Ok(l) => Ok(Some(l)),
+            Err(ClientError::NoDaemon { .. }) => {
+                if !std::mem::replace(said, true) {
+                    tracing::info!(instance, "the bridge waits for the VTI daemon");
+                }
+                Ok(None)
+            }
+            Err(e) => Err(e),
+        }
+    };
+    let mut pubs = Pubs { session, by_key: HashMap::new() };
+    let mut link = None;
+    let mut token = None;
+    let mut last_check = Instant::now();
+    let mut buf = Vec::new();
+    while !stop.load(Ordering::Relaxed) {
+        let Some(l) = link.as_mut() else {
+            link = connect(&mut said)?;
+            if let Some(l) = &link {
+                let d = l.daemon_node().unwrap_or(0);
+                token = Some(
+                    session
+                        .liveliness()
+                        .declare_token(keys::daemon_token(instance, d))
+                        .wait()
+                        .map_err(|e| ClientError::Bus(format!("zenoh: {e}")))?,
+                );
+                tracing::info!(instance, daemon = %format!("{d:032x}"), "bridging the VTI daemon over Zenoh");
+                said = false;
+            }
+            continue;
+        };
+        if !l.wait_any(Duration::from_millis(50))? {
+            break;
+        }
+        if last_check.elapsed() >= Duration::from_millis(250) {
+            last_check = Instant::now();
+            if l.daemon_changed() {
+                tracing::warn!(instance, "the VTI daemon went away: remote clients reconnect when one is back");
+                token = None;
+                link = None;
+                let _ = up.send(Up::Reset);
+                continue;
+            }
+        }
+        for w in std::mem::take(&mut lock(shared).closed) {
+            l.close_wheel(w);
+        }
+        while let Some(mut r) = l.recv_reply()? {
+            let node = join_node_id(r.node_id);
+            let zid = {
+                let mut s = lock(shared);
+                match s.by_node.get_mut(&node) {
+                    Some(remote) => {
+                        let ok = r.status == Status::Ok as u32;
+                        if ok && r.kind == RequestKind::Register as u32 {
+                            // Before the client learns its wheel: its first patch must find the subscription.
+                            l.open_wheel(r.wheel_id)?;
+                            remote.wheels.insert(r.wheel_id);
+                        } else if ok && r.kind == RequestKind::Release as u32 {
+                            l.close_wheel(r.wheel_id);
+                            remote.wheels.remove(&r.wheel_id);
+                        }
+                        Some(remote.zid)
+                    }
+                    None => {
+                        // A local client took a wheel a remote one had: its patches are not ours.
+                        if r.status == Status::Ok as u32 && r.kind == RequestKind::Register as u32 && l.has_wheel(r.wheel_id) {
+                            l.close_wheel(r.wheel_id);
+                        }
+                        None
+                    }
+                }
+            };
+            if let Some(zid) = zid {
+                r.node_id = split_node_id(zid);
+                pubs.put(keys::of_client(instance, topic::CONTROL_REPLY, zid), Priority::Data, frame::bytes_of(&r))?;
+                counters.down.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        let mut failed = None;
+        l.recv_patches(|w, h, nodes| {
+            frame::write_slice(h, nodes, &mut buf);
+            if let Err(e) = pubs.put(keys::topic(instance, &topic::patch(w)), Priority::RealTime, &buf) {
+                failed = Some(e);
+            }
+            counters.down.fetch_add(1, Ordering::Relaxed);
+        })?;
+        if let Some(e) = failed {
+            return Err(e);
+        }
+        let any_remote = !lock(shared).by_node.is_empty();
+        while let Some(e) = l.recv_energy()? {
+            if any_remote {
+                pubs.put(keys::topic(instance, topic::ENERGY), Priority::Data, frame::bytes_of(&e))?;
+                counters.down.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    }
+    drop(token);
+    Ok(())
+}

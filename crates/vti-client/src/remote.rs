@@ -1,0 +1,414 @@
+//! The Zenoh link: a client on another machine than the daemon, through a `vti bridge` beside
+//! the daemon (docs/PROTOCOL.md "Over the network"). The messages are the shared-memory
+//! layouts as bytes ([`vti_protocol::frame`]); the bridge hands them to the daemon as a node of
+//! their own per remote client, so the daemon checks and owns them as it does local ones.
+//!
+//! Key expressions, for instance `<i>` and a client's Zenoh id `<z>` (32 hex digits):
+//! client → daemon `vti/<i>/control/request/<z>`, `vti/<i>/wheel_state/<z>`,
+//! `vti/<i>/contacts/<z>`; daemon → client `vti/<i>/control/reply/<z>`, `vti/<i>/patch/<w>`,
+//! `vti/<i>/energy`; liveliness tokens `vti/<i>/client/<z>` (each client, while its session
+//! lives) and `vti/<i>/daemon/<d>` (the bridge, while daemon node `<d>` is alive).
+
+use crate::ClientError;
+use std::collections::VecDeque;
+use std::sync::{mpsc, Arc, Mutex};
+use std::time::{Duration, Instant};
+use vti_protocol::*;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::sample::SampleKind;
+use zenoh::{Session, Wait};
+
+/// The environment variable that makes [`crate::Client::connect`] connect over Zenoh: the
+/// endpoint(s) of a `vti bridge`, comma-separated (`tcp/10.0.0.2:7447`).
+pub const ENV: &str = "VTI_REMOTE";
+
+/// The key expressions of the Zenoh transport.
+pub mod keys {
+    use vti_protocol::service_name;
+
+    /// `vti/<instance>/<topic>`: what the daemon's side publishes to every client.
+    pub fn topic(instance: &str, topic: &str) -> String {
+        service_name(instance, topic)
+    }
+
+    /// `vti/<instance>/<topic>/<client>`: what one client sends, or what only it receives.
+    pub fn of_client(instance: &str, topic: &str, client: u128) -> String {
+        format!("{}/{client:032x}", service_name(instance, topic))
+    }
+
+    /// A client's liveliness token.
+    pub fn client_token(instance: &str, client: u128) -> String {
+        format!("{}/{client:032x}", service_name(instance, "client"))
+    }
+
+    /// The bridge's liveliness token while the daemon's node `daemon` is alive.
+    pub fn daemon_token(instance: &str, daemon: u128) -> String {
+        format!("{}/{daemon:032x}", service_name(instance, "daemon"))
+    }
+
+    /// The id at the end of a key (`…/<32 hex digits>`).
+    pub fn trailing_id(key: &str) -> Option<u128> {
+        let last = key.rsplit('/').next()?;
+        (last.len() == 32).then(|| u128::from_str_radix(last, 16).ok()).flatten()
+    }
+}
+
+/// A Zenoh session for VTI: `peer` mode, no multicast scouting (peers are named, so two rigs
+/// on one network never find each other by accident), connecting to or listening on
+/// `endpoints` (comma-separated Zenoh endpoints).
+pub fn session(connect: &[String], listen: &[String]) -> Result<Session, String> {
+    let mut c = zenoh::Config::default();
+    let list = |v: &[String]| serde_json_list(v);
+    let set = |c: &mut zenoh::Config, k: &str, v: &str| c.insert_json5(k, v).map_err(|e| format!("zenoh config {k} = {v}: {e}"));
+    set(&mut c, "mode", "\"peer\"")?;
+    set(&mut c, "scouting/multicast/enabled", "false")?;
+    if !connect.is_empty() {
+        set(&mut c, "connect/endpoints", &list(connect))?;
+    }
+    if !listen.is_empty() {
+        set(&mut c, "listen/endpoints", &list(listen))?;
+    }
+    zenoh::open(c).wait().map_err(|e| format!("open a Zenoh session (connect {connect:?}, listen {listen:?}): {e}"))
+}
+
+fn serde_json_list(v: &[String]) -> String {
+    let quoted: Vec<String> = v.iter().map(|s| format!("\"{}\"", s.replace(['"', '\\'], ""))).collect();
+    format!("[{}]", quoted.join(","))
+}
+
+/// A session's id as a node id.
+pub fn zid(s: &Session) -> u128 {
+    u128::from_str_radix(&s.zid().to_string(), 16).unwrap_or(0)
+}
+
+/// A publisher that never drops (the transport blocks instead, as shared memory never loses
+/// a message) and skips batching (latency first).
+pub fn publisher(s: &Session, key: String, priority: Priority) -> Result<Publisher<'static>, ClientError> {
+    s.declare_publisher(key)
+        .congestion_control(CongestionControl::Block)
+        .priority(priority)
+        .express(true)
+        .wait()
+        .map_err(|e| ClientError::Bus(format!("zenoh publisher: {e}")))
+}
+
+fn put(p: &Publisher<'static>, bytes: &[u8]) -> Result<(), ClientError> {
+    p.put(bytes.to_vec()).wait().map_err(|e| ClientError::Bus(format!("zenoh put on {}: {e}", p.key_expr())))
+}
+
+/// What the subscribers' callbacks hand to the client's thread.
+#[derive(Debug)]
+enum Inbound {
+    Reply(ControlReply),
+    Patch(u32, PatchHeader, Vec<PatchNode>),
+    Energy(SoilEnergy),
+    /// A frame that does not decode (counted and logged once).
+    Bad(String),
+}
+
+/// One client's Zenoh session and ports.
+pub struct RemoteLink {
+    session: Session,
+    instance: String,
+    id: u128,
+    request_pub: Publisher<'static>,
+    state_pub: Publisher<'static>,
+    contacts_pub: Publisher<'static>,
+    _reply_sub: Subscriber<()>,
+    _energy_sub: Subscriber<()>,
+    patch_subs: Vec<Option<Subscriber<()>>>,
+    _daemon_sub: Subscriber<()>,
+    _token: zenoh::liveliness::LivelinessToken,
+    tx: mpsc::Sender<Inbound>,
+    rx: mpsc::Receiver<Inbound>,
+    replies: VecDeque<ControlReply>,
+    patches: VecDeque<(u32, PatchHeader, Vec<PatchNode>)>,
+    energy: VecDeque<SoilEnergy>,
+    /// The live daemon behind the bridge, as its token says.
+    daemon: Arc<Mutex<Option<u128>>>,
+    daemon_node: Option<u128>,
+    bad_frames: u64,
+    buf: Vec<u8>,
+}
+
+impl std::fmt::Debug for RemoteLink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RemoteLink").field("instance", &self.instance).field("id", &format!("{:032x}", self.id)).finish()
+    }
+}
+
+fn decode_reply(b: &[u8]) -> Inbound {
+    frame::read::<ControlReply>("vti::ControlReply", b).map_or_else(|e| Inbound::Bad(e.to_string()), Inbound::Reply)
+}
+
+fn decode_energy(b: &[u8]) -> Inbound {
+    frame::read::<SoilEnergy>("vti::SoilEnergy", b).map_or_else(|e| Inbound::Bad(e.to_string()), Inbound::Energy)
+}
+
+impl RemoteLink {
+    /// Connects to the bridge at `endpoints` and waits (up to `timeout`) until it reports a
+    /// live daemon of `instance`.
+    pub fn connect(instance: &str, endpoints: &[String], timeout: Duration) -> Result<RemoteLink, ClientError> {
+        let start = Instant::now();
+        let session = session(endpoints, &[]).map_err(ClientError::Bus)?;
+        let id = zid(&session);
+        let zerr = |e: zenoh::Error| ClientError::Bus(format!("zenoh: {e}"));
+        let (tx, rx) = mpsc::channel();
+        let t = tx.clone();
+        let reply_sub = session
+            .declare_subscriber(keys::of_client(instance, topic::CONTROL_REPLY, id))
+            .callback(move |s| {
+                let _ = t.send(decode_reply(&s.payload().to_bytes()));
+            })
+            .wait()
+            .map_err(zerr)?;
+        let t = tx.clone();
+        let energy_sub = session
+            .declare_subscriber(keys::topic(instance, topic::ENERGY))
+            .callback(move |s| {
+                let _ = t.send(decode_energy(&s.payload().to_bytes()));
+            })
+            .wait()
+            .map_err(zerr)?;
+        let daemon = Arc::new(Mutex::new(None));
+        let d = daemon.clone();
+        let daemon_sub = session
+            .liveliness()
+            .declare_subscriber(keys::topic(instance, "daemon/*"))
+            .history(true)
+            .callback(move |s| {
+                let Some(node) = keys::trailing_id(s.key_expr().as_str()) else { return };
+                let mut d = d.lock().unwrap_or_else(|p| p.into_inner());
+                match s.kind() {
+                    SampleKind::Put => *d = Some(node),
+                    SampleKind::Delete if *d == Some(node) => *d = None,
+                    SampleKind::Delete => {}
+                }
+            })
+            .wait()
+            .map_err(zerr)?;
+        let token = session.liveliness().declare_token(keys::client_token(instance, id)).wait().map_err(zerr)?;
+        let request_pub = publisher(&session, keys::of_client(instance, topic::CONTROL_REQUEST, id), Priority::Data)?;
+        let state_pub = publisher(&session, keys::of_client(instance, topic::WHEEL_STATE, id), Priority::RealTime)?;
+        let contacts_pub = publisher(&session, keys::of_client(instance, topic::CONTACTS, id), Priority::RealTime)?;
+        let mut said = false;
+        let daemon_node = loop {
+            if let Some(d) = *daemon.lock().unwrap_or_else(|p| p.into_inner()) {
+                break Some(d);
+            }
+            if start.elapsed() >= timeout {
+                return Err(ClientError::NoDaemon {
+                    instance: instance.to_string(),
+                    waited_s: start.elapsed().as_secs_f64(),
+                    detail: format!(" (over Zenoh: no `vti bridge` at {} reported a live daemon)", endpoints.join(", ")),
+                });
+            }
+            if !std::mem::replace(&mut said, true) {
+                tracing::info!(instance, endpoints = ?endpoints, "waiting for a VTI bridge and its daemon over Zenoh");
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        Ok(RemoteLink {
+            session,
+            instance: instance.to_string(),
+            id,
+            request_pub,
+            state_pub,
+            contacts_pub,
+            _reply_sub: reply_sub,
+            _energy_sub: energy_sub,
+            patch_subs: (0..MAX_WHEELS).map(|_| None).collect(),
+            _daemon_sub: daemon_sub,
+            _token: token,
+            tx,
+            rx,
+            replies: VecDeque::new(),
+            patches: VecDeque::new(),
+            energy: VecDeque::new(),
+            daemon,
+            daemon_node,
+            bad_frames: 0,
+            buf: Vec::new(),
+        })
+    }
+
+    /// Waits (up to `timeout`) for the bridge to report a live daemon again; every wheel's
+    /// subscription is closed (register them again).
+    pub fn reopen(&mut self, timeout: Duration) -> Result<(), ClientError> {
+        self.patch_subs.iter_mut().for_each(|s| *s = None);
+        let start = Instant::now();
+        loop {
+            let now = *self.daemon.lock().unwrap_or_else(|p| p.into_inner());
+            if now.is_some() {
+                self.daemon_node = now;
+                self.replies.clear();
+                self.patches.clear();
+                self.energy.clear();
+                return Ok(());
+            }
+            if start.elapsed() >= timeout {
+                return Err(ClientError::NoDaemon {
+                    instance: self.instance.clone(),
+                    waited_s: start.elapsed().as_secs_f64(),
+                    detail: " (over Zenoh: it went away and did not come back)".into(),
+                });
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// This client's id (its Zenoh session's): the node id its requests carry.
+    pub fn node_id(&self) -> u128 {
+        self.id
+    }
+
+    /// Whether the daemon behind the bridge is no longer the one connected to.
+    pub fn daemon_changed(&self) -> bool {
+        *self.daemon.lock().unwrap_or_else(|p| p.into_inner()) != self.daemon_node
+    }
+
+    /// Frames received that did not decode.
+    pub fn bad_frames(&self) -> u64 {
+        self.bad_frames
+    }
+
+    pub fn send_request(&mut self, req: ControlRequest) -> Result<(), ClientError> {
+        put(&self.request_pub, frame::bytes_of(&req))
+    }
+
+    pub fn send_state(&mut self, state: WheelState) -> Result<(), ClientError> {
+        put(&self.state_pub, frame::bytes_of(&state))
+    }
+
+    pub fn send_contacts(
+        &mut self,
+        header: ContactHeader,
+        count: usize,
+        mut point: impl FnMut(usize) -> ContactPoint,
+    ) -> Result<(), ClientError> {
+        let mut b = std::mem::take(&mut self.buf);
+        b.clear();
+        b.extend_from_slice(frame::bytes_of(&header));
+        for i in 0..count {
+            b.extend_from_slice(frame::bytes_of(&point(i)));
+        }
+        let r = put(&self.contacts_pub, &b);
+        self.buf = b;
+        r
+    }
+
+    pub fn open_wheel(&mut self, id: u32) -> Result<(), ClientError> {
+        let Some(slot) = self.patch_subs.get_mut(id as usize) else {
+            return Err(ClientError::Bus(format!("wheel id {id} is beyond {MAX_WHEELS}")));
+        };
+        let t = self.tx.clone();
+        let sub = self
+            .session
+            .declare_subscriber(keys::topic(&self.instance, &topic::patch(id)))
+            .callback(move |s| {
+                let mut nodes = Vec::new();
+                let m = match frame::read_slice::<PatchHeader, PatchNode>(
+                    "vti::PatchHeader + [vti::PatchNode]",
+                    &s.payload().to_bytes(),
+                    &mut nodes,
+                ) {
+                    Ok(h) => Inbound::Patch(id, h, nodes),
+                    Err(e) => Inbound::Bad(e.to_string()),
+                };
+                let _ = t.send(m);
+            })
+            .wait()
+            .map_err(|e| ClientError::Bus(format!("zenoh patch subscriber: {e}")))?;
+        *slot = Some(sub);
+        Ok(())
+    }
+
+    pub fn close_wheel(&mut self, id: u32) {
+        if let Some(slot) = self.patch_subs.get_mut(id as usize) {
+            *slot = None;
+        }
+        self.patches.retain(|p| p.0 != id);
+    }
+
+    /// Moves what the callbacks received into the queues, keeping as much of each as shared
+    /// memory's buffers would (oldest dropped first, as with safe overflow).
+    fn drain(&mut self) {
+        while let Ok(m) = self.rx.try_recv() {
+            self.stash(m);
+        }
+    }
+
+    fn stash(&mut self, m: Inbound) {
+        match m {
+            Inbound::Reply(r) => push_capped(&mut self.replies, r, qos::CLIENT_INPUT_BUFFER),
+            Inbound::Energy(e) => push_capped(&mut self.energy, e, qos::CLIENT_INPUT_BUFFER),
+            Inbound::Patch(w, h, n) => {
+                if self.patch_subs.get(w as usize).is_some_and(Option::is_some) {
+                    push_capped(&mut self.patches, (w, h, n), qos::PATCH_BUFFER * MAX_WHEELS);
+                }
+            }
+            Inbound::Bad(why) => {
+                self.bad_frames += 1;
+                if self.bad_frames == 1 {
+                    tracing::warn!(instance = %self.instance, "dropped a frame from the bridge: {why}");
+                }
+            }
+        }
+    }
+
+    pub fn recv_reply(&mut self) -> Result<Option<ControlReply>, ClientError> {
+        self.drain();
+        Ok(self.replies.pop_front())
+    }
+
+    pub fn recv_patches(&mut self, mut f: impl FnMut(u32, &PatchHeader, &[PatchNode])) -> Result<(), ClientError> {
+        self.drain();
+        // In wheel order, each wheel's in arrival order (as the shared-memory link gives them).
+        let mut all: Vec<_> = self.patches.drain(..).collect();
+        all.sort_by_key(|p| p.0);
+        for (w, h, n) in &all {
+            f(*w, h, n);
+        }
+        Ok(())
+    }
+
+    pub fn recv_energy(&mut self) -> Result<Option<SoilEnergy>, ClientError> {
+        self.drain();
+        Ok(self.energy.pop_front())
+    }
+
+    /// Sleeps until something arrives or `timeout`.
+    pub fn wait(&mut self, timeout: Duration) {
+        self.drain();
+        if !(self.replies.is_empty() && self.patches.is_empty() && self.energy.is_empty()) {
+            return;
+        }
+        if let Ok(m) = self.rx.recv_timeout(timeout) {
+            self.stash(m);
+        }
+    }
+}
+
+fn push_capped<T>(q: &mut VecDeque<T>, v: T, cap: usize) {
+    if q.len() == cap {
+        q.pop_front();
+    }
+    q.push_back(v);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::keys;
+
+    #[test]
+    fn keys_carry_the_instance_topic_and_id() {
+        let id = 0x0123_4567_89ab_cdef_0011_2233_4455_6677u128;
+        let k = keys::of_client("rig1", vti_protocol::topic::WHEEL_STATE, id);
+        assert_eq!(k, "vti/rig1/wheel_state/0123456789abcdef0011223344556677");
+        assert_eq!(keys::trailing_id(&k), Some(id));
+        assert_eq!(keys::trailing_id(&keys::daemon_token("rig1", 7)), Some(7));
+        assert_eq!(keys::trailing_id("vti/rig1/wheel_state/xyz"), None);
+        assert_eq!(keys::trailing_id("vti/rig1/wheel_state/0123"), None);
+    }
+}
