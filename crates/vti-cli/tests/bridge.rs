@@ -204,3 +204,59 @@ fn a_remote_client_killed_mid_run_has_its_wheel_released() {
     assert_eq!(reg.wheel_id, 5);
     assert!(log(&d, "bridge.log").contains("went away"), "{}", log(&d, "bridge.log"));
 }
+
+#[test]
+fn a_remote_client_reconnects_through_the_bridge_when_the_daemon_is_replaced() {
+    let _one = serial();
+    let d = dir("bridge-restart");
+    let instance = format!("zb4-{}", std::process::id());
+    let ep = endpoint();
+    let (_cfg, mut daemon, _bridge) = daemon_and_bridge(&d, &instance, 1, &ep);
+    let mut driver = Proc::spawn(
+        "remote drive",
+        &["drive", "--instance", &instance, "--wheel", "2", "--ticks", "1500", "--remote", &ep],
+        &d.join("drive.log"),
+    );
+    let deadline = Instant::now() + T;
+    while !log(&d, "daemon.log").contains("registered wheel 2") {
+        assert!(Instant::now() < deadline, "the remote drive never registered: {}", log(&d, "drive.log"));
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    // The daemon crashes; another takes its place (a fresh one: the drive replays from its tick).
+    daemon.signal("-KILL");
+    daemon.wait(T);
+    let path = d.join("serve.toml");
+    let _again = Proc::spawn("daemon 2", &["serve", "--config", path.to_str().unwrap()], &d.join("daemon2.log"));
+    let s = driver.wait(Duration::from_secs(120));
+    let out = log(&d, "drive.log");
+    assert!(s.success(), "the remote drive failed: {out}\nbridge: {}", log(&d, "bridge.log"));
+    assert!(out.contains("reconnected"), "{out}");
+    assert!(log(&d, "daemon2.log").contains("registered wheel 2"), "{}", log(&d, "daemon2.log"));
+    let b = log(&d, "bridge.log");
+    assert!(b.contains("went away") && b.matches("bridging the VTI daemon").count() == 2, "{b}");
+}
+
+#[test]
+fn a_c_tire_model_on_another_machine_drives_through_the_bridge_by_the_environment_alone() {
+    let _one = serial();
+    let d = dir("bridge-c");
+    let exe = common::compile_c("c_wheel", &d);
+    let instance = format!("zb5-{}", std::process::id());
+    let ep = endpoint();
+    let (_cfg, _daemon, _bridge) = daemon_and_bridge(&d, &instance, 1, &ep);
+    let out = std::fs::File::create(d.join("c.log")).unwrap();
+    let child = std::process::Command::new(&exe)
+        .arg(&instance)
+        .arg("40")
+        .env("VTI_REMOTE", &ep)
+        .stdout(out.try_clone().unwrap())
+        .stderr(out)
+        .spawn()
+        .unwrap();
+    let s = Proc::adopt("c_wheel", child).wait(Duration::from_secs(120));
+    let out = log(&d, "c.log");
+    assert!(s.success() && out.contains("c_wheel: 40 ticks"), "{out}\nbridge: {}", log(&d, "bridge.log"));
+    // It came through the bridge: the daemon saw its client as the bridge's node for it.
+    assert!(log(&d, "bridge.log").contains("a remote client connected"), "{}", log(&d, "bridge.log"));
+}

@@ -6,9 +6,10 @@
 //!   message), so the daemon sees each remote client as a client: it owns its wheels, its
 //!   messages are checked as any client's, a message for a wheel it does not own is rejected
 //!   as `not_owner`, and its rejection notices come back to it alone;
-//! - **uplink** (Zenoh → daemon): the remote clients' requests, wheel states and contacts, on
-//!   a thread of their own that blocks on what Zenoh's callbacks hand it; a frame of the wrong
-//!   length never reaches the daemon and is answered with a notice naming it;
+//! - **uplink** (Zenoh → daemon): the remote clients' requests, wheel states and contacts, sent
+//!   into shared memory from Zenoh's own callbacks (the proxies' ports are iceoryx2's
+//!   thread-safe flavour, the same services); a frame of the wrong length never reaches the
+//!   daemon and is answered with a notice naming it;
 //! - **downlink** (daemon → Zenoh): replies (each to its client), the patches of the wheels
 //!   remote clients registered (subscribed when the Register reply passes, before the client
 //!   sees it, so no patch is lost) and the energy messages, on the calling thread, which
@@ -19,10 +20,10 @@
 
 use crate::remote::{self, keys};
 use crate::{ClientError, ShmLink};
-use iceoryx2::prelude::ipc;
+use iceoryx2::prelude::{ipc, ipc_threadsafe};
 use std::collections::{BTreeSet, HashMap};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{mpsc, Arc, Mutex};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use vti_protocol::*;
 use zenoh::pubsub::Publisher;
@@ -77,17 +78,15 @@ fn lock(s: &SharedRef) -> std::sync::MutexGuard<'_, Shared> {
     s.lock().unwrap_or_else(|p| p.into_inner())
 }
 
-/// What Zenoh's callbacks hand the uplink.
+/// What reaches the uplink.
 #[derive(Debug)]
-enum Up {
-    Request(u128, Vec<u8>),
-    State(u128, Vec<u8>),
-    Contacts(u128, Vec<u8>),
+enum Up<'a> {
+    Request(u128, &'a [u8]),
+    State(u128, &'a [u8]),
+    Contacts(u128, &'a [u8]),
     Gone(u128),
     /// The daemon changed: every proxy belongs to the old one.
     Reset,
-    /// The bridge stops.
-    Stop,
 }
 
 /// A notice the bridge itself gives a remote client (a frame that never reached the daemon).
@@ -108,169 +107,185 @@ pub fn run(opts: &BridgeOptions, stop: Arc<AtomicBool>, counters: Arc<BridgeCoun
     let session = remote::session(&opts.connect, &opts.listen).map_err(ClientError::Bus)?;
     let instance = opts.instance.clone();
     let zerr = |e: zenoh::Error| ClientError::Bus(format!("zenoh: {e}"));
-    let (tx, rx) = mpsc::channel::<Up>();
+    let shared = SharedRef::default();
+    let up = Arc::new(Mutex::new(Uplink {
+        instance: instance.clone(),
+        session: session.clone(),
+        proxies: HashMap::new(),
+        notices: HashMap::new(),
+        points: Vec::new(),
+        shared: shared.clone(),
+        counters: counters.clone(),
+    }));
     let mut subs = Vec::new();
-    for (topic, make) in [
-        (topic::CONTROL_REQUEST, Up::Request as fn(u128, Vec<u8>) -> Up),
-        (topic::WHEEL_STATE, Up::State),
-        (topic::CONTACTS, Up::Contacts),
-    ] {
-        let t = tx.clone();
+    for (topic, kind) in [(topic::CONTROL_REQUEST, 0), (topic::WHEEL_STATE, 1), (topic::CONTACTS, 2)] {
+        let up = up.clone();
         subs.push(
             session
                 .declare_subscriber(format!("{}/*", keys::topic(&instance, topic)))
                 .callback(move |s| {
+                    // Straight into shared memory from Zenoh's thread (thread-safe ports): no
+                    // hand-over to another thread on the way in.
                     if let Some(zid) = keys::trailing_id(s.key_expr().as_str()) {
-                        let _ = t.send(make(zid, s.payload().to_bytes().into_owned()));
+                        let b = s.payload().to_bytes();
+                        uplink_lock(&up).handle(match kind {
+                            0 => Up::Request(zid, &b),
+                            1 => Up::State(zid, &b),
+                            _ => Up::Contacts(zid, &b),
+                        });
                     }
                 })
                 .wait()
                 .map_err(zerr)?,
         );
     }
-    let t = tx.clone();
+    let u = up.clone();
     let _clients = session
         .liveliness()
         .declare_subscriber(keys::topic(&instance, "client/*"))
         .callback(move |s| {
             if let (SampleKind::Delete, Some(zid)) = (s.kind(), keys::trailing_id(s.key_expr().as_str())) {
-                let _ = t.send(Up::Gone(zid));
+                uplink_lock(&u).handle(Up::Gone(zid));
             }
         })
         .wait()
         .map_err(zerr)?;
-    let shared = SharedRef::default();
-    let uplink = {
-        let (shared, counters, instance, session) = (shared.clone(), counters.clone(), instance.clone(), session.clone());
-        std::thread::Builder::new()
-            .name("vti-bridge-up".into())
-            .spawn(move || uplink(&instance, &session, rx, &shared, &counters))
-            .map_err(|e| ClientError::Bus(format!("spawn the bridge's uplink thread: {e}")))?
-    };
-    let result = downlink(&instance, &session, &shared, &counters, &stop, &tx);
-    let _ = tx.send(Up::Stop);
-    let _ = uplink.join();
+    let result = downlink(&instance, &session, &shared, &counters, &stop, &up);
     drop(subs);
+    uplink_lock(&up).proxies.clear();
     result
 }
 
-/// A remote client's node on the daemon's bus.
+/// A remote client's node on the daemon's bus (thread-safe ports: Zenoh's callbacks use them).
 struct Proxy {
-    link: ShmLink<ipc::Service>,
+    link: ShmLink<ipc_threadsafe::Service>,
     next_request: u64,
 }
 
-fn uplink(instance: &str, session: &zenoh::Session, rx: mpsc::Receiver<Up>, shared: &SharedRef, counters: &BridgeCounters) {
-    let mut proxies: HashMap<u128, Proxy> = HashMap::new();
-    let mut notices: HashMap<u128, Publisher<'static>> = HashMap::new();
-    let mut points = Vec::new();
-    let mut notify = |zid: u128, why: String| {
-        counters.bad_frames.fetch_add(1, Ordering::Relaxed);
+/// The Zenoh → daemon side: each remote client's proxy node, used from Zenoh's callbacks.
+struct Uplink {
+    instance: String,
+    session: zenoh::Session,
+    proxies: HashMap<u128, Proxy>,
+    /// Per remote client: where the bridge's own notices go.
+    notices: HashMap<u128, Publisher<'static>>,
+    points: Vec<ContactPoint>,
+    shared: SharedRef,
+    counters: Arc<BridgeCounters>,
+}
+
+fn uplink_lock(u: &Mutex<Uplink>) -> std::sync::MutexGuard<'_, Uplink> {
+    u.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+impl Uplink {
+    fn handle(&mut self, m: Up<'_>) {
+        let instance = self.instance.clone();
+        let (zid, outcome) = match m {
+            Up::Reset => {
+                // The daemon these nodes spoke to is gone; its successor knows none of them.
+                self.proxies.clear();
+                lock(&self.shared).by_node.clear();
+                self.counters.clients_now.store(0, Ordering::Relaxed);
+                return;
+            }
+            Up::Gone(zid) => return self.gone(zid),
+            Up::Request(zid, b) => (
+                zid,
+                frame::read::<ControlRequest>("vti::ControlRequest", b).map(|mut req| {
+                    let p = self.proxy(zid, &read_str(&req.client_name))?;
+                    req.node_id = split_node_id(p.link.node_id());
+                    p.link.send_request(req)
+                }),
+            ),
+            Up::State(zid, b) => {
+                (zid, frame::read::<WheelState>("vti::WheelState", b).map(|s| self.proxy(zid, "")?.link.send_state(s)))
+            }
+            Up::Contacts(zid, b) => {
+                let mut points = std::mem::take(&mut self.points);
+                let r =
+                    frame::read_slice::<ContactHeader, ContactPoint>("vti::ContactHeader + [vti::ContactPoint]", b, &mut points)
+                        .map(|h| {
+                            if points.len() > MAX_CONTACTS {
+                                // Shared memory could not carry it either.
+                                return Err(ClientError::Invalid(format!(
+                                    "{} contact points, at most {MAX_CONTACTS}",
+                                    points.len()
+                                )));
+                            }
+                            self.proxy(zid, "")?.link.send_contacts(h, points.len(), |i| points[i])
+                        });
+                self.points = points;
+                (zid, r)
+            }
+        };
+        match outcome {
+            Ok(Ok(())) => {
+                self.counters.up.fetch_add(1, Ordering::Relaxed);
+            }
+            Ok(Err(e)) => self.refuse(&instance, zid, e.to_string()),
+            Err(e) => self.refuse(&instance, zid, e.to_string()),
+        }
+    }
+
+    /// A frame that cannot reach the daemon: counted, logged, and named to its sender.
+    fn refuse(&mut self, instance: &str, zid: u128, why: String) {
+        self.counters.bad_frames.fetch_add(1, Ordering::Relaxed);
         tracing::warn!(instance, client = %format!("{zid:032x}"), "dropped a frame from a remote client: {why}");
-        if let std::collections::hash_map::Entry::Vacant(v) = notices.entry(zid) {
-            match remote::publisher(session, keys::of_client(instance, topic::CONTROL_REPLY, zid), Priority::Data) {
+        if let std::collections::hash_map::Entry::Vacant(v) = self.notices.entry(zid) {
+            match remote::publisher(&self.session, keys::of_client(instance, topic::CONTROL_REPLY, zid), Priority::Data) {
                 Ok(p) => {
                     v.insert(p);
                 }
                 Err(e) => tracing::warn!("{e}"),
             }
         }
-        if let Some(p) = notices.get(&zid) {
+        if let Some(p) = self.notices.get(&zid) {
             let _ = p.put(frame::bytes_of(&bridge_notice(zid, &format!("was sent a malformed frame: {why}"))).to_vec()).wait();
         }
-    };
-    while let Ok(m) = rx.recv() {
-        let (zid, outcome) = match m {
-            Up::Stop => break,
-            Up::Reset => {
-                // The daemon these nodes spoke to is gone; its successor knows none of them.
-                proxies.clear();
-                lock(shared).by_node.clear();
-                counters.clients_now.store(0, Ordering::Relaxed);
-                continue;
-            }
-            Up::Gone(zid) => {
-                if let Some(mut p) = proxies.remove(&zid) {
-                    let node = p.link.node_id();
-                    let wheels = lock(shared).by_node.remove(&node).map(|r| r.wheels).unwrap_or_default();
-                    if !wheels.is_empty() {
-                        counters.departed.fetch_add(1, Ordering::Relaxed);
-                        tracing::info!(instance, client = %format!("{zid:032x}"), ?wheels, "a remote client went away: releasing its wheels");
-                    }
-                    for &w in &wheels {
-                        let req = ControlRequest {
-                            kind: RequestKind::Release as u32,
-                            request_id: p.next_request,
-                            node_id: split_node_id(node),
-                            pid: std::process::id(),
-                            wheel_id: w,
-                            ..ControlRequest::default()
-                        };
-                        p.next_request += 1;
-                        let _ = p.link.send_request(req);
-                    }
-                    lock(shared).closed.extend(wheels);
-                    counters.clients_now.store(proxies.len() as u64, Ordering::Relaxed);
-                }
-                continue;
-            }
-            Up::Request(zid, b) => (
-                zid,
-                frame::read::<ControlRequest>("vti::ControlRequest", &b).map(|mut req| {
-                    let p = proxy(instance, zid, &read_str(&req.client_name), &mut proxies, shared, counters)?;
-                    req.node_id = split_node_id(p.link.node_id());
-                    p.link.send_request(req)
-                }),
-            ),
-            Up::State(zid, b) => (
-                zid,
-                frame::read::<WheelState>("vti::WheelState", &b)
-                    .map(|s| proxy(instance, zid, "", &mut proxies, shared, counters)?.link.send_state(s)),
-            ),
-            Up::Contacts(zid, b) => (
-                zid,
-                frame::read_slice::<ContactHeader, ContactPoint>("vti::ContactHeader + [vti::ContactPoint]", &b, &mut points)
-                    .map(|h| {
-                        let p = proxy(instance, zid, "", &mut proxies, shared, counters)?;
-                        if points.len() > MAX_CONTACTS {
-                            // Shared memory could not carry it either: the daemon would never see it.
-                            return Err(ClientError::Invalid(format!("{} contact points, at most {MAX_CONTACTS}", points.len())));
-                        }
-                        p.link.send_contacts(h, points.len(), |i| points[i])
-                    }),
-            ),
-        };
-        match outcome {
-            Ok(Ok(())) => {
-                counters.up.fetch_add(1, Ordering::Relaxed);
-            }
-            Ok(Err(e)) => notify(zid, e.to_string()),
-            Err(e) => notify(zid, e.to_string()),
-        }
     }
-}
 
-/// The proxy of remote client `zid`, made at its first message.
-fn proxy<'a>(
-    instance: &str,
-    zid: u128,
-    name: &str,
-    proxies: &'a mut HashMap<u128, Proxy>,
-    shared: &SharedRef,
-    counters: &BridgeCounters,
-) -> Result<&'a mut Proxy, ClientError> {
-    let n = proxies.len();
-    match proxies.entry(zid) {
-        std::collections::hash_map::Entry::Occupied(o) => Ok(o.into_mut()),
-        std::collections::hash_map::Entry::Vacant(v) => {
-            let short = format!("{zid:032x}");
-            let label = if name.is_empty() { format!("remote-{}", &short[..8]) } else { format!("{name}@{}", &short[..8]) };
-            let link = ShmLink::connect(instance, &label, Duration::from_secs(2))?;
-            tracing::info!(instance, client = %label, "a remote client connected");
-            lock(shared).by_node.insert(link.node_id(), Remote { zid, wheels: BTreeSet::new() });
-            counters.clients_seen.fetch_add(1, Ordering::Relaxed);
-            counters.clients_now.store(n as u64 + 1, Ordering::Relaxed);
-            Ok(v.insert(Proxy { link, next_request: 1 << 62 }))
+    /// Remote client `zid` went: its wheels released for it, its node closed.
+    fn gone(&mut self, zid: u128) {
+        self.notices.remove(&zid);
+        let Some(mut p) = self.proxies.remove(&zid) else { return };
+        let node = p.link.node_id();
+        let wheels = lock(&self.shared).by_node.remove(&node).map(|r| r.wheels).unwrap_or_default();
+        if !wheels.is_empty() {
+            self.counters.departed.fetch_add(1, Ordering::Relaxed);
+            tracing::info!(instance = %self.instance, client = %format!("{zid:032x}"), ?wheels, "a remote client went away: releasing its wheels");
+        }
+        for &w in &wheels {
+            let req = ControlRequest {
+                kind: RequestKind::Release as u32,
+                request_id: p.next_request,
+                node_id: split_node_id(node),
+                pid: std::process::id(),
+                wheel_id: w,
+                ..ControlRequest::default()
+            };
+            p.next_request += 1;
+            let _ = p.link.send_request(req);
+        }
+        lock(&self.shared).closed.extend(wheels);
+        self.counters.clients_now.store(self.proxies.len() as u64, Ordering::Relaxed);
+    }
+
+    /// The proxy of remote client `zid`, made at its first message.
+    fn proxy(&mut self, zid: u128, name: &str) -> Result<&mut Proxy, ClientError> {
+        let n = self.proxies.len();
+        match self.proxies.entry(zid) {
+            std::collections::hash_map::Entry::Occupied(o) => Ok(o.into_mut()),
+            std::collections::hash_map::Entry::Vacant(v) => {
+                let short = format!("{zid:032x}");
+                let label = if name.is_empty() { format!("remote-{}", &short[..8]) } else { format!("{name}@{}", &short[..8]) };
+                let link = ShmLink::connect(&self.instance, &label, Duration::from_secs(2))?;
+                tracing::info!(instance = %self.instance, client = %label, "a remote client connected");
+                lock(&self.shared).by_node.insert(link.node_id(), Remote { zid, wheels: BTreeSet::new() });
+                self.counters.clients_seen.fetch_add(1, Ordering::Relaxed);
+                self.counters.clients_now.store(n as u64 + 1, Ordering::Relaxed);
+                Ok(v.insert(Proxy { link, next_request: 1 << 62 }))
+            }
         }
     }
 }
@@ -297,7 +312,7 @@ fn downlink(
     shared: &SharedRef,
     counters: &BridgeCounters,
     stop: &AtomicBool,
-    up: &mpsc::Sender<Up>,
+    up: &Mutex<Uplink>,
 ) -> Result<(), ClientError> {
     let mut said = false;
     let connect = |said: &mut bool| -> Result<Option<ShmLink<ipc::Service>>, ClientError> {
@@ -343,7 +358,7 @@ fn downlink(
                 tracing::warn!(instance, "the VTI daemon went away: remote clients reconnect when one is back");
                 token = None;
                 link = None;
-                let _ = up.send(Up::Reset);
+                uplink_lock(up).handle(Up::Reset);
                 continue;
             }
         }

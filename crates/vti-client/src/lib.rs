@@ -5,7 +5,14 @@
 //! [`Client::send_contacts_with`] writes each point straight into shared memory; or by copy:
 //! [`Client::send_contacts`]), and receives patches and soil energy. [`Patch::road`] is an
 //! STI-style road query on the latest patch: height, slopes and soil properties at (x, y).
-//! Depends on vti-protocol and iceoryx2 only. A C API is in [`capi`] (header `include/vti.h`).
+//! A C API is in [`capi`] (header `include/vti.h`).
+//!
+//! Two transports behind the same [`Client`]: shared memory with a daemon on this machine
+//! ([`shm`]), and Zenoh through a `vti bridge` for a daemon on another machine ([`remote`], the
+//! default-on `remote` feature; [`bridge`] is its other end). [`Client::connect`] takes Zenoh
+//! when `VTI_REMOTE` names the bridge's endpoints, so C, Python and the FMU follow the
+//! variable; [`Client::connect_with`] chooses explicitly. Depends on vti-protocol, iceoryx2 and
+//! (with `remote`) zenoh.
 
 #[cfg(feature = "remote")]
 pub mod bridge;

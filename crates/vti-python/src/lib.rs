@@ -136,12 +136,26 @@ impl Client {
 impl Client {
     /// Connects to the daemon serving `instance`, waiting up to `timeout_s` for it to come up.
     /// `name` (≤ 31 bytes) is how the daemon's logs and `admin_clients` know this client.
+    /// `remote`: Zenoh endpoint(s) of a `vti bridge` ("tcp/host:7447", comma-separated) for a
+    /// daemon on another machine; default: `$VTI_REMOTE`, else shared memory.
     #[new]
-    #[pyo3(signature = (instance = "default", name = "python", timeout_s = 10.0))]
-    fn new(instance: &str, name: &str, timeout_s: f64) -> PyResult<Self> {
+    #[pyo3(signature = (instance = "default", name = "python", timeout_s = 10.0, remote = None))]
+    fn new(instance: &str, name: &str, timeout_s: f64, remote: Option<&str>) -> PyResult<Self> {
         let timeout = seconds("timeout_s", timeout_s)?;
-        let inner = RustClient::<ipc::Service>::connect(instance, name, timeout).map_err(py_err)?;
+        let transport = match remote {
+            Some(r) => {
+                vti_client::Transport::Zenoh(r.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect())
+            }
+            None => vti_client::Transport::FromEnv,
+        };
+        let inner = RustClient::<ipc::Service>::connect_with(instance, name, timeout, transport).map_err(py_err)?;
         Ok(Client { inner: Some(inner), timeout })
+    }
+
+    /// Whether this client speaks to its daemon over Zenoh (through a `vti bridge`).
+    #[getter]
+    fn remote(&self) -> bool {
+        self.inner.as_ref().is_some_and(|c| c.is_remote())
     }
 
     /// The protocol version this package speaks.

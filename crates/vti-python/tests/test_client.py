@@ -157,3 +157,33 @@ def test_a_python_rigid_tire_is_bitwise_the_rust_reference_client(tmp_out):
         assert [float(row["fx_n"]), float(row["fy_n"]), float(row["fz_n"])] == list(force), f"tick {k}"
         assert float(row["energy_total_j"]) == energy, f"tick {k}"
     assert rows[-1][0][2] > 1000.0 and rows[-1][1] > 0.0, "the wheel carries load and the soil absorbed energy"
+
+
+def test_a_client_on_another_machine_gets_the_same_patch_through_the_bridge(daemon):
+    """`remote=` (or VTI_REMOTE) speaks Zenoh to a `vti bridge` beside the daemon: the same API,
+    and the same patch a local client gets at the same place."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        ep = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+    bridge = subprocess.Popen(
+        [str(vti_bin()), "bridge", "--instance", daemon.instance, "--listen", ep, "--report-every-s", "0"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        with vti.Client(daemon.instance, "pytest-far", 20.0, remote=ep) as far, vti.Client(
+            daemon.instance, "pytest-near", 20.0
+        ) as near:
+            assert far.remote and not near.remote
+            rf, rn = far.register(), near.register()
+            assert rf.wheel_id != rn.wheel_id and rf.start_tick == rn.start_tick
+            pf = first_patch(far, rf.wheel_id, rf.start_tick)
+            pn = first_patch(near, rn.wheel_id, rn.start_tick)
+            assert pf.shape == pn.shape and pf.origin_m == pn.origin_m
+            for field in ("height_m", "normal", "stiffness_pa_m", "cohesion_pa", "uscs"):
+                assert np.array_equal(getattr(pf, field), getattr(pn, field)), field
+    finally:
+        bridge.terminate()
+        bridge.wait(timeout=20)

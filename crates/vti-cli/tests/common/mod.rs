@@ -92,3 +92,33 @@ pub fn small_lock_step_daemon(d: &Path, instance: &str) -> (vti_server::ServerCo
     std::fs::write(&path, toml::to_string(&cfg).unwrap()).unwrap();
     (cfg, path)
 }
+
+/// Compiles `tests/c/<name>.c` against the C APIs' shared libraries (built beside `vti`).
+pub fn compile_c(name: &str, d: &Path) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let lib_dir = PathBuf::from(env!("CARGO_BIN_EXE_vti")).parent().unwrap().to_path_buf();
+    for lib in ["libvti_client.so", "libvti_tire.so"] {
+        if !lib_dir.join(lib).exists() {
+            panic!(
+                "{} has no {lib}: build it first (`cargo build -p vti-client -p vti-tire`; scripts/test.sh does)",
+                lib_dir.display()
+            );
+        }
+    }
+    let exe = d.join(name);
+    let cc = Command::new("cc")
+        .args(["-std=c11", "-Wall", "-Werror", "-O1", "-I"])
+        .arg(root.join("crates/vti-client/include"))
+        .arg("-I")
+        .arg(root.join("crates/vti-tire/include"))
+        .arg(root.join(format!("tests/c/{name}.c")))
+        .arg("-o")
+        .arg(&exe)
+        .arg(format!("-L{}", lib_dir.display()))
+        .args(["-lvti_tire", "-lvti_client", "-lm"])
+        .arg(format!("-Wl,-rpath,{}", lib_dir.display()))
+        .output()
+        .expect("a C compiler (cc)");
+    assert!(cc.status.success(), "compiling {name}.c failed:\n{}", String::from_utf8_lossy(&cc.stderr));
+    exe
+}
