@@ -206,7 +206,7 @@ fn daemon_round_trips(c: &mut Client<ipc::Service>, ticks: u64) -> Result<(Vec<f
 }
 
 /// A loopback TCP endpoint on a port that was free a moment ago.
-fn free_loopback_endpoint() -> Result<String> {
+pub(crate) fn free_loopback_endpoint() -> Result<String> {
     let l = std::net::TcpListener::bind("127.0.0.1:0").context("finding a free loopback port")?;
     Ok(format!("tcp/127.0.0.1:{}", l.local_addr()?.port()))
 }

@@ -95,6 +95,15 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
     let mut probe = Client::<ipc::Service>::connect(&instance, "bench-rt", Duration::from_secs(120))
         .with_context(|| format!("the daemon did not come up: see {}", dir.join("daemon.log").display()))?;
     let t = Duration::from_secs(30);
+    // --remote: every wheel client over Zenoh through a bridge on loopback TCP.
+    let remote = match a.remote {
+        true => {
+            let ep = crate::benchbus::free_loopback_endpoint()?;
+            let args = ["bridge", "--instance", &instance, "--listen", &ep, "--report-every-s", "0"].map(String::from);
+            Some((spawn("bridge", &args, &dir.join("bridge.log"))?, ep))
+        }
+        false => None,
+    };
     // Straight along +x, staying on the terrain: at most 10 m/s.
     let one_block = a.terrain == "default";
     if one_block && wheels > 1 {
@@ -105,7 +114,7 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
     let mut clients = Vec::new();
     for i in 0..wheels {
         let (x, y) = if one_block { (x0, side / 2.0) } else { wheel_start(i, x0, side / 2.0) };
-        let args: Vec<String> = [
+        let mut args: Vec<String> = [
             "drive",
             "--real-time",
             "--instance",
@@ -133,6 +142,9 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
         ]
         .map(String::from)
         .to_vec();
+        if let Some((_, ep)) = &remote {
+            args.extend(["--remote".to_string(), ep.clone()]);
+        }
         clients.push(spawn("wheel client", &args, &dir.join(format!("wheel-{i}.log")))?);
     }
     let before = (probe.request(RequestKind::Stats, 6, "", t)?.values, probe.request(RequestKind::Stats, 2, "", t)?.values);
@@ -155,6 +167,7 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
         probe.request(RequestKind::Stats, 0, "", t)?.values,
     );
     drop(probe);
+    drop(remote);
     signal(&daemon, "-INT");
     // Let it close down (a recording is written to its end) before the drop kills it.
     let stopping = Instant::now();

@@ -177,6 +177,10 @@ pub struct BenchRtArgs {
     /// CI's short run waits long, so its count is of states never answered, whatever the load).
     #[arg(long, default_value_t = 100)]
     pub patch_timeout_ms: u64,
+    /// Every wheel client on Zenoh through a `vti bridge` on loopback TCP (a tire model on
+    /// another machine), instead of shared memory.
+    #[arg(long)]
+    pub remote: bool,
 }
 
 /// Flags of `vti bench-bus`.
