@@ -54,6 +54,24 @@ fn remote(instance: &str, name: &str, ep: &str) -> Client<ipc::Service> {
     Client::connect_with(instance, name, T, Transport::Zenoh(vec![ep.to_string()])).unwrap()
 }
 
+/// `vti drive --remote` of `wheel` for `ticks` ticks, once the daemon has registered it and
+/// it has driven a moment.
+fn remote_drive(d: &Path, instance: &str, wheel: u32, ticks: u64, ep: &str) -> Proc {
+    let (w, t) = (wheel.to_string(), ticks.to_string());
+    let driver = Proc::spawn(
+        "remote drive",
+        &["drive", "--instance", instance, "--wheel", &w, "--ticks", &t, "--remote", ep],
+        &d.join("drive.log"),
+    );
+    let deadline = Instant::now() + T;
+    while !log(d, "daemon.log").contains(&format!("registered wheel {wheel}")) {
+        assert!(Instant::now() < deadline, "the remote drive never registered: {}", log(d, "drive.log"));
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    driver
+}
+
 fn y0(w: u32) -> f64 {
     0.3 + 0.4 * w as f64
 }
@@ -178,17 +196,7 @@ fn a_remote_client_killed_mid_run_has_its_wheel_released() {
     let instance = format!("zb3-{}", std::process::id());
     let ep = endpoint();
     let (_cfg, _daemon, _bridge) = daemon_and_bridge(&d, &instance, 1, &ep);
-    let mut driver = Proc::spawn(
-        "remote drive",
-        &["drive", "--instance", &instance, "--wheel", "5", "--ticks", "100000", "--remote", &ep],
-        &d.join("drive.log"),
-    );
-    let deadline = Instant::now() + T;
-    while !log(&d, "daemon.log").contains("registered wheel 5") {
-        assert!(Instant::now() < deadline, "the remote drive never registered: {}", log(&d, "drive.log"));
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    std::thread::sleep(Duration::from_millis(300));
+    let mut driver = remote_drive(&d, &instance, 5, 100000, &ep);
     driver.signal("-KILL");
     driver.wait(T);
     // Its Zenoh session is gone: the bridge releases the wheel for it, and it is free again.
@@ -212,17 +220,7 @@ fn a_remote_client_reconnects_through_the_bridge_when_the_daemon_is_replaced() {
     let instance = format!("zb4-{}", std::process::id());
     let ep = endpoint();
     let (_cfg, mut daemon, _bridge) = daemon_and_bridge(&d, &instance, 1, &ep);
-    let mut driver = Proc::spawn(
-        "remote drive",
-        &["drive", "--instance", &instance, "--wheel", "2", "--ticks", "1500", "--remote", &ep],
-        &d.join("drive.log"),
-    );
-    let deadline = Instant::now() + T;
-    while !log(&d, "daemon.log").contains("registered wheel 2") {
-        assert!(Instant::now() < deadline, "the remote drive never registered: {}", log(&d, "drive.log"));
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    std::thread::sleep(Duration::from_millis(300));
+    let mut driver = remote_drive(&d, &instance, 2, 1500, &ep);
     // The daemon crashes; another takes its place (a fresh one: the drive replays from its tick).
     daemon.signal("-KILL");
     daemon.wait(T);

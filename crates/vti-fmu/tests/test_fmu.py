@@ -7,6 +7,7 @@ import csv
 import math
 import os
 import subprocess
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -138,12 +139,24 @@ def test_an_input_table_of_the_papers_motion_gives_the_in_process_forces(fmus, t
 _EXTRACTED: dict = {}
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _remove_extracted_fmus():
+    """The extracted FMUs (51 MB each) go when the module's tests are done."""
+    yield
+    for unzipdir in _EXTRACTED.values():
+        shutil.rmtree(unzipdir, ignore_errors=True)
+    _EXTRACTED.clear()
+
+
 def instantiate(path: Path, name: str, log: list):
     """An FMI 3.0 instance of the FMU, logging into `log`. The FMU is extracted once, so every
     instance runs the same loaded binary, as FMI importers do (see crates/vti-fmu/README.md on
     loading two copies into one process)."""
     md = read_model_description(str(path))
-    unzipdir = _EXTRACTED.setdefault(path, extract(str(path)))
+    if path not in _EXTRACTED:
+        # (setdefault would extract again on every call, leaving a copy in /tmp each time.)
+        _EXTRACTED[path] = extract(str(path))
+    unzipdir = _EXTRACTED[path]
     fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier="vti_wheel", instanceName=name)
     fmu.instantiate(loggingOn=True, logMessage=lambda env, status, category, message: log.append((status, message.decode())))
     return fmu, {v.name: v.valueReference for v in md.modelVariables}
