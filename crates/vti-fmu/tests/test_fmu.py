@@ -6,8 +6,8 @@ master are four wheels; errors reach the importer's log; terminating releases th
 import csv
 import math
 import os
-import subprocess
 import shutil
+import subprocess
 import tempfile
 import time
 from pathlib import Path
