@@ -180,7 +180,6 @@ fn uplink_lock(u: &Mutex<Uplink>) -> std::sync::MutexGuard<'_, Uplink> {
 
 impl Uplink {
     fn handle(&mut self, m: Up<'_>) {
-        let instance = self.instance.clone();
         let (zid, outcome) = match m {
             Up::Reset => {
                 // The daemon these nodes spoke to is gone; its successor knows none of them.
@@ -223,13 +222,14 @@ impl Uplink {
             Ok(Ok(())) => {
                 self.counters.up.fetch_add(1, Ordering::Relaxed);
             }
-            Ok(Err(e)) => self.refuse(&instance, zid, e.to_string()),
-            Err(e) => self.refuse(&instance, zid, e.to_string()),
+            Ok(Err(e)) => self.refuse(zid, e.to_string()),
+            Err(e) => self.refuse(zid, e.to_string()),
         }
     }
 
     /// A frame that cannot reach the daemon: counted, logged, and named to its sender.
-    fn refuse(&mut self, instance: &str, zid: u128, why: String) {
+    fn refuse(&mut self, zid: u128, why: String) {
+        let instance = self.instance.as_str();
         self.counters.bad_frames.fetch_add(1, Ordering::Relaxed);
         tracing::warn!(instance, client = %format!("{zid:032x}"), "dropped a frame from a remote client: {why}");
         if let std::collections::hash_map::Entry::Vacant(v) = self.notices.entry(zid) {
@@ -290,19 +290,41 @@ impl Uplink {
     }
 }
 
-/// Lazily declared Zenoh publishers by key.
+/// The downlink's Zenoh publishers, declared at first use: no key is formatted per message.
 struct Pubs<'s> {
     session: &'s zenoh::Session,
-    by_key: HashMap<String, Publisher<'static>>,
+    instance: &'s str,
+    replies: HashMap<u128, Publisher<'static>>,
+    patches: Vec<Option<Publisher<'static>>>,
+    energy: Option<Publisher<'static>>,
+}
+
+fn send(p: &Publisher<'static>, bytes: &[u8]) -> Result<(), ClientError> {
+    p.put(bytes.to_vec()).wait().map_err(|e| ClientError::Bus(format!("zenoh put on {}: {e}", p.key_expr())))
 }
 
 impl Pubs<'_> {
-    fn put(&mut self, key: String, priority: Priority, bytes: &[u8]) -> Result<(), ClientError> {
-        if !self.by_key.contains_key(&key) {
-            let p = remote::publisher(self.session, key.clone(), priority)?;
-            self.by_key.insert(key.clone(), p);
+    fn reply(&mut self, zid: u128, r: &ControlReply) -> Result<(), ClientError> {
+        if !self.replies.contains_key(&zid) {
+            let p = remote::publisher(self.session, keys::of_client(self.instance, topic::CONTROL_REPLY, zid), Priority::Data)?;
+            self.replies.insert(zid, p);
         }
-        self.by_key[&key].put(bytes.to_vec()).wait().map_err(|e| ClientError::Bus(format!("zenoh put on {key}: {e}")))
+        send(&self.replies[&zid], frame::bytes_of(r))
+    }
+
+    fn patch(&mut self, wheel: u32, bytes: &[u8]) -> Result<(), ClientError> {
+        let slot = &mut self.patches[wheel as usize];
+        if slot.is_none() {
+            *slot = Some(remote::publisher(self.session, keys::topic(self.instance, &topic::patch(wheel)), Priority::RealTime)?);
+        }
+        send(slot.as_ref().expect("declared above"), bytes)
+    }
+
+    fn energy(&mut self, e: &SoilEnergy) -> Result<(), ClientError> {
+        if self.energy.is_none() {
+            self.energy = Some(remote::publisher(self.session, keys::topic(self.instance, topic::ENERGY), Priority::Data)?);
+        }
+        send(self.energy.as_ref().expect("declared above"), frame::bytes_of(e))
     }
 }
 
@@ -327,7 +349,8 @@ fn downlink(
             Err(e) => Err(e),
         }
     };
-    let mut pubs = Pubs { session, by_key: HashMap::new() };
+    let mut pubs =
+        Pubs { session, instance, replies: HashMap::new(), patches: (0..MAX_WHEELS).map(|_| None).collect(), energy: None };
     let mut link = None;
     let mut token = None;
     let mut last_check = Instant::now();
@@ -393,14 +416,14 @@ fn downlink(
             };
             if let Some(zid) = zid {
                 r.node_id = split_node_id(zid);
-                pubs.put(keys::of_client(instance, topic::CONTROL_REPLY, zid), Priority::Data, frame::bytes_of(&r))?;
+                pubs.reply(zid, &r)?;
                 counters.down.fetch_add(1, Ordering::Relaxed);
             }
         }
         let mut failed = None;
         l.recv_patches(|w, h, nodes| {
             frame::write_slice(h, nodes, &mut buf);
-            if let Err(e) = pubs.put(keys::topic(instance, &topic::patch(w)), Priority::RealTime, &buf) {
+            if let Err(e) = pubs.patch(w, &buf) {
                 failed = Some(e);
             }
             counters.down.fetch_add(1, Ordering::Relaxed);
@@ -411,7 +434,7 @@ fn downlink(
         let any_remote = !lock(shared).by_node.is_empty();
         while let Some(e) = l.recv_energy()? {
             if any_remote {
-                pubs.put(keys::topic(instance, topic::ENERGY), Priority::Data, frame::bytes_of(&e))?;
+                pubs.energy(&e)?;
                 counters.down.fetch_add(1, Ordering::Relaxed);
             }
         }
