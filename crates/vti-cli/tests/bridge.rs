@@ -187,6 +187,17 @@ fn over_the_bridge_ownership_and_validation_hold_and_a_torn_frame_is_named() {
     assert_eq!(a.wait_patch(3, 0, T).unwrap().header.tick, 0);
     a.send_contacts(3, 0, &scripted::contacts(0, 0.1, 0.5)).unwrap();
     assert_eq!(a.wait_energy(3, 0, T).unwrap().tick, 0);
+    // `vti status` from "another machine": the daemon's counters name both rejections, and the
+    // wheel's client is the remote one (by its name, through its proxy).
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_vti"))
+        .args(["status", "--instance", &instance])
+        .env("VTI_REMOTE", &ep)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("non_finite 1") && text.contains("not_owner 1"), "{text}");
+    assert!(text.contains("wheel  3  client 'owner'"), "{text}");
 }
 
 #[test]
