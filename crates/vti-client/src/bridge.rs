@@ -389,6 +389,7 @@ fn downlink(
             l.close_wheel(w);
         }
         while let Some(mut r) = l.recv_reply()? {
+            let mut unbridged = None;
             let node = join_node_id(r.node_id);
             let zid = {
                 let mut s = lock(shared);
@@ -397,7 +398,11 @@ fn downlink(
                         let ok = r.status == Status::Ok as u32;
                         if ok && r.kind == RequestKind::Register as u32 {
                             // Before the client learns its wheel: its first patch must find the subscription.
-                            l.open_wheel(r.wheel_id)?;
+                            if let Err(e) = l.open_wheel(r.wheel_id) {
+                                // (Its patch service full, say.) The client is told; the others go on.
+                                tracing::warn!(instance, wheel = r.wheel_id, "cannot carry this wheel's patches: {e}");
+                                unbridged = Some(format!("the bridge cannot carry wheel {}'s patches: {e}", r.wheel_id));
+                            }
                             remote.wheels.insert(r.wheel_id);
                         } else if ok && r.kind == RequestKind::Release as u32 {
                             l.close_wheel(r.wheel_id);
@@ -418,6 +423,9 @@ fn downlink(
                 r.node_id = split_node_id(zid);
                 pubs.reply(zid, &r)?;
                 counters.down.fetch_add(1, Ordering::Relaxed);
+                if let Some(why) = unbridged {
+                    pubs.reply(zid, &bridge_notice(zid, &why))?;
+                }
             }
         }
         let mut failed = None;
