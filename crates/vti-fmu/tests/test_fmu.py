@@ -141,7 +141,7 @@ _EXTRACTED: dict = {}
 
 @pytest.fixture(scope="module", autouse=True)
 def _remove_extracted_fmus():
-    """The extracted FMUs (51 MB each) go when the module's tests are done."""
+    """The extracted FMUs (a debug build: over 200 MB each) go when the module's tests are done."""
     yield
     for unzipdir in _EXTRACTED.values():
         shutil.rmtree(unzipdir, ignore_errors=True)
