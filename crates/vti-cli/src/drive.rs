@@ -16,7 +16,7 @@ pub fn offset(i: u32) -> [f64; 2] {
 /// The client, over shared memory or (`--remote`, `VTI_REMOTE`) over Zenoh.
 fn connect(a: &DriveArgs) -> Result<Client<ipc::Service>, ClientError> {
     let transport = match &a.remote {
-        Some(r) => Transport::Zenoh(r.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect()),
+        Some(r) => Transport::zenoh(r),
         None => Transport::FromEnv,
     };
     let c = Client::connect_with(&a.instance, &a.name, Duration::from_secs_f64(a.connect_timeout_s), transport)?;

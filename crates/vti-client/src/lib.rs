@@ -159,12 +159,15 @@ pub enum Transport {
 }
 
 impl Transport {
+    /// Zenoh to the bridge at `endpoints`, comma-separated (`tcp/10.0.0.2:7447,tcp/…`).
+    pub fn zenoh(endpoints: &str) -> Transport {
+        Transport::Zenoh(endpoints.split(',').map(str::trim).filter(|s| !s.is_empty()).map(String::from).collect())
+    }
+
     /// What `VTI_REMOTE` says.
     pub fn from_env() -> Transport {
         match std::env::var(REMOTE_ENV) {
-            Ok(v) if !v.trim().is_empty() => {
-                Transport::Zenoh(v.split(',').map(str::trim).filter(|s| !s.is_empty()).map(String::from).collect())
-            }
+            Ok(v) if !v.trim().is_empty() => Transport::zenoh(&v),
             _ => Transport::SharedMemory,
         }
     }

@@ -59,20 +59,19 @@ pub mod keys {
 /// `endpoints` (comma-separated Zenoh endpoints).
 pub fn session(connect: &[String], listen: &[String]) -> Result<Session, String> {
     let mut c = zenoh::Config::default();
-    let list = |v: &[String]| serde_json_list(v);
     let set = |c: &mut zenoh::Config, k: &str, v: &str| c.insert_json5(k, v).map_err(|e| format!("zenoh config {k} = {v}: {e}"));
     set(&mut c, "mode", "\"peer\"")?;
     set(&mut c, "scouting/multicast/enabled", "false")?;
     if !connect.is_empty() {
-        set(&mut c, "connect/endpoints", &list(connect))?;
+        set(&mut c, "connect/endpoints", &json5_list(connect))?;
     }
     if !listen.is_empty() {
-        set(&mut c, "listen/endpoints", &list(listen))?;
+        set(&mut c, "listen/endpoints", &json5_list(listen))?;
     }
     zenoh::open(c).wait().map_err(|e| format!("open a Zenoh session (connect {connect:?}, listen {listen:?}): {e}"))
 }
 
-fn serde_json_list(v: &[String]) -> String {
+fn json5_list(v: &[String]) -> String {
     let quoted: Vec<String> = v.iter().map(|s| format!("\"{}\"", s.replace(['"', '\\'], ""))).collect();
     format!("[{}]", quoted.join(","))
 }
@@ -410,5 +409,12 @@ mod tests {
         assert_eq!(keys::trailing_id(&keys::daemon_token("rig1", 7)), Some(7));
         assert_eq!(keys::trailing_id("vti/rig1/wheel_state/xyz"), None);
         assert_eq!(keys::trailing_id("vti/rig1/wheel_state/0123"), None);
+    }
+
+    #[test]
+    fn endpoint_lists_drop_blanks() {
+        let t = crate::Transport::zenoh(" tcp/10.0.0.2:7447, ,tcp/10.0.0.3:7447 ");
+        assert_eq!(t, crate::Transport::Zenoh(vec!["tcp/10.0.0.2:7447".into(), "tcp/10.0.0.3:7447".into()]));
+        assert_eq!(super::json5_list(&["tcp/a:1".into(), "tcp/\"b:2".into()]), r#"["tcp/a:1","tcp/b:2"]"#);
     }
 }

@@ -143,9 +143,7 @@ impl Client {
     fn new(instance: &str, name: &str, timeout_s: f64, remote: Option<&str>) -> PyResult<Self> {
         let timeout = seconds("timeout_s", timeout_s)?;
         let transport = match remote {
-            Some(r) => {
-                vti_client::Transport::Zenoh(r.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect())
-            }
+            Some(r) => vti_client::Transport::zenoh(r),
             None => vti_client::Transport::FromEnv,
         };
         let inner = RustClient::<ipc::Service>::connect_with(instance, name, timeout, transport).map_err(py_err)?;
