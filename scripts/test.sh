@@ -27,6 +27,8 @@ if ! command -v osgconv >/dev/null; then
   as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends openscenegraph >/dev/null
 fi
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
+# A fresh clone gains nothing from incremental compilation, and its caches take gigabytes.
+export CARGO_INCREMENTAL="${CARGO_INCREMENTAL:-0}"
 if ! python3 -c 'import iceoryx2' 2>/dev/null; then
   echo "== installing the iceoryx2 Python package (for examples/python/wheel.py)"
   python3 -m pip install --quiet --disable-pip-version-check iceoryx2==0.10.0
