@@ -21,8 +21,10 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 mod file;
+mod split;
 use file::{read_tile, write_tile, Job, Writer};
 pub use file::{TileState, TiledState, TILE_MAGIC, TILE_VERSION};
+pub use split::{check_partition, region_of, Extent, SplitError, TileRect};
 
 /// The tiling section of a terrain config.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -65,6 +67,9 @@ pub enum TileError {
     File { path: PathBuf, problem: String },
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// A tile this daemon's region of a split world does not step (its soil is a neighbour's).
+    #[error("tile [{}, {}] is outside this region of the split world ({stepped}, halo included)", tile[0], tile[1])]
+    OutsideRegion { tile: [u32; 2], stepped: TileRect },
 }
 
 enum Slot {
@@ -124,6 +129,8 @@ pub struct TiledTerrain {
     todo: Vec<[u32; 2]>,
     /// World columns within reach of last tick's loads, and those updated last tick.
     active: crate::ActiveRegions,
+    /// In a split world, the tiles this daemon steps and those it owns.
+    extent: Option<Extent>,
     /// The last failure to evict or bring back a tile, if any.
     pub last_error: Option<String>,
     /// Largest sinkage among the columns the last step updated, m.
@@ -180,6 +187,7 @@ impl TiledTerrain {
             loads: LoadGrid::default(),
             todo: Vec::new(),
             active: crate::ActiveRegions::default(),
+            extent: None,
             last_error: None,
             last_peak_m: 0.0,
             tick: 0,
@@ -190,6 +198,38 @@ impl TiledTerrain {
     /// The world's configuration.
     pub fn config(&self) -> &TerrainConfig {
         &self.world
+    }
+
+    /// Tiles along x and y.
+    pub fn tiles_across(&self) -> [u32; 2] {
+        let t = self.tile_cfg.tile_columns;
+        [self.world.columns[0].div_ceil(t) as u32, self.world.columns[1].div_ceil(t) as u32]
+    }
+
+    /// Makes this world region `region` of `regions` (a partition of its tiles) of a world split
+    /// across daemons: from now on it steps only that region's tiles and `halo_tiles` around
+    /// them (given every contact of the world, each holds the same bits as in one world), its
+    /// energy and peak sinkage are its own tiles', and tiles beyond the halo cannot be read.
+    pub fn restrict(&mut self, regions: &[TileRect], region: usize, halo_tiles: u32) -> Result<Extent, SplitError> {
+        let tiles = self.tiles_across();
+        check_partition(regions, tiles)?;
+        let own = *regions.get(region).ok_or(SplitError::NoSuchRegion { region, count: regions.len() })?;
+        let extent = Extent { own, stepped: own.grown(halo_tiles, tiles) };
+        self.extent = Some(extent);
+        Ok(extent)
+    }
+
+    /// The tiles this world steps and owns, when it is a region of a split world.
+    pub fn extent(&self) -> Option<Extent> {
+        self.extent
+    }
+
+    fn steps(&self, idx: [u32; 2]) -> bool {
+        self.extent.is_none_or(|e| e.stepped.contains(idx))
+    }
+
+    fn owns(&self, idx: [u32; 2]) -> bool {
+        self.extent.is_none_or(|e| e.own.contains(idx))
     }
 
     /// Counters of the tile store (tiles being written count as resident: they still hold
@@ -297,6 +337,9 @@ impl TiledTerrain {
 
     /// Makes tile `idx` resident (creating or reloading it) and marks it used.
     fn touch(&mut self, idx: [u32; 2]) -> Result<&mut Terrain, TileError> {
+        if let Some(e) = self.extent.filter(|e| !e.stepped.contains(idx)) {
+            return Err(TileError::OutsideRegion { tile: idx, stepped: e.stepped });
+        }
         self.clock += 1;
         let clock = self.clock;
         if !self.tiles.contains_key(&idx) {
@@ -407,7 +450,7 @@ impl TiledTerrain {
         let t = self.tile_cfg.tile_columns;
         let (i, j) = ((gu as usize).min(nx - 1), (gv as usize).min(ny - 1));
         let idx = [(i / t) as u32, (j / t) as u32];
-        if !self.tiles.contains_key(&idx) {
+        if !self.tiles.contains_key(&idx) && self.steps(idx) {
             return Ok(self.ground.height(x, y));
         }
         let tile = self.touch(idx)?;
@@ -495,7 +538,7 @@ impl TiledTerrain {
                         let (ci, cj) = (c.i as usize, c.j as usize);
                         ci + self.reach >= oi && ci < oi + t + self.reach && cj + self.reach >= oj && cj < oj + t + self.reach
                     }) || plan.active.is_some_and(|a| a.i0 < oi + t && a.i1 >= oi && a.j0 < oj + t && a.j1 >= oj);
-                    if touches {
+                    if touches && self.steps([ti as u32, tj as u32]) {
                         todo.push([ti as u32, tj as u32]);
                     }
                 }
@@ -505,7 +548,7 @@ impl TiledTerrain {
         if let Some(prev) = plan.updated {
             for tj in prev.j0 / t..=prev.j1 / t {
                 for ti in prev.i0 / t..=prev.i1 / t {
-                    if !todo[..stepped].contains(&[ti as u32, tj as u32]) {
+                    if !todo[..stepped].contains(&[ti as u32, tj as u32]) && self.steps([ti as u32, tj as u32]) {
                         todo.push([ti as u32, tj as u32]);
                     }
                 }
@@ -556,11 +599,14 @@ impl TiledTerrain {
             let (e, p, touched) = self
                 .pool
                 .install(|| step_region(tile, StressMethod::Direct, cells, [oi, oj], contacts, local, dt_s, scratch, rows));
-            peak = peak.max(p);
             self.stats.elements_touched += touched as u64;
             tile.tick += 1;
             tile.energy_total_j += e;
-            energy += e;
+            // A halo tile is stepped for its soil; its energy is its owner's.
+            if self.owns(idx) {
+                peak = peak.max(p);
+                energy += e;
+            }
             self.tiles.insert(idx, entry);
         }
         (energy, peak)
