@@ -16,7 +16,12 @@ pub fn run(a: &BridgeArgs) -> Result<()> {
     if !(a.report_every_s >= 0.0 && a.report_every_s.is_finite()) {
         bail!("vti bridge: --report-every-s must be ≥ 0 (got {})", a.report_every_s);
     }
-    let opts = BridgeOptions { instance: a.instance.clone(), listen: a.listen.clone(), connect: a.connect.clone() };
+    let opts = BridgeOptions {
+        instance: a.instance.clone(),
+        network_instance: a.network_instance.clone(),
+        listen: a.listen.clone(),
+        connect: a.connect.clone(),
+    };
     let (stop, counters) = (Arc::new(AtomicBool::new(false)), Arc::new(BridgeCounters::default()));
     let report = |c: &BridgeCounters| {
         let g = |v: &std::sync::atomic::AtomicU64| v.load(Ordering::Relaxed);

@@ -233,6 +233,10 @@ pub struct BridgeArgs {
     /// Daemon instance.
     #[arg(long, default_value = "default")]
     pub instance: String,
+    /// The instance name remote clients connect to, when not the daemon's (the daemons of a
+    /// split world on one machine: instances of their own, one name on the network).
+    #[arg(long, default_value = "")]
+    pub network_instance: String,
     /// Zenoh endpoints to listen on, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "tcp/0.0.0.0:7447")]
     pub listen: Vec<String>,

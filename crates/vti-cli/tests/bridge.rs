@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{dir, Proc};
+use common::{dir, endpoint, log, Proc};
 use iceoryx2::prelude::ipc;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -21,16 +21,6 @@ static ONE_DAEMON: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn serial() -> std::sync::MutexGuard<'static, ()> {
     ONE_DAEMON.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-/// A loopback endpoint on a port free a moment ago.
-fn endpoint() -> String {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    format!("tcp/127.0.0.1:{}", l.local_addr().unwrap().port())
-}
-
-fn log(d: &Path, name: &str) -> String {
-    std::fs::read_to_string(d.join(name)).unwrap_or_default()
 }
 
 /// A small lock-step daemon of `instance` waiting for `wheels` wheels, and its bridge on `ep`.

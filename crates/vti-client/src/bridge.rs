@@ -36,6 +36,10 @@ use zenoh::Wait;
 pub struct BridgeOptions {
     /// The daemon's instance.
     pub instance: String,
+    /// The instance remote clients name (the keys `vti/<network_instance>/…`); empty: the
+    /// daemon's. The daemons of a split world on one machine have instances of their own and
+    /// one name on the network.
+    pub network_instance: String,
     /// Zenoh endpoints to listen on (`tcp/0.0.0.0:7447`).
     pub listen: Vec<String>,
     /// Zenoh endpoints to connect to (a router, or peers), if any.
@@ -102,14 +106,42 @@ fn bridge_notice(zid: u128, message: &str) -> ControlReply {
     n
 }
 
+/// The (regions, region) of the daemon behind `l` when it steps a region of a split world
+/// (its Stats page [`STATS_PAGE_SPLIT`]; a daemon without the page steps a whole world).
+fn split_of(l: &mut ShmLink<ipc::Service>) -> Result<Option<(u32, u32)>, ClientError> {
+    let mut req = ControlRequest {
+        kind: RequestKind::Stats as u32,
+        request_id: u64::MAX,
+        node_id: split_node_id(l.node_id()),
+        pid: std::process::id(),
+        wheel_id: STATS_PAGE_SPLIT,
+        ..ControlRequest::default()
+    };
+    write_str(&mut req.client_name, "vti-bridge");
+    l.send_request(req)?;
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(2) {
+        while let Some(r) = l.recv_reply()? {
+            if r.request_id == req.request_id && r.node_id == req.node_id {
+                let (region, regions) = (r.values[0] as u32, r.values[1] as u32);
+                return Ok((r.status == Status::Ok as u32 && regions > 1).then_some((regions, region)));
+            }
+        }
+        l.wait_any(Duration::from_millis(20))?;
+    }
+    Err(ClientError::Timeout { what: "the daemon's split page".into(), waited_s: start.elapsed().as_secs_f64() })
+}
+
 /// Runs the bridge until `stop` is set or SIGINT/SIGTERM. Waits for the daemon first.
 pub fn run(opts: &BridgeOptions, stop: Arc<AtomicBool>, counters: Arc<BridgeCounters>) -> Result<(), ClientError> {
     let session = remote::session(&opts.connect, &opts.listen).map_err(ClientError::Bus)?;
-    let instance = opts.instance.clone();
+    let instance = if opts.network_instance.is_empty() { opts.instance.clone() } else { opts.network_instance.clone() };
+    let bus = opts.instance.clone();
     let zerr = |e: zenoh::Error| ClientError::Bus(format!("zenoh: {e}"));
     let shared = SharedRef::default();
     let up = Arc::new(Mutex::new(Uplink {
         instance: instance.clone(),
+        bus: bus.clone(),
         session: session.clone(),
         proxies: HashMap::new(),
         notices: HashMap::new(),
@@ -150,7 +182,7 @@ pub fn run(opts: &BridgeOptions, stop: Arc<AtomicBool>, counters: Arc<BridgeCoun
         })
         .wait()
         .map_err(zerr)?;
-    let result = downlink(&instance, &session, &shared, &counters, &stop, &up);
+    let result = downlink(&instance, &bus, &session, &shared, &counters, &stop, &up);
     drop(subs);
     uplink_lock(&up).proxies.clear();
     result
@@ -165,6 +197,8 @@ struct Proxy {
 /// The Zenoh → daemon side: each remote client's proxy node, used from Zenoh's callbacks.
 struct Uplink {
     instance: String,
+    /// The daemon's instance on the bus.
+    bus: String,
     session: zenoh::Session,
     proxies: HashMap<u128, Proxy>,
     /// Per remote client: where the bridge's own notices go.
@@ -279,7 +313,7 @@ impl Uplink {
             std::collections::hash_map::Entry::Vacant(v) => {
                 let short = format!("{zid:032x}");
                 let label = if name.is_empty() { format!("remote-{}", &short[..8]) } else { format!("{name}@{}", &short[..8]) };
-                let link = ShmLink::connect(&self.instance, &label, Duration::from_secs(2))?;
+                let link = ShmLink::connect(&self.bus, &label, Duration::from_secs(2))?;
                 tracing::info!(instance = %self.instance, client = %label, "a remote client connected");
                 lock(&self.shared).by_node.insert(link.node_id(), Remote { zid, wheels: BTreeSet::new() });
                 self.counters.clients_seen.fetch_add(1, Ordering::Relaxed);
@@ -330,6 +364,7 @@ impl Pubs<'_> {
 
 fn downlink(
     instance: &str,
+    bus: &str,
     session: &zenoh::Session,
     shared: &SharedRef,
     counters: &BridgeCounters,
@@ -338,7 +373,7 @@ fn downlink(
 ) -> Result<(), ClientError> {
     let mut said = false;
     let connect = |said: &mut bool| -> Result<Option<ShmLink<ipc::Service>>, ClientError> {
-        match ShmLink::connect(instance, &format!("bridge-{instance}"), Duration::from_millis(500)) {
+        match ShmLink::connect(bus, &format!("bridge-{bus}"), Duration::from_millis(500)) {
             Ok(l) => Ok(Some(l)),
             Err(ClientError::NoDaemon { .. }) => {
                 if !std::mem::replace(said, true) {
@@ -358,15 +393,18 @@ fn downlink(
     while !stop.load(Ordering::Relaxed) {
         let Some(l) = link.as_mut() else {
             link = connect(&mut said)?;
-            if let Some(l) = &link {
+            if let Some(l) = link.as_mut() {
                 let d = l.daemon_node().unwrap_or(0);
-                token = Some(
-                    session
-                        .liveliness()
-                        .declare_token(keys::daemon_token(instance, d))
-                        .wait()
-                        .map_err(|e| ClientError::Bus(format!("zenoh: {e}")))?,
-                );
+                // A region of a split world says so in its token: clients wait for every region.
+                let key = match split_of(l)? {
+                    Some((regions, region)) => {
+                        tracing::info!(instance, region, regions, "the daemon steps region {region} of a split world");
+                        keys::region_token(instance, regions, region, d)
+                    }
+                    None => keys::daemon_token(instance, d),
+                };
+                token =
+                    Some(session.liveliness().declare_token(key).wait().map_err(|e| ClientError::Bus(format!("zenoh: {e}")))?);
                 tracing::info!(instance, daemon = %format!("{d:032x}"), "bridging the VTI daemon over Zenoh");
                 said = false;
             }

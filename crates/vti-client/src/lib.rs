@@ -17,6 +17,7 @@
 #[cfg(feature = "remote")]
 pub mod bridge;
 pub mod capi;
+mod regions;
 #[cfg(feature = "remote")]
 pub mod remote;
 mod road;
@@ -196,6 +197,8 @@ pub struct Client<S: Service> {
     /// took them, J, and how many there were.
     unread_energy: Vec<(f64, u32)>,
     total_energy: Option<SoilEnergy>,
+    /// A split world's regions' energies, summed.
+    region_sum: regions::RegionSum,
 }
 
 impl<S: Service> std::fmt::Debug for Client<S> {
@@ -241,6 +244,7 @@ impl<S: Service> Client<S> {
             energy: vec![None; MAX_WHEELS],
             unread_energy: vec![(0.0, 0); MAX_WHEELS],
             total_energy: None,
+            region_sum: Default::default(),
         })
     }
 
@@ -319,6 +323,7 @@ impl<S: Service> Client<S> {
             return Err(ClientError::Bus(format!("the daemon gave wheel id {id}, beyond {MAX_WHEELS}")));
         }
         self.link.open_wheel(id)?;
+        self.region_sum.set_regions(r.values[2] as u32);
         self.start_ticks[id as usize] = Some(r.tick);
         self.patches[id as usize] = None;
         self.energy[id as usize] = None;
@@ -418,6 +423,7 @@ impl<S: Service> Client<S> {
             }
         })?;
         while let Some(e) = self.link.recv_energy()? {
+            let Some(e) = self.region_sum.add(e) else { continue };
             if e.wheel_id == TOTAL_WHEEL_ID {
                 self.total_energy = Some(e);
             } else if let Some(slot) = self.energy.get_mut(e.wheel_id as usize) {

@@ -10,7 +10,7 @@
 //! lives) and `vti/<i>/daemon/<d>` (the bridge, while daemon node `<d>` is alive).
 
 use crate::ClientError;
-use std::collections::VecDeque;
+use std::collections::{BTreeSet, VecDeque};
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
 use vti_protocol::*;
@@ -45,6 +45,21 @@ pub mod keys {
     /// The bridge's liveliness token while the daemon's node `daemon` is alive.
     pub fn daemon_token(instance: &str, daemon: u128) -> String {
         format!("{}/{daemon:032x}", service_name(instance, "daemon"))
+    }
+
+    /// The bridge's second token in a split world: region `region` of `regions`, while the
+    /// daemon's node `daemon` is alive.
+    pub fn region_token(instance: &str, regions: u32, region: u32, daemon: u128) -> String {
+        format!("{}/{regions}/{region}/{daemon:032x}", service_name(instance, "region"))
+    }
+
+    /// (regions, region, daemon node) of a [`region_token`].
+    pub fn parse_region(key: &str) -> Option<(u32, u32, u128)> {
+        let mut parts = key.rsplit('/');
+        let daemon = u128::from_str_radix(parts.next().filter(|p| p.len() == 32)?, 16).ok()?;
+        let region = parts.next()?.parse().ok()?;
+        let regions = parts.next()?.parse().ok()?;
+        Some((regions, region, daemon))
     }
 
     /// The id at the end of a key (`…/<32 hex digits>`).
@@ -106,6 +121,36 @@ enum Inbound {
     Bad(String),
 }
 
+/// What the liveliness tokens say.
+#[derive(Debug, Default)]
+struct Live {
+    /// The daemon of a whole world (its bridge's `daemon` token).
+    daemons: BTreeSet<u128>,
+    /// (regions, region, daemon) of the bridges of a split world (their only token, so that
+    /// no region's daemon is seen before its region is known).
+    regions: BTreeSet<(u32, u32, u128)>,
+}
+
+impl Live {
+    fn all(&self) -> BTreeSet<u128> {
+        self.daemons.iter().copied().chain(self.regions.iter().map(|r| r.2)).collect()
+    }
+
+    /// The daemons to talk to once there is one, and in a split world once every region's
+    /// is live (else the regions still missing).
+    fn ready(&self) -> (Option<BTreeSet<u128>>, Option<String>) {
+        let Some(&(count, _, _)) = self.regions.iter().next() else {
+            return ((!self.daemons.is_empty()).then(|| self.daemons.clone()), None);
+        };
+        let missing: Vec<u32> = (0..count).filter(|&r| !self.regions.iter().any(|&(n, k, _)| n == count && k == r)).collect();
+        if missing.is_empty() {
+            (Some(self.all()), None)
+        } else {
+            (None, Some(format!("{missing:?} of {count}")))
+        }
+    }
+}
+
 /// One client's Zenoh session and ports.
 pub struct RemoteLink {
     session: Session,
@@ -118,15 +163,18 @@ pub struct RemoteLink {
     _energy_sub: Subscriber<()>,
     patch_subs: Vec<Option<Subscriber<()>>>,
     _daemon_sub: Subscriber<()>,
+    _region_sub: Subscriber<()>,
     _token: zenoh::liveliness::LivelinessToken,
     tx: mpsc::Sender<Inbound>,
     rx: mpsc::Receiver<Inbound>,
     replies: VecDeque<ControlReply>,
     patches: VecDeque<(u32, PatchHeader, Vec<PatchNode>)>,
     energy: VecDeque<SoilEnergy>,
-    /// The live daemon behind the bridge, as its token says.
-    daemon: Arc<Mutex<Option<u128>>>,
-    daemon_node: Option<u128>,
+    /// The live daemons behind the bridges (one; or one per region of a split world), as
+    /// their tokens say.
+    live: Arc<Mutex<Live>>,
+    /// The daemons connected to.
+    connected: BTreeSet<u128>,
     bad_frames: u64,
     buf: Vec<u8>,
 }
@@ -170,20 +218,34 @@ impl RemoteLink {
             })
             .wait()
             .map_err(zerr)?;
-        let daemon = Arc::new(Mutex::new(None));
-        let d = daemon.clone();
+        let live = Arc::new(Mutex::new(Live::default()));
+        let l = live.clone();
         let daemon_sub = session
             .liveliness()
             .declare_subscriber(keys::topic(instance, "daemon/*"))
             .history(true)
             .callback(move |s| {
                 let Some(node) = keys::trailing_id(s.key_expr().as_str()) else { return };
-                let mut d = d.lock().unwrap_or_else(|p| p.into_inner());
+                let mut l = l.lock().unwrap_or_else(|p| p.into_inner());
                 match s.kind() {
-                    SampleKind::Put => *d = Some(node),
-                    SampleKind::Delete if *d == Some(node) => *d = None,
-                    SampleKind::Delete => {}
-                }
+                    SampleKind::Put => l.daemons.insert(node),
+                    SampleKind::Delete => l.daemons.remove(&node),
+                };
+            })
+            .wait()
+            .map_err(zerr)?;
+        let l = live.clone();
+        let region_sub = session
+            .liveliness()
+            .declare_subscriber(keys::topic(instance, "region/**"))
+            .history(true)
+            .callback(move |s| {
+                let Some(region) = keys::parse_region(s.key_expr().as_str()) else { return };
+                let mut l = l.lock().unwrap_or_else(|p| p.into_inner());
+                match s.kind() {
+                    SampleKind::Put => l.regions.insert(region),
+                    SampleKind::Delete => l.regions.remove(&region),
+                };
             })
             .wait()
             .map_err(zerr)?;
@@ -192,15 +254,20 @@ impl RemoteLink {
         let state_pub = publisher(&session, keys::of_client(instance, topic::WHEEL_STATE, id), Priority::RealTime)?;
         let contacts_pub = publisher(&session, keys::of_client(instance, topic::CONTACTS, id), Priority::RealTime)?;
         let mut said = false;
-        let daemon_node = loop {
-            if let Some(d) = *daemon.lock().unwrap_or_else(|p| p.into_inner()) {
-                break Some(d);
+        let connected = loop {
+            let (ready, missing) = live.lock().unwrap_or_else(|p| p.into_inner()).ready();
+            if let Some(d) = ready {
+                break d;
             }
             if start.elapsed() >= timeout {
+                let why = missing.map_or_else(
+                    || "no `vti bridge` reported a live daemon".to_string(),
+                    |m| format!("the bridges of a split world's region(s) {m} did not report a live daemon"),
+                );
                 return Err(ClientError::NoDaemon {
                     instance: instance.to_string(),
                     waited_s: start.elapsed().as_secs_f64(),
-                    detail: format!(" (over Zenoh: no `vti bridge` at {} reported a live daemon)", endpoints.join(", ")),
+                    detail: format!(" (over Zenoh at {}: {why})", endpoints.join(", ")),
                 });
             }
             if !std::mem::replace(&mut said, true) {
@@ -219,14 +286,15 @@ impl RemoteLink {
             _energy_sub: energy_sub,
             patch_subs: (0..MAX_WHEELS).map(|_| None).collect(),
             _daemon_sub: daemon_sub,
+            _region_sub: region_sub,
             _token: token,
             tx,
             rx,
             replies: VecDeque::new(),
             patches: VecDeque::new(),
             energy: VecDeque::new(),
-            daemon,
-            daemon_node,
+            live,
+            connected,
             bad_frames: 0,
             buf: Vec::new(),
         })
@@ -238,9 +306,9 @@ impl RemoteLink {
         self.patch_subs.iter_mut().for_each(|s| *s = None);
         let start = Instant::now();
         loop {
-            let now = *self.daemon.lock().unwrap_or_else(|p| p.into_inner());
-            if now.is_some() {
-                self.daemon_node = now;
+            let (now, _) = self.live.lock().unwrap_or_else(|p| p.into_inner()).ready();
+            if let Some(now) = now {
+                self.connected = now;
                 self.replies.clear();
                 self.patches.clear();
                 self.energy.clear();
@@ -262,9 +330,14 @@ impl RemoteLink {
         self.id
     }
 
-    /// Whether the daemon behind the bridge is no longer the one connected to.
+    /// Whether a daemon connected to has gone (another may have taken its place).
     pub fn daemon_changed(&self) -> bool {
-        *self.daemon.lock().unwrap_or_else(|p| p.into_inner()) != self.daemon_node
+        !self.connected.is_subset(&self.live.lock().unwrap_or_else(|p| p.into_inner()).all())
+    }
+
+    /// The daemon connected to (the lowest node id of a split world's).
+    pub fn daemon_node(&self) -> Option<u128> {
+        self.connected.first().copied()
     }
 
     /// Frames received that did not decode.

@@ -233,6 +233,8 @@ pub struct SoilEnergy {
 
 /// The Stats page of the daemon's mode and rates (docs/PROTOCOL.md).
 pub const STATS_PAGE_DAEMON: u32 = 7;
+/// The Stats page of the daemon's region in a split world: [region, regions, halo tiles, 0].
+pub const STATS_PAGE_SPLIT: u32 = 8;
 /// The Stats page of wheel i is `STATS_PAGE_WHEEL + i`.
 pub const STATS_PAGE_WHEEL: u32 = 100;
 
@@ -347,8 +349,9 @@ pub struct ControlReply {
     /// The daemon's current tick (lock-step: the tick it steps next; for Register, the first
     /// tick the new wheel takes part in).
     pub tick: u64,
-    /// Stats: ticks stepped, p50 and p99 step ms, inputs rejected. Register: patch spacing (m)
-    /// and the tick the wheel starts at (also in `tick`). Snapshot: the tick written.
+    /// Stats: ticks stepped, p50 and p99 step ms, inputs rejected. Register: patch spacing (m),
+    /// the tick the wheel starts at (also in `tick`) and the regions of the world (1 for one
+    /// daemon; 0 from daemons before split worlds). Snapshot: the tick written.
     pub values: [f64; 4],
     /// Human-readable detail, NUL-padded UTF-8.
     pub message: [u8; 120],

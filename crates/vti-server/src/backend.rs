@@ -21,6 +21,9 @@ pub enum BackendBuildError {
     /// The GPU backend refused the terrain (limits).
     #[error("the GPU backend: {0}")]
     Gpu(#[source] GpuError),
+    /// The `[split]` section does not fit the world.
+    #[error("config {0}")]
+    Split(#[from] vti_terrain::tiles::SplitError),
     /// The CPU worker pool could not start.
     #[error("cannot start the CPU worker pool: {0}")]
     Pool(#[from] rayon::ThreadPoolBuildError),
@@ -72,9 +75,28 @@ pub fn make_backend(cfg: &ServerConfig) -> Result<Box<dyn SoilBackend>, BackendB
         if cfg.backend == BackendKind::Gpu {
             return Err(BackendBuildError::TiledOnGpu);
         }
-        let world = vti_terrain::tiles::TiledTerrain::new(cfg.terrain.clone(), threads)?;
+        let world = split_world(cfg, vti_terrain::tiles::TiledTerrain::new(cfg.terrain.clone(), threads)?)?;
         tracing::info!(columns = ?cfg.terrain.columns, "tiled world, soil step on the CPU");
         return Ok(Box::new(world));
     }
     backend_over(Terrain::new(cfg.terrain.clone())?, cfg.backend, threads)
+}
+
+/// `world` as the region `cfg.split` names (unchanged without a `[split]` section).
+pub fn split_world(
+    cfg: &ServerConfig,
+    mut world: vti_terrain::tiles::TiledTerrain,
+) -> Result<vti_terrain::tiles::TiledTerrain, BackendBuildError> {
+    if let Some(split) = &cfg.split {
+        let extent = world.restrict(&split.regions, split.region, split.halo_tiles)?;
+        tracing::info!(
+            region = split.region,
+            regions = split.regions.len(),
+            "a region of a split world: own {}, stepped {} (halo {})",
+            extent.own,
+            extent.stepped,
+            split.halo_tiles
+        );
+    }
+    Ok(world)
 }

@@ -108,6 +108,29 @@ pub struct ServerConfig {
     pub admin_clients: Vec<String>,
     /// The terrain.
     pub terrain: TerrainConfig,
+    /// This daemon steps one region of a tiled world split across daemons (docs/PROTOCOL.md
+    /// "A world split across daemons"); none: the whole world.
+    pub split: Option<SplitConfig>,
+}
+
+/// The `[split]` section: which region of the world this daemon steps. Every daemon of the
+/// world has the same `regions` and `halo_tiles` and its own `region`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SplitConfig {
+    /// This daemon's region, an index into `regions`.
+    pub region: usize,
+    /// The world's tiles, one rectangle per daemon: `{ from = [ti, tj], to = [ti, tj] }`, `to`
+    /// exclusive, covering every tile of the world once.
+    pub regions: Vec<vti_terrain::tiles::TileRect>,
+    /// Tiles stepped around the region besides its own, so that the patch of a wheel near the
+    /// region's edge (and a wheel just handed over) finds its soil here.
+    #[serde(default = "one_tile")]
+    pub halo_tiles: u32,
+}
+
+fn one_tile() -> u32 {
+    1
 }
 
 impl Default for ServerConfig {
@@ -136,6 +159,7 @@ impl Default for ServerConfig {
             snapshot_dir: PathBuf::from("snapshots"),
             admin_clients: Vec::new(),
             terrain: TerrainConfig::default(),
+            split: None,
         }
     }
 }
@@ -151,6 +175,8 @@ pub enum ServerConfigError {
     Invalid { field: &'static str, value: String, allowed: &'static str },
     #[error("config `terrain`: {0}")]
     Terrain(#[from] vti_terrain::ConfigError),
+    #[error("config {0}")]
+    Split(#[from] vti_terrain::tiles::SplitError),
 }
 
 /// Whether a soil's compression parameters are fitted in the mean stress p.
@@ -266,6 +292,24 @@ impl ServerConfig {
             return bad("max_wheels", self.max_wheels.to_string(), "1 ≤ max_wheels ≤ 32 (vti_protocol::MAX_WHEELS)");
         }
         self.terrain.validate()?;
+        if let Some(split) = &self.split {
+            let Some(tiles) = &self.terrain.tiles else {
+                return bad("split", "a [split] section".into(), "a split world is a tiled world: add [terrain.tiles]");
+            };
+            if self.mode != Mode::LockStep {
+                return bad("mode", "\"real_time\" with [split]".into(), "a split world steps in lock-step (for now)");
+            }
+            if split.halo_tiles == 0 || split.halo_tiles > 64 {
+                return bad("split.halo_tiles", split.halo_tiles.to_string(), "1 ≤ halo_tiles ≤ 64");
+            }
+            let t = tiles.tile_columns;
+            let across = [self.terrain.columns[0].div_ceil(t) as u32, self.terrain.columns[1].div_ceil(t) as u32];
+            vti_terrain::tiles::check_partition(&split.regions, across)?;
+            if split.region >= split.regions.len() {
+                let (region, count) = (split.region, split.regions.len());
+                return Err(vti_terrain::tiles::SplitError::NoSuchRegion { region, count }.into());
+            }
+        }
         Ok(())
     }
 }

@@ -17,7 +17,8 @@ use vti_protocol::*;
 impl State {
     /// A Stats page (docs/PROTOCOL.md): the counters of [`crate::stats::Stats::page`] (0–6), the
     /// daemon's mode and rates (7: [mode 0 lock-step / 1 real time, wheels registered, vehicle
-    /// Hz, soil Hz], message: the instance), or wheel i (100 + i: [registered 1/0, the client's
+    /// Hz, soil Hz], message: the instance), the split (8: [region, regions, halo tiles, 0]; a
+    /// whole world is region 0 of 1), or wheel i (100 + i: [registered 1/0, the client's
     /// pid, its newest state tick, its newest contacts tick], −1 for none; message: the client's
     /// name). `None` for a page that does not exist.
     fn stats_page(&self, page: u32) -> Option<([f64; 4], String)> {
@@ -33,6 +34,16 @@ impl State {
                 crate::Mode::RealTime => (1.0, c.tick_rate_hz, c.soil_rate_hz),
             };
             return Some(([mode, self.seq.registered() as f64, vehicle_hz, soil_hz], c.instance.clone()));
+        }
+        if page == STATS_PAGE_SPLIT {
+            return Some(match &self.split {
+                Some(o) => {
+                    let own = o.regions[o.region];
+                    let v = [o.region as f64, o.regions.len() as f64, o.halo_tiles as f64, 0.0];
+                    (v, format!("region {} of {}: own {own}, halo {} tile(s)", o.region, o.regions.len(), o.halo_tiles))
+                }
+                None => ([0.0, 1.0, 0.0, 0.0], "the whole world".into()),
+            });
         }
         let i = page.checked_sub(STATS_PAGE_WHEEL).filter(|&i| (i as usize) < self.seq.capacity())?;
         let tick = |t: Option<u64>| t.map_or(-1.0, |t| t as f64);
@@ -60,7 +71,8 @@ impl State {
                     Ok(i) => {
                         tracing::info!("{who} registered wheel {i}, starting at tick {}", self.seq.tick());
                         let s = self.cfg.terrain.spacing_m;
-                        self.reply(p, req, Status::Ok, i, [s, self.seq.tick() as f64, 0.0, 0.0], "registered");
+                        let regions = self.split.as_ref().map_or(1, |o| o.regions.len()) as f64;
+                        self.reply(p, req, Status::Ok, i, [s, self.seq.tick() as f64, regions, 0.0], "registered");
                         self.try_step_lock_step(p);
                     }
                     Err(r) => {
@@ -105,7 +117,7 @@ impl State {
             Some(RequestKind::Stats) => match self.stats_page(req.wheel_id) {
                 Some((values, msg)) => self.reply(p, req, Status::Ok, req.wheel_id, values, &msg),
                 None => {
-                    let msg = format!("stats pages are 0 to {STATS_PAGE_DAEMON}, and {STATS_PAGE_WHEEL} + a wheel id");
+                    let msg = format!("stats pages are 0 to {STATS_PAGE_SPLIT}, and {STATS_PAGE_WHEEL} + a wheel id");
                     self.reply(p, req, Status::BadRequest, req.wheel_id, [0.0; 4], &msg)
                 }
             },

@@ -125,6 +125,8 @@ pub(crate) struct State {
     patch: vti_terrain::Patch,
     /// An observer's frames ([`crate::tap`]), if one is set.
     pub(crate) tap: crate::tap::TapState,
+    /// In a split world: which region answers which wheel.
+    pub(crate) split: Option<crate::split::Owner>,
 }
 
 /// A running daemon.
@@ -163,8 +165,9 @@ impl<S: Service> Daemon<S> {
         let threads = (cfg.threads > 0).then_some(cfg.threads);
         let backend: Box<dyn SoilBackend> = match &snap.tiles {
             Some(state) => {
-                let mut world =
+                let world =
                     vti_terrain::tiles::TiledTerrain::new(cfg.terrain.clone(), threads).map_err(BackendBuildError::from)?;
+                let mut world = crate::backend::split_world(&cfg, world)?;
                 world.import_state(state.clone()).map_err(|e| ServeError::ResumeTiles(e.to_string()))?;
                 Box::new(world)
             }
@@ -216,7 +219,9 @@ impl<S: Service> Daemon<S> {
             tracing::debug!(threads = n, nice = cfg.soil_nice, "soil threads below the tick thread's priority");
         }
         let rt = RealTime::new(cfg.mode == Mode::RealTime);
+        let split = crate::split::Owner::new(&cfg);
         let state = State {
+            split,
             seq,
             last_checkpoint: Instant::now(),
             cfg,
@@ -457,6 +462,10 @@ impl State {
             return self.publish_from_surface(p, s, owner);
         }
         let req = patch_request(s, self.cfg.patch_margin_m, self.cfg.terrain.spacing_m);
+        if self.split.as_ref().is_some_and(|o| !o.answers(req.center_m)) {
+            // Another region of the world answers this wheel now (it steps the same soil).
+            return;
+        }
         match self.soil.backend().patch_into(&req, &mut self.patch) {
             Ok(()) => {}
             // The terrain could not give the columns (a tile that cannot come back): the

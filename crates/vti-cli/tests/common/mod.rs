@@ -122,3 +122,14 @@ pub fn compile_c(name: &str, d: &Path) -> PathBuf {
     assert!(cc.status.success(), "compiling {name}.c failed:\n{}", String::from_utf8_lossy(&cc.stderr));
     exe
 }
+
+/// A loopback Zenoh endpoint on a port free a moment ago.
+pub fn endpoint() -> String {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    format!("tcp/127.0.0.1:{}", l.local_addr().unwrap().port())
+}
+
+/// The text of log `name` in `d` (empty while there is none).
+pub fn log(d: &Path, name: &str) -> String {
+    std::fs::read_to_string(d.join(name)).unwrap_or_default()
+}

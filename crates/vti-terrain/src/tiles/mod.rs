@@ -68,7 +68,12 @@ pub enum TileError {
     #[error(transparent)]
     Config(#[from] ConfigError),
     /// A tile this daemon's region of a split world does not step (its soil is a neighbour's).
-    #[error("tile [{}, {}] is outside this region of the split world ({stepped}, halo included)", tile[0], tile[1])]
+    #[error(
+        "tile [{}, {}] is outside this region of the split world ({stepped}, halo included; a wheel's patch must fit \
+         in its region and halo: raise `split.halo_tiles`)",
+        tile[0],
+        tile[1]
+    )]
     OutsideRegion { tile: [u32; 2], stepped: TileRect },
 }
 
