@@ -268,7 +268,9 @@ def test_in_real_time_a_step_does_not_wait_for_the_soil_and_reports_its_energy(f
             time.sleep(0.005)
         fmu.terminate()
         fmu.freeInstance()
-    assert fz > 500.0, "the pressed wheel carries load"
+    # The soil sinks under the held wheel with every soil step, and how many come in the run
+    # follows the wall clock (a loaded machine: more): only that it still carries load.
+    assert fz > 100.0, "the pressed wheel carries load"
     assert soil_steps == sorted(soil_steps) and soil_steps[-1] - soil_steps[0] >= 5, soil_steps
     # Each soil step's energy once: with one wheel, the reported steps add up to the daemon's
     # running total. (Not all positive: the pressed soil springs back as it settles away.)
