@@ -369,7 +369,8 @@ pub fn run(args: &BenchWorldArgs) -> Result<()> {
             "rates" => rates(args, &mut report)?,
             "reach" => reach(args, &mut report)?,
             "wl" => wl(args, &mut report, &mut csv)?,
-            other => anyhow::bail!("unknown workload `{other}`: use w4, rates, reach and/or wl"),
+            "split" => crate::benchsplit::split(args, &mut report)?,
+            other => anyhow::bail!("unknown workload `{other}`: use w4, rates, reach, wl and/or split"),
         }
     }
     std::fs::write(args.out.join("world.csv"), csv)?;

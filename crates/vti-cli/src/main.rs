@@ -5,6 +5,7 @@
 mod bench;
 mod benchbus;
 mod benchrt;
+mod benchsplit;
 mod benchworld;
 mod bridge;
 mod cli;

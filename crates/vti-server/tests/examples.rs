@@ -56,6 +56,15 @@ fn the_crg_soil_map_three_line_and_tiled_examples_build() {
     let cfg = load("tiled-example.toml");
     let mut b = make_backend(&cfg).unwrap();
     assert!(b.snapshot().is_err() && b.name().contains("tiled"));
+    // The split example: region 0 of two, its halo one tile past x = 25.6 m.
+    let mut cfg = load("split-example.toml");
+    let extent = make_backend(&cfg).unwrap().tiled().unwrap().extent().unwrap();
+    assert_eq!((extent.own.to, extent.stepped.to), ([8, 16], [9, 16]));
+    cfg.split.as_mut().unwrap().region = 2;
+    assert_eq!(cfg.validate().unwrap_err().to_string(), "config `split.region` = 2, but `split.regions` has 2 region(s)");
+    cfg.split.as_mut().unwrap().region = 1;
+    cfg.mode = vti_server::Mode::RealTime;
+    assert!(cfg.validate().unwrap_err().to_string().contains("a split world steps in lock-step"));
 }
 
 #[test]
