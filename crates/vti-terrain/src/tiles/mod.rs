@@ -60,6 +60,8 @@ impl TileConfig {
     }
 }
 
+const HALO_HINT: &str = "a wheel's patch must fit in its region and halo: raise `split.halo_tiles`";
+
 /// Why a tile could not be brought back.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TileError {
@@ -68,12 +70,7 @@ pub enum TileError {
     #[error(transparent)]
     Config(#[from] ConfigError),
     /// A tile this daemon's region of a split world does not step (its soil is a neighbour's).
-    #[error(
-        "tile [{}, {}] is outside this region of the split world ({stepped}, halo included; a wheel's patch must fit \
-         in its region and halo: raise `split.halo_tiles`)",
-        tile[0],
-        tile[1]
-    )]
+    #[error("tile {tile:?} is outside this region of the split world ({stepped}, halo included; {HALO_HINT})")]
     OutsideRegion { tile: [u32; 2], stepped: TileRect },
 }
 
@@ -203,38 +200,6 @@ impl TiledTerrain {
     /// The world's configuration.
     pub fn config(&self) -> &TerrainConfig {
         &self.world
-    }
-
-    /// Tiles along x and y.
-    pub fn tiles_across(&self) -> [u32; 2] {
-        let t = self.tile_cfg.tile_columns;
-        [self.world.columns[0].div_ceil(t) as u32, self.world.columns[1].div_ceil(t) as u32]
-    }
-
-    /// Makes this world region `region` of `regions` (a partition of its tiles) of a world split
-    /// across daemons: from now on it steps only that region's tiles and `halo_tiles` around
-    /// them (given every contact of the world, each holds the same bits as in one world), its
-    /// energy and peak sinkage are its own tiles', and tiles beyond the halo cannot be read.
-    pub fn restrict(&mut self, regions: &[TileRect], region: usize, halo_tiles: u32) -> Result<Extent, SplitError> {
-        let tiles = self.tiles_across();
-        check_partition(regions, tiles)?;
-        let own = *regions.get(region).ok_or(SplitError::NoSuchRegion { region, count: regions.len() })?;
-        let extent = Extent { own, stepped: own.grown(halo_tiles, tiles) };
-        self.extent = Some(extent);
-        Ok(extent)
-    }
-
-    /// The tiles this world steps and owns, when it is a region of a split world.
-    pub fn extent(&self) -> Option<Extent> {
-        self.extent
-    }
-
-    fn steps(&self, idx: [u32; 2]) -> bool {
-        self.extent.is_none_or(|e| e.stepped.contains(idx))
-    }
-
-    fn owns(&self, idx: [u32; 2]) -> bool {
-        self.extent.is_none_or(|e| e.own.contains(idx))
     }
 
     /// Counters of the tile store (tiles being written count as resident: they still hold

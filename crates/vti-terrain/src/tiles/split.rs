@@ -20,6 +20,43 @@ pub enum SplitError {
     NoSuchRegion { region: usize, count: usize },
 }
 
+use super::TiledTerrain;
+
+/// A split world's region.
+impl TiledTerrain {
+    /// Tiles along x and y.
+    pub fn tiles_across(&self) -> [u32; 2] {
+        let t = self.tile_cfg.tile_columns;
+        [self.world.columns[0].div_ceil(t) as u32, self.world.columns[1].div_ceil(t) as u32]
+    }
+
+    /// Makes this world region `region` of `regions` (a partition of its tiles) of a world split
+    /// across daemons: from now on it steps only that region's tiles and `halo_tiles` around
+    /// them (given every contact of the world, each holds the same bits as in one world), its
+    /// energy and peak sinkage are its own tiles', and tiles beyond the halo cannot be read.
+    pub fn restrict(&mut self, regions: &[TileRect], region: usize, halo_tiles: u32) -> Result<Extent, SplitError> {
+        let tiles = self.tiles_across();
+        check_partition(regions, tiles)?;
+        let own = *regions.get(region).ok_or(SplitError::NoSuchRegion { region, count: regions.len() })?;
+        let extent = Extent { own, stepped: own.grown(halo_tiles, tiles) };
+        self.extent = Some(extent);
+        Ok(extent)
+    }
+
+    /// The tiles this world steps and owns, when it is a region of a split world.
+    pub fn extent(&self) -> Option<Extent> {
+        self.extent
+    }
+
+    pub(super) fn steps(&self, idx: [u32; 2]) -> bool {
+        self.extent.is_none_or(|e| e.stepped.contains(idx))
+    }
+
+    pub(super) fn owns(&self, idx: [u32; 2]) -> bool {
+        self.extent.is_none_or(|e| e.own.contains(idx))
+    }
+}
+
 /// A rectangle of tiles, `[ti0, tj0]` inclusive to `[ti1, tj1]` exclusive.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct TileRect {
