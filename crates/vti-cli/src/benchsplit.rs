@@ -11,8 +11,11 @@ use std::fmt::Write as _;
 use std::time::{Duration, Instant};
 use vti_terrain::tiles::{region_of, TileConfig, TileRect, TiledTerrain};
 
-/// Tiles of 64 columns (3.2 m): the W4 world is 16 × 16 tiles; edges at tile 8 (25.6 m).
-const TILE: usize = 64;
+/// Tiles of 16 columns (0.8 m: a halo of one covers a W4 wheel's patch, radius 0.47 m plus the
+/// margin): the W4 world is 63 × 63 tiles; the edges at tile 32 (25.6 m).
+const TILE: usize = 16;
+const ACROSS: u32 = 63;
+const EDGE: u32 = 32;
 
 fn rect(from: [u32; 2], to: [u32; 2]) -> TileRect {
     TileRect { from, to }
@@ -23,27 +26,59 @@ fn median(v: &mut [Duration]) -> f64 {
     v[v.len() / 2].as_secs_f64() * 1e3
 }
 
-/// The W4 vehicle centred on y = 25.6 m (the y edge between its left and right wheels), rear
-/// axle from x = 23.8 m at 1 cm per tick: the rear axle crosses the x edge at tick 180.
+/// One vehicle on the edges, and a fleet of two far apart.
 pub fn split(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
-    let mut cfg = w4_terrain(1.0);
-    cfg.tiles = Some(TileConfig { tile_columns: TILE, budget_mib: 1e6, spill_dir: Default::default() });
-    let layouts: [(&str, Vec<TileRect>); 3] = [
-        ("2 regions, left | right wheels (y edge)", vec![rect([0, 0], [16, 8]), rect([0, 8], [16, 16])]),
-        ("2 regions, rear → front axle (x edge, crossed)", vec![rect([0, 0], [8, 16]), rect([8, 0], [16, 16])]),
+    let (n, e) = (ACROSS, EDGE);
+    let ticks = args.ticks.min(300);
+    writeln!(
+        report,
+        "\n## Split W4: tiled 50 × 50 m worlds (tiles of {TILE}², halo 1 tile), {ticks} ticks, {} threads per region",
+        args.threads
+    )?;
+    writeln!(report, "| vehicles | layout | whole world ms | regions' medians ms | split tick ms (slowest region) | speed-up | elements stepped vs whole | same bits |")?;
+    writeln!(report, "|---|---|---|---|---|---|---|---|")?;
+    // The W4 vehicle centred on y = 25.6 m (the y edge between its left and right wheels), rear
+    // axle from x = 23.8 m at 1 cm per tick: the rear axle crosses the x edge at tick 180.
+    let one = |k: usize| vehicle_contacts(23.8 + 0.01 * k as f64, 25.6, 0.025);
+    let layouts = [
+        ("2 regions, left / right wheels (y edge)", vec![rect([0, 0], [n, e]), rect([0, e], [n, n])]),
+        ("2 regions, rear → front axle (x edge, crossed)", vec![rect([0, 0], [e, n]), rect([e, 0], [n, n])]),
         (
             "4 regions, one wheel each (both edges)",
-            vec![rect([0, 0], [8, 8]), rect([8, 0], [16, 8]), rect([0, 8], [8, 16]), rect([8, 8], [16, 16])],
+            vec![rect([0, 0], [e, e]), rect([e, 0], [n, e]), rect([0, e], [e, n]), rect([e, e], [n, n])],
         ),
     ];
-    let halo = 1;
+    scenario(args, report, "1 (on the edges)", ticks, &one, &layouts)?;
+    // Two vehicles 25 m apart, one in each half of the world.
+    let two = |k: usize| {
+        let x = 8.0 + 0.01 * k as f64;
+        let mut c = vehicle_contacts(x, 12.0, 0.025);
+        c.extend(vehicle_contacts(x + 25.0, 37.0, 0.025));
+        c
+    };
+    let halves = [("2 regions, one vehicle each (x edge)", vec![rect([0, 0], [e, n]), rect([e, 0], [n, n])])];
+    scenario(args, report, "2 (25 m apart)", ticks, &two, &halves)
+}
+
+/// Steps the whole world and each layout's regions on `contacts(k)` side by side; one report
+/// row per layout.
+fn scenario(
+    args: &BenchWorldArgs,
+    report: &mut String,
+    vehicles: &str,
+    ticks: usize,
+    contacts: &dyn Fn(usize) -> Vec<vti_terrain::ContactForce>,
+    layouts: &[(&str, Vec<TileRect>)],
+) -> Result<()> {
+    let mut cfg = w4_terrain(1.0);
+    cfg.tiles = Some(TileConfig { tile_columns: TILE, budget_mib: 1e6, spill_dir: Default::default() });
     let mut whole = TiledTerrain::new(cfg.clone(), Some(args.threads)).context("W4 tiled world")?;
     let mut split: Vec<Vec<TiledTerrain>> = Vec::new();
-    for (_, regions) in &layouts {
+    for (_, regions) in layouts {
         let mut parts = Vec::new();
         for r in 0..regions.len() {
             let mut t = TiledTerrain::new(cfg.clone(), Some(args.threads))?;
-            t.restrict(regions, r, halo)?;
+            t.restrict(regions, r, 1)?;
             parts.push(t);
         }
         split.push(parts);
@@ -51,10 +86,9 @@ pub fn split(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     let mut t_whole = Vec::new();
     let mut t_parts: Vec<Vec<Vec<Duration>>> = split.iter().map(|p| vec![Vec::new(); p.len()]).collect();
     let mut t_tick: Vec<Vec<Duration>> = vec![Vec::new(); split.len()];
-    let ticks = args.ticks.min(300);
-    eprintln!("split W4: {ticks} ticks of the whole tiled world and {} layouts side by side", layouts.len());
+    eprintln!("split W4, {vehicles} vehicle(s): {ticks} ticks of the whole tiled world and {} layout(s) side by side", layouts.len());
     for k in 0..ticks + 5 {
-        let c = vehicle_contacts(23.8 + 0.01 * k as f64, 25.6, 0.025);
+        let c = contacts(k);
         let t0 = Instant::now();
         whole.step(&c, 1e-3)?;
         let timed = k >= 5;
@@ -79,14 +113,6 @@ pub fn split(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     }
     let base = median(&mut t_whole);
     let elements_whole = whole.stats().elements_touched as f64;
-    writeln!(
-        report,
-        "\n## Split W4: 4 wheels on a tiled 50 × 50 m world (tiles of {TILE}², halo {halo} tile), {ticks} ticks, {} threads per region",
-        args.threads
-    )?;
-    writeln!(report, "Whole world (one daemon, CPU tiled direct cell sum): median {base:.2} ms per tick.\n")?;
-    writeln!(report, "| layout | regions' medians ms | split tick median ms (slowest region) | speed-up | elements stepped vs whole | same bits |")?;
-    writeln!(report, "|---|---|---|---|---|---|")?;
     for (l, (name, regions)) in layouts.iter().enumerate() {
         let meds: Vec<String> = t_parts[l].iter_mut().map(|t| format!("{:.2}", median(t))).collect();
         let tick = median(&mut t_tick[l]);
@@ -94,7 +120,7 @@ pub fn split(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
         let same = same_bits(&mut whole, &mut split[l], regions)?;
         writeln!(
             report,
-            "| {name} | {} | {tick:.2} | {:.2}× | {:.2}× | {} |",
+            "| {vehicles} | {name} | {base:.2} | {} | {tick:.2} | {:.2}× | {:.2}× | {} |",
             meds.join(" / "),
             base / tick,
             stepped / elements_whole,
