@@ -86,7 +86,10 @@ fn scenario(
     let mut t_whole = Vec::new();
     let mut t_parts: Vec<Vec<Vec<Duration>>> = split.iter().map(|p| vec![Vec::new(); p.len()]).collect();
     let mut t_tick: Vec<Vec<Duration>> = vec![Vec::new(); split.len()];
-    eprintln!("split W4, {vehicles} vehicle(s): {ticks} ticks of the whole tiled world and {} layout(s) side by side", layouts.len());
+    eprintln!(
+        "split W4, {vehicles} vehicle(s): {ticks} ticks of the whole tiled world and {} layout(s) side by side",
+        layouts.len()
+    );
     for k in 0..ticks + 5 {
         let c = contacts(k);
         let t0 = Instant::now();
