@@ -202,8 +202,7 @@ impl TiledTerrain {
         &self.world
     }
 
-    /// Counters of the tile store (tiles being written count as resident: they still hold
-    /// their memory).
+    /// Counters of the tile store (tiles being written count as resident: they hold memory).
     pub fn stats(&mut self) -> TileStats {
         self.drain(false);
         let mut s = self.stats;
@@ -454,8 +453,7 @@ impl TiledTerrain {
         self.touch(idx).map(|t| &*t)
     }
 
-    /// Applies `contacts` for `dt_s`; returns the step's energy, J. An error leaves the state
-    /// as it was.
+    /// Applies `contacts` for `dt_s`; returns the step's energy, J (state unchanged on error).
     pub fn step(&mut self, contacts: &[ContactForce], dt_s: f64) -> Result<f64, StepError> {
         let grid = GridPlace { origin_m: self.world.origin_m, spacing_m: self.world.spacing_m, columns: self.world.columns };
         validate_on(&grid, contacts, dt_s)?;
@@ -493,9 +491,8 @@ impl TiledTerrain {
         Ok(energy)
     }
 
-    /// The tiles a step of `plan` changes into `todo`: first those it steps (within reach of a
-    /// load or of the last step's reach), then those only last step updated (their power is
-    /// cleared); returns how many it steps.
+    /// The tiles a step of `plan` changes into `todo`: first those it steps (near a load or last
+    /// step's reach), then those only last step updated (power cleared); returns how many it steps.
     fn tiles_of(&self, plan: &crate::HullPlan, todo: &mut Vec<[u32; 2]>) -> usize {
         let t = self.tile_cfg.tile_columns;
         todo.clear();
@@ -503,12 +500,15 @@ impl TiledTerrain {
             for tj in r.j0 / t..=r.j1 / t {
                 for ti in r.i0 / t..=r.i1 / t {
                     let (oi, oj) = (ti * t, tj * t);
-                    // Loads off this tile matter only within reach of it.
+                    // Loads only within reach; last step's box only where a tile exists (a step
+                    // leaves a tile never made as it is: far-apart vehicles make none between).
+                    let idx = [ti as u32, tj as u32];
                     let touches = self.loads.cells.iter().any(|c| {
                         let (ci, cj) = (c.i as usize, c.j as usize);
                         ci + self.reach >= oi && ci < oi + t + self.reach && cj + self.reach >= oj && cj < oj + t + self.reach
-                    }) || plan.active.is_some_and(|a| a.i0 < oi + t && a.i1 >= oi && a.j0 < oj + t && a.j1 >= oj);
-                    if touches && self.steps([ti as u32, tj as u32]) {
+                    }) || (plan.active.is_some_and(|a| a.i0 < oi + t && a.i1 >= oi && a.j0 < oj + t && a.j1 >= oj)
+                        && self.tiles.contains_key(&idx));
+                    if touches && self.steps(idx) {
                         todo.push([ti as u32, tj as u32]);
                     }
                 }
@@ -518,8 +518,9 @@ impl TiledTerrain {
         if let Some(prev) = plan.updated {
             for tj in prev.j0 / t..=prev.j1 / t {
                 for ti in prev.i0 / t..=prev.i1 / t {
-                    if !todo[..stepped].contains(&[ti as u32, tj as u32]) && self.steps([ti as u32, tj as u32]) {
-                        todo.push([ti as u32, tj as u32]);
+                    let idx = [ti as u32, tj as u32];
+                    if !todo[..stepped].contains(&idx) && self.steps(idx) && self.tiles.contains_key(&idx) {
+                        todo.push(idx);
                     }
                 }
             }
