@@ -393,10 +393,21 @@ fn downlink(
     while !stop.load(Ordering::Relaxed) {
         let Some(l) = link.as_mut() else {
             link = connect(&mut said)?;
-            if let Some(l) = link.as_mut() {
+            let split = match link.as_mut().map(split_of).transpose() {
+                Ok(split) => split.flatten(),
+                Err(e) => {
+                    tracing::warn!(
+                        instance,
+                        "the daemon did not say whether it steps a region of a split world ({e}): trying again"
+                    );
+                    link = None;
+                    continue;
+                }
+            };
+            if let Some(l) = &link {
                 let d = l.daemon_node().unwrap_or(0);
                 // A region of a split world says so in its token: clients wait for every region.
-                let key = match split_of(l)? {
+                let key = match split {
                     Some((regions, region)) => {
                         tracing::info!(instance, region, regions, "the daemon steps region {region} of a split world");
                         keys::region_token(instance, regions, region, d)
