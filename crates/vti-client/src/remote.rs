@@ -335,11 +335,6 @@ impl RemoteLink {
         !self.connected.is_subset(&self.live.lock().unwrap_or_else(|p| p.into_inner()).all())
     }
 
-    /// The daemon connected to (the lowest node id of a split world's).
-    pub fn daemon_node(&self) -> Option<u128> {
-        self.connected.first().copied()
-    }
-
     /// Frames received that did not decode.
     pub fn bad_frames(&self) -> u64 {
         self.bad_frames

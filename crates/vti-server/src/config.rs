@@ -302,8 +302,7 @@ impl ServerConfig {
             if split.halo_tiles == 0 || split.halo_tiles > 64 {
                 return bad("split.halo_tiles", split.halo_tiles.to_string(), "1 ≤ halo_tiles ≤ 64");
             }
-            let t = tiles.tile_columns;
-            let across = [self.terrain.columns[0].div_ceil(t) as u32, self.terrain.columns[1].div_ceil(t) as u32];
+            let across = vti_terrain::tiles::tiles_across(self.terrain.columns, tiles.tile_columns);
             vti_terrain::tiles::check_partition(&split.regions, across)?;
             if split.region >= split.regions.len() {
                 let (region, count) = (split.region, split.regions.len());

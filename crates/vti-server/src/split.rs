@@ -31,7 +31,7 @@ impl Owner {
             halo_tiles: split.halo_tiles,
             origin_m: cfg.terrain.origin_m,
             tile_m: t as f64 * cfg.terrain.spacing_m,
-            tiles: [c[0].div_ceil(t) as u32, c[1].div_ceil(t) as u32],
+            tiles: vti_terrain::tiles::tiles_across(c, t),
         })
     }
 

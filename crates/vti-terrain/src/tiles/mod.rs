@@ -24,7 +24,7 @@ mod file;
 mod split;
 use file::{read_tile, write_tile, Job, Writer};
 pub use file::{TileState, TiledState, TILE_MAGIC, TILE_VERSION};
-pub use split::{check_partition, region_of, Extent, SplitError, TileRect};
+pub use split::{check_partition, region_of, tiles_across, Extent, SplitError, TileRect};
 
 /// The tiling section of a terrain config.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

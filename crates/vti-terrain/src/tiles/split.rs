@@ -27,7 +27,7 @@ impl TiledTerrain {
     /// Tiles along x and y.
     pub fn tiles_across(&self) -> [u32; 2] {
         let t = self.tile_cfg.tile_columns;
-        [self.world.columns[0].div_ceil(t) as u32, self.world.columns[1].div_ceil(t) as u32]
+        tiles_across(self.world.columns, t)
     }
 
     /// Makes this world region `region` of `regions` (a partition of its tiles) of a world split
@@ -121,6 +121,11 @@ pub fn check_partition(regions: &[TileRect], tiles: [u32; 2]) -> Result<(), Spli
         }
     }
     Ok(())
+}
+
+/// Tiles along x and y of a world of `columns` in tiles of `tile_columns` (the last ones partial).
+pub fn tiles_across(columns: [usize; 2], tile_columns: usize) -> [u32; 2] {
+    [columns[0].div_ceil(tile_columns) as u32, columns[1].div_ceil(tile_columns) as u32]
 }
 
 /// The region holding tile `idx` (regions checked by [`check_partition`]).
