@@ -71,9 +71,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let void_ratio = soil.rho_s / rho_p - 1.0 - soil.kappa * max(ln_ratio, 0.0);
     let rho = soil.rho_s / (1.0 + void_ratio);
     let h_new = elem[5u * n + e] / rho;
-    // Plastic work at the mid-tick stress + exact elastic work κ (m/ρ_s)(σ₂ − σ₁), σ ≥ σ_ref.
+    // Plastic work at the stress that drives it + exact elastic work κ (m/ρ_s)(σ₂ − σ₁), σ ≥ σ_ref.
     let solid = elem[5u * n + e] / soil.rho_s;
-    let plastic = 0.5 * (sigma_last + sigma) * solid * (e_p - (soil.rho_s / rho_p - 1.0));
+    let e_p_new = soil.rho_s / rho_p - 1.0;
+    let plastic = plastic_work_stress(soil, sigma, e_p, e_p_new, shift) * solid * (e_p - e_p_new);
     let elastic = soil.kappa * solid * (max(sigma, soil.sigma_ref) - max(sigma_last, soil.sigma_ref));
     let de = P.area_m2 * (plastic + elastic);
     elem[e] = rho;
@@ -83,4 +84,25 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     elem[4u * n + e] = elem[4u * n + e] + de;
     work[P.off_de + t] = de;
     work[P.off_adv + t] = 1.0;
+}
+
+// The stress at which the plastic void change e_p -> e_p_new does its work (vti_soil
+// compaction::plastic_work_stress, PHYSICS.md §3.5): the held sigma with a lag; without one, the
+// logarithmic mean of sigma_pc before and after, brought back by e^-shift, at most sigma.
+fn plastic_work_stress(soil: Soil, sigma: f32, e_p: f32, e_p_new: f32, shift: f32) -> f32 {
+    if (e_p_new == e_p) {
+        return 0.0;
+    }
+    if (soil.tau_s > 0.0) {
+        return sigma;
+    }
+    let xa = preconsolidation_log(soil, e_p);
+    let xb = preconsolidation_log(soil, e_p_new);
+    let a = soil.sigma_ref * exp(xa);
+    let b = soil.sigma_ref * exp(xb);
+    var l = 0.5 * (a + b);
+    if (abs(xb - xa) > 1.0e-4) {
+        l = (b - a) / (xb - xa);
+    }
+    return min(l * exp(-shift), sigma);
 }

@@ -245,6 +245,56 @@ fn energy_matches_casagrande_closed_form_of_physics_3_5() {
     assert_relative_eq!(w * volume, 0.0699208, max_relative = 2e-4);
 }
 
+/// The soil at its own rate (PHYSICS.md §3.5, §3.6): under a held stress the lag's plastic work
+/// is σ·Δe_p however the time is cut into steps — one step of 300 ms, 30 of 10 ms, 300 of 1 ms
+/// give the same energy and state. (The mid-tick stress did half the first step's work at ½σ.)
+#[test]
+fn a_held_stress_does_the_same_work_in_any_number_of_steps() {
+    let m = epc_116_soil(0.05, 0.0);
+    let run = |steps: usize| {
+        let (mut s, mut energy) = (ElementState::undisturbed(&m, INCH), 0.0);
+        for _ in 0..steps {
+            let st = load(&m, s, 150e3, 0.3 / steps as f64);
+            energy += st.energy_j;
+            s = st.state;
+        }
+        (energy, s)
+    };
+    let (e1, s1) = run(1);
+    for steps in [30, 300] {
+        let (e, s) = run(steps);
+        assert_relative_eq!(e, e1, max_relative = 1e-5);
+        assert_relative_eq!(s.rho_plastic_kg_m3, s1.rho_plastic_kg_m3, max_relative = 1e-6);
+    }
+    // and it is the held stress's work: σ (m/ρ_s) Δe_p A plus the elastic κ (m/ρ_s)(σ − σ_ref) A.
+    let s0 = ElementState::undisturbed(&m, INCH);
+    let (rho_s, line) = (m.params().particle_density_kg_m3, m.line());
+    let solid = (s0.thickness_m * s0.rho_kg_m3) as f64 / rho_s;
+    let de_p = rho_s / s0.rho_plastic_kg_m3 as f64 - rho_s / s1.rho_plastic_kg_m3 as f64;
+    let expect = (150e3 * de_p + line.kappa * (150e3 - line.sigma_ref_pa)) * solid * INCH * INCH;
+    assert_relative_eq!(e1, expect, max_relative = 1e-9);
+}
+
+/// Without a lag the plastic work is the integral along the compression line, so the closed
+/// form of §3.5 holds in one step as in many: from σ_pc to 150 kPa, w = 4266.829 J/m³.
+#[test]
+fn without_a_lag_the_energy_is_the_closed_form_in_any_number_of_steps() {
+    let m = epc_116_soil(0.0, 0.0);
+    let start = load(&m, ElementState::undisturbed(&m, INCH), 71_402.1, 0.05).state;
+    let v1 = start.thickness_m as f64 * INCH * INCH;
+    for steps in [1usize, 3, 40] {
+        let (mut s, mut energy) = (start, 0.0);
+        for i in 1..=steps {
+            let st = load(&m, s, 71_402.1 + (150e3 - 71_402.1) * i as f64 / steps as f64, 0.05);
+            energy += st.energy_j;
+            s = st.state;
+        }
+        assert_relative_eq!(energy / v1, 4266.829, max_relative = 1e-5);
+    }
+    assert_relative_eq!(log_mean(2.0, 2.0), 2.0);
+    assert_relative_eq!(log_mean(1.0, std::f64::consts::E), std::f64::consts::E - 1.0, max_relative = 1e-15);
+}
+
 #[test]
 fn critical_state_energy_closed_form() {
     // Virgin line in v–ln p: w = λ (p2 − p1) / v0 per unit initial volume.
