@@ -165,9 +165,9 @@ fn turn_about(contacts: &[ContactForce], centre: [f64; 2], deg: f64) -> Vec<Cont
         .collect()
 }
 
-/// One W4 accuracy drive: the vehicle drives 5 m at 5 m/s (1000 vehicle ticks of 1 ms) over
-/// `cfg`, the soil stepped every `n` ticks with the time average of their contacts (the
-/// daemon's own combination, by its sequencer).
+/// One W4 accuracy drive: the vehicle drives 5 m at `speed` m/s (1000 vehicle ticks of 1 ms at
+/// 5 m/s) over `cfg`, the soil stepped every `n` ticks with the time average of their contacts
+/// (the daemon's own combination, by its sequencer).
 struct Drive {
     /// Sinkage along the left wheels' track, x from 6 to 9 m (passed by the front and the rear
     /// wheel), m.
@@ -179,9 +179,10 @@ struct Drive {
     median_ms: f64,
 }
 
-fn w4_drive(cfg: &TerrainConfig, n: u32, threads: usize) -> Result<Drive> {
+fn w4_drive(cfg: &TerrainConfig, n: u32, threads: usize, speed: f64) -> Result<Drive> {
     use vti_server::sequencer::{Sequencer, Weight};
-    let (dt, speed, ticks) = (1e-3, 5.0, 1000u64);
+    let dt = 1e-3;
+    let ticks = (5.0 / (speed * dt)).round() as u64;
     let mut b = CpuBackend::new(Terrain::new(cfg.clone()).context("W4 terrain")?, Some(threads))?;
     let now = Instant::now();
     let mut seq = Sequencer::new(4, vti_server::Mode::LockStep, 1);
@@ -236,31 +237,38 @@ pub fn w4_terrain(influence_radius_m: f64) -> TerrainConfig {
     }
 }
 
-/// What the soil's rate costs in accuracy: [`w4_drive`] with the soil at 1000, 500, 200, 100
-/// and 50 Hz against the 1 kHz run.
+/// What the soil's rate costs in accuracy: [`w4_drive`] at 5 and 2.5 m/s with the soil at 1000,
+/// 500, 200, 100 and 50 Hz against the 1 kHz run of the same speed.
 fn rates(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
-    writeln!(report, "\n## Soil rate against accuracy: W4 driving 5 m at 5 m/s, vehicle 1 kHz, {} threads", args.threads)?;
-    writeln!(report, "| soil Hz | soil steps | rut depth max mm | rut max deviation from 1 kHz | rut RMS deviation | density max deviation | energy J | energy vs 1 kHz | median soil step ms |")?;
-    writeln!(report, "|---|---|---|---|---|---|---|---|---|")?;
+    writeln!(report, "\n## Soil rate against accuracy: W4 driving 5 m, vehicle 1 kHz, {} threads", args.threads)?;
+    writeln!(report, "| speed m/s | soil Hz | travel per soil step, cells | soil steps | rut depth max mm | rut max deviation from 1 kHz | rut RMS deviation | density max deviation | energy J | energy vs 1 kHz | median soil step ms |")?;
+    writeln!(report, "|---|---|---|---|---|---|---|---|---|---|---|")?;
     let cfg = w4_terrain(1.0);
-    let mut reference = None;
-    for hz in [1000u32, 500, 200, 100, 50] {
-        let d = w4_drive(&cfg, 1000 / hz, args.threads)?;
-        let r = reference.get_or_insert_with(|| Drive { rut: d.rut.clone(), density: d.density.clone(), ..d });
-        let (max_dev, rms, rho, energy) = deviations(&d, r);
-        let depth = d.rut.iter().fold(0.0f64, |a, v| a.max(*v)) * 1e3;
-        eprintln!("rates: soil {hz} Hz: rut {depth:.2} mm, max deviation {:.3} %, energy {:.2} J", 100.0 * max_dev, d.energy_j);
-        writeln!(
-            report,
-            "| {hz} | {} | {depth:.2} | {:.2} % | {:.2} % | {:.3} % | {:.2} | {:+.2} % | {:.2} |",
-            d.steps,
-            100.0 * max_dev,
-            100.0 * rms,
-            100.0 * rho,
-            d.energy_j,
-            100.0 * energy,
-            d.median_ms
-        )?;
+    for speed in [5.0, 2.5] {
+        let mut reference = None;
+        for hz in [1000u32, 500, 200, 100, 50] {
+            let d = w4_drive(&cfg, 1000 / hz, args.threads, speed)?;
+            let r = reference.get_or_insert_with(|| Drive { rut: d.rut.clone(), density: d.density.clone(), ..d });
+            let (max_dev, rms, rho, energy) = deviations(&d, r);
+            let depth = d.rut.iter().fold(0.0f64, |a, v| a.max(*v)) * 1e3;
+            let cells = speed / hz as f64 / cfg.spacing_m;
+            eprintln!(
+                "rates: {speed} m/s, soil {hz} Hz: rut {depth:.2} mm, max deviation {:.3} %, energy {:.2} J",
+                100.0 * max_dev,
+                d.energy_j
+            );
+            writeln!(
+                report,
+                "| {speed} | {hz} | {cells:.2} | {} | {depth:.2} | {:.2} % | {:.2} % | {:.3} % | {:.2} | {:+.2} % | {:.2} |",
+                d.steps,
+                100.0 * max_dev,
+                100.0 * rms,
+                100.0 * rho,
+                d.energy_j,
+                100.0 * energy,
+                d.median_ms
+            )?;
+        }
     }
     Ok(())
 }
@@ -273,7 +281,7 @@ fn reach(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     writeln!(report, "|---|---|---|---|---|---|---|")?;
     let mut reference = None;
     for r in [1.5, 1.0, 0.75, 0.5, 0.35] {
-        let d = w4_drive(&w4_terrain(r), 1, args.threads)?;
+        let d = w4_drive(&w4_terrain(r), 1, args.threads, 5.0)?;
         let reff = reference.get_or_insert_with(|| Drive { rut: d.rut.clone(), density: d.density.clone(), ..d });
         let (max_dev, rms, rho, energy) = deviations(&d, reff);
         let depth = d.rut.iter().fold(0.0f64, |a, v| a.max(*v)) * 1e3;

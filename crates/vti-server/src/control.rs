@@ -70,6 +70,7 @@ impl State {
                 match self.seq.register(wanted, sender, req.pid, &name, now) {
                     Ok(i) => {
                         tracing::info!("{who} registered wheel {i}, starting at tick {}", self.seq.tick());
+                        self.smear.forget(i);
                         let s = self.cfg.terrain.spacing_m;
                         let regions = self.split.as_ref().map_or(1, |o| o.regions.len()) as f64;
                         self.reply(p, req, Status::Ok, i, [s, self.seq.tick() as f64, regions, 0.0], "registered");

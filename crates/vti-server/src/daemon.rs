@@ -127,6 +127,8 @@ pub(crate) struct State {
     pub(crate) tap: crate::tap::TapState,
     /// In a split world: which region answers which wheel.
     pub(crate) split: Option<crate::split::Owner>,
+    /// Wheels told that they outrun the soil's rate ([`crate::smear`]).
+    pub(crate) smear: crate::smear::SmearWatch,
 }
 
 /// A running daemon.
@@ -222,6 +224,7 @@ impl<S: Service> Daemon<S> {
         let split = crate::split::Owner::new(&cfg);
         let state = State {
             split,
+            smear: crate::smear::SmearWatch::default(),
             seq,
             last_checkpoint: Instant::now(),
             cfg,
@@ -447,7 +450,13 @@ impl State {
         if let Err(r) = check_wheel_state(s) {
             return self.reject(p, s.wheel_id, sender, r);
         }
-        match self.seq.accept_state(s, sender) {
+        let action = self.seq.accept_state(s, sender);
+        if action.is_ok() {
+            if let Some(smear) = self.smear.check(&self.cfg, s.wheel_id, s.linear_velocity_m_s) {
+                tracing::warn!("{smear}");
+            }
+        }
+        match action {
             Ok(StateAction::Answer) => {
                 self.tap.state(s);
                 self.publish_patch(p, s, sender)

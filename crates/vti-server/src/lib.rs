@@ -8,7 +8,7 @@
 //! control requests ([`control`]) and writes bincode snapshots ([`snapshot`]). The soil-step
 //! backend comes from one factory ([`backend`]), shared with the CLI. In real time the soil
 //! steps on its own thread ([`soil`]) and wheel states are answered at once from the newest
-//! surface. A daemon may step one region of a world split across daemons ([`split`]).
+//! surface; a wheel that outruns the soil's rate is told ([`smear`]). A daemon may step one region of a world split across daemons ([`split`]).
 
 pub mod backend;
 pub mod clock;
@@ -19,6 +19,7 @@ pub mod priority;
 mod realtime;
 pub mod sequencer;
 mod services;
+pub mod smear;
 pub mod snapshot;
 pub mod soil;
 pub mod split;

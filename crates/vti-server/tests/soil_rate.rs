@@ -102,3 +102,88 @@ fn the_soil_every_n_ticks_is_the_same_over_the_bus_in_process_and_for_any_thread
     }
     assert!(reference.energy_total_j > 0.0);
 }
+
+/// One wheel's contact patch at x (0.30 × 0.32 m, parabolic, 5.9 kN, traction 20 % of it),
+/// on 2.5 cm points, as `vti bench-world`'s W4 wheel.
+fn w4_wheel(x: f64, y: f64) -> Vec<ContactForce> {
+    let (n_u, n_w) = (12, 13);
+    let mut points = Vec::new();
+    for a in 0..n_u {
+        for b in 0..n_w {
+            let u = (a as f64 + 0.5) / n_u as f64 * 2.0 - 1.0;
+            let w = (b as f64 + 0.5) / n_w as f64 * 2.0 - 1.0;
+            points.push((u, w, (1.0 - u * u) * (1.0 - w * w)));
+        }
+    }
+    let total: f64 = points.iter().map(|p| p.2).sum();
+    points
+        .iter()
+        .map(|&(u, w, p)| {
+            let f = 5884.0 * p / total;
+            ContactForce { position_m: [x + 0.15 * u, y + 0.16 * w, 0.0], force_n: [-0.2 * f, 0.0, -f] }
+        })
+        .collect()
+}
+
+/// A wheel driven 2 m at `speed` with the soil every `n` ticks of 1 ms (the daemon's sequencer
+/// combining them): the rut along the wheel's track and the energy.
+fn rut_and_energy(speed: f64, n: u32) -> (Vec<f64>, f64) {
+    let mut cfg = vti_terrain::TerrainConfig {
+        columns: [80, 24],
+        spacing_m: 0.05,
+        layers: 10,
+        layer_thickness_m: 0.05,
+        influence_radius_m: 0.5,
+        ..Default::default()
+    };
+    cfg.soil.viscous_time_s = 0.05;
+    let mut backend = CpuBackend::new(Terrain::new(cfg).unwrap(), Some(2)).unwrap();
+    let now = Instant::now();
+    let mut seq = Sequencer::new(1, Mode::LockStep, 1);
+    seq.register(None, 1, 1, "w", now).unwrap();
+    let (mut out, mut loads) = (Vec::new(), [0.0; vti_protocol::MAX_WHEELS]);
+    let ticks = (2.0 / (speed * 1e-3)).round() as u64;
+    for k in 0..ticks {
+        seq.store_contacts(0, k, &w4_wheel(0.8 + speed * 1e-3 * k as f64, 0.6));
+        seq.finish_tick(now);
+        if (k + 1) % n as u64 == 0 {
+            seq.take_loads(Weight::Ticks(n), &mut out, &mut loads);
+            backend.step(&out, n as f64 * 1e-3).unwrap();
+        }
+    }
+    let t = backend.terrain();
+    // The track from x 1.2 to 2.0 m: passed wholly by the patch, and beyond the reach of its
+    // stress where the drive ends (x 2.8 m), so no elastic sinkage of the last step is in it.
+    let rut = (24..40).map(|i| t.column_index(i, 12)).map(|c| t.columns.undisturbed_m[c] - t.columns.height_m[c]).collect();
+    (rut, t.energy_total_j)
+}
+
+/// The soil at its own rate costs under 1 % of rut and energy while the wheel moves at most half
+/// a cell per soil step (docs/PHYSICS.md §3.6, what `vti serve` warns about), and more the
+/// farther it moves.
+#[test]
+fn half_a_cell_per_soil_step_stays_within_one_percent_of_the_soil_at_every_tick() {
+    let deviation = |speed: f64, n: u32| {
+        let (rut_1, e_1) = rut_and_energy(speed, 1);
+        let (rut, e) = rut_and_energy(speed, n);
+        let peak = rut_1.iter().fold(0.0f64, |m, v| m.max(*v));
+        assert!(peak > 1e-3, "a rut of {peak} m");
+        let rut_dev = rut.iter().zip(&rut_1).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / peak;
+        let energy_dev = (e / e_1 - 1.0).abs();
+        eprintln!("{speed} m/s, soil every {n} ticks: rut {:.2} %, energy {:.2} %", 100.0 * rut_dev, 100.0 * energy_dev);
+        (rut_dev, energy_dev)
+    };
+    // 2.5 m/s at 100 Hz and 5 m/s at 200 Hz: 2.5 cm, half a 5 cm cell, per soil step.
+    for (speed, n) in [(2.5, 10), (5.0, 5)] {
+        let (rut, energy) = deviation(speed, n);
+        assert!(
+            rut < 0.01 && energy < 0.01,
+            "{speed} m/s, soil every {n} ticks: rut {:.2} %, energy {:.2} %",
+            100.0 * rut,
+            100.0 * energy
+        );
+    }
+    // 5 m/s at 100 Hz: a whole cell per step, beyond the limit.
+    let (rut, energy) = deviation(5.0, 10);
+    assert!(rut > 0.01, "a whole cell per soil step: rut {:.2} %, energy {:.2} %", 100.0 * rut, 100.0 * energy);
+}
