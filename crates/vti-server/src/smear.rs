@@ -43,15 +43,9 @@ impl fmt::Display for Smear {
 }
 
 /// Which wheels were told already.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct SmearWatch {
     warned: [bool; MAX_WHEELS],
-}
-
-impl Default for SmearWatch {
-    fn default() -> Self {
-        SmearWatch { warned: [false; MAX_WHEELS] }
-    }
 }
 
 impl SmearWatch {
@@ -72,7 +66,7 @@ impl SmearWatch {
         let speed = velocity_m_s[0].hypot(velocity_m_s[1]);
         let limit_m = 0.5 * cfg.terrain.spacing_m;
         let per_step_m = speed * soil_s;
-        if !(per_step_m > limit_m) {
+        if per_step_m <= limit_m || per_step_m.is_nan() {
             return None;
         }
         *told = true;
