@@ -29,24 +29,7 @@ pub fn vehicle_contacts(x: f64, y_centre: f64, pitch_m: f64) -> Vec<ContactForce
 
 /// One wheel's contact patch centred at (x, y) (see [`vehicle_contacts`]).
 pub fn wheel_contacts(x: f64, y: f64, pitch_m: f64) -> Vec<ContactForce> {
-    let (length, n_u, n_w) = (0.30, (0.30 / pitch_m).round().max(1.0) as usize, (WIDTH_M / pitch_m).round().max(1.0) as usize);
-    let fz_wheel = MASS_KG * 9.80665 / 4.0;
-    let mut weights = Vec::new();
-    for a in 0..n_u {
-        for b in 0..n_w {
-            let u = (a as f64 + 0.5) / n_u as f64 * 2.0 - 1.0;
-            let w = (b as f64 + 0.5) / n_w as f64 * 2.0 - 1.0;
-            weights.push((u, w, (1.0 - u * u) * (1.0 - w * w)));
-        }
-    }
-    let total: f64 = weights.iter().map(|w| w.2).sum();
-    weights
-        .iter()
-        .map(|&(u, w, p)| {
-            let f = fz_wheel * p / total;
-            ContactForce { position_m: [x + u * length / 2.0, y + w * WIDTH_M / 2.0, 0.0], force_n: [-0.2 * f, 0.0, -f] }
-        })
-        .collect()
+    vti_terrain::loads::parabolic_patch([x, y], 0.30, WIDTH_M, MASS_KG * 9.80665 / 4.0, 0.2, pitch_m)
 }
 
 /// A hash of every element's state bits: equal checksums, the same soil state to the bit.

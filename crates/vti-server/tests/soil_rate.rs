@@ -103,26 +103,10 @@ fn the_soil_every_n_ticks_is_the_same_over_the_bus_in_process_and_for_any_thread
     assert!(reference.energy_total_j > 0.0);
 }
 
-/// One wheel's contact patch at x (0.30 × 0.32 m, parabolic, 5.9 kN, traction 20 % of it),
-/// on 2.5 cm points, as `vti bench-world`'s W4 wheel.
+/// One wheel's contact patch at (x, y): `vti bench-world`'s W4 wheel (0.30 × 0.32 m, parabolic,
+/// a quarter of 2400 kg, traction 20 % of it, on 2.5 cm points).
 fn w4_wheel(x: f64, y: f64) -> Vec<ContactForce> {
-    let (n_u, n_w) = (12, 13);
-    let mut points = Vec::new();
-    for a in 0..n_u {
-        for b in 0..n_w {
-            let u = (a as f64 + 0.5) / n_u as f64 * 2.0 - 1.0;
-            let w = (b as f64 + 0.5) / n_w as f64 * 2.0 - 1.0;
-            points.push((u, w, (1.0 - u * u) * (1.0 - w * w)));
-        }
-    }
-    let total: f64 = points.iter().map(|p| p.2).sum();
-    points
-        .iter()
-        .map(|&(u, w, p)| {
-            let f = 5884.0 * p / total;
-            ContactForce { position_m: [x + 0.15 * u, y + 0.16 * w, 0.0], force_n: [-0.2 * f, 0.0, -f] }
-        })
-        .collect()
+    vti_terrain::loads::parabolic_patch([x, y], 0.30, 0.32, 2400.0 * 9.80665 / 4.0, 0.2, 0.025)
 }
 
 /// A wheel driven 2 m at `speed` with the soil every `n` ticks of 1 ms (the daemon's sequencer

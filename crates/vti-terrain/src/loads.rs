@@ -226,6 +226,41 @@ fn push_cell(cells: &mut Vec<LoadedCell>, col: u64, nx: usize, f: [f64; 3], area
     });
 }
 
+/// A tyre's contact patch as point forces: `length_m` along x by `width_m` centred at
+/// `centre`, a parabolic pressure in both directions carrying `load_n` into the soil and a
+/// traction of `traction` × each point's normal force toward −x, on points about `pitch_m`
+/// apart (the W4 wheel of `vti bench-world` and the tests that drive it).
+pub fn parabolic_patch(
+    centre: [f64; 2],
+    length_m: f64,
+    width_m: f64,
+    load_n: f64,
+    traction: f64,
+    pitch_m: f64,
+) -> Vec<ContactForce> {
+    let n_u = (length_m / pitch_m).round().max(1.0) as usize;
+    let n_w = (width_m / pitch_m).round().max(1.0) as usize;
+    let mut weights = Vec::with_capacity(n_u * n_w);
+    for a in 0..n_u {
+        for b in 0..n_w {
+            let u = (a as f64 + 0.5) / n_u as f64 * 2.0 - 1.0;
+            let w = (b as f64 + 0.5) / n_w as f64 * 2.0 - 1.0;
+            weights.push((u, w, (1.0 - u * u) * (1.0 - w * w)));
+        }
+    }
+    let total: f64 = weights.iter().map(|w| w.2).sum();
+    weights
+        .iter()
+        .map(|&(u, w, p)| {
+            let f = load_n * p / total;
+            ContactForce {
+                position_m: [centre[0] + u * length_m / 2.0, centre[1] + w * width_m / 2.0, 0.0],
+                force_n: [-traction * f, 0.0, -f],
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
