@@ -331,10 +331,8 @@ struct Pubs<'s> {
     replies: HashMap<u128, Publisher<'static>>,
     patches: Vec<Option<Publisher<'static>>>,
     energy: Option<Publisher<'static>>,
-}
-
-fn send(p: &Publisher<'static>, bytes: &[u8]) -> Result<(), ClientError> {
-    p.put(bytes.to_vec()).wait().map_err(|e| ClientError::Bus(format!("zenoh put on {}: {e}", p.key_expr())))
+    /// Wheels told that a patch of theirs was too large for the low-latency transport.
+    too_large: BTreeSet<u32>,
 }
 
 impl Pubs<'_> {
@@ -343,22 +341,31 @@ impl Pubs<'_> {
             let p = remote::publisher(self.session, keys::of_client(self.instance, topic::CONTROL_REPLY, zid), Priority::Data)?;
             self.replies.insert(zid, p);
         }
-        send(&self.replies[&zid], frame::bytes_of(r))
+        remote::put(&self.replies[&zid], frame::bytes_of(r))
     }
 
     fn patch(&mut self, wheel: u32, bytes: &[u8]) -> Result<(), ClientError> {
+        if remote::low_latency() && bytes.len() > remote::LOW_LATENCY_MAX_BYTES {
+            // That patch is dropped, not the bridge: the wheel's client times out waiting for it
+            // and this log says why, once per wheel.
+            if self.too_large.insert(wheel) {
+                let why = remote::fits(true, bytes.len(), &format!("wheel {wheel}'s patch")).err().map(|e| e.to_string());
+                tracing::error!(instance = self.instance, wheel, "{}", why.unwrap_or_default());
+            }
+            return Ok(());
+        }
         let slot = &mut self.patches[wheel as usize];
         if slot.is_none() {
             *slot = Some(remote::publisher(self.session, keys::topic(self.instance, &topic::patch(wheel)), Priority::RealTime)?);
         }
-        send(slot.as_ref().expect("declared above"), bytes)
+        remote::put(slot.as_ref().expect("declared above"), bytes)
     }
 
     fn energy(&mut self, e: &SoilEnergy) -> Result<(), ClientError> {
         if self.energy.is_none() {
             self.energy = Some(remote::publisher(self.session, keys::topic(self.instance, topic::ENERGY), Priority::Data)?);
         }
-        send(self.energy.as_ref().expect("declared above"), frame::bytes_of(e))
+        remote::put(self.energy.as_ref().expect("declared above"), frame::bytes_of(e))
     }
 }
 
@@ -384,8 +391,14 @@ fn downlink(
             Err(e) => Err(e),
         }
     };
-    let mut pubs =
-        Pubs { session, instance, replies: HashMap::new(), patches: (0..MAX_WHEELS).map(|_| None).collect(), energy: None };
+    let mut pubs = Pubs {
+        session,
+        instance,
+        replies: HashMap::new(),
+        patches: (0..MAX_WHEELS).map(|_| None).collect(),
+        energy: None,
+        too_large: BTreeSet::new(),
+    };
     let mut link = None;
     let mut token = None;
     let mut last_check = Instant::now();
@@ -416,7 +429,12 @@ fn downlink(
                 };
                 token =
                     Some(session.liveliness().declare_token(key).wait().map_err(|e| ClientError::Bus(format!("zenoh: {e}")))?);
-                tracing::info!(instance, daemon = %format!("{d:032x}"), "bridging the VTI daemon over Zenoh");
+                tracing::info!(
+                    instance,
+                    daemon = %format!("{d:032x}"),
+                    low_latency = remote::low_latency(),
+                    "bridging the VTI daemon over Zenoh"
+                );
                 said = false;
             }
             continue;

@@ -69,14 +69,50 @@ pub mod keys {
     }
 }
 
+/// `VTI_ZENOH_LOW_LATENCY=1`, set for the client and for its bridge, selects Zenoh's
+/// low-latency transport: each message is written to the socket by the thread that sends it
+/// (no batching task, no QoS lanes) — a round trip ~15–20 % shorter on loopback
+/// (BENCHMARKS.md) — but nothing is fragmented, so no message may exceed
+/// [`LOW_LATENCY_MAX_BYTES`]. Both ends must set it (Zenoh negotiates it; with one end only,
+/// the usual transport runs). Read once per process.
+pub const LOW_LATENCY_ENV: &str = "VTI_ZENOH_LOW_LATENCY";
+
+/// The largest VTI message the low-latency transport carries: its 64 KiB batch, less room for
+/// Zenoh's own headers (a patch of about 1390 nodes, about 1280 contacts).
+pub const LOW_LATENCY_MAX_BYTES: usize = 60 * 1024;
+
+/// Whether this process's Zenoh sessions use the low-latency transport ([`LOW_LATENCY_ENV`]).
+pub fn low_latency() -> bool {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *ON.get_or_init(|| std::env::var(LOW_LATENCY_ENV).is_ok_and(|v| v.trim() == "1"))
+}
+
+/// A message of `len` bytes for `key` on a transport that is low-latency (`low`) or not: an
+/// error naming the size, the limit and the way out where it does not fit.
+pub fn fits(low: bool, len: usize, key: &str) -> Result<(), ClientError> {
+    if low && len > LOW_LATENCY_MAX_BYTES {
+        return Err(ClientError::Invalid(format!(
+            "a message of {len} B for {key} is larger than the {LOW_LATENCY_MAX_BYTES} B Zenoh's low-latency transport carries \
+             ({LOW_LATENCY_ENV}=1 does not fragment): send fewer contacts or a smaller patch, or unset {LOW_LATENCY_ENV} on both ends"
+        )));
+    }
+    Ok(())
+}
+
 /// A Zenoh session for VTI: `peer` mode, no multicast scouting (peers are named, so two rigs
 /// on one network never find each other by accident), connecting to or listening on
-/// `endpoints` (comma-separated Zenoh endpoints).
+/// `endpoints` (comma-separated Zenoh endpoints); the low-latency transport where
+/// [`low_latency`].
 pub fn session(connect: &[String], listen: &[String]) -> Result<Session, String> {
     let mut c = zenoh::Config::default();
     let set = |c: &mut zenoh::Config, k: &str, v: &str| c.insert_json5(k, v).map_err(|e| format!("zenoh config {k} = {v}: {e}"));
     set(&mut c, "mode", "\"peer\"")?;
     set(&mut c, "scouting/multicast/enabled", "false")?;
+    if low_latency() {
+        // Zenoh refuses the low-latency transport with QoS lanes.
+        set(&mut c, "transport/unicast/lowlatency", "true")?;
+        set(&mut c, "transport/unicast/qos/enabled", "false")?;
+    }
     if !connect.is_empty() {
         set(&mut c, "connect/endpoints", &json5_list(connect))?;
     }
@@ -107,7 +143,9 @@ pub fn publisher(s: &Session, key: String, priority: Priority) -> Result<Publish
         .map_err(|e| ClientError::Bus(format!("zenoh publisher: {e}")))
 }
 
-fn put(p: &Publisher<'static>, bytes: &[u8]) -> Result<(), ClientError> {
+/// Publishes `bytes` on `p`, refused by name where the transport cannot carry them ([`fits`]).
+pub(crate) fn put(p: &Publisher<'static>, bytes: &[u8]) -> Result<(), ClientError> {
+    fits(low_latency(), bytes.len(), p.key_expr().as_str())?;
     p.put(bytes.to_vec()).wait().map_err(|e| ClientError::Bus(format!("zenoh put on {}: {e}", p.key_expr())))
 }
 
@@ -467,6 +505,20 @@ fn push_capped<T>(q: &mut VecDeque<T>, v: T, cap: usize) {
 #[cfg(test)]
 mod tests {
     use super::keys;
+
+    #[test]
+    fn the_low_latency_transport_refuses_by_name_what_it_cannot_carry() {
+        use super::{fits, LOW_LATENCY_ENV, LOW_LATENCY_MAX_BYTES};
+        assert!(fits(true, LOW_LATENCY_MAX_BYTES, "vti/a/contacts").is_ok());
+        assert!(fits(false, 10 * LOW_LATENCY_MAX_BYTES, "vti/a/contacts").is_ok(), "the usual transport fragments");
+        let e = fits(true, LOW_LATENCY_MAX_BYTES + 1, "vti/a/contacts").unwrap_err();
+        assert!(matches!(e, crate::ClientError::Invalid(_)));
+        let text = e.to_string();
+        assert!(
+            text.contains(&format!("{} B for vti/a/contacts", LOW_LATENCY_MAX_BYTES + 1)) && text.contains(LOW_LATENCY_ENV),
+            "{text}"
+        );
+    }
 
     #[test]
     fn keys_carry_the_instance_topic_and_id() {
