@@ -13,9 +13,9 @@ use vti_terrain::tiles::{region_of, TileConfig, TileRect, TiledTerrain};
 
 /// Tiles of 16 columns (0.8 m: a halo of one covers a W4 wheel's patch, radius 0.47 m plus the
 /// margin): the W4 world is 63 × 63 tiles; the edges at tile 32 (25.6 m).
-const TILE: usize = 16;
-const ACROSS: u32 = 63;
-const EDGE: u32 = 32;
+pub(crate) const TILE: usize = 16;
+pub(crate) const ACROSS: u32 = 63;
+pub(crate) const EDGE: u32 = 32;
 
 fn rect(from: [u32; 2], to: [u32; 2]) -> TileRect {
     TileRect { from, to }

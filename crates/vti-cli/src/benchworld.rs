@@ -361,7 +361,8 @@ pub fn run(args: &BenchWorldArgs) -> Result<()> {
             "reach" => reach(args, &mut report)?,
             "wl" => wl(args, &mut report, &mut csv)?,
             "split" => crate::benchsplit::split(args, &mut report)?,
-            other => anyhow::bail!("unknown workload `{other}`: use w4, rates, reach, wl and/or split"),
+            "split-bus" => crate::benchsplitbus::split_bus(args, &mut report)?,
+            other => anyhow::bail!("unknown workload `{other}`: use w4, rates, reach, wl, split and/or split-bus"),
         }
     }
     std::fs::write(args.out.join("world.csv"), csv)?;

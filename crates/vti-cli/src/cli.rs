@@ -389,7 +389,8 @@ pub struct BenchArgs {
 #[derive(Debug, Clone, Args)]
 pub struct BenchWorldArgs {
     /// Workloads: w4, rates (soil rate against accuracy), reach (influence radius against accuracy), wl
-    /// and/or split (W4 on a world split across daemons, in one process).
+    /// split (W4 on a world split across daemons, in one process) and/or split-bus (the same
+    /// over the bus: one daemon against two, each behind its bridge, as processes).
     #[arg(long, value_delimiter = ',', default_value = "w4,wl")]
     pub workload: Vec<String>,
     /// Timed ticks of W4 per stress method (after 20 warm-up ticks).

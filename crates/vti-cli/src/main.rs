@@ -6,6 +6,7 @@ mod bench;
 mod benchbus;
 mod benchrt;
 mod benchsplit;
+mod benchsplitbus;
 mod benchworld;
 mod bridge;
 mod cli;
