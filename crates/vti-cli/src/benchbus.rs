@@ -365,13 +365,66 @@ pub fn run(a: &BenchBusArgs) -> Result<()> {
         let zenoh = zenoh_echo_round_trips(nodes, a.ticks + 100)?;
         let (z50, z99, z999) = percentiles(zenoh.into_iter().skip(100).collect());
         let (r50, r99, r999) = percentiles(remote);
-        writeln!(o, "over Zenoh on loopback TCP (the same daemon, the same run):")?;
+        let low = vti_client::remote::low_latency();
+        let transport = if low { "Zenoh's low-latency transport" } else { "Zenoh" };
+        writeln!(o, "over {transport} on loopback TCP (the same daemon, the same run):")?;
         writeln!(o, "{:<28} {:>10.1} {:>10.1} {:>10.1}", "bare Zenoh echo", z50, z99, z999)?;
         writeln!(o, "{:<28} {:>10.1} {:>10.1} {:>10.1}", "vti daemon via vti bridge", r50, r99, r999)?;
         writeln!(o, "{:<28} {:>10.1} {:>10.1} {:>10.1}", "bridge over shared memory", r50 - d50, r99 - d99, r999 - d999)?;
+        if !low {
+            low_latency_beside(&exe, a, &dir, [z50, r50], &mut o)?;
+        }
     }
     std::fs::create_dir_all(&a.out)?;
     std::fs::write(a.out.join("wb.txt"), &o)?;
     std::io::stdout().write_all(o.as_bytes())?;
+    Ok(())
+}
+
+/// The same remote round trips over Zenoh's low-latency transport, by a second bench process
+/// with `VTI_ZENOH_LOW_LATENCY=1` (the variable is read once per process; its daemon and bridge
+/// inherit it), right after this one: its lines and the ratios to this run's `usual` p50s
+/// (bare echo, via the bridge).
+fn low_latency_beside(
+    exe: &std::path::Path,
+    a: &BenchBusArgs,
+    dir: &std::path::Path,
+    usual: [f64; 2],
+    o: &mut String,
+) -> Result<()> {
+    let out = dir.join("low-latency");
+    let status = std::process::Command::new(exe)
+        .args(["--log", "warn", "bench-bus", "--remote", "--ticks", &a.ticks.to_string(), "--out"])
+        .arg(&out)
+        .env(vti_client::remote::LOW_LATENCY_ENV, "1")
+        .stdout(std::process::Stdio::null())
+        .status()
+        .context("starting the low-latency bench")?;
+    anyhow::ensure!(status.success(), "the low-latency bench failed ({status})");
+    let text = std::fs::read_to_string(out.join("wb.txt"))?;
+    let p50 = |label: &str| -> Result<f64> {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(label))
+            .with_context(|| format!("no `{label}` in the low-latency bench's report"))?;
+        Ok(line[label.len()..].split_whitespace().next().context("no p50")?.parse()?)
+    };
+    let (z, r) = (p50("bare Zenoh echo")?, p50("vti daemon via vti bridge")?);
+    writeln!(
+        o,
+        "over Zenoh's low-latency transport ({}=1; a second bench process right after this one):",
+        vti_client::remote::LOW_LATENCY_ENV
+    )?;
+    for l in text.lines().skip_while(|l| !l.starts_with("over ")).skip(1) {
+        writeln!(o, "{l}")?;
+    }
+    writeln!(
+        o,
+        "low-latency / usual, p50: bare echo {:.2}×, via the bridge {:.2}× ({:.0} → {:.0} µs a round trip: a tick is two)",
+        z / usual[0],
+        r / usual[1],
+        usual[1] / 2.0,
+        r / 2.0
+    )?;
     Ok(())
 }

@@ -193,7 +193,8 @@ pub struct BenchBusArgs {
     #[arg(long, default_value = "out/bench")]
     pub out: PathBuf,
     /// Also the same round trips from a remote client through `vti bridge` on loopback TCP,
-    /// beside a bare Zenoh echo of the same payloads (same run).
+    /// beside a bare Zenoh echo of the same payloads (same run), then over Zenoh's low-latency
+    /// transport by a second bench process (`VTI_ZENOH_LOW_LATENCY=1`), with the ratios.
     #[arg(long)]
     pub remote: bool,
 }
