@@ -345,12 +345,11 @@ impl Pubs<'_> {
     }
 
     fn patch(&mut self, wheel: u32, bytes: &[u8]) -> Result<(), ClientError> {
-        if remote::low_latency() && bytes.len() > remote::LOW_LATENCY_MAX_BYTES {
+        if let Err(e) = remote::fits(remote::low_latency(), bytes.len(), "a patch") {
             // That patch is dropped, not the bridge: the wheel's client times out waiting for it
             // and this log says why, once per wheel.
             if self.too_large.insert(wheel) {
-                let why = remote::fits(true, bytes.len(), &format!("wheel {wheel}'s patch")).err().map(|e| e.to_string());
-                tracing::error!(instance = self.instance, wheel, "{}", why.unwrap_or_default());
+                tracing::error!(instance = self.instance, wheel, "{e}");
             }
             return Ok(());
         }
