@@ -218,8 +218,8 @@ fn zenoh_echo_round_trips(nodes: usize, ticks: u64) -> Result<Vec<f64>> {
     use zenoh::Wait;
     let ep = free_loopback_endpoint()?;
     let z = |e: zenoh::Error| anyhow::anyhow!("zenoh: {e}");
-    let echo = remote::session(&[], std::slice::from_ref(&ep)).map_err(anyhow::Error::msg)?;
-    let client = remote::session(std::slice::from_ref(&ep), &[]).map_err(anyhow::Error::msg)?;
+    let echo = remote::session(&[], std::slice::from_ref(&ep))?;
+    let client = remote::session(std::slice::from_ref(&ep), &[])?;
     let pri = zenoh::qos::Priority::RealTime;
     let back = remote::publisher(&echo, "vtiwb/down".into(), pri)?;
     let patch = vec![0u8; 72 + 44 * nodes];

@@ -19,7 +19,7 @@
 //!   goes (it closed, died or lost the network) has its wheels released and its node closed.
 
 use crate::remote::{self, keys};
-use crate::{ClientError, ShmLink};
+use crate::{ClientError, ShmLink, TransportError};
 use iceoryx2::prelude::{ipc, ipc_threadsafe};
 use std::collections::{BTreeSet, HashMap};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -134,10 +134,10 @@ fn split_of(l: &mut ShmLink<ipc::Service>) -> Result<Option<(u32, u32)>, ClientE
 
 /// Runs the bridge until `stop` is set or SIGINT/SIGTERM. Waits for the daemon first.
 pub fn run(opts: &BridgeOptions, stop: Arc<AtomicBool>, counters: Arc<BridgeCounters>) -> Result<(), ClientError> {
-    let session = remote::session(&opts.connect, &opts.listen).map_err(ClientError::Bus)?;
+    let session = remote::session(&opts.connect, &opts.listen)?;
     let instance = if opts.network_instance.is_empty() { opts.instance.clone() } else { opts.network_instance.clone() };
     let bus = opts.instance.clone();
-    let zerr = |e: zenoh::Error| ClientError::Bus(format!("zenoh: {e}"));
+    let zerr = |e: zenoh::Error| ClientError::bus("zenoh", TransportError::boxed(e));
     let shared = SharedRef::default();
     let up = Arc::new(Mutex::new(Uplink {
         instance: instance.clone(),
@@ -271,7 +271,7 @@ impl Uplink {
                 Ok(p) => {
                     v.insert(p);
                 }
-                Err(e) => tracing::warn!("{e}"),
+                Err(e) => tracing::warn!("{}", crate::report(&e)),
             }
         }
         if let Some(p) = self.notices.get(&zid) {
@@ -426,8 +426,13 @@ fn downlink(
                     }
                     None => keys::daemon_token(instance, d),
                 };
-                token =
-                    Some(session.liveliness().declare_token(key).wait().map_err(|e| ClientError::Bus(format!("zenoh: {e}")))?);
+                token = Some(
+                    session
+                        .liveliness()
+                        .declare_token(key)
+                        .wait()
+                        .map_err(|e| ClientError::bus("zenoh token", TransportError::boxed(e)))?,
+                );
                 tracing::info!(
                     instance,
                     daemon = %format!("{d:032x}"),
@@ -466,6 +471,7 @@ fn downlink(
                             // Before the client learns its wheel: its first patch must find the subscription.
                             if let Err(e) = l.open_wheel(r.wheel_id) {
                                 // (Its patch service full, say.) The client is told; the others go on.
+                                let e = crate::report(&e);
                                 tracing::warn!(instance, wheel = r.wheel_id, "cannot carry this wheel's patches: {e}");
                                 unbridged = Some(format!("the bridge cannot carry wheel {}'s patches: {e}", r.wheel_id));
                             }

@@ -73,7 +73,7 @@ pub unsafe extern "C" fn vti_connect(instance: *const c_char, name: *const c_cha
     match r {
         Ok(c) => Box::into_raw(Box::new(VtiClient(c))),
         Err(e) => {
-            fail(e);
+            fail(crate::report(&e));
             std::ptr::null_mut()
         }
     }
@@ -99,7 +99,7 @@ unsafe fn client<'a>(c: *mut VtiClient) -> Result<&'a mut Client<ipc::Service>, 
 fn status(r: Result<(), ClientError>) -> c_int {
     match r {
         Ok(()) => 0,
-        Err(e) => fail(e),
+        Err(e) => fail(crate::report(&e)),
     }
 }
 
@@ -112,7 +112,7 @@ pub unsafe extern "C" fn vti_register_wheel(c: *mut VtiClient, wanted: i32, time
     // SAFETY: forwarded.
     match unsafe { client(c) }.and_then(|c| c.register_wheel((wanted >= 0).then_some(wanted as u32), secs(timeout_s))) {
         Ok(id) => id as i32,
-        Err(e) => fail(e),
+        Err(e) => fail(crate::report(&e)),
     }
 }
 
@@ -240,7 +240,7 @@ pub unsafe extern "C" fn vti_wait_energy(
             *out = e;
             0
         }
-        Err(e) => fail(e),
+        Err(e) => fail(crate::report(&e)),
     }
 }
 

@@ -52,9 +52,17 @@ pub enum ClientError {
     /// The daemon rejected something this client sent (the terrain is untouched).
     #[error("the daemon {0}")]
     Rejected(String),
-    /// An iceoryx2 failure.
-    #[error("iceoryx2: {0}")]
-    Bus(String),
+    /// The transport failed (iceoryx2 or Zenoh): what the client was doing, and the
+    /// transport's own error as the source ([`report`] shows both).
+    #[error("{what}")]
+    Bus {
+        what: String,
+        #[source]
+        cause: TransportError,
+    },
+    /// The daemon or a bridge said something this client's protocol does not allow.
+    #[error("protocol: {0}")]
+    Protocol(String),
     /// The daemon went away while this client waited, and this client connected to the
     /// daemon that took its place and registered its wheels again (same ids). A daemon that
     /// resumed from a checkpoint is back at an earlier tick: go on from `start_tick`.
@@ -62,8 +70,68 @@ pub enum ClientError {
     Reconnected { instance: String, start_tick: u64, wheels: Vec<u32> },
 }
 
-fn bus<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> ClientError {
-    move |e| ClientError::Bus(format!("{what}: {e:?}"))
+/// A transport's own failure (iceoryx2's or Zenoh's), kept whole as the source of
+/// [`ClientError::Bus`]. Two are equal when their messages are (the transports' errors are not
+/// comparable themselves).
+#[derive(Debug, Clone)]
+pub struct TransportError(std::sync::Arc<dyn std::error::Error + Send + Sync>);
+
+impl TransportError {
+    pub fn new(e: impl std::error::Error + Send + Sync + 'static) -> TransportError {
+        TransportError(std::sync::Arc::new(e))
+    }
+
+    /// From a boxed error (Zenoh's `zenoh::Error`).
+    pub fn boxed(e: Box<dyn std::error::Error + Send + Sync>) -> TransportError {
+        TransportError(std::sync::Arc::from(e))
+    }
+
+    /// The transport's error itself (to downcast).
+    pub fn get(&self) -> &(dyn std::error::Error + Send + Sync + 'static) {
+        &*self.0
+    }
+}
+
+impl std::fmt::Display for TransportError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl std::error::Error for TransportError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.0.source()
+    }
+}
+
+impl PartialEq for TransportError {
+    fn eq(&self, o: &TransportError) -> bool {
+        self.to_string() == o.to_string()
+    }
+}
+
+impl ClientError {
+    /// A transport failure while doing `what`.
+    pub fn bus(what: impl Into<String>, cause: TransportError) -> ClientError {
+        ClientError::Bus { what: what.into(), cause }
+    }
+}
+
+/// An error with every cause after it, `: `-separated: what the C API, Python and logs show
+/// (a [`ClientError::Bus`]'s own message names only what the client was doing).
+pub fn report(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut s = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        s.push_str(": ");
+        s.push_str(&c.to_string());
+        cause = c.source();
+    }
+    s
+}
+
+fn bus<E: std::error::Error + Send + Sync + 'static>(what: &'static str) -> impl FnOnce(E) -> ClientError {
+    move |e| ClientError::bus(format!("iceoryx2: {what}"), TransportError::new(e))
 }
 
 /// Messages a client received for its own wheels since it connected (every sample counted,
@@ -293,7 +361,7 @@ impl<S: Service> Client<S> {
                             Err(ClientError::VersionMismatch { client: PROTOCOL_VERSION, daemon: r.values[0] as u32 })
                         }
                         Some(status) => Err(ClientError::Refused { status, message: read_str(&r.message) }),
-                        None => Err(ClientError::Bus(format!("unknown reply status {}", r.status))),
+                        None => Err(ClientError::Protocol(format!("unknown reply status {}", r.status))),
                     };
                 }
             }
@@ -320,7 +388,7 @@ impl<S: Service> Client<S> {
         let r = self.request(RequestKind::Register, wanted.unwrap_or(u32::MAX), "", timeout)?;
         let id = r.wheel_id;
         if id as usize >= MAX_WHEELS {
-            return Err(ClientError::Bus(format!("the daemon gave wheel id {id}, beyond {MAX_WHEELS}")));
+            return Err(ClientError::Protocol(format!("the daemon gave wheel id {id}, beyond {MAX_WHEELS}")));
         }
         self.link.open_wheel(id)?;
         self.region_sum.set_regions(r.values[2] as u32);
@@ -557,5 +625,27 @@ impl<S: Service> Drop for Client<S> {
             let req = self.next_request(RequestKind::Release, wheel_id, "");
             let _ = self.link.send_request(req);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_transport_failure_keeps_its_cause_as_the_source_and_the_report_shows_both() {
+        let io = std::io::Error::new(std::io::ErrorKind::ConnectionRefused, "port 7447 refused");
+        let e = ClientError::bus("zenoh put on vti/a/contacts", TransportError::new(io));
+        assert_eq!(e.to_string(), "zenoh put on vti/a/contacts");
+        let source = std::error::Error::source(&e).expect("the transport's error is the source");
+        assert_eq!(source.to_string(), "port 7447 refused");
+        let ClientError::Bus { cause, .. } = &e else { unreachable!() };
+        assert_eq!(cause.get().downcast_ref::<std::io::Error>().map(|e| e.kind()), Some(std::io::ErrorKind::ConnectionRefused));
+        assert_eq!(report(&e), "zenoh put on vti/a/contacts: port 7447 refused");
+        // Equal by message (what the derives of ClientError need).
+        let again = ClientError::bus("zenoh put on vti/a/contacts", TransportError::boxed("port 7447 refused".into()));
+        assert_eq!(e, again);
+        assert_ne!(e, ClientError::bus("zenoh put on vti/a/contacts", TransportError::boxed("timed out".into())));
+        assert_eq!(report(&ClientError::Protocol("unknown reply status 99".into())), "protocol: unknown reply status 99");
     }
 }

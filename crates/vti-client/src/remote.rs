@@ -9,7 +9,7 @@
 //! `vti/<i>/energy`; liveliness tokens `vti/<i>/client/<z>` (each client, while its session
 //! lives) and `vti/<i>/daemon/<d>` (the bridge, while daemon node `<d>` is alive).
 
-use crate::ClientError;
+use crate::{ClientError, TransportError};
 use std::collections::{BTreeSet, VecDeque};
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -103,9 +103,11 @@ pub fn fits(low: bool, len: usize, key: &str) -> Result<(), ClientError> {
 /// on one network never find each other by accident), connecting to or listening on
 /// `endpoints` (comma-separated Zenoh endpoints); the low-latency transport where
 /// [`low_latency`].
-pub fn session(connect: &[String], listen: &[String]) -> Result<Session, String> {
+pub fn session(connect: &[String], listen: &[String]) -> Result<Session, ClientError> {
     let mut c = zenoh::Config::default();
-    let set = |c: &mut zenoh::Config, k: &str, v: &str| c.insert_json5(k, v).map_err(|e| format!("zenoh config {k} = {v}: {e}"));
+    let set = |c: &mut zenoh::Config, k: &str, v: &str| {
+        c.insert_json5(k, v).map_err(|e| ClientError::bus(format!("zenoh config {k} = {v}"), TransportError::boxed(e)))
+    };
     set(&mut c, "mode", "\"peer\"")?;
     set(&mut c, "scouting/multicast/enabled", "false")?;
     if low_latency() {
@@ -119,7 +121,9 @@ pub fn session(connect: &[String], listen: &[String]) -> Result<Session, String>
     if !listen.is_empty() {
         set(&mut c, "listen/endpoints", &json5_list(listen))?;
     }
-    zenoh::open(c).wait().map_err(|e| format!("open a Zenoh session (connect {connect:?}, listen {listen:?}): {e}"))
+    zenoh::open(c).wait().map_err(|e| {
+        ClientError::bus(format!("open a Zenoh session (connect {connect:?}, listen {listen:?})"), TransportError::boxed(e))
+    })
 }
 
 fn json5_list(v: &[String]) -> String {
@@ -140,13 +144,13 @@ pub fn publisher(s: &Session, key: String, priority: Priority) -> Result<Publish
         .priority(priority)
         .express(true)
         .wait()
-        .map_err(|e| ClientError::Bus(format!("zenoh publisher: {e}")))
+        .map_err(|e| ClientError::bus("zenoh publisher", TransportError::boxed(e)))
 }
 
 /// Publishes `bytes` on `p`, refused by name where the transport cannot carry them ([`fits`]).
 pub(crate) fn put(p: &Publisher<'static>, bytes: &[u8]) -> Result<(), ClientError> {
     fits(low_latency(), bytes.len(), p.key_expr().as_str())?;
-    p.put(bytes.to_vec()).wait().map_err(|e| ClientError::Bus(format!("zenoh put on {}: {e}", p.key_expr())))
+    p.put(bytes.to_vec()).wait().map_err(|e| ClientError::bus(format!("zenoh put on {}", p.key_expr()), TransportError::boxed(e)))
 }
 
 /// What the subscribers' callbacks hand to the client's thread.
@@ -236,9 +240,9 @@ impl RemoteLink {
     /// live daemon of `instance`.
     pub fn connect(instance: &str, endpoints: &[String], timeout: Duration) -> Result<RemoteLink, ClientError> {
         let start = Instant::now();
-        let session = session(endpoints, &[]).map_err(ClientError::Bus)?;
+        let session = session(endpoints, &[])?;
         let id = zid(&session);
-        let zerr = |e: zenoh::Error| ClientError::Bus(format!("zenoh: {e}"));
+        let zerr = |e: zenoh::Error| ClientError::bus("zenoh", TransportError::boxed(e));
         let (tx, rx) = mpsc::channel();
         let t = tx.clone();
         let reply_sub = session
@@ -405,7 +409,7 @@ impl RemoteLink {
 
     pub fn open_wheel(&mut self, id: u32) -> Result<(), ClientError> {
         let Some(slot) = self.patch_subs.get_mut(id as usize) else {
-            return Err(ClientError::Bus(format!("wheel id {id} is beyond {MAX_WHEELS}")));
+            return Err(ClientError::Protocol(format!("wheel id {id} is beyond {MAX_WHEELS}")));
         };
         let t = self.tx.clone();
         let sub = self
@@ -424,7 +428,7 @@ impl RemoteLink {
                 let _ = t.send(m);
             })
             .wait()
-            .map_err(|e| ClientError::Bus(format!("zenoh patch subscriber: {e}")))?;
+            .map_err(|e| ClientError::bus("zenoh patch subscriber", TransportError::boxed(e)))?;
         *slot = Some(sub);
         Ok(())
     }

@@ -254,7 +254,7 @@ impl<S: Service> ShmLink<S> {
     /// Subscribes to wheel `id`'s patches and their wake-up.
     pub fn open_wheel(&mut self, id: u32) -> Result<(), ClientError> {
         let Some(slot) = self.wheels.get_mut(id as usize) else {
-            return Err(ClientError::Bus(format!("wheel id {id} is beyond {MAX_WHEELS}")));
+            return Err(ClientError::Protocol(format!("wheel id {id} is beyond {MAX_WHEELS}")));
         };
         let service = ServiceName::new(&service_name(&self.instance, &topic::patch(id))).map_err(bus("patch service name"))?;
         let sub = self

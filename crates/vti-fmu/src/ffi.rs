@@ -116,7 +116,7 @@ pub unsafe fn call(instance: *mut c_void, what: &str, f: impl FnOnce(&mut Fmu) -
     match result {
         Ok(Ok(status)) => status,
         Ok(Err(e)) => {
-            fmu.log(ERROR, "logStatusError", &format!("{what}: {e}"));
+            fmu.log(ERROR, "logStatusError", &format!("{what}: {}", vti_client::report(&e)));
             ERROR
         }
         Err(panic) => {

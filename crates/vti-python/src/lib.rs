@@ -30,7 +30,7 @@ create_exception!(_vti, Reconnected, VtiError, "The daemon restarted; the client
 
 /// A client error as the Python exception of its kind, with the daemon's reason.
 fn py_err(e: ClientError) -> PyErr {
-    let msg = e.to_string();
+    let msg = vti_client::report(&e);
     match e {
         ClientError::NoDaemon { .. } => NoDaemon::new_err(msg),
         ClientError::VersionMismatch { .. } => VersionMismatch::new_err(msg),
@@ -39,7 +39,7 @@ fn py_err(e: ClientError) -> PyErr {
         ClientError::Rejected(_) => Rejected::new_err(msg),
         ClientError::Reconnected { .. } => Reconnected::new_err(msg),
         ClientError::Invalid(_) => PyValueError::new_err(msg),
-        ClientError::Bus(_) => VtiError::new_err(msg),
+        ClientError::Bus { .. } | ClientError::Protocol(_) => VtiError::new_err(msg),
     }
 }
 
