@@ -11,20 +11,19 @@
 use crate::benchsplit::{ACROSS, EDGE, TILE};
 use crate::benchworld::w4_terrain;
 use crate::cli::BenchWorldArgs;
-use crate::drive::w4_wheel_contacts;
+use crate::drive::{w4_wheel_contacts, w4_wheel_state};
 use crate::soak::{signal, spawn, Child2};
 use anyhow::{Context, Result};
 use iceoryx2::prelude::ipc;
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::{Duration, Instant};
-use vti_client::{scripted, Client, Transport, TOTAL_WHEEL_ID};
+use vti_client::{Client, Transport, TOTAL_WHEEL_ID};
 use vti_server::config::SplitConfig;
 use vti_server::{BackendKind, Mode, ServerConfig};
 use vti_terrain::tiles::{TileConfig, TileRect};
 
 const T: Duration = Duration::from_secs(120);
-const RADIUS_M: f64 = 0.47;
 
 /// Where wheel `w` is at tick `k`: the rear axle from x = 23.8 m at 1 cm a tick (its patch
 /// centres cross the edge at x = 25.6 m on tick 180), track 1.8 m about y = 25.6 m.
@@ -72,13 +71,7 @@ fn service(
 fn tick(c: &mut Client<ipc::Service>, k: u64) -> Result<()> {
     for w in 0..4 {
         let [x, y] = place(w, k);
-        let mut s = scripted::wheel_state(w, k, x, y);
-        s.position_m = [x, y, RADIUS_M];
-        s.radius_m = RADIUS_M;
-        s.width_m = 0.32;
-        s.linear_velocity_m_s = [10.0, 0.0, 0.0];
-        s.angular_velocity_rad_s = [0.0, 10.0 / RADIUS_M, 0.0];
-        c.send_wheel_state(&s)?;
+        c.send_wheel_state(&w4_wheel_state(w, k, x, y, 10.0))?;
     }
     for w in 0..4 {
         c.wait_patch(w, k, T).with_context(|| format!("wheel {w}, tick {k}: patch"))?;
@@ -91,10 +84,9 @@ fn tick(c: &mut Client<ipc::Service>, k: u64) -> Result<()> {
     Ok(())
 }
 
+/// A quantile of a copy of `v` (the drive's own).
 fn quantile(v: &[f64], q: f64) -> f64 {
-    let mut v = v.to_vec();
-    v.sort_by(f64::total_cmp);
-    v[((v.len() - 1) as f64 * q).round() as usize]
+    crate::drive::quantile(&mut v.to_vec(), q)
 }
 
 pub fn split_bus(args: &BenchWorldArgs, report: &mut String) -> Result<()> {

@@ -147,7 +147,7 @@ pub struct RealTimeSummary {
     pub energy_total_j: f64,
 }
 
-fn quantile(v: &mut [f64], q: f64) -> f64 {
+pub(crate) fn quantile(v: &mut [f64], q: f64) -> f64 {
     if v.is_empty() {
         return 0.0;
     }
@@ -167,6 +167,17 @@ pub fn w4_wheel_contacts(x: f64, y: f64) -> Vec<vti_client::ContactPoint> {
             slip_velocity_m_s: [0.0; 2],
         })
         .collect()
+}
+
+/// A W4 wheel's state at (x, y) rolling along +x at `speed` m/s (radius 0.47 m, width 0.32 m).
+pub fn w4_wheel_state(id: u32, k: u64, x: f64, y: f64, speed: f64) -> vti_client::WheelState {
+    let mut s = scripted::wheel_state(id, k, x, y);
+    s.position_m = [x, y, 0.47];
+    s.radius_m = 0.47;
+    s.width_m = 0.32;
+    s.linear_velocity_m_s = [speed, 0.0, 0.0];
+    s.angular_velocity_rad_s = [0.0, speed / 0.47, 0.0];
+    s
 }
 
 /// `vti drive --real-time`: each wheel drives straight along +x from (x0 + offset, y0),
@@ -198,13 +209,7 @@ fn real_time(a: &DriveArgs) -> Result<()> {
         let sent = Instant::now();
         for (i, &id) in ids.iter().enumerate() {
             let [x, y] = place(i, k);
-            let mut s = scripted::wheel_state(id, k, x, y);
-            s.position_m = [x, y, 0.47];
-            s.radius_m = 0.47;
-            s.width_m = 0.32;
-            s.linear_velocity_m_s = [a.speed_m_s, 0.0, 0.0];
-            s.angular_velocity_rad_s = [0.0, a.speed_m_s / 0.47, 0.0];
-            c.send_wheel_state(&s)?;
+            c.send_wheel_state(&w4_wheel_state(id, k, x, y, a.speed_m_s))?;
         }
         let mut on_time = true;
         for &id in &ids {
