@@ -8,7 +8,8 @@ use anyhow::{Context, Result};
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::time::Duration;
-use vti_terrain::{ContactForce, CpuBackend, SoilBackend, StressMethod, Terrain, TerrainConfig};
+use vti_ground::TerrainConfig;
+use vti_terrain::{ContactForce, CpuBackend, SoilBackend, StressMethod};
 
 const INCH: f64 = 0.0254;
 /// Side of the soil block of W1 and WS, m (40 inches).
@@ -135,7 +136,7 @@ fn machine() -> String {
 fn workload(args: &BenchArgs, label: &str, spacing: f64, ticks: usize, rows: &mut Vec<Row>) -> Result<()> {
     let dt = 0.05;
     let cfg = block_config(spacing);
-    let terrain = Terrain::new(cfg).context("benchmark terrain")?;
+    let terrain = vti_ground::terrain(cfg).context("benchmark terrain")?;
     let elements = terrain.elements.rho_kg_m3.len();
     let contacts = tire_contacts(0, dt, spacing).len();
     let rho0 = terrain.elements.rho_kg_m3[0];

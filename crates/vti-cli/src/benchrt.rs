@@ -12,8 +12,8 @@ use iceoryx2::prelude::ipc;
 use std::fmt::Write as _;
 use std::time::{Duration, Instant};
 use vti_client::{Client, RequestKind};
+use vti_ground::TerrainConfig;
 use vti_server::{BackendKind, Mode, ServerConfig};
-use vti_terrain::TerrainConfig;
 
 /// One run's outcome.
 #[derive(Debug, Clone)]

@@ -9,7 +9,7 @@ use crate::cli::BenchWorldArgs;
 use anyhow::{Context, Result};
 use std::fmt::Write as _;
 use std::time::{Duration, Instant};
-use vti_terrain::tiles::{region_of, TileConfig, TileRect, TiledTerrain};
+use vti_tiles::{region_of, TileConfig, TileRect, TiledTerrain};
 
 /// Tiles of 16 columns (0.8 m: a halo of one covers a W4 wheel's patch, radius 0.47 m plus the
 /// margin): the W4 world is 63 × 63 tiles; the edges at tile 32 (25.6 m).

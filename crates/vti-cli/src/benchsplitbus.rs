@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 use vti_client::{Client, Transport, TOTAL_WHEEL_ID};
 use vti_server::config::SplitConfig;
 use vti_server::{BackendKind, Mode, ServerConfig};
-use vti_terrain::tiles::{TileConfig, TileRect};
+use vti_tiles::{TileConfig, TileRect};
 
 const T: Duration = Duration::from_secs(120);
 

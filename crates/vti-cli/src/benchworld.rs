@@ -6,8 +6,9 @@ use crate::cli::BenchWorldArgs;
 use anyhow::{Context, Result};
 use std::fmt::Write as _;
 use std::time::{Duration, Instant};
-use vti_terrain::tiles::{TileConfig, TiledTerrain};
-use vti_terrain::{ContactForce, CpuBackend, SoilBackend, StressMethod, Terrain, TerrainConfig};
+use vti_ground::TerrainConfig;
+use vti_terrain::{ContactForce, CpuBackend, SoilBackend, StressMethod, Terrain};
+use vti_tiles::{TileConfig, TiledTerrain};
 
 /// HMMWV-like layout (BENCHMARKS.md W4): wheel radius 0.47 m, width 0.32 m, track 1.8 m,
 /// wheelbase 3.3 m, 2400 kg.
@@ -86,7 +87,7 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     let mut backends = Vec::new();
     for &heading in &args.headings {
         for &m in &methods {
-            let terrain = Terrain::new(cfg.clone()).context("W4 terrain")?;
+            let terrain = vti_ground::terrain(cfg.clone()).context("W4 terrain")?;
             backends.push((heading, CpuBackend::new(terrain, Some(args.threads))?.with_method(m)));
         }
     }
@@ -166,7 +167,7 @@ fn w4_drive(cfg: &TerrainConfig, n: u32, threads: usize, speed: f64) -> Result<D
     use vti_server::sequencer::{Sequencer, Weight};
     let dt = 1e-3;
     let ticks = (5.0 / (speed * dt)).round() as u64;
-    let mut b = CpuBackend::new(Terrain::new(cfg.clone()).context("W4 terrain")?, Some(threads))?;
+    let mut b = CpuBackend::new(vti_ground::terrain(cfg.clone()).context("W4 terrain")?, Some(threads))?;
     let now = Instant::now();
     let mut seq = Sequencer::new(4, vti_server::Mode::LockStep, 1);
     for _ in 0..4 {

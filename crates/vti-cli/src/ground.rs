@@ -6,7 +6,6 @@ use crate::plot::{err, register_font};
 use anyhow::{bail, Context, Result};
 use plotters::prelude::*;
 use vti_server::ServerConfig;
-use vti_terrain::Terrain;
 
 /// Most cells a side of the map draws (larger terrains are sampled every k-th column).
 const MAX_DRAWN: usize = 400;
@@ -43,7 +42,7 @@ pub fn run(args: &GroundArgs) -> Result<()> {
     if cfg.terrain.tiles.is_some() {
         bail!("`vti ground` draws untiled terrains; this config's world is tiled (`[terrain.tiles]`)");
     }
-    let t = Terrain::new(cfg.terrain.clone()).context("building the terrain")?;
+    let t = vti_ground::terrain(cfg.terrain.clone()).context("building the terrain")?;
     let [nx, ny] = t.size();
     let z = &t.columns.undisturbed_m;
     let (lo, hi) = z.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));

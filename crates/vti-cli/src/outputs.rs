@@ -13,7 +13,7 @@ use vti_terrain::Terrain;
 /// a fixed base, so it is the thickness lost below the centre.
 pub fn element_displacement(t: &Terrain, c: usize, k: usize) -> f64 {
     let nz = t.layers();
-    let h0 = t.config().layer_thickness_m;
+    let h0 = t.grid().layer_thickness_m;
     let base = c * nz;
     let below: f64 = (k + 1..nz).map(|j| h0 - t.elements.thickness_m[base + j] as f64).sum();
     below + 0.5 * (h0 - t.elements.thickness_m[base + k] as f64)
@@ -68,7 +68,7 @@ pub fn write_vtk(dir: &Path, t: &Terrain, step: u64) -> Result<()> {
                     let val = match name {
                         "density_kg_m3" => t.elements.rho_kg_m3[e] as f64,
                         "vertical_displacement_m" => element_displacement(t, c, k),
-                        _ => t.elements.energy_j[e] as f64 / (area * t.config().layer_thickness_m),
+                        _ => t.elements.energy_j[e] as f64 / (area * t.grid().layer_thickness_m),
                     };
                     writeln!(v, "{val}")?;
                 }
@@ -94,7 +94,7 @@ fn slice_figure(path: &Path, title: &str, unit: &str, t: &Terrain, j: usize, val
     let nz = t.layers();
     let s = t.spacing();
     let (x0, _) = t.column_centre(0, j);
-    let depth = nz as f64 * t.config().layer_thickness_m;
+    let depth = nz as f64 * t.grid().layer_thickness_m;
     let vals: Vec<f64> =
         (0..nx).flat_map(|i| (0..nz).map(move |k| (i, k))).map(|(i, k)| value(t.column_index(i, j), k)).collect();
     let hi = vals.iter().cloned().fold(0.0f64, f64::max).max(1e-12);
@@ -108,7 +108,7 @@ fn slice_figure(path: &Path, title: &str, unit: &str, t: &Terrain, j: usize, val
         .build_cartesian_2d(x0 - s / 2.0..x0 + (nx as f64 - 0.5) * s, -depth..0.0)
         .map_err(err)?;
     c.configure_mesh().x_desc("x (m)").y_desc("depth below the undisturbed surface (m)").disable_mesh().draw().map_err(err)?;
-    let h = t.config().layer_thickness_m;
+    let h = t.grid().layer_thickness_m;
     c.draw_series((0..nx).flat_map(|i| (0..nz).map(move |k| (i, k))).map(|(i, k)| {
         let x = x0 + i as f64 * s;
         let z = -(k as f64) * h;
@@ -140,7 +140,7 @@ pub fn write_all(dir: &Path, sc: &Scenario, r: &RunResult) -> Result<()> {
         j,
         &|c, k| element_displacement(t, c, k),
     )?;
-    let vol = t.spacing() * t.spacing() * t.config().layer_thickness_m;
+    let vol = t.spacing() * t.spacing() * t.grid().layer_thickness_m;
     let nz = t.layers();
     slice_figure(
         &dir.join("fig11_energy.png"),

@@ -6,11 +6,12 @@ use anyhow::{bail, Context, Result};
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::Path;
+use vti_ground::TerrainConfig;
 use vti_soil::influence::circular_load_axis;
 use vti_soil::{SoilModel, SoilParams, Stress};
 use vti_terrain::cpu::column_stress;
 use vti_terrain::loads::LoadGrid;
-use vti_terrain::{ContactForce, Terrain, TerrainConfig};
+use vti_terrain::{ContactForce, Terrain};
 
 /// Sub-samples per cell side used to lay the plate's pressure onto the grid.
 const SUBSAMPLES: usize = 4;
@@ -98,7 +99,7 @@ pub fn run(args: &PlateArgs) -> Result<()> {
     let soil = load_soil(&args.soil)?;
     let (config, n, layers) = soil_bed(args, &c, &soil)?;
     let half_cells = n / 2;
-    let terrain = Terrain::new(config).map_err(|e| anyhow::anyhow!("soil bed: {e}"))?;
+    let terrain = vti_ground::terrain(config).map_err(|e| anyhow::anyhow!("soil bed: {e}"))?;
     let initial = terrain.clone();
     let mut backend = vti_server::backend::backend_over(terrain, args.backend.into(), args.threads)?;
     tracing::info!(backend = %backend.name(), columns = n, layers, "plate test");

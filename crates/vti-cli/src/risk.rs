@@ -12,10 +12,11 @@ use plotters::prelude::*;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
+use vti_ground::soilmap::{Layer, SoilMapConfig};
+use vti_ground::TerrainConfig;
 use vti_soil::contact::{Footprint, Tyre};
 use vti_soil::{CompressionLaw, Drive, DriverStress};
-use vti_terrain::soilmap::{Layer, SoilMapConfig};
-use vti_terrain::{ContactForce, CpuBackend, SoilBackend, Terrain, TerrainConfig};
+use vti_terrain::{ContactForce, CpuBackend, SoilBackend, Terrain};
 
 /// A tyre of the input: its data sheet and how often it passes.
 #[derive(Debug, Clone, Deserialize)]
@@ -188,7 +189,7 @@ pub fn run(args: &RiskArgs) -> Result<()> {
     let footprints = footprints(&input)?;
     let (cfg, fitted_in_p) = soil_bed(s, &footprints);
     let (columns, layers, driver) = (cfg.columns, cfg.layers, cfg.driver);
-    let terrain = Terrain::new(cfg).map_err(|e| anyhow::anyhow!("the soil profile: {e}"))?;
+    let terrain = vti_ground::terrain(cfg).map_err(|e| anyhow::anyhow!("the soil profile: {e}"))?;
     let (ci, cj) = (columns[0] / 2, columns[1] / 2);
     let profile = |t: &Terrain| -> (Vec<f64>, Vec<f64>) {
         (0..layers).map(|k| (t.element(ci, cj, k).rho_kg_m3 as f64 / 1000.0, t.preconsolidation(ci, cj, k) / 1000.0)).unzip()

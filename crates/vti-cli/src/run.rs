@@ -12,12 +12,13 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use vti_client::{Client, ContactPoint, Patch, RequestKind, SoilEnergy, WheelState, NO_TICK, PROTOCOL_VERSION};
+use vti_ground::TerrainConfig;
 use vti_server::make_backend;
 use vti_server::snapshot::Snapshot;
 use vti_server::validate::contact_from_wire;
 use vti_server::wire::{patch_request, wire_header, wire_node};
 use vti_server::{BackendKind, ServerConfig};
-use vti_terrain::{SoilBackend, Terrain, TerrainConfig};
+use vti_terrain::{SoilBackend, Terrain};
 use vti_tire::{Pose, RigidTire, RigidTireSpec, TractionParams};
 
 /// How the wheel is driven.
@@ -249,7 +250,7 @@ impl Link for Bus {
         let path = self.dir.join("final.snap");
         self.client.request(RequestKind::Snapshot, 0, "final.snap", BUS_T)?;
         let snap = Snapshot::read(&path)?;
-        let mut t = Terrain::new(self.cfg.clone())?;
+        let mut t = vti_ground::terrain(self.cfg.clone())?;
         t.elements = snap.elements;
         t.columns = snap.columns;
         t.tick = snap.tick;
@@ -353,7 +354,7 @@ fn simulate(
     let started = Instant::now();
     let mut tire = RigidTire::new(sc.tire)?;
     // The undisturbed surface (analytic or from a heightmap file, plus any detail).
-    let ground = vti_terrain::terrain::Ground::resolve(&sc.terrain)?;
+    let ground = vti_ground::Ground::resolve(&sc.terrain)?;
     let surface0 = ground.height(sc.start_m[0], sc.start_m[1]).context("the start position is off the terrain's surface")?;
     let z_top = surface0 + tire.outer_radius_m() + sc.clearance_m;
     let r = sc.tire.radius_m;
@@ -576,7 +577,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
         );
     }
     write_csv(&out.join("timeseries.csv"), &result.rows)?;
-    Snapshot::of(&result.terrain).write(&out.join("final.snap"))?;
+    Snapshot::of(&result.terrain, &sc.terrain).write(&out.join("final.snap"))?;
     crate::outputs::write_all(&out, &sc, &result)?;
     let summary = summarize(&sc, &result);
     std::fs::write(out.join("summary.txt"), &summary)?;

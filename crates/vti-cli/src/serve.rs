@@ -26,11 +26,8 @@ pub fn run(args: &ServeArgs) -> Result<()> {
     cfg.validate()?;
     let dt_s = cfg.dt_s;
     // The undisturbed ground, for the view's sinkage (resolved only when there is a view).
-    let ground = if args.view.view || args.view.record.is_some() {
-        Some(vti_terrain::terrain::Ground::resolve(&cfg.terrain)?)
-    } else {
-        None
-    };
+    let ground =
+        if args.view.view || args.view.record.is_some() { Some(vti_ground::Ground::resolve(&cfg.terrain)?) } else { None };
     let mut daemon = match &args.resume {
         None => Daemon::<ipc::Service>::new(cfg)?,
         Some(p) => {

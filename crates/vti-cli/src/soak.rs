@@ -24,7 +24,6 @@ use vti_client::{scripted, Client, ClientError, ContactHeader, RequestKind, TOTA
 use vti_server::snapshot::Snapshot;
 use vti_server::validate::Reject;
 use vti_server::ServerConfig;
-use vti_terrain::Terrain;
 
 const T: Duration = Duration::from_secs(30);
 /// The injector's own wheel and where it drives.
@@ -292,7 +291,7 @@ fn invariants(cfg: &ServerConfig, snap: &Snapshot, o: &Outcome) -> Result<Vec<St
         stopped,
     } = *o;
     let mut failures = Vec::new();
-    let fresh = Terrain::new(cfg.terrain.clone())?;
+    let fresh = vti_ground::terrain(cfg.terrain.clone())?;
     let mass_same = snap.elements.mass_kg_m2 == fresh.elements.mass_kg_m2;
     let worst_mass = snap
         .elements

@@ -399,13 +399,13 @@ pub struct ViewTap {
     recorder: Recorder,
     interval: std::time::Duration,
     last: Option<std::time::Instant>,
-    ground: std::sync::Arc<vti_terrain::terrain::Ground>,
+    ground: std::sync::Arc<vti_ground::Ground>,
     /// When the frame being made was asked for (its cost is charged on `offer`).
     asked: Option<std::time::Instant>,
 }
 
 impl ViewTap {
-    pub fn new(recorder: Recorder, view_rate_hz: f64, ground: vti_terrain::terrain::Ground) -> ViewTap {
+    pub fn new(recorder: Recorder, view_rate_hz: f64, ground: vti_ground::Ground) -> ViewTap {
         ViewTap {
             recorder,
             interval: std::time::Duration::from_secs_f64(1.0 / view_rate_hz),
@@ -440,7 +440,7 @@ impl vti_server::Tap for ViewTap {
 }
 
 /// A view frame of the daemon's frame.
-pub fn frame_of(f: vti_server::TapFrame, ground: &vti_terrain::terrain::Ground) -> Frame {
+pub fn frame_of(f: vti_server::TapFrame, ground: &vti_ground::Ground) -> Frame {
     let wheels = f
         .wheels
         .into_iter()

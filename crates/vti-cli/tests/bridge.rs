@@ -12,7 +12,7 @@ use vti_client::remote::keys;
 use vti_client::{scripted, Client, ClientError, ContactHeader, RequestKind, Transport, PROTOCOL_VERSION};
 use vti_server::snapshot::Snapshot;
 use vti_server::validate::contact_from_wire;
-use vti_terrain::{CpuBackend, SoilBackend, Terrain};
+use vti_terrain::{CpuBackend, SoilBackend};
 
 const T: Duration = Duration::from_secs(20);
 
@@ -109,7 +109,7 @@ fn a_remote_and_a_local_wheel_in_lock_step_give_the_terrain_of_stepping_in_proce
     daemon.signal("-TERM");
     assert!(daemon.wait(Duration::from_secs(30)).success());
 
-    let mut local = CpuBackend::new(Terrain::new(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
+    let mut local = CpuBackend::new(vti_ground::terrain(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
     for k in 0..ticks {
         let contacts: Vec<_> = (0..2).flat_map(|w| scripted::contacts(k, 0.1, y0(w))).map(|p| contact_from_wire(&p)).collect();
         local.step(&contacts, cfg.dt_s).unwrap();

@@ -13,7 +13,7 @@ use vti_client::{scripted, Client, RequestKind};
 use vti_server::snapshot::Snapshot;
 use vti_server::validate::contact_from_wire;
 use vti_server::ServerConfig;
-use vti_terrain::{CpuBackend, SoilBackend, Terrain};
+use vti_terrain::{CpuBackend, SoilBackend};
 
 const DEADLINE: Duration = Duration::from_secs(120);
 
@@ -348,7 +348,7 @@ fn four_wheel_processes_in_lock_step_give_the_terrain_of_stepping_in_process() {
     assert!(log(&d, "daemon.log").contains("daemon stopped"));
 
     // The same inputs stepped in-process: every wheel's contacts, in wheel-id order, each tick.
-    let mut local = CpuBackend::new(Terrain::new(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
+    let mut local = CpuBackend::new(vti_ground::terrain(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
     for k in 0..ticks {
         let contacts: Vec<_> = (0..4).flat_map(|w| scripted::contacts(k, 0.1, y0(w))).map(|p| contact_from_wire(&p)).collect();
         local.step(&contacts, cfg.dt_s).unwrap();

@@ -25,7 +25,7 @@ fn the_ground_picture_shows_the_terrain_the_config_builds() {
     let text = String::from_utf8(out.stdout).unwrap();
     // The terrain as the config builds it.
     let cfg = vti_server::ServerConfig::load(&config("road-on-landscape.toml")).unwrap();
-    let t = vti_terrain::Terrain::new(cfg.terrain).unwrap();
+    let t = vti_ground::terrain(cfg.terrain).unwrap();
     let z = &t.columns.undisturbed_m;
     let (lo, hi) = z.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
     assert!(text.contains("120 × 120 columns of 0.05 m, x 5.000 … 11.000 m, y 3.500 … 9.500 m"), "{text}");

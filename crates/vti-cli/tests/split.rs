@@ -14,7 +14,7 @@ use vti_client::{scripted, Client, RequestKind, Transport, STATS_PAGE_SPLIT};
 use vti_server::config::SplitConfig;
 use vti_server::snapshot::Snapshot;
 use vti_server::ServerConfig;
-use vti_terrain::tiles::{TileConfig, TileRect};
+use vti_tiles::{TileConfig, TileRect};
 
 const T: Duration = Duration::from_secs(20);
 const TICKS: u64 = 120;
@@ -148,7 +148,7 @@ fn run_split(name: &str, regions: &[TileRect]) {
     let states: Vec<_> = cfgs[..regions.len()].iter().map(read).collect();
     let mut reached = vec![0; regions.len()];
     for tile in &reference.tiles {
-        let owner = vti_terrain::tiles::region_of(regions, tile.index).unwrap();
+        let owner = vti_tiles::region_of(regions, tile.index).unwrap();
         let mine = states[owner].tiles.iter().find(|t| t.index == tile.index);
         let mine = mine.unwrap_or_else(|| panic!("region {owner} lacks tile {:?}", tile.index));
         assert!(mine.elements == tile.elements && mine.columns == tile.columns, "tile {:?} differs", tile.index);

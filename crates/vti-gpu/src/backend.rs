@@ -310,7 +310,7 @@ impl GpuBackend {
     }
 
     fn base_params(&self) -> Params {
-        let cfg = self.shadow.config();
+        let cfg = self.shadow.grid();
         Params {
             nx: cfg.columns[0] as u32,
             ny: cfg.columns[1] as u32,
@@ -423,7 +423,7 @@ impl SoilBackend for GpuBackend {
     fn step(&mut self, contacts: &[ContactForce], dt_s: f64) -> Result<StepReport, StepError> {
         let t0 = Instant::now();
         validate(&self.shadow, contacts, dt_s)?;
-        let cfg = self.shadow.config().clone();
+        let cfg = self.shadow.grid().clone();
         let [nx, ny] = cfg.columns;
         let nz = cfg.layers;
         // Load window: the cells the contacts' stencils touch.
@@ -555,6 +555,10 @@ impl SoilBackend for GpuBackend {
 
     fn snapshot(&mut self) -> Result<&Terrain, StateError> {
         self.terrain().map_err(|e| StateError::Device(e.to_string()))
+    }
+
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
+        self
     }
 
     fn step_memory(&self) -> StepMemory {

@@ -6,7 +6,8 @@
 
 use std::sync::Arc;
 use vti_gpu::{GpuBackend, GpuContext};
-use vti_terrain::{ContactForce, CpuBackend, PatchRequest, SoilBackend, StressMethod, Terrain, TerrainConfig};
+use vti_ground::TerrainConfig;
+use vti_terrain::{ContactForce, CpuBackend, PatchRequest, SoilBackend, StressMethod};
 
 /// Density: relative difference per element (f32 stress sums and law vs f64).
 const RHO_REL: f32 = 2e-5;
@@ -57,7 +58,7 @@ fn history() -> Vec<Vec<ContactForce>> {
 
 fn compare(cfg: TerrainConfig, label: &str) {
     let Some(ctx) = gpu() else { return };
-    let terrain = Terrain::new(cfg).unwrap();
+    let terrain = vti_ground::terrain(cfg).unwrap();
     let mut cpu = CpuBackend::new(terrain.clone(), Some(2)).unwrap().with_method(StressMethod::Direct);
     let mut gpu = GpuBackend::new(ctx, terrain).unwrap();
     let (mut worst_rho, mut worst_h) = (0.0f32, 0.0f64);
@@ -142,7 +143,8 @@ fn gpu_matches_cpu_with_mean_stress_driver_and_overburden() {
 fn gpu_rejects_bad_input_and_keeps_its_state() {
     let Some(ctx) = gpu() else { return };
     let mut g =
-        GpuBackend::new(ctx, Terrain::new(TerrainConfig { columns: [8, 8], layers: 4, ..Default::default() }).unwrap()).unwrap();
+        GpuBackend::new(ctx, vti_ground::terrain(TerrainConfig { columns: [8, 8], layers: 4, ..Default::default() }).unwrap())
+            .unwrap();
     g.step(&patch(0.1, 0.1, 0.03, 3, 2000.0, 0.0, 0.0), 0.05).unwrap();
     let before = g.terrain().unwrap().elements.clone();
     let mut bad = patch(0.1, 0.1, 0.03, 3, 2000.0, 0.0, 0.0);
@@ -154,7 +156,7 @@ fn gpu_rejects_bad_input_and_keeps_its_state() {
 
 #[test]
 fn gpu_matches_cpu_on_a_layered_soil_map() {
-    use vti_terrain::soilmap::{Layer, Polygon, SoilMapConfig, SoilSpec};
+    use vti_ground::soilmap::{Layer, Polygon, SoilMapConfig, SoilSpec};
     let preset = |p: &str| SoilSpec::Preset { preset: p.into() };
     let map = SoilMapConfig {
         default: "clay".into(),
@@ -172,7 +174,7 @@ fn gpu_matches_cpu_on_a_layered_soil_map() {
     };
     let cfg =
         TerrainConfig { columns: [18, 16], layers: 10, influence_radius_m: 0.25, soil_map: Some(map), ..Default::default() };
-    assert_eq!(Terrain::new(cfg.clone()).unwrap().soils().len(), 3);
+    assert_eq!(vti_ground::terrain(cfg.clone()).unwrap().soils().len(), 3);
     compare(cfg, "soil map");
 }
 
@@ -187,7 +189,7 @@ fn gpu_matches_cpu_on_the_three_line_law() {
         ..vti_soil::SoilParams::paper_cl()
     };
     let cfg = TerrainConfig { columns: [18, 16], layers: 10, influence_radius_m: 0.25, soil, ..Default::default() };
-    let mut cpu = CpuBackend::new(Terrain::new(cfg.clone()).unwrap(), Some(2)).unwrap();
+    let mut cpu = CpuBackend::new(vti_ground::terrain(cfg.clone()).unwrap(), Some(2)).unwrap();
     for contacts in history() {
         cpu.step(&contacts, 0.05).unwrap();
     }

@@ -4,7 +4,8 @@
 
 use crate::config::{BackendKind, ServerConfig};
 use vti_gpu::{GpuBackend, GpuContext, GpuError};
-use vti_terrain::{ConfigError, CpuBackend, SoilBackend, Terrain};
+use vti_ground::ConfigError;
+use vti_terrain::{CpuBackend, SoilBackend, Terrain};
 
 /// Why no backend could be built.
 #[derive(Debug, thiserror::Error)]
@@ -23,7 +24,7 @@ pub enum BackendBuildError {
     Gpu(#[source] GpuError),
     /// The `[split]` section does not fit the world.
     #[error("config {0}")]
-    Split(#[from] vti_terrain::tiles::SplitError),
+    Split(#[from] vti_tiles::SplitError),
     /// The CPU worker pool could not start.
     #[error("cannot start the CPU worker pool: {0}")]
     Pool(#[from] rayon::ThreadPoolBuildError),
@@ -75,18 +76,15 @@ pub fn make_backend(cfg: &ServerConfig) -> Result<Box<dyn SoilBackend>, BackendB
         if cfg.backend == BackendKind::Gpu {
             return Err(BackendBuildError::TiledOnGpu);
         }
-        let world = split_world(cfg, vti_terrain::tiles::TiledTerrain::new(cfg.terrain.clone(), threads)?)?;
+        let world = split_world(cfg, vti_tiles::TiledTerrain::new(cfg.terrain.clone(), threads)?)?;
         tracing::info!(columns = ?cfg.terrain.columns, "tiled world, soil step on the CPU");
         return Ok(Box::new(world));
     }
-    backend_over(Terrain::new(cfg.terrain.clone())?, cfg.backend, threads)
+    backend_over(vti_ground::terrain(cfg.terrain.clone())?, cfg.backend, threads)
 }
 
 /// `world` as the region `cfg.split` names (unchanged without a `[split]` section).
-pub fn split_world(
-    cfg: &ServerConfig,
-    mut world: vti_terrain::tiles::TiledTerrain,
-) -> Result<vti_terrain::tiles::TiledTerrain, BackendBuildError> {
+pub fn split_world(cfg: &ServerConfig, mut world: vti_tiles::TiledTerrain) -> Result<vti_tiles::TiledTerrain, BackendBuildError> {
     if let Some(split) = &cfg.split {
         let extent = world.restrict(&split.regions, split.region, split.halo_tiles)?;
         tracing::info!(

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
-use vti_terrain::TerrainConfig;
+use vti_ground::TerrainConfig;
 
 /// How ticks are driven.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -122,7 +122,7 @@ pub struct SplitConfig {
     pub region: usize,
     /// The world's tiles, one rectangle per daemon: `{ from = [ti, tj], to = [ti, tj] }`, `to`
     /// exclusive, covering every tile of the world once.
-    pub regions: Vec<vti_terrain::tiles::TileRect>,
+    pub regions: Vec<vti_tiles::TileRect>,
     /// Tiles stepped around the region besides its own, so that the patch of a wheel near the
     /// region's edge (and a wheel just handed over) finds its soil here.
     #[serde(default = "one_tile")]
@@ -174,9 +174,9 @@ pub enum ServerConfigError {
     #[error("config `{field}` = {value}: {allowed}")]
     Invalid { field: &'static str, value: String, allowed: &'static str },
     #[error("config `terrain`: {0}")]
-    Terrain(#[from] vti_terrain::ConfigError),
+    Terrain(#[from] vti_ground::ConfigError),
     #[error("config {0}")]
-    Split(#[from] vti_terrain::tiles::SplitError),
+    Split(#[from] vti_tiles::SplitError),
 }
 
 /// Whether a soil's compression parameters are fitted in the mean stress p.
@@ -302,11 +302,11 @@ impl ServerConfig {
             if split.halo_tiles == 0 || split.halo_tiles > 64 {
                 return bad("split.halo_tiles", split.halo_tiles.to_string(), "1 ≤ halo_tiles ≤ 64");
             }
-            let across = vti_terrain::tiles::tiles_across(self.terrain.columns, tiles.tile_columns);
-            vti_terrain::tiles::check_partition(&split.regions, across)?;
+            let across = vti_tiles::tiles_across(self.terrain.columns, tiles.tile_columns);
+            vti_tiles::check_partition(&split.regions, across)?;
             if split.region >= split.regions.len() {
                 let (region, count) = (split.region, split.regions.len());
-                return Err(vti_terrain::tiles::SplitError::NoSuchRegion { region, count }.into());
+                return Err(vti_tiles::SplitError::NoSuchRegion { region, count }.into());
             }
         }
         Ok(())
@@ -341,7 +341,7 @@ mod tests {
         assert!(mixed.warnings().is_empty());
         let three = three.terrain.soil.clone();
         let map = mixed.terrain.soil_map.as_mut().unwrap();
-        map.profiles.get_mut("sand").unwrap()[0].soil = vti_terrain::soilmap::SoilSpec::Full(Box::new(three));
+        map.profiles.get_mut("sand").unwrap()[0].soil = vti_ground::soilmap::SoilSpec::Full(Box::new(three));
         let w = mixed.warnings();
         assert!(w.iter().any(|m| m.contains("mix")) && w.iter().any(|m| m.contains("profiles.sand[0]")), "{w:?}");
         let _ = std::fs::remove_dir_all(&d);
@@ -380,7 +380,7 @@ mod tests {
     fn the_heightmap_example_loads_its_data_next_to_it() {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/heightmap-example.toml");
         let cfg = ServerConfig::load(&path).unwrap();
-        let t = vti_terrain::Terrain::new(cfg.terrain).unwrap();
+        let t = vti_ground::terrain(cfg.terrain).unwrap();
         let h = &t.columns.undisturbed_m;
         let (lo, hi) = h.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
         assert!(hi - lo > 0.03 && hi - lo < 0.1, "the slope and the bump: {lo} … {hi}");

@@ -142,7 +142,7 @@ impl State {
                 return self.reply(p, req, Status::BadRequest, 0, [0.0; 4], &e.to_string());
             }
         };
-        let snap = match Snapshot::of_backend(self.soil.backend().as_mut()) {
+        let snap = match Snapshot::of_backend(self.soil.backend().as_mut(), &self.cfg.terrain) {
             Ok(s) => s,
             Err(e) => return self.reply(p, req, Status::Failed, 0, [0.0; 4], &e.to_string()),
         };

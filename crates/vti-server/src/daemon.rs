@@ -167,8 +167,7 @@ impl<S: Service> Daemon<S> {
         let threads = (cfg.threads > 0).then_some(cfg.threads);
         let backend: Box<dyn SoilBackend> = match &snap.tiles {
             Some(state) => {
-                let world =
-                    vti_terrain::tiles::TiledTerrain::new(cfg.terrain.clone(), threads).map_err(BackendBuildError::from)?;
+                let world = vti_tiles::TiledTerrain::new(cfg.terrain.clone(), threads).map_err(BackendBuildError::from)?;
                 let mut world = crate::backend::split_world(&cfg, world)?;
                 world.import_state(state.clone()).map_err(|e| ServeError::ResumeTiles(e.to_string()))?;
                 Box::new(world)
@@ -177,8 +176,8 @@ impl<S: Service> Daemon<S> {
                 return Err(ServeError::ResumeTiles("the checkpoint holds one terrain, the config a tiled world".into()))
             }
             None => {
-                let mut terrain = Terrain::new(cfg.terrain.clone()).map_err(BackendBuildError::from)?;
-                snap.restore_into(path, &mut terrain)?;
+                let mut terrain = vti_ground::terrain(cfg.terrain.clone()).map_err(BackendBuildError::from)?;
+                snap.restore_into(path, &mut terrain, &cfg.terrain)?;
                 let mut backend = crate::backend::backend_over(terrain, cfg.backend, threads)?;
                 backend.set_step_memory(snap.memory.clone());
                 backend
@@ -355,7 +354,7 @@ impl<S: Service> Daemon<S> {
         }
         if !self.state.cfg.snapshot_on_exit.as_os_str().is_empty() {
             match self.state.soil.backend().snapshot() {
-                Ok(t) => match Snapshot::of(t).write(&self.state.cfg.snapshot_on_exit) {
+                Ok(t) => match Snapshot::of(t, &self.state.cfg.terrain).write(&self.state.cfg.snapshot_on_exit) {
                     Ok(()) => tracing::info!(path = %self.state.cfg.snapshot_on_exit.display(), "snapshot written on exit"),
                     Err(e) => tracing::error!("snapshot on exit: {e}"),
                 },
@@ -670,10 +669,11 @@ impl State {
         }
         self.last_checkpoint = Instant::now();
         let path = crate::snapshot::checkpoint_path(&self.cfg.snapshot_dir, &self.cfg.instance);
-        let written = Snapshot::of_backend(self.soil.backend().as_mut()).map_err(|e| e.to_string()).and_then(|s| {
-            std::fs::create_dir_all(&self.cfg.snapshot_dir).map_err(|e| e.to_string())?;
-            s.write(&path).map(|_| s.tick).map_err(|e| e.to_string())
-        });
+        let written =
+            Snapshot::of_backend(self.soil.backend().as_mut(), &self.cfg.terrain).map_err(|e| e.to_string()).and_then(|s| {
+                std::fs::create_dir_all(&self.cfg.snapshot_dir).map_err(|e| e.to_string())?;
+                s.write(&path).map(|_| s.tick).map_err(|e| e.to_string())
+            });
         match written {
             Ok(tick) => {
                 self.stats.checkpoints += 1;

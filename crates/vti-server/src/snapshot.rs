@@ -30,7 +30,7 @@ pub struct Snapshot {
     /// The terrain config the state belongs to, as TOML (a resume checks it is the same).
     pub terrain_toml: String,
     /// A tiled world's state, tile by tile (then `elements` and `columns` are empty).
-    pub tiles: Option<vti_terrain::tiles::TiledState>,
+    pub tiles: Option<vti_tiles::TiledState>,
 }
 
 /// Why a snapshot could not be written or read.
@@ -110,8 +110,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 }
 
 impl Snapshot {
-    /// The state of `terrain` (no step memory: as after a step with no loads in reach).
-    pub fn of(terrain: &Terrain) -> Snapshot {
+    /// The state of `terrain`, built from `config` (no step memory: as after a step with no
+    /// loads in reach).
+    pub fn of(terrain: &Terrain, config: &vti_ground::TerrainConfig) -> Snapshot {
         Snapshot {
             format: SNAPSHOT_FORMAT,
             tick: terrain.tick,
@@ -119,15 +120,18 @@ impl Snapshot {
             elements: terrain.elements.clone(),
             columns: terrain.columns.clone(),
             memory: StepMemory::default(),
-            terrain_toml: toml::to_string(terrain.config()).unwrap_or_default(),
+            terrain_toml: toml::to_string(config).unwrap_or_default(),
             tiles: None,
         }
     }
 
     /// The state of a backend, with its step memory: what a checkpoint keeps. A tiled world
     /// gives every tile it has made (those on disk read back).
-    pub fn of_backend(backend: &mut dyn vti_terrain::SoilBackend) -> Result<Snapshot, vti_terrain::StateError> {
-        if let Some(world) = backend.tiled() {
+    pub fn of_backend(
+        backend: &mut dyn vti_terrain::SoilBackend,
+        config: &vti_ground::TerrainConfig,
+    ) -> Result<Snapshot, vti_terrain::StateError> {
+        if let Some(world) = vti_tiles::tiled(backend) {
             let state = world.export_state().map_err(|e| vti_terrain::StateError::Device(e.to_string()))?;
             return Ok(Snapshot {
                 format: SNAPSHOT_FORMAT,
@@ -141,11 +145,11 @@ impl Snapshot {
             });
         }
         let memory = backend.step_memory();
-        Ok(Snapshot { memory, ..Snapshot::of(backend.snapshot()?) })
+        Ok(Snapshot { memory, ..Snapshot::of(backend.snapshot()?, config) })
     }
 
     /// Checks that this snapshot belongs to the terrain `config` describes.
-    pub fn check_config(&self, path: &Path, config: &vti_terrain::TerrainConfig) -> Result<(), SnapshotError> {
+    pub fn check_config(&self, path: &Path, config: &vti_ground::TerrainConfig) -> Result<(), SnapshotError> {
         if toml::to_string(config).unwrap_or_default() != self.terrain_toml {
             return Err(SnapshotError::Mismatch {
                 path: path.display().to_string(),
@@ -155,10 +159,16 @@ impl Snapshot {
         Ok(())
     }
 
-    /// Puts this state into `terrain` (built from the same config), checking that it fits.
-    pub fn restore_into(&self, path: &Path, terrain: &mut Terrain) -> Result<(), SnapshotError> {
+    /// Puts this state into `terrain` (built from `config`, which must be the snapshot's),
+    /// checking that it fits.
+    pub fn restore_into(
+        &self,
+        path: &Path,
+        terrain: &mut Terrain,
+        config: &vti_ground::TerrainConfig,
+    ) -> Result<(), SnapshotError> {
         let mismatch = |detail: String| SnapshotError::Mismatch { path: path.display().to_string(), detail };
-        self.check_config(path, terrain.config())?;
+        self.check_config(path, config)?;
         let (n, m) = (terrain.elements.rho_kg_m3.len(), terrain.columns.height_m.len());
         if self.elements.rho_kg_m3.len() != n || self.columns.height_m.len() != m {
             return Err(mismatch(format!(
@@ -226,15 +236,16 @@ pub fn checkpoint_path(dir: &Path, instance: &str) -> std::path::PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vti_terrain::TerrainConfig;
+    use vti_ground::TerrainConfig;
 
     #[test]
     fn round_trip_and_corruption() {
-        let t = Terrain::new(TerrainConfig { columns: [4, 3], layers: 2, ..Default::default() }).unwrap();
+        let small = TerrainConfig { columns: [4, 3], layers: 2, ..Default::default() };
+        let t = vti_ground::terrain(small.clone()).unwrap();
         let dir = std::env::temp_dir().join(format!("vti-snap-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("a.bin");
-        let s = Snapshot::of(&t);
+        let s = Snapshot::of(&t, &small);
         s.write(&path).unwrap();
         assert_eq!(Snapshot::read(&path).unwrap(), s);
         let good = std::fs::read(&path).unwrap();
@@ -250,11 +261,12 @@ mod tests {
         assert!(Snapshot::read(&path).unwrap_err().to_string().contains("checksum"));
         // Restoring into another terrain is refused; into a fresh one of the same config it is
         // the same state.
-        let mut other = Terrain::new(TerrainConfig { columns: [4, 4], layers: 2, ..Default::default() }).unwrap();
-        assert!(matches!(s.restore_into(&path, &mut other), Err(SnapshotError::Mismatch { .. })));
-        let mut same = Terrain::new(t.config().clone()).unwrap();
-        s.restore_into(&path, &mut same).unwrap();
-        assert_eq!(Snapshot::of(&same), s);
+        let larger = TerrainConfig { columns: [4, 4], layers: 2, ..Default::default() };
+        let mut other = vti_ground::terrain(larger.clone()).unwrap();
+        assert!(matches!(s.restore_into(&path, &mut other, &larger), Err(SnapshotError::Mismatch { .. })));
+        let mut same = vti_ground::terrain(small.clone()).unwrap();
+        s.restore_into(&path, &mut same, &small).unwrap();
+        assert_eq!(Snapshot::of(&same, &small), s);
         std::fs::write(&path, b"hello").unwrap();
         assert!(Snapshot::read(&path).unwrap_err().to_string().contains("magic"));
     }
@@ -266,15 +278,15 @@ mod tests {
         use vti_terrain::{ContactForce, CpuBackend, SoilBackend};
         let cfg = TerrainConfig { columns: [30, 12], layers: 4, spacing_m: 0.05, influence_radius_m: 0.2, ..Default::default() };
         let press = |x: f64| [ContactForce { position_m: [x, 0.3, 0.0], force_n: [30.0, 0.0, -900.0] }];
-        let mut original = CpuBackend::new(Terrain::new(cfg.clone()).unwrap(), Some(1)).unwrap();
+        let mut original = CpuBackend::new(vti_ground::terrain(cfg.clone()).unwrap(), Some(1)).unwrap();
         for _ in 0..5 {
             original.step(&press(0.3), 0.05).unwrap();
         }
-        let snap = Snapshot::of_backend(&mut original).unwrap();
+        let snap = Snapshot::of_backend(&mut original, &cfg).unwrap();
         assert!(!snap.memory.active.is_empty(), "the last step's loads are remembered");
         let rebuild = |memory: bool| {
-            let mut t = Terrain::new(cfg.clone()).unwrap();
-            snap.restore_into(Path::new("ckpt"), &mut t).unwrap();
+            let mut t = vti_ground::terrain(cfg.clone()).unwrap();
+            snap.restore_into(Path::new("ckpt"), &mut t, &cfg).unwrap();
             let mut b = CpuBackend::new(t, Some(1)).unwrap();
             if memory {
                 b.set_step_memory(snap.memory.clone());
@@ -286,7 +298,7 @@ mod tests {
         for b in [&mut original as &mut dyn SoilBackend, &mut with, &mut without] {
             b.step(&press(1.2), 0.05).unwrap();
         }
-        let state = |b: &mut dyn SoilBackend| Snapshot::of(b.snapshot().unwrap());
+        let state = |b: &mut dyn SoilBackend| Snapshot::of(b.snapshot().unwrap(), &cfg);
         assert_eq!(state(&mut with), state(&mut original), "with the step memory: bitwise the same");
         assert_ne!(state(&mut without), state(&mut original), "without it the left-behind columns are not updated");
     }
@@ -305,9 +317,10 @@ mod tests {
         // A neighbour's temporary file and an unrelated file survive; ours is overwritten.
         std::fs::write(dir.join("run-1.tmp"), b"someone else's").unwrap();
         std::fs::write(dir.join("notes.txt"), b"keep me").unwrap();
-        let t = Terrain::new(TerrainConfig { columns: [3, 3], layers: 2, ..Default::default() }).unwrap();
-        Snapshot::of(&t).write(&good).unwrap();
-        Snapshot::of(&t).write(&path_in(&dir, "run-1.snap").unwrap()).unwrap();
+        let cfg = TerrainConfig { columns: [3, 3], layers: 2, ..Default::default() };
+        let t = vti_ground::terrain(cfg.clone()).unwrap();
+        Snapshot::of(&t, &cfg).write(&good).unwrap();
+        Snapshot::of(&t, &cfg).write(&path_in(&dir, "run-1.snap").unwrap()).unwrap();
         assert_eq!(std::fs::read(dir.join("run-1.tmp")).unwrap(), b"someone else's");
         assert!(matches!(path_in(&dir, "notes.txt").unwrap_err(), SnapshotError::Foreign { .. }));
         assert_eq!(std::fs::read(dir.join("notes.txt")).unwrap(), b"keep me");

@@ -108,7 +108,7 @@ impl std::fmt::Debug for SoilWorker {
 
 impl SoilWorker {
     /// Moves `backend` onto a worker thread.
-    pub fn start(backend: Box<dyn SoilBackend>, grid: &vti_terrain::TerrainConfig, patch_margin_m: f64) -> SoilWorker {
+    pub fn start(backend: Box<dyn SoilBackend>, grid: &vti_ground::TerrainConfig, patch_margin_m: f64) -> SoilWorker {
         let (to, jobs) = sync_channel::<ToWorker>(2);
         let (results, from) = sync_channel::<FromWorker>(2);
         let g = Grid { spacing_m: grid.spacing_m, size: grid.columns, origin_m: grid.origin_m, margin_m: patch_margin_m };

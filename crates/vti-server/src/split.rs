@@ -6,7 +6,7 @@
 //! each daemon from the same wheel state alone.
 
 use crate::config::ServerConfig;
-use vti_terrain::tiles::TileRect;
+use vti_tiles::TileRect;
 
 /// Which region answers where.
 #[derive(Debug, Clone)]
@@ -31,7 +31,7 @@ impl Owner {
             halo_tiles: split.halo_tiles,
             origin_m: cfg.terrain.origin_m,
             tile_m: t as f64 * cfg.terrain.spacing_m,
-            tiles: vti_terrain::tiles::tiles_across(c, t),
+            tiles: vti_tiles::tiles_across(c, t),
         })
     }
 
@@ -46,7 +46,7 @@ impl Owner {
                 0
             }
         };
-        vti_terrain::tiles::region_of(&self.regions, [tile(0), tile(1)]).unwrap_or(0)
+        vti_tiles::region_of(&self.regions, [tile(0), tile(1)]).unwrap_or(0)
     }
 
     /// Whether this daemon answers a wheel whose patch centres at `xy`.
@@ -59,7 +59,7 @@ impl Owner {
 mod tests {
     use super::*;
     use crate::config::SplitConfig;
-    use vti_terrain::tiles::TileConfig;
+    use vti_tiles::TileConfig;
 
     #[test]
     fn each_point_has_one_region_and_off_the_world_the_nearest() {

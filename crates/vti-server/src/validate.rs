@@ -1,8 +1,9 @@
 //! Validation at the boundary: every input message is checked here before it can touch the
 //! terrain. Pure functions, so each rejection class has a unit test.
 
+use vti_ground::TerrainConfig;
 use vti_protocol::{ContactHeader, ContactPoint, WheelState, MAX_CONTACTS, PROTOCOL_VERSION};
-use vti_terrain::{ContactForce, TerrainConfig};
+use vti_terrain::ContactForce;
 
 /// Why an input was rejected. Each kind has its own counter.
 #[derive(Debug, Clone, PartialEq)]

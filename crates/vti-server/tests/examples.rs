@@ -18,7 +18,7 @@ fn load(name: &str) -> ServerConfig {
 fn ground(name: &str) -> Terrain {
     let cfg = load(name);
     assert!(make_backend(&cfg).is_ok(), "{name}: backend");
-    Terrain::new(cfg.terrain).unwrap_or_else(|e| panic!("{name}: {e}"))
+    vti_ground::terrain(cfg.terrain).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
 #[test]
@@ -58,7 +58,8 @@ fn the_crg_soil_map_three_line_and_tiled_examples_build() {
     assert!(b.snapshot().is_err() && b.name().contains("tiled"));
     // The split example: region 0 of two, its halo one tile past x = 25.6 m.
     let mut cfg = load("split-example.toml");
-    let extent = make_backend(&cfg).unwrap().tiled().unwrap().extent().unwrap();
+    let mut backend = make_backend(&cfg).unwrap();
+    let extent = vti_tiles::tiled(backend.as_mut()).unwrap().extent().unwrap();
     assert_eq!((extent.own.to, extent.stepped.to), ([8, 16], [9, 16]));
     cfg.split.as_mut().unwrap().region = 2;
     assert_eq!(cfg.validate().unwrap_err().to_string(), "config `split.region` = 2, but `split.regions` has 2 region(s)");
@@ -69,11 +70,11 @@ fn the_crg_soil_map_three_line_and_tiled_examples_build() {
 
 #[test]
 fn a_road_on_a_landscape_replaces_the_ground_where_it_has_data() {
-    use vti_terrain::heightmap::{read_any, Budget};
+    use vti_ground::heightmap::{read_any, Budget};
     let t = ground("road-on-landscape.toml");
     let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../config/data");
     let hills = read_any(&data.join("sample-landscape.asc"), 0.05, Budget::default()).unwrap();
-    let road = vti_terrain::crg::read_crg(&data.join("sample-curved-road.crg")).unwrap();
+    let road = vti_ground::crg::read_crg(&data.join("sample-curved-road.crg")).unwrap();
     let raster = road.to_heightmap(0.05, Budget::default()).unwrap();
     let (mut on_road, mut off_road, mut hole) = (0, 0, 0);
     let [nx, ny] = t.size();

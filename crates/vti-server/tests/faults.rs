@@ -33,8 +33,12 @@ fn config(instance: &str) -> ServerConfig {
 
 /// The daemon on its own thread; its stats and final terrain when `f` is done.
 fn with_daemon<R>(instance: &str, f: impl FnOnce() -> R) -> (R, Stats, Snapshot) {
-    let (r, (stats, snap)) =
-        common::with_daemon(config(instance), |d| (d.stats().clone(), Snapshot::of(&d.terrain().expect("one terrain"))), f);
+    let terrain = config(instance).terrain;
+    let (r, (stats, snap)) = common::with_daemon(
+        config(instance),
+        move |d| (d.stats().clone(), Snapshot::of(&d.terrain().expect("one terrain"), &terrain)),
+        f,
+    );
     (r, stats, snap)
 }
 

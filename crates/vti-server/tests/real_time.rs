@@ -110,6 +110,9 @@ impl vti_terrain::SoilBackend for Gated {
     fn snapshot(&mut self) -> Result<&vti_terrain::Terrain, vti_terrain::StateError> {
         self.inner.snapshot()
     }
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
+        self
+    }
     fn step_memory(&self) -> vti_terrain::StepMemory {
         self.inner.step_memory()
     }
@@ -126,7 +129,7 @@ impl vti_terrain::SoilBackend for Gated {
 fn patches_are_answered_while_the_soil_step_runs() {
     let instance = format!("rt-gate-{}", std::process::id());
     let cfg = ServerConfig { tick_rate_hz: 1000.0, soil_rate_hz: 100.0, ..config(&instance) };
-    let terrain = vti_terrain::Terrain::new(cfg.terrain.clone()).unwrap();
+    let terrain = vti_ground::terrain(cfg.terrain.clone()).unwrap();
     let (entered_tx, entered) = std::sync::mpsc::sync_channel(8);
     let (open, gate) = std::sync::mpsc::sync_channel(8);
     let kept = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
@@ -227,6 +230,9 @@ impl vti_terrain::SoilBackend for Faulty {
     fn snapshot(&mut self) -> Result<&vti_terrain::Terrain, vti_terrain::StateError> {
         self.0.snapshot()
     }
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
+        self
+    }
     fn step_memory(&self) -> vti_terrain::StepMemory {
         self.0.step_memory()
     }
@@ -241,7 +247,7 @@ impl vti_terrain::SoilBackend for Faulty {
 fn a_panic_on_the_soil_thread_stops_the_daemon_with_the_reason() {
     let instance = format!("rt-panic-{}", std::process::id());
     let cfg = config(&instance);
-    let inner = vti_terrain::CpuBackend::new(vti_terrain::Terrain::new(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
+    let inner = vti_terrain::CpuBackend::new(vti_ground::terrain(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
     let (tx, rx) = std::sync::mpsc::channel();
     let daemon = std::thread::spawn(move || {
         let mut d = Daemon::<local::Service>::over(cfg, Box::new(Faulty(inner))).expect("daemon");
@@ -318,7 +324,7 @@ fn a_reset_during_a_soil_step_drops_that_steps_surfaces() {
     let cfg = config(&instance);
     let (entered_tx, entered) = std::sync::mpsc::sync_channel(8);
     let (open, gate) = std::sync::mpsc::sync_channel(8);
-    let inner = vti_terrain::CpuBackend::new(vti_terrain::Terrain::new(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
+    let inner = vti_terrain::CpuBackend::new(vti_ground::terrain(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
     let gated = Gated { inner, entered: entered_tx, gate, after: Default::default() };
     let (tx, rx) = std::sync::mpsc::channel();
     let daemon = std::thread::spawn(move || {

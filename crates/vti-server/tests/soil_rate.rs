@@ -55,7 +55,7 @@ fn drive(instance: &str) -> Vec<(f64, u64)> {
 
 /// In-process: the same contacts, combined by a sequencer, stepped every N ticks.
 fn in_process(cfg: &ServerConfig) -> Terrain {
-    let mut backend = CpuBackend::new(Terrain::new(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
+    let mut backend = CpuBackend::new(vti_ground::terrain(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
     let now = Instant::now();
     let mut seq = Sequencer::new(2, Mode::LockStep, 1);
     seq.register(None, 1, 1, "a", now).unwrap();
@@ -112,7 +112,7 @@ fn w4_wheel(x: f64, y: f64) -> Vec<ContactForce> {
 /// A wheel driven 2 m at `speed` with the soil every `n` ticks of 1 ms (the daemon's sequencer
 /// combining them): the rut along the wheel's track and the energy.
 fn rut_and_energy(speed: f64, n: u32) -> (Vec<f64>, f64) {
-    let mut cfg = vti_terrain::TerrainConfig {
+    let mut cfg = vti_ground::TerrainConfig {
         columns: [80, 24],
         spacing_m: 0.05,
         layers: 10,
@@ -121,7 +121,7 @@ fn rut_and_energy(speed: f64, n: u32) -> (Vec<f64>, f64) {
         ..Default::default()
     };
     cfg.soil.viscous_time_s = 0.05;
-    let mut backend = CpuBackend::new(Terrain::new(cfg).unwrap(), Some(2)).unwrap();
+    let mut backend = CpuBackend::new(vti_ground::terrain(cfg).unwrap(), Some(2)).unwrap();
     let now = Instant::now();
     let mut seq = Sequencer::new(1, Mode::LockStep, 1);
     seq.register(None, 1, 1, "w", now).unwrap();

@@ -8,7 +8,7 @@ use iceoryx2::prelude::local;
 use std::time::Duration;
 use vti_client::{scripted, Client};
 use vti_server::{BackendKind, ServerConfig};
-use vti_terrain::tiles::TileConfig;
+use vti_tiles::TileConfig;
 
 const T: Duration = Duration::from_secs(10);
 const TICKS: u64 = 10;

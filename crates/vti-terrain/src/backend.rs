@@ -47,11 +47,9 @@ pub trait SoilBackend: Send {
     /// The whole current state as one terrain (a GPU backend reads it back first, which can
     /// fail); a tiled world has no single terrain.
     fn snapshot(&mut self) -> Result<&Terrain, StateError>;
-    /// The tiled world behind this backend, if it is one (its state is checkpointed tile by
-    /// tile: [`crate::tiles::TiledTerrain::export_state`]).
-    fn tiled(&mut self) -> Option<&mut crate::tiles::TiledTerrain> {
-        None
-    }
+    /// The backend itself, to reach what only its own type has (a tiled world's tile-by-tile
+    /// checkpoint: `vti_tiles::tiled`).
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any;
     /// What the next step needs besides the soil state ([`StepMemory`]).
     fn step_memory(&self) -> StepMemory;
     /// Takes over the step memory of a checkpoint (with the soil state the backend was built
@@ -212,4 +210,39 @@ pub enum StateError {
     /// The device could not read the state back.
     #[error("the device could not read the soil state back: {0}")]
     Device(String),
+}
+
+/// An error kept whole as the cause of another (a tile that cannot be created or read back, a
+/// file's I/O or parse error): its own message, downcast with [`Cause::get`]. Shared and equal
+/// by message, so the errors that carry it stay `Clone + PartialEq`.
+#[derive(Debug, Clone)]
+pub struct Cause(std::sync::Arc<dyn std::error::Error + Send + Sync>);
+
+impl Cause {
+    pub fn new(e: impl std::error::Error + Send + Sync + 'static) -> Cause {
+        Cause(std::sync::Arc::new(e))
+    }
+
+    /// The error itself, if it is an `E`.
+    pub fn get<E: std::error::Error + 'static>(&self) -> Option<&E> {
+        self.0.downcast_ref::<E>()
+    }
+}
+
+impl std::fmt::Display for Cause {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl std::error::Error for Cause {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.0.source()
+    }
+}
+
+impl PartialEq for Cause {
+    fn eq(&self, o: &Cause) -> bool {
+        self.to_string() == o.to_string()
+    }
 }

@@ -6,9 +6,9 @@
 //! for any number of threads.
 
 use crate::backend::{SoilBackend, StepReport};
-use crate::config::MAX_LAYERS;
 use crate::direct::ALL;
 pub use crate::direct::{column_stress, layer_stress};
+use crate::grid::MAX_LAYERS;
 use crate::loads::{validate, ContactForce, LoadGrid, LoadedCell, StepError};
 use crate::patch::{extract, extract_into, Patch, PatchError, PatchRequest};
 pub use crate::points::{point_column_stress, PointLoad};
@@ -394,7 +394,7 @@ pub fn step_region(
     scratch: &mut StressScratch,
     rows_out: &mut Vec<RowOut>,
 ) -> RowOut {
-    let Terrain { config, soils, tables, elements: el, columns: col, .. } = terrain;
+    let Terrain { grid: config, soils, tables, elements: el, columns: col, .. } = terrain;
     let [nx, _] = config.columns;
     let nz = config.layers;
     let method = match method {
@@ -493,7 +493,7 @@ pub struct CpuBackend {
 }
 
 /// The step's worker pool: `threads` workers (`None`: one per core), named `vti-cpu-<i>`.
-pub(crate) fn worker_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, rayon::ThreadPoolBuildError> {
+pub fn worker_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, rayon::ThreadPoolBuildError> {
     let mut b = rayon::ThreadPoolBuilder::new();
     if let Some(n) = threads {
         b = b.num_threads(n.max(1));
@@ -623,6 +623,10 @@ impl SoilBackend for CpuBackend {
 
     fn snapshot(&mut self) -> Result<&Terrain, crate::StateError> {
         Ok(&self.terrain)
+    }
+
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
+        self
     }
 
     fn step_memory(&self) -> crate::StepMemory {

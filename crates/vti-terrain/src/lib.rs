@@ -1,9 +1,10 @@
 //! # vti-terrain — the terrain database and the soil step
 //!
-//! A grid of columns of layered soil elements ([`Terrain`], state as structure-of-arrays), the
-//! soil step that turns contact forces into compaction behind the [`SoilBackend`] trait, its
-//! deterministic CPU implementation ([`CpuBackend`], rayon), and heightmap patches for tire
-//! models ([`patch`]).
+//! A grid of columns of layered soil elements ([`Terrain`], state as structure-of-arrays, laid
+//! out by a [`TerrainGrid`] on a [`GroundModel`]), the soil step that turns contact forces into
+//! compaction behind the [`SoilBackend`] trait, its deterministic CPU implementation
+//! ([`CpuBackend`], rayon), and heightmap patches for tire models ([`patch`]). It reads no
+//! file: the ground that files describe is `vti-ground`'s, tiled worlds are `vti-tiles`'.
 //!
 //! One step: contact forces → bilinear distribution onto surface cells (force and moment
 //! conserved) → stress at every element within reach from exact cell-integrated influence
@@ -15,40 +16,29 @@
 //! terrain and every backend uses the same geometry.
 
 pub mod backend;
-pub mod config;
 pub mod cpu;
-pub mod crg;
-pub mod detail;
 pub mod direct;
 pub mod fft;
-pub mod geotiff;
-pub mod heightmap;
+pub mod grid;
 pub mod loads;
-pub mod openflight;
 pub mod patch;
 pub mod points;
 pub mod query;
-pub mod soilmap;
 pub mod stencil;
 pub mod tables;
 pub mod terrain;
-pub mod tiles;
 
-/// A seeded xorshift64 for the readers' deterministic fuzz tests.
-#[cfg(test)]
-pub(crate) fn fuzz_rng(mut seed: u64) -> impl FnMut() -> u64 {
-    move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        seed
-    }
-}
-
-pub use backend::{ActiveRegions, HullPlan, SoilBackend, StateError, StepMemory, StepReport};
-pub use config::{ConfigError, Surface, TerrainConfig};
+pub use backend::{ActiveRegions, Cause, HullPlan, SoilBackend, StateError, StepMemory, StepReport};
 pub use cpu::{CpuBackend, StressMethod};
+pub use grid::{Budget, BudgetError, GridError, GroundModel, NuFrom, PlainGround, TerrainGrid};
 pub use loads::{ContactForce, StepError};
 pub use patch::{Patch, PatchNode, PatchRequest};
 pub use query::StressQueryError;
 pub use terrain::{EnergySection, Footprint, Terrain};
+
+/// A terrain for unit tests: `grid` on a height function, the paper's CL soil everywhere.
+#[cfg(test)]
+pub(crate) fn plain(grid: TerrainGrid, height: impl Fn(f64, f64) -> f64 + Sync) -> Result<Terrain, GridError> {
+    let soil = vti_soil::SoilModel::new(&vti_soil::SoilParams::paper_cl()).expect("the paper's soil is valid");
+    Terrain::build(grid, &PlainGround::new(height, soil))
+}

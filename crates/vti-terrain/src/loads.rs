@@ -45,7 +45,7 @@ pub enum StepError {
     /// A tile of a tiled terrain could not be created or brought back from disk (the tile
     /// file and what is wrong with it, or the configuration that cannot make it).
     #[error(transparent)]
-    Tile(crate::tiles::TileError),
+    Tile(crate::backend::Cause),
     /// The device refused the step (a buffer over its limits, a failed read-back); the state
     /// on the device is as it was before the step, or the backend is not to be used further.
     #[error("device: {0}")]
@@ -63,7 +63,7 @@ pub struct GridPlace {
 impl GridPlace {
     /// The grid of a terrain.
     pub fn of(terrain: &Terrain) -> GridPlace {
-        let c = terrain.config();
+        let c = terrain.grid();
         GridPlace { origin_m: c.origin_m, spacing_m: c.spacing_m, columns: c.columns }
     }
 
@@ -264,12 +264,12 @@ pub fn parabolic_patch(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::TerrainConfig;
+    use crate::grid::TerrainGrid;
     use approx::assert_relative_eq;
 
     #[test]
     fn distribution_conserves_force_and_moment() {
-        let t = Terrain::new(TerrainConfig { columns: [10, 10], layers: 2, ..Default::default() }).unwrap();
+        let t = crate::plain(TerrainGrid { columns: [10, 10], layers: 2, ..Default::default() }, |_, _| 0.0).unwrap();
         let contacts: Vec<ContactForce> = (0..17)
             .map(|k| {
                 let a = k as f64 * 0.37;
@@ -296,7 +296,7 @@ mod tests {
 
     #[test]
     fn sparse_distribution_gives_the_dense_cells_bit_for_bit() {
-        let t = Terrain::new(TerrainConfig { columns: [12, 9], layers: 2, ..Default::default() }).unwrap();
+        let t = crate::plain(TerrainGrid { columns: [12, 9], layers: 2, ..Default::default() }, |_, _| 0.0).unwrap();
         // Overlapping shares in several columns, zero-sum pairs, the edges.
         let contacts: Vec<ContactForce> = (0..40)
             .map(|k| {
@@ -315,7 +315,7 @@ mod tests {
 
     #[test]
     fn bad_contacts_are_named() {
-        let t = Terrain::new(TerrainConfig { columns: [4, 4], layers: 2, ..Default::default() }).unwrap();
+        let t = crate::plain(TerrainGrid { columns: [4, 4], layers: 2, ..Default::default() }, |_, _| 0.0).unwrap();
         let ok = ContactForce { position_m: [0.05, 0.05, 0.0], force_n: [0.0, 0.0, -1.0] };
         let nan = ContactForce { force_n: [0.0, f64::NAN, 0.0], ..ok };
         let far = ContactForce { position_m: [5.0, 0.05, 0.0], ..ok };

@@ -82,7 +82,7 @@ impl Patch {
 /// Validates a request and returns the inclusive column range (i0, i1, j0, j1) whose centres
 /// lie in the requested rectangle (shared by every backend).
 pub fn node_range(terrain: &Terrain, req: &PatchRequest) -> Result<(usize, usize, usize, usize), PatchError> {
-    node_range_on(terrain.spacing(), terrain.size(), terrain.config().origin_m, req)
+    node_range_on(terrain.spacing(), terrain.size(), terrain.grid().origin_m, req)
 }
 
 /// [`node_range`] on a grid given by spacing, size and origin.
@@ -171,7 +171,7 @@ impl ColumnSource for &Terrain {
         Terrain::size(self)
     }
     fn origin(&self) -> [f64; 2] {
-        self.config().origin_m
+        self.grid().origin_m
     }
     fn tick(&self) -> u64 {
         self.tick
@@ -180,7 +180,7 @@ impl ColumnSource for &Terrain {
         Ok(self.columns.height_m[self.column_index(i, j)])
     }
     fn footprint(&self, a_m: f64) -> Footprint {
-        Footprint::new(self.config(), a_m)
+        Footprint::new(self.grid(), a_m)
     }
     fn column(&mut self, i: usize, j: usize, footprint: &Footprint) -> Result<ColumnView, PatchError> {
         Ok(column_view(self, i, j, footprint))
@@ -245,18 +245,12 @@ pub fn extract_from(src: &mut impl ColumnSource, req: &PatchRequest, out: &mut P
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::{Surface, TerrainConfig};
+    use crate::grid::TerrainGrid;
     use approx::assert_relative_eq;
 
     #[test]
     fn patch_covers_the_requested_rectangle_and_carries_soil_properties() {
-        let cfg = TerrainConfig {
-            columns: [20, 20],
-            layers: 5,
-            surface: Surface::Plane { height_m: 0.5, slope_x: 0.2, slope_y: 0.0 },
-            ..Default::default()
-        };
-        let t = Terrain::new(cfg).unwrap();
+        let t = crate::plain(TerrainGrid { columns: [20, 20], layers: 5, ..Default::default() }, |x, _| 0.5 + 0.2 * x).unwrap();
         let req = PatchRequest { center_m: [0.25, 0.25], half_extent_m: [0.1, 0.05], footprint_half_size_m: 0.1 };
         let p = extract(&t, &req).unwrap();
         assert_eq!(p.size, [8, 4]);
@@ -274,7 +268,7 @@ mod tests {
 
     #[test]
     fn requests_off_the_terrain_or_malformed_are_refused() {
-        let t = Terrain::new(TerrainConfig { columns: [4, 4], layers: 2, ..Default::default() }).unwrap();
+        let t = crate::plain(TerrainGrid { columns: [4, 4], layers: 2, ..Default::default() }, |_, _| 0.0).unwrap();
         let ok = PatchRequest { center_m: [0.05, 0.05], half_extent_m: [0.05, 0.05], footprint_half_size_m: 0.05 };
         assert!(matches!(extract(&t, &PatchRequest { center_m: [9.0, 0.05], ..ok }), Err(PatchError::Outside { .. })));
         let err = extract(&t, &PatchRequest { half_extent_m: [f64::NAN, 0.1], ..ok }).unwrap_err();

@@ -22,7 +22,7 @@ impl CpuBackend {
         if !(x.is_finite() && y.is_finite() && depth_m.is_finite() && depth_m > 0.0) {
             return Err(StressQueryError::BadPoint { x, y, depth_m });
         }
-        let cfg = self.terrain().config();
+        let cfg = self.terrain().grid();
         let integrator = vti_soil::CellIntegrator::new(cfg.nu_at(depth_m));
         let s = cfg.spacing_m;
         let mut out = Stress::default();

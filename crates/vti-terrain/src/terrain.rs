@@ -1,7 +1,7 @@
 //! The terrain database: a grid of columns of layered soil elements, state as
 //! structure-of-arrays, with height and normal queries.
 
-use crate::config::{ConfigError, Surface, TerrainConfig};
+use crate::grid::{GridError, GroundModel, TerrainGrid};
 use crate::tables::InfluenceTables;
 use vti_soil::compaction::{preconsolidation_pa, tangent_modulus_pa};
 use vti_soil::{ElementState, SoilModel};
@@ -57,7 +57,7 @@ pub struct EnergySection {
 /// A terrain: its configuration, soil palette, influence tables and state.
 #[derive(Debug, Clone)]
 pub struct Terrain {
-    pub(crate) config: TerrainConfig,
+    pub(crate) grid: TerrainGrid,
     pub(crate) soils: Vec<SoilModel>,
     pub(crate) tables: std::sync::Arc<InfluenceTables>,
     /// Element state.
@@ -71,43 +71,39 @@ pub struct Terrain {
 }
 
 impl Terrain {
-    /// A fresh, undisturbed terrain. Validates the configuration and reads its files.
-    pub fn new(config: TerrainConfig) -> Result<Terrain, ConfigError> {
-        let ground = Ground::resolve(&config)?;
-        Terrain::with_ground(config, &ground)
+    /// A fresh, undisturbed terrain on `ground`, with the grid's own load reach.
+    pub fn build(grid: TerrainGrid, ground: &dyn GroundModel) -> Result<Terrain, GridError> {
+        grid.validate()?;
+        let tables = std::sync::Arc::new(grid.influence_tables(grid.reach_columns()));
+        Terrain::build_with(grid, ground, tables)
     }
 
-    /// A fresh terrain over an already resolved ground (surface, detail and soil map), which
-    /// tiles of one world share.
-    pub fn with_ground(config: TerrainConfig, ground: &Ground) -> Result<Terrain, ConfigError> {
-        Terrain::with_ground_reach(config, ground, None)
-    }
-
-    /// As [`Terrain::with_ground`], with the load reach (columns) given, for tiles, whose reach
-    /// is the world's and not limited by the tile's size.
-    pub fn with_ground_reach(config: TerrainConfig, ground: &Ground, reach: Option<usize>) -> Result<Terrain, ConfigError> {
-        if config.tiles.is_some() {
-            return Err(ConfigError::Tiles(crate::config::TilesError::NotASingleTerrain));
-        }
-        config.validate()?;
-        let [nx, ny] = config.columns;
-        let nz = config.layers;
-        let reach = reach.unwrap_or_else(|| config.reach_columns());
-        let tables = ground.tables(&config, reach);
+    /// As [`Terrain::build`], with influence tables made before (tiles of one world share
+    /// theirs, whose reach is the world's and not limited by the tile's size). The tables must
+    /// be this grid's ([`TerrainGrid::influence_tables`]).
+    pub fn build_with(
+        grid: TerrainGrid,
+        ground: &dyn GroundModel,
+        tables: std::sync::Arc<InfluenceTables>,
+    ) -> Result<Terrain, GridError> {
+        grid.validate()?;
+        let [nx, ny] = grid.columns;
+        let nz = grid.layers;
+        let soils = ground.soils();
         // One column's undisturbed elements per distinct stack of soils, settled under the
         // overburden when that is on.
-        let column_of = |soils: &[u16]| -> Vec<ElementState> {
+        let column_of = |stack: &[u16]| -> Vec<ElementState> {
             let mut above_kg_m2 = 0.0;
-            soils
+            stack
                 .iter()
                 .map(|&s| {
-                    let soil = &ground.soils[s as usize];
-                    let e = ElementState::undisturbed(soil, config.layer_thickness_m);
+                    let soil = &soils[s as usize];
+                    let e = ElementState::undisturbed(soil, grid.layer_thickness_m);
                     let m = e.thickness_m as f64 * e.rho_kg_m3 as f64;
                     let geo = GRAVITY_M_S2 * (above_kg_m2 + 0.5 * m);
                     above_kg_m2 += m;
-                    if config.overburden {
-                        ElementState::settled(soil, config.layer_thickness_m, geo)
+                    if grid.overburden {
+                        ElementState::settled(soil, grid.layer_thickness_m, geo)
                     } else {
                         e
                     }
@@ -130,17 +126,12 @@ impl Terrain {
         let mut soils_here = vec![0u16; nz];
         for j in 0..ny {
             for i in 0..nx {
-                let (x, y) = column_centre(&config, i, j);
-                let z = ground.height(x, y).ok_or_else(|| ConfigError::NotCovered {
-                    i,
-                    j,
-                    x,
-                    y,
-                    why: ground.coverage(&config, x, y),
-                })?;
+                let (x, y) = grid.column_centre(i, j);
+                let z =
+                    ground.height(x, y).ok_or_else(|| GridError::NotCovered { i, j, x, y, why: ground.why_no_height(x, y) })?;
                 undisturbed.push(z);
                 for (k, s) in soils_here.iter_mut().enumerate() {
-                    *s = ground.soil_at(x, y, (k as f64 + 0.5) * config.layer_thickness_m);
+                    *s = ground.soil_at(x, y, (k as f64 + 0.5) * grid.layer_thickness_m);
                 }
                 let at = match stacks.iter().position(|(s, _, _)| *s == soils_here) {
                     Some(p) => p,
@@ -171,12 +162,48 @@ impl Terrain {
             energy_j: vec![0.0; nx * ny],
             power_w: vec![0.0; nx * ny],
         };
-        Ok(Terrain { config, soils: ground.soils.clone(), tables, elements, columns, tick: 0, energy_total_j: 0.0 })
+        Ok(Terrain { grid, soils: soils.to_vec(), tables, elements, columns, tick: 0, energy_total_j: 0.0 })
     }
 
-    /// The configuration.
-    pub fn config(&self) -> &TerrainConfig {
-        &self.config
+    /// A terrain in a saved state (a tile read back from disk): the state as it was, on this
+    /// grid, with these soils and tables. The arrays must have the grid's sizes.
+    pub fn from_state(
+        grid: TerrainGrid,
+        soils: Vec<SoilModel>,
+        tables: std::sync::Arc<InfluenceTables>,
+        elements: ElementArrays,
+        columns: ColumnArrays,
+        tick: u64,
+        energy_total_j: f64,
+    ) -> Result<Terrain, GridError> {
+        let cells = grid.columns[0] * grid.columns[1];
+        let n = cells * grid.layers;
+        let sizes = [
+            ("elements.rho_kg_m3", elements.rho_kg_m3.len(), n),
+            ("elements.rho_plastic_kg_m3", elements.rho_plastic_kg_m3.len(), n),
+            ("elements.thickness_m", elements.thickness_m.len(), n),
+            ("elements.sigma_last_pa", elements.sigma_last_pa.len(), n),
+            ("elements.energy_j", elements.energy_j.len(), n),
+            ("elements.mass_kg_m2", elements.mass_kg_m2.len(), n),
+            ("elements.soil", elements.soil.len(), n),
+            ("columns.undisturbed_m", columns.undisturbed_m.len(), cells),
+            ("columns.thickness0_m", columns.thickness0_m.len(), cells),
+            ("columns.height_m", columns.height_m.len(), cells),
+            ("columns.energy_j", columns.energy_j.len(), cells),
+            ("columns.power_w", columns.power_w.len(), cells),
+        ];
+        if let Some(&(what, got, expected)) = sizes.iter().find(|(_, got, expected)| got != expected) {
+            return Err(GridError::StateSize { what, expected, got });
+        }
+        if let Some(&s) = elements.soil.iter().find(|&&s| s as usize >= soils.len()) {
+            return Err(GridError::OutOfRange { field: "elements.soil", value: s as f64, allowed: "an index into the soils" });
+        }
+        Ok(Terrain { grid, soils, tables, elements, columns, tick, energy_total_j })
+    }
+
+    /// The grid and the stress model.
+    pub fn grid(&self) -> &TerrainGrid {
+        &self.grid
     }
 
     /// Soil palette (indexed by [`ElementArrays::soil`]).
@@ -191,28 +218,28 @@ impl Terrain {
 
     /// Columns along x and y.
     pub fn size(&self) -> [usize; 2] {
-        self.config.columns
+        self.grid.columns
     }
 
     /// Elements per column.
     pub fn layers(&self) -> usize {
-        self.config.layers
+        self.grid.layers
     }
 
     /// Grid spacing, m.
     pub fn spacing(&self) -> f64 {
-        self.config.spacing_m
+        self.grid.spacing_m
     }
 
     /// Column index of (i, j).
     #[inline]
     pub fn column_index(&self, i: usize, j: usize) -> usize {
-        j * self.config.columns[0] + i
+        j * self.grid.columns[0] + i
     }
 
     /// World (x, y) of the centre of column (i, j).
     pub fn column_centre(&self, i: usize, j: usize) -> (f64, f64) {
-        column_centre(&self.config, i, j)
+        self.grid.column_centre(i, j)
     }
 
     /// The state of element `k` (0 = top) of column (i, j).
@@ -247,7 +274,7 @@ impl Terrain {
     /// The energy each element of the column row through `y_m` has absorbed, over its volume
     /// (J/m³), layer-major: `[k * nx + i]` (`None` off the terrain).
     pub fn energy_section(&self, y_m: f64) -> Option<EnergySection> {
-        let c = &self.config;
+        let c = &self.grid;
         let [nx, ny] = c.columns;
         let nz = c.layers;
         let j = ((y_m - c.origin_m[1]) / c.spacing_m).floor();
@@ -269,15 +296,15 @@ impl Terrain {
 
     /// Material depth of the centre of layer k below the surface, m (where stresses are taken).
     pub fn layer_depth(&self, k: usize) -> f64 {
-        (k as f64 + 0.5) * self.config.layer_thickness_m
+        (k as f64 + 0.5) * self.grid.layer_thickness_m
     }
 
     /// Fractional grid coordinates of world (x, y) in column-centre units, or `None` outside
     /// the terrain's extent.
     pub fn grid_coords(&self, x: f64, y: f64) -> Option<(f64, f64)> {
-        let s = self.config.spacing_m;
-        let [nx, ny] = self.config.columns;
-        let (u, v) = ((x - self.config.origin_m[0]) / s, (y - self.config.origin_m[1]) / s);
+        let s = self.grid.spacing_m;
+        let [nx, ny] = self.grid.columns;
+        let (u, v) = ((x - self.grid.origin_m[0]) / s, (y - self.grid.origin_m[1]) / s);
         if u >= 0.0 && v >= 0.0 && u <= nx as f64 && v <= ny as f64 {
             Some((u - 0.5, v - 0.5))
         } else {
@@ -289,7 +316,7 @@ impl Terrain {
     /// (clamped at the edges, where the outermost half cell is flat).
     #[inline]
     pub fn bilinear_stencil(&self, gu: f64, gv: f64) -> ([usize; 2], [usize; 2], f64, f64) {
-        let [nx, ny] = self.config.columns;
+        let [nx, ny] = self.grid.columns;
         let (i0, i1, wx) = crate::stencil::axis(gu, nx);
         let (j0, j1, wy) = crate::stencil::axis(gv, ny);
         ([i0, i1], [j0, j1], wx, wy)
@@ -313,10 +340,10 @@ impl Terrain {
         let h = |i, j| self.columns.height_m[self.column_index(i, j)];
         let (h00, h10, h01, h11) = (h(i0, j0), h(i1, j0), h(i0, j1), h(i1, j1));
         let z = h00 * (1.0 - wx) * (1.0 - wy) + h10 * wx * (1.0 - wy) + h01 * (1.0 - wx) * wy + h11 * wx * wy;
-        let s = self.config.spacing_m;
+        let s = self.grid.spacing_m;
         // Slopes are zero across the flat outer half cells.
-        let inside_x = gu > 0.0 && gu < (self.config.columns[0] - 1) as f64;
-        let inside_y = gv > 0.0 && gv < (self.config.columns[1] - 1) as f64;
+        let inside_x = gu > 0.0 && gu < (self.grid.columns[0] - 1) as f64;
+        let inside_y = gv > 0.0 && gv < (self.grid.columns[1] - 1) as f64;
         let dzdx = if inside_x { ((h10 - h00) * (1.0 - wy) + (h11 - h01) * wy) / s } else { 0.0 };
         let dzdy = if inside_y { ((h01 - h00) * (1.0 - wx) + (h11 - h10) * wx) / s } else { 0.0 };
         Some((z, dzdx, dzdy))
@@ -326,7 +353,7 @@ impl Terrain {
     /// half-size `a_m` (PHYSICS.md §5): k = 1 / Σ h_k I_k / M_k with I_k = 1 − c^ν the
     /// circular-load factor at the element's depth and M_k its constrained tangent modulus.
     pub fn contact_stiffness(&self, i: usize, j: usize, a_m: f64) -> f64 {
-        self.contact_stiffness_for(i, j, &Footprint::new(&self.config, a_m))
+        self.contact_stiffness_for(i, j, &Footprint::new(&self.grid, a_m))
     }
 
     /// [`Terrain::contact_stiffness`] with the layers' factors computed once (a patch's nodes
@@ -352,14 +379,14 @@ impl Terrain {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Footprint {
     pub half_size_m: f64,
-    pub factors: [f64; crate::config::MAX_LAYERS],
+    pub factors: [f64; crate::grid::MAX_LAYERS],
 }
 
 impl Footprint {
     /// The factors of the layers of `cfg` for half-size `a_m`.
-    pub fn new(cfg: &TerrainConfig, a_m: f64) -> Footprint {
+    pub fn new(cfg: &TerrainGrid, a_m: f64) -> Footprint {
         let nu = cfg.concentration_nu;
-        let mut factors = [0.0; crate::config::MAX_LAYERS];
+        let mut factors = [0.0; crate::grid::MAX_LAYERS];
         for (k, f) in factors.iter_mut().enumerate().take(cfg.layers) {
             let z = (k as f64 + 0.5) * cfg.layer_thickness_m;
             let c = z / (a_m * a_m + z * z).sqrt();
@@ -367,121 +394,6 @@ impl Footprint {
         }
         Footprint { half_size_m: a_m, factors }
     }
-}
-
-/// What a terrain is built on, read and derived once: the undisturbed surface (base heightmap
-/// plus detail layers), the soils and where they are, and the influence tables (shared by
-/// every tile of the same grid).
-#[derive(Debug)]
-pub struct Ground {
-    surface: crate::config::ResolvedSurface,
-    /// The roads' rasters and offsets, in the config's order.
-    roads: Vec<(crate::heightmap::Heightmap, f64)>,
-    details: Vec<crate::detail::ResolvedDetail>,
-    soils: Vec<SoilModel>,
-    map: Option<crate::soilmap::SoilMap>,
-    tables: std::sync::Mutex<Option<(usize, std::sync::Arc<InfluenceTables>)>>,
-}
-
-impl Ground {
-    /// Why the surface has no height at (x, y): the file, and its extent beside the terrain's
-    /// (or that the point is a no-data cell of it).
-    fn coverage(&self, config: &TerrainConfig, x: f64, y: f64) -> String {
-        let crate::config::ResolvedSurface::Map(map, _) = &self.surface else {
-            return "the surface has no height there".into();
-        };
-        let file = match &config.surface {
-            Surface::Heightmap { path, .. } => path.display().to_string(),
-            _ => "the heightmap".into(),
-        };
-        let [x0, y0] = map.corner_m;
-        let (x1, y1) = (x0 + map.size[0] as f64 * map.cell_m, y0 + map.size[1] as f64 * map.cell_m);
-        if (x0..=x1).contains(&x) && (y0..=y1).contains(&y) {
-            return format!("{file} has no data there (a no-data cell)");
-        }
-        let s = config.spacing_m;
-        let [ox, oy] = config.origin_m;
-        let (tx1, ty1) = (ox + config.columns[0] as f64 * s, oy + config.columns[1] as f64 * s);
-        format!(
-            "{file} spans x {x0:.3} … {x1:.3}, y {y0:.3} … {y1:.3} m; the terrain x {ox:.3} … {tx1:.3}, y {oy:.3} … {ty1:.3} m (move `origin_m`, or give the map's own coordinates)"
-        )
-    }
-
-    /// Reads the heightmap, the detail and the soil map a configuration names.
-    pub fn resolve(config: &TerrainConfig) -> Result<Ground, ConfigError> {
-        config.validate()?;
-        let surface = config.surface.resolve(config.budget())?;
-        let roads = config.roads.iter().enumerate().map(|(k, r)| r.resolve(k, config.budget())).collect::<Result<Vec<_>, _>>()?;
-        // A road wholly off the terrain is a mistake of coordinates, not a road to ignore.
-        let s = config.spacing_m;
-        let [ox, oy] = config.origin_m;
-        let (tx1, ty1) = (ox + config.columns[0] as f64 * s, oy + config.columns[1] as f64 * s);
-        for (index, (m, _)) in roads.iter().enumerate() {
-            let [x0, y0] = m.corner_m;
-            let (x1, y1) = (x0 + m.size[0] as f64 * m.cell_m, y0 + m.size[1] as f64 * m.cell_m);
-            if x1 <= ox || x0 >= tx1 || y1 <= oy || y0 >= ty1 {
-                return Err(ConfigError::RoadOutside {
-                    index,
-                    why: format!(
-                        "{} spans x {x0:.3} … {x1:.3}, y {y0:.3} … {y1:.3} m, wholly outside the terrain x {ox:.3} … {tx1:.3}, \
-                         y {oy:.3} … {ty1:.3} m (check the road's coordinates, its `offset_m` is a height, or `origin_m`)",
-                        config.roads[index].path.display()
-                    ),
-                });
-            }
-        }
-        let details = config.detail.iter().map(|d| d.resolve().map_err(ConfigError::Detail)).collect::<Result<Vec<_>, _>>()?;
-        let (soils, map) = match &config.soil_map {
-            Some(m) => {
-                let map = m.resolve(config.budget()).map_err(|e| ConfigError::SoilMap(Box::new(e)))?;
-                (map.soils.clone(), Some(map))
-            }
-            None => (vec![SoilModel::new(&config.soil)?], None),
-        };
-        Ok(Ground { surface, roads, details, soils, map, tables: std::sync::Mutex::new(None) })
-    }
-
-    /// Undisturbed surface height at (x, y): the last road with data there, else the base; plus
-    /// every detail layer. `None` where neither a road nor the base has a height.
-    pub fn height(&self, x: f64, y: f64) -> Option<f64> {
-        let road = self.roads.iter().rev().find_map(|(m, offset)| m.height(x, y).map(|z| z + offset));
-        let z = road.or_else(|| self.surface.height(x, y))?;
-        Some(z + self.details.iter().map(|d| d.height(x, y)).sum::<f64>())
-    }
-
-    /// The soil index at (x, y) and a material depth.
-    pub fn soil_at(&self, x: f64, y: f64, depth_m: f64) -> u16 {
-        self.map.as_ref().map_or(0, |m| m.soil_at(x, y, depth_m))
-    }
-
-    /// The soils, indexed as `soil_at` returns them.
-    pub fn soils(&self) -> &[SoilModel] {
-        &self.soils
-    }
-
-    pub(crate) fn tables(&self, config: &TerrainConfig, reach: usize) -> std::sync::Arc<InfluenceTables> {
-        let mut cached = self.tables.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-        if let Some((r, t)) = cached.as_ref() {
-            if *r == reach {
-                return t.clone();
-            }
-        }
-        let t = std::sync::Arc::new(InfluenceTables::with_layer_nus(
-            &config.layer_nus(),
-            config.spacing_m,
-            config.layer_thickness_m,
-            reach,
-            config.heading_harmonics,
-        ));
-        *cached = Some((reach, t.clone()));
-        t
-    }
-}
-
-/// World (x, y) of the centre of column (i, j).
-pub fn column_centre(config: &TerrainConfig, i: usize, j: usize) -> (f64, f64) {
-    let s = config.spacing_m;
-    (config.origin_m[0] + (i as f64 + 0.5) * s, config.origin_m[1] + (j as f64 + 0.5) * s)
 }
 
 /// Unit normal of a surface with slopes dz/dx, dz/dy.
@@ -495,15 +407,19 @@ mod tests {
     use super::*;
     use approx::assert_relative_eq;
 
-    fn small(surface: Surface) -> Terrain {
-        Terrain::new(TerrainConfig { columns: [8, 6], layers: 4, surface, ..Default::default() }).unwrap()
+    fn on(grid: TerrainGrid, height: impl Fn(f64, f64) -> f64 + Sync) -> Result<Terrain, GridError> {
+        Terrain::build(grid, &crate::grid::PlainGround::new(height, SoilModel::new(&vti_soil::SoilParams::paper_cl()).unwrap()))
+    }
+
+    fn small(height: impl Fn(f64, f64) -> f64 + Sync) -> Terrain {
+        on(TerrainGrid { columns: [8, 6], layers: 4, ..Default::default() }, height).unwrap()
     }
 
     #[test]
     fn the_energy_section_is_each_elements_energy_over_its_volume_in_the_row() {
-        let mut t = small(Surface::Flat { height_m: 0.0 });
+        let mut t = small(|_, _| 0.0);
         let (nx, nz) = (8, 4);
-        let c = t.config().clone();
+        let c = t.grid().clone();
         // One element (i 5, j 2, k 1) in the row, one in another row.
         t.elements.energy_j.fill(0.0);
         t.elements.energy_j[(2 * nx + 5) * nz + 1] = 2.0;
@@ -519,7 +435,7 @@ mod tests {
 
     #[test]
     fn bilinear_queries_reproduce_a_plane_exactly() {
-        let t = small(Surface::Plane { height_m: 1.0, slope_x: 0.1, slope_y: -0.05 });
+        let t = small(|x, y| 1.0 + 0.1 * x - 0.05 * y);
         for &(x, y) in &[(0.04, 0.03), (0.1, 0.1), (0.123, 0.0871)] {
             let z = t.height_at(x, y).unwrap();
             assert_relative_eq!(z, 1.0 + 0.1 * x - 0.05 * y, max_relative = 1e-12);
@@ -534,7 +450,7 @@ mod tests {
 
     #[test]
     fn undisturbed_state() {
-        let t = small(Surface::Flat { height_m: 2.0 });
+        let t = small(|_, _| 2.0);
         assert_eq!(t.sinkage(3, 3), 0.0);
         assert_relative_eq!(t.column_mass(1, 1), 4.0 * 0.0254 * 1250.0, max_relative = 1e-6);
         assert_relative_eq!(t.preconsolidation(0, 0, 0), 71_402.1, max_relative = 1e-5);
@@ -542,7 +458,7 @@ mod tests {
 
     #[test]
     fn stiffness_grows_with_compaction_stress() {
-        let mut t = small(Surface::default());
+        let mut t = small(|_, _| 0.0);
         let soft = t.contact_stiffness(2, 2, 0.05);
         assert!(soft.is_finite() && soft > 0.0);
         let e = t.column_index(2, 2) * 4;
@@ -554,7 +470,7 @@ mod tests {
 
     #[test]
     fn overburden_settles_deeper_elements_more() {
-        let t = Terrain::new(TerrainConfig { columns: [4, 4], layers: 10, overburden: true, ..Default::default() }).unwrap();
+        let t = on(TerrainGrid { columns: [4, 4], layers: 10, overburden: true, ..Default::default() }, |_, _| 0.0).unwrap();
         let top = t.element(0, 0, 0).rho_kg_m3;
         let deep = t.element(0, 0, 9).rho_kg_m3;
         // The top element's γz (~160 Pa) is below the 1 kPa log floor: unchanged.
@@ -563,66 +479,54 @@ mod tests {
     }
 
     #[test]
-    fn a_terrain_on_a_heightmap_file_follows_the_file() {
-        let d = std::env::temp_dir().join(format!("vti-hm-{}", std::process::id()));
-        std::fs::create_dir_all(&d).unwrap();
-        let path = d.join("plane.asc");
-        let (nx, ny, cell) = (20, 16, 0.02);
-        let f = |x: f64, y: f64| 3.0 + 0.2 * x - 0.1 * y;
-        let heights = (0..ny).flat_map(|j| (0..nx).map(move |i| f((i as f64 + 0.5) * cell, (j as f64 + 0.5) * cell))).collect();
-        crate::heightmap::write_esri_ascii(
-            &path,
-            &crate::heightmap::Heightmap { corner_m: [0.0, 0.0], cell_m: cell, size: [nx, ny], heights_m: heights },
-        )
-        .unwrap();
-        let cfg = |cols: [usize; 2]| TerrainConfig {
-            columns: cols,
-            layers: 2,
-            spacing_m: 0.0254,
-            surface: Surface::Heightmap { path: path.clone(), offset_m: -1.0, raster_cell_m: None },
-            ..Default::default()
-        };
-        let t = Terrain::new(cfg([12, 10])).unwrap();
-        let (x, y) = t.column_centre(5, 7);
-        assert!((t.height_at(x, y).unwrap() - (f(x, y) - 1.0)).abs() < 1e-9);
-        // A terrain larger than the file is refused, naming the uncovered column.
-        let err = Terrain::new(cfg([40, 10])).unwrap_err().to_string();
-        assert!(err.contains("does not cover column (16, 0)"), "{err}");
-        // The message names the file and both extents: map x 0 … 0.4 m, terrain x 0 … 1.016 m.
-        assert!(err.contains("plane.asc spans x 0.000 … 0.400, y 0.000 … 0.320 m"), "{err}");
-        assert!(err.contains("the terrain x 0.000 … 1.016, y 0.000 … 0.254 m"), "{err}");
-        // A no-data cell inside the map is named as such.
-        let mut holed = crate::heightmap::read_any(&path, 0.05, crate::heightmap::Budget::default()).unwrap();
-        holed.heights_m[0] = f64::NAN;
-        let hole = d.join("hole.asc");
-        crate::heightmap::write_esri_ascii(&hole, &holed).unwrap();
-        let err = Terrain::new(TerrainConfig {
-            surface: Surface::Heightmap { path: hole, offset_m: 0.0, raster_cell_m: None },
-            ..cfg([4, 4])
-        })
-        .unwrap_err()
-        .to_string();
-        assert!(err.contains("hole.asc has no data there"), "{err}");
-        let err = Terrain::new(TerrainConfig {
-            surface: Surface::Heightmap { path: d.join("missing.asc"), offset_m: 0.0, raster_cell_m: None },
-            ..cfg([4, 4])
-        })
-        .unwrap_err()
-        .to_string();
-        assert!(err.contains("missing.asc") && err.contains("cannot read"), "{err}");
+    fn bad_config_names_the_field() {
+        for (cfg, field) in [
+            (TerrainGrid { spacing_m: -1.0, ..Default::default() }, "spacing_m"),
+            (TerrainGrid { layers: 0, ..Default::default() }, "layers"),
+            (TerrainGrid { columns: [1, 5], ..Default::default() }, "columns[0]"),
+            (TerrainGrid { concentration_nu: 1.5, ..Default::default() }, "concentration_nu"),
+            (TerrainGrid { influence_radius_m: f64::NAN, ..Default::default() }, "influence_radius_m"),
+        ] {
+            let err = on(cfg, |_, _| 0.0).unwrap_err().to_string();
+            assert!(err.contains(field), "{field}: {err}");
+        }
     }
 
     #[test]
-    fn bad_config_names_the_field() {
-        for (cfg, field) in [
-            (TerrainConfig { spacing_m: -1.0, ..Default::default() }, "spacing_m"),
-            (TerrainConfig { layers: 0, ..Default::default() }, "layers"),
-            (TerrainConfig { columns: [1, 5], ..Default::default() }, "columns[0]"),
-            (TerrainConfig { concentration_nu: 1.5, ..Default::default() }, "concentration_nu"),
-            (TerrainConfig { influence_radius_m: f64::NAN, ..Default::default() }, "influence_radius_m"),
-        ] {
-            let err = Terrain::new(cfg).unwrap_err().to_string();
-            assert!(err.contains(field), "{field}: {err}");
-        }
+    fn a_ground_without_a_height_names_the_column() {
+        let grid = TerrainGrid { columns: [6, 4], layers: 2, ..Default::default() };
+        // No height east of x = 0.1 m: column 4 (centre 0.1143 m) is the first without.
+        let err = on(grid, |x, _| if x < 0.1 { 0.0 } else { f64::NAN }).unwrap_err();
+        assert!(matches!(err, GridError::NotCovered { i: 4, j: 0, .. }), "{err}");
+        assert!(err.to_string().contains("the surface has no height there"), "{err}");
+    }
+
+    #[test]
+    fn a_saved_state_comes_back_bitwise_and_a_short_one_is_refused_by_name() {
+        let mut t = small(|x, _| x);
+        t.elements.rho_kg_m3[7] = 1400.0;
+        t.tick = 3;
+        let back = Terrain::from_state(
+            t.grid().clone(),
+            t.soils().to_vec(),
+            t.tables().clone(),
+            t.elements.clone(),
+            t.columns.clone(),
+            t.tick,
+            t.energy_total_j,
+        )
+        .unwrap();
+        assert_eq!((back.elements.clone(), back.columns.clone(), back.tick), (t.elements.clone(), t.columns.clone(), 3));
+        let mut short = t.columns.clone();
+        short.power_w.pop();
+        let err =
+            Terrain::from_state(t.grid().clone(), t.soils().to_vec(), t.tables().clone(), t.elements.clone(), short, 0, 0.0)
+                .unwrap_err();
+        assert_eq!(err, GridError::StateSize { what: "columns.power_w", expected: 48, got: 47 });
+        let mut foreign = t.elements.clone();
+        foreign.soil[0] = 1;
+        let err =
+            Terrain::from_state(t.grid().clone(), t.soils().to_vec(), t.tables().clone(), foreign, t.columns.clone(), 0, 0.0);
+        assert!(matches!(err, Err(GridError::OutOfRange { field: "elements.soil", .. })));
     }
 }

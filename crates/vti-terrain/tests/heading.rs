@@ -3,10 +3,11 @@
 //! stress (direct sum and FFT) is compared with the exact sum along each traction's own heading
 //! (`CpuBackend::stress_at`), and the x/y split the terrain used before is shown to fail it.
 
+use vti_ground::TerrainConfig;
 use vti_soil::Stress;
 use vti_terrain::cpu::{column_stress, Region};
 use vti_terrain::fft::FftStress;
-use vti_terrain::{ContactForce, CpuBackend, SoilBackend, Terrain, TerrainConfig};
+use vti_terrain::{ContactForce, CpuBackend, SoilBackend};
 
 const S: f64 = 0.0254;
 /// The patch's centre: a column centre, so a quarter turn maps columns onto columns.
@@ -64,7 +65,7 @@ fn l2(got: &[Stress], exact: &[Stress]) -> (f64, f64) {
 
 /// The step's stress at the sample elements by the direct sum and by FFT, and the exact sum.
 fn fields(h: usize, deg: f64) -> (Vec<Stress>, Vec<Stress>, Vec<Stress>) {
-    let mut b = CpuBackend::new(Terrain::new(config(h)).unwrap(), Some(2)).unwrap();
+    let mut b = CpuBackend::new(vti_ground::terrain(config(h)).unwrap(), Some(2)).unwrap();
     b.step(&turned_patch(deg), 0.05).unwrap();
     let t = b.terrain().clone();
     let cells = b.loaded_cells().to_vec();
@@ -139,7 +140,7 @@ fn the_exact_sum_is_the_same_field_turned_at_depth() {
     // cells (a few per mille at 5.5 in and deeper).
     let cfg = config(4);
     let at = |deg: f64| {
-        let mut b = CpuBackend::new(Terrain::new(cfg.clone()).unwrap(), Some(2)).unwrap();
+        let mut b = CpuBackend::new(vti_ground::terrain(cfg.clone()).unwrap(), Some(2)).unwrap();
         b.step(&turned_patch(deg), 0.05).unwrap();
         b
     };

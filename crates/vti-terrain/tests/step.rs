@@ -3,8 +3,9 @@
 #![allow(clippy::needless_range_loop, reason = "indices name layers and tensor components")]
 
 use approx::assert_relative_eq;
+use vti_ground::TerrainConfig;
 use vti_terrain::cpu::column_stress;
-use vti_terrain::{ContactForce, CpuBackend, SoilBackend, StressMethod, Terrain, TerrainConfig};
+use vti_terrain::{ContactForce, CpuBackend, SoilBackend, StressMethod, Terrain};
 
 fn config() -> TerrainConfig {
     TerrainConfig { columns: [24, 20], layers: 12, influence_radius_m: 0.3, ..Default::default() }
@@ -44,7 +45,7 @@ fn run(threads: usize) -> Terrain {
 }
 
 fn run_with(threads: usize, method: StressMethod) -> Terrain {
-    let mut b = CpuBackend::new(Terrain::new(config()).unwrap(), Some(threads)).unwrap().with_method(method);
+    let mut b = CpuBackend::new(vti_ground::terrain(config()).unwrap(), Some(threads)).unwrap().with_method(method);
     for contacts in history() {
         b.step(&contacts, 0.05).unwrap();
     }
@@ -70,7 +71,7 @@ fn cpu_step_is_bitwise_identical_for_one_and_many_threads() {
 #[test]
 fn the_direct_step_is_the_law_on_the_whole_tensor_to_the_bit() {
     use vti_soil::{advance_from_stress, path, Drive, Path};
-    let mut b = CpuBackend::new(Terrain::new(config()).unwrap(), Some(2)).unwrap().with_method(StressMethod::Direct);
+    let mut b = CpuBackend::new(vti_ground::terrain(config()).unwrap(), Some(2)).unwrap().with_method(StressMethod::Direct);
     let mut paths = [0usize; 4];
     for contacts in history() {
         let before = b.terrain().clone();
@@ -86,7 +87,7 @@ fn the_direct_step_is_the_law_on_the_whole_tensor_to_the_bit() {
                 for k in 0..nz {
                     let (s0, soil) = (before.element(i, j, k), before.soil_of(i, j, k));
                     let stress = vti_soil::Stress::from_array(out[k]);
-                    let driver = before.config().driver;
+                    let driver = before.grid().driver;
                     let route = path(soil, &s0, Drive::driver_pa(&stress, driver, 0.0));
                     paths[route as usize] += 1;
                     let e = (j * nx + i) * nz + k;
@@ -130,7 +131,7 @@ fn point_loads_overestimate_near_the_surface_and_agree_deep_down() {
     let c = 10.5 * cfg.spacing_m;
     let contact = [ContactForce { position_m: [c, c, 0.0], force_n: [0.0, 0.0, -500.0] }];
     let sigma = |method| {
-        let mut b = CpuBackend::new(Terrain::new(cfg.clone()).unwrap(), Some(1)).unwrap().with_method(method);
+        let mut b = CpuBackend::new(vti_ground::terrain(cfg.clone()).unwrap(), Some(1)).unwrap().with_method(method);
         b.step(&contact, 0.05).unwrap();
         let t = b.terrain();
         (0..30).map(|k| t.element(10, 10, k).sigma_last_pa as f64).collect::<Vec<_>>()
@@ -143,8 +144,8 @@ fn point_loads_overestimate_near_the_surface_and_agree_deep_down() {
 
 #[test]
 fn mass_is_conserved_in_every_column_through_load_unload_reload() {
-    let mut b = CpuBackend::new(Terrain::new(config()).unwrap(), None).unwrap();
-    let t0 = Terrain::new(config()).unwrap();
+    let mut b = CpuBackend::new(vti_ground::terrain(config()).unwrap(), None).unwrap();
+    let t0 = vti_ground::terrain(config()).unwrap();
     for contacts in history() {
         b.step(&contacts, 0.05).unwrap();
         let t = b.terrain();
@@ -172,7 +173,7 @@ fn symmetric_load_gives_mirror_symmetric_response() {
     let cfg = config();
     let cx = 12.0 * cfg.spacing_m;
     let cy = 10.0 * cfg.spacing_m;
-    let mut b = CpuBackend::new(Terrain::new(cfg).unwrap(), Some(2)).unwrap();
+    let mut b = CpuBackend::new(vti_ground::terrain(cfg).unwrap(), Some(2)).unwrap();
     for step in 0..4 {
         b.step(&patch(cx, cy, 0.05, 8, 4000.0 * (step + 1) as f64, 0.0), 0.05).unwrap();
     }
@@ -197,7 +198,7 @@ fn symmetric_load_gives_mirror_symmetric_response() {
 fn sinkage_is_monotone_in_load() {
     let mut last = 0.0;
     for fz in [500.0, 2000.0, 5000.0, 10000.0, 20000.0] {
-        let mut b = CpuBackend::new(Terrain::new(config()).unwrap(), Some(1)).unwrap();
+        let mut b = CpuBackend::new(vti_ground::terrain(config()).unwrap(), Some(1)).unwrap();
         let r = b.step(&patch(0.3, 0.25, 0.05, 6, fz, 0.0), 0.05).unwrap();
         assert!(r.peak_sinkage_m >= last, "{fz} N: {} < {last}", r.peak_sinkage_m);
         last = r.peak_sinkage_m;
@@ -207,7 +208,7 @@ fn sinkage_is_monotone_in_load() {
 
 #[test]
 fn tangential_load_compacts_more_ahead_than_behind() {
-    let mut b = CpuBackend::new(Terrain::new(config()).unwrap(), Some(1)).unwrap();
+    let mut b = CpuBackend::new(vti_ground::terrain(config()).unwrap(), Some(1)).unwrap();
     for _ in 0..3 {
         b.step(&patch(0.3, 0.25, 0.05, 6, 8000.0, 4000.0), 0.05).unwrap();
     }
@@ -219,7 +220,7 @@ fn tangential_load_compacts_more_ahead_than_behind() {
 
 #[test]
 fn unloading_recovers_elastically_and_keeps_plastic_compaction() {
-    let mut b = CpuBackend::new(Terrain::new(config()).unwrap(), Some(1)).unwrap();
+    let mut b = CpuBackend::new(vti_ground::terrain(config()).unwrap(), Some(1)).unwrap();
     let load = patch(0.3, 0.25, 0.05, 6, 20000.0, 0.0);
     let mut loaded = 0.0;
     for _ in 0..10 {
@@ -241,7 +242,7 @@ fn unloading_recovers_elastically_and_keeps_plastic_compaction() {
 
 #[test]
 fn rejected_input_leaves_the_terrain_untouched() {
-    let mut b = CpuBackend::new(Terrain::new(config()).unwrap(), Some(1)).unwrap();
+    let mut b = CpuBackend::new(vti_ground::terrain(config()).unwrap(), Some(1)).unwrap();
     b.step(&patch(0.3, 0.25, 0.05, 4, 5000.0, 0.0), 0.05).unwrap();
     let before = (b.terrain().elements.clone(), b.terrain().columns.clone(), b.terrain().tick);
     let mut bad = patch(0.3, 0.25, 0.05, 4, 5000.0, 0.0);
@@ -259,7 +260,7 @@ fn rejected_input_leaves_the_terrain_untouched() {
 fn table_stress_equals_the_exact_sum_over_loaded_cells() {
     // Stress from the tables equals the exact cell integrals of the kernels they hold (normal,
     // tangential x and y, heading harmonics) summed over the loaded cells.
-    let t = Terrain::new(TerrainConfig { columns: [10, 10], layers: 6, ..Default::default() }).unwrap();
+    let t = vti_ground::terrain(TerrainConfig { columns: [10, 10], layers: 6, ..Default::default() }).unwrap();
     let mut b = CpuBackend::new(t.clone(), Some(1)).unwrap();
     let mut contacts = patch(0.13, 0.12, 0.03, 5, 3000.0, 700.0);
     for c in &mut contacts {
@@ -314,7 +315,7 @@ fn fft_equals_direct_when_the_region_is_wider_than_the_loads_need() {
     for (half, cy) in [(0.03, 0.5), (0.02, 0.5), (0.012, 0.49), (0.03, 0.47), (0.05, 0.5)] {
         let run = |method| {
             let cfg = TerrainConfig { columns: [100, 40], layers: 8, influence_radius_m: 0.3, ..Default::default() };
-            let mut b = CpuBackend::new(Terrain::new(cfg).unwrap(), Some(2)).unwrap().with_method(method);
+            let mut b = CpuBackend::new(vti_ground::terrain(cfg).unwrap(), Some(2)).unwrap().with_method(method);
             let mut both = patch(0.4, cy, half, 4, 3000.0, 200.0);
             both.extend(patch(1.3, cy, half, 4, 3000.0, 200.0));
             b.step(&both, 0.05).unwrap();

@@ -3,9 +3,10 @@
 //! plane carries the wheel's load, docs/PHYSICS.md §2.3); a depth takes its own ν, in the query
 //! and in the step's tables.
 
-use vti_terrain::config::NuFrom;
+use vti_ground::TerrainConfig;
 use vti_terrain::cpu::column_stress;
-use vti_terrain::{ContactForce, CpuBackend, SoilBackend, Terrain, TerrainConfig};
+use vti_terrain::NuFrom;
+use vti_terrain::{ContactForce, CpuBackend, SoilBackend};
 
 fn cfg() -> TerrainConfig {
     TerrainConfig {
@@ -38,7 +39,7 @@ fn at_element_centres_the_query_is_the_steps_stress() {
     let along_x: Vec<ContactForce> =
         contacts().into_iter().map(|c| ContactForce { force_n: [c.force_n[0], 0.0, c.force_n[2]], ..c }).collect();
     for (loads, tol) in [(along_x, 3e-6), (contacts(), 2e-4)] {
-        let mut b = CpuBackend::new(Terrain::new(cfg()).unwrap(), Some(1)).unwrap();
+        let mut b = CpuBackend::new(vti_ground::terrain(cfg()).unwrap(), Some(1)).unwrap();
         b.step(&loads, 0.01).unwrap();
         let cells = b.loaded_cells().to_vec();
         let t = b.terrain();
@@ -58,14 +59,15 @@ fn at_element_centres_the_query_is_the_steps_stress() {
         // The tables hold the same integrals in f32 (6e-8 each), summed over the 24 loaded cells.
         assert!(worst < tol * peak, "query against the step's stress: {:.2e} of the peak σ_z (allowed {tol:.0e})", worst / peak);
     }
-    let b = CpuBackend::new(Terrain::new(cfg()).unwrap(), Some(1)).unwrap();
+    let b = CpuBackend::new(vti_ground::terrain(cfg()).unwrap(), Some(1)).unwrap();
     assert!(b.stress_at(0.6, 0.5, 0.0).is_err() && b.stress_at(f64::NAN, 0.5, 0.1).is_err());
 }
 
 #[test]
 fn a_horizontal_plane_carries_the_wheels_load() {
     for (nu, depth) in [(4.0, 0.12), (5.0, 0.3)] {
-        let mut b = CpuBackend::new(Terrain::new(TerrainConfig { concentration_nu: nu, ..cfg() }).unwrap(), Some(1)).unwrap();
+        let mut b =
+            CpuBackend::new(vti_ground::terrain(TerrainConfig { concentration_nu: nu, ..cfg() }).unwrap(), Some(1)).unwrap();
         b.step(&contacts(), 0.01).unwrap();
         // ∬σ_z dA over ±3 m around the load on a 3 cm grid, far beyond the step's reach.
         let (mut fz, h) = (0.0, 0.03);
@@ -79,7 +81,7 @@ fn a_horizontal_plane_carries_the_wheels_load() {
     // ∬τ_xz dA = F_x: the tangential kernel falls off as z/R³ whatever ν, so the plane is
     // taken shallow and wide — 2 cm cells to ±1 m, 10 cm cells to ±10 m; the part beyond is
     // about z/10 m = 0.5 %.
-    let mut b = CpuBackend::new(Terrain::new(cfg()).unwrap(), Some(1)).unwrap();
+    let mut b = CpuBackend::new(vti_ground::terrain(cfg()).unwrap(), Some(1)).unwrap();
     b.step(&contacts(), 0.01).unwrap();
     let depth = 0.05;
     let mut fx = 0.0;
@@ -99,9 +101,9 @@ fn a_horizontal_plane_carries_the_wheels_load() {
 #[test]
 fn each_depth_takes_its_own_concentration_factor() {
     let by_depth = TerrainConfig { concentration_nu_by_depth: vec![NuFrom { from_m: 0.2, nu: 6.0 }], ..cfg() };
-    assert_eq!(by_depth.layer_nus(), [4.0, 4.0, 4.0, 4.0, 6.0, 6.0, 6.0, 6.0]);
+    assert_eq!(by_depth.grid().layer_nus(), [4.0, 4.0, 4.0, 4.0, 6.0, 6.0, 6.0, 6.0]);
     let (mut a, mut b4, mut b6) = [by_depth, cfg(), TerrainConfig { concentration_nu: 6.0, ..cfg() }]
-        .map(|c| CpuBackend::new(Terrain::new(c).unwrap(), Some(1)).unwrap())
+        .map(|c| CpuBackend::new(vti_ground::terrain(c).unwrap(), Some(1)).unwrap())
         .into();
     for b in [&mut a, &mut b4, &mut b6] {
         b.step(&contacts(), 0.01).unwrap();
@@ -127,7 +129,7 @@ fn each_depth_takes_its_own_concentration_factor() {
         (vec![NuFrom { from_m: 0.2, nu: 1.0 }], "concentration_nu_by_depth.nu"),
         (vec![NuFrom { from_m: 0.3, nu: 5.0 }, NuFrom { from_m: 0.2, nu: 5.0 }], "concentration_nu_by_depth.from_m"),
     ] {
-        let e = Terrain::new(TerrainConfig { concentration_nu_by_depth: entries, ..cfg() }).unwrap_err().to_string();
+        let e = vti_ground::terrain(TerrainConfig { concentration_nu_by_depth: entries, ..cfg() }).unwrap_err().to_string();
         assert!(e.contains(field), "{field}: {e}");
     }
 }

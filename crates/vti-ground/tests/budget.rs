@@ -3,10 +3,10 @@
 //! before anything large is allocated — never an abort.
 
 use std::path::Path;
-use vti_terrain::crg::{crg_bytes, parse_crg, CrgFormat, CrgRoad};
-use vti_terrain::heightmap::{parse_esri_ascii, read_any, Budget, Heightmap};
-use vti_terrain::openflight::{openflight_bytes, parse_openflight};
-use vti_terrain::{ConfigError, Surface, Terrain, TerrainConfig};
+use vti_ground::crg::{crg_bytes, parse_crg, CrgFormat, CrgRoad};
+use vti_ground::heightmap::{parse_esri_ascii, read_any, Budget, Heightmap};
+use vti_ground::openflight::{openflight_bytes, parse_openflight};
+use vti_ground::{ConfigError, Surface, TerrainConfig};
 
 fn dir() -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("vti-budget-{}", std::process::id()));
@@ -74,7 +74,7 @@ fn a_small_mesh_that_rasterises_to_gigabytes_is_refused() {
 fn a_geotiff_over_the_budget_is_refused_before_decoding() {
     let h = Heightmap { corner_m: [0.0, 0.0], cell_m: 1.0, size: [300, 300], heights_m: vec![1.5; 90_000] };
     let path = dir().join("big.tif");
-    vti_terrain::geotiff::write_geotiff(&path, &h).unwrap();
+    vti_ground::geotiff::write_geotiff(&path, &h).unwrap();
     let err = read_any(&path, 0.05, Budget::mib(1)).unwrap_err().to_string();
     assert!(err.contains("big.tif") && err.contains("300 × 300") && err.contains("budget of 1 MiB"), "{err}");
     assert_eq!(read_any(&path, 0.05, Budget::mib(8)).unwrap().size, [300, 300]);
@@ -85,10 +85,10 @@ fn a_terrain_too_large_for_the_budget_is_a_config_error_not_an_abort() {
     // 7000 × 7000 columns × 256 layers: 50 GB of state, refused by name.
     let cfg = TerrainConfig { columns: [7000, 7000], layers: 256, ..Default::default() };
     let err = cfg.validate().unwrap_err();
-    assert!(matches!(err, ConfigError::Budget(_)), "{err}");
+    assert!(matches!(err, ConfigError::Grid(vti_terrain::GridError::Budget(_))), "{err}");
     let msg = err.to_string();
     assert!(msg.contains("7000 × 7000 × 256 layers") && msg.contains("memory_budget_mib"), "{msg}");
-    assert!(Terrain::new(cfg).is_err());
+    assert!(vti_ground::terrain(cfg).is_err());
     // The heightmap of a terrain is read within the terrain's budget.
     let d = dir();
     let mut text = String::from("ncols 400\nnrows 400\nxllcorner 0\nyllcorner 0\ncellsize 0.01\n");
@@ -100,6 +100,6 @@ fn a_terrain_too_large_for_the_budget_is_a_config_error_not_an_abort() {
     let surface = Surface::Heightmap { path: d.join("map.asc"), offset_m: 0.0, raster_cell_m: None };
     let small =
         TerrainConfig { columns: [10, 10], layers: 2, spacing_m: 0.1, memory_budget_mib: 1, surface, ..Default::default() };
-    let msg = Terrain::new(small).unwrap_err().to_string();
+    let msg = vti_ground::terrain(small).unwrap_err().to_string();
     assert!(msg.contains("map.asc") && msg.contains("budget of 1 MiB"), "{msg}");
 }

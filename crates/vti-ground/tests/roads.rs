@@ -2,8 +2,8 @@
 //! raster has data, the base off it and in its holes, a later road on top; a road that cannot
 //! be read, or lies wholly off the terrain, is named.
 
-use vti_terrain::config::Road;
-use vti_terrain::{Surface, Terrain, TerrainConfig};
+use vti_ground::config::Road;
+use vti_ground::{Surface, TerrainConfig};
 
 #[test]
 fn roads_replace_the_base_where_they_have_data_the_later_on_top() {
@@ -17,9 +17,9 @@ fn roads_replace_the_base_where_they_have_data_the_later_on_top() {
             heights[k] = f64::NAN;
         }
         let p = d.join(name);
-        vti_terrain::heightmap::write_esri_ascii(
+        vti_ground::heightmap::write_esri_ascii(
             &p,
-            &vti_terrain::heightmap::Heightmap { corner_m: corner, cell_m: 0.2, size: [3, 5], heights_m: heights },
+            &vti_ground::heightmap::Heightmap { corner_m: corner, cell_m: 0.2, size: [3, 5], heights_m: heights },
         )
         .unwrap();
         Road { path: p, offset_m: 0.0, raster_cell_m: None }
@@ -27,7 +27,7 @@ fn roads_replace_the_base_where_they_have_data_the_later_on_top() {
     // Cell (0, 2) of the first road (x 0 … 0.2, y 0.4 … 0.6) has no data.
     let roads = vec![write("a.asc", [0.0, 0.0], 1.0, Some(2 * 3)), write("b.asc", [0.4, 0.0], 2.0, None)];
     let base = Surface::Plane { height_m: 0.5, slope_x: 0.1, slope_y: 0.0 };
-    let t = Terrain::new(TerrainConfig {
+    let t = vti_ground::terrain(TerrainConfig {
         columns: [28, 10],
         spacing_m: 0.05,
         layers: 2,
@@ -64,11 +64,12 @@ fn roads_replace_the_base_where_they_have_data_the_later_on_top() {
     assert!(seen.iter().all(|&n| n > 10), "{seen:?}");
     // A road that cannot be read names its entry.
     let roads = vec![Road { path: d.join("missing.crg"), offset_m: 0.0, raster_cell_m: None }];
-    let err = Terrain::new(TerrainConfig { columns: [4, 4], roads, ..Default::default() }).unwrap_err().to_string();
+    let err = vti_ground::terrain(TerrainConfig { columns: [4, 4], roads, ..Default::default() }).unwrap_err().to_string();
     assert!(err.starts_with("terrain `roads[0]`: ") && err.contains("missing.crg"), "{err}");
     // A road wholly off the terrain is named with both extents.
     let far = write("far.asc", [10.0, 10.0], 1.0, None);
-    let err = Terrain::new(TerrainConfig { columns: [4, 4], roads: vec![far], ..Default::default() }).unwrap_err().to_string();
+    let err =
+        vti_ground::terrain(TerrainConfig { columns: [4, 4], roads: vec![far], ..Default::default() }).unwrap_err().to_string();
     assert!(
         err.contains("roads[0]") && err.contains("far.asc spans x 10.000 … 10.600") && err.contains("wholly outside"),
         "{err}"

@@ -8,7 +8,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use vti_terrain::crg::{read_crg, write_crg, CrgFormat};
+use vti_ground::crg::{read_crg, write_crg, CrgFormat};
 
 fn python_ok() -> bool {
     Command::new("python3").args(["-c", "import pycrg, numpy"]).output().map(|o| o.status.success()).unwrap_or(false)
@@ -51,7 +51,7 @@ fn reads_what_the_opencrg_library_writes_and_writes_what_it_reads() {
     let near_edge = |u: f64, v: f64| !(0.04..=9.96).contains(&u) || !(-1.56..=1.76).contains(&v);
     for fmt in ["KRBI", "LDFI"] {
         let road = read_crg(&dir.join(format!("ref_{fmt}.crg"))).unwrap();
-        let raster = road.to_heightmap(0.02, vti_terrain::heightmap::Budget::default()).unwrap();
+        let raster = road.to_heightmap(0.02, vti_ground::heightmap::Budget::default()).unwrap();
         for (kind, [u, v, x, y, z]) in &reference {
             match kind.as_str() {
                 "uv" => {

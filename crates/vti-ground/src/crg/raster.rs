@@ -58,7 +58,9 @@ impl CrgRoad {
         if size[0].saturating_mul(size[1]) > MAX_CELLS {
             return Err(format!("a {} × {} raster at {cell_m} m is too large", size[0], size[1]));
         }
-        budget.check(|| format!("the road's {} × {} raster at {cell_m} m", size[0], size[1]), (size[0] * size[1]) as u128, 8)?;
+        budget
+            .check(|| format!("the road's {} × {} raster at {cell_m} m", size[0], size[1]), (size[0] * size[1]) as u128, 8)
+            .map_err(|e| e.to_string())?;
         let mut heights = vec![f64::NAN; size[0] * size[1]];
         // Two passes: the cell centres inside a quad, then the outer ring — centres up to one
         // cell outside the road take the boundary quad's bilinear continued past its edge, so

@@ -2,9 +2,10 @@
 //! every contact of the world, and holds the bits of one daemon stepping the whole world —
 //! with wheels that cross region edges and loads within reach of a neighbour.
 
-use vti_terrain::config::Surface;
-use vti_terrain::tiles::{SplitError, TileConfig, TileError, TileRect, TiledTerrain};
-use vti_terrain::{ContactForce, PatchRequest, SoilBackend, TerrainConfig};
+use vti_ground::config::Surface;
+use vti_ground::TerrainConfig;
+use vti_terrain::{ContactForce, PatchRequest, SoilBackend};
+use vti_tiles::{SplitError, TileConfig, TileError, TileRect, TiledTerrain};
 
 /// 96 × 64 columns at 5 cm in tiles of 16: 6 × 4 tiles.
 fn world() -> TerrainConfig {

@@ -7,7 +7,7 @@
 
 use std::fmt::Write as _;
 use std::process::Command;
-use vti_terrain::openflight::read_openflight;
+use vti_ground::openflight::read_openflight;
 
 const NX: usize = 9;
 const NY: usize = 7;
@@ -77,7 +77,7 @@ fn reads_what_osgconv_writes() {
 
     let mesh = read_openflight(&dir.join("terrain.flt")).unwrap();
     assert_eq!(mesh.triangles.len(), 2 * (NX - 1) * (NY - 1) + 2, "every face, the deck's quad fanned into two");
-    let raster = mesh.to_heightmap(0.05, vti_terrain::heightmap::Budget::default()).unwrap();
+    let raster = mesh.to_heightmap(0.05, vti_ground::heightmap::Budget::default()).unwrap();
     let (mut worst, mut deck_cells) = (0.0f64, 0);
     for (k, &h) in raster.heights_m.iter().enumerate() {
         let x = raster.corner_m[0] + ((k % raster.size[0]) as f64 + 0.5) * raster.cell_m;

@@ -3,11 +3,11 @@
 //! writes evicted tiles so a tick does not wait for the disk.
 
 use super::{Slot, TileEntry, TileError, TiledTerrain};
-use crate::backend::SoilBackend;
-use crate::terrain::{ColumnArrays, ElementArrays, Terrain};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use vti_terrain::backend::SoilBackend;
+use vti_terrain::terrain::{ColumnArrays, ElementArrays, Terrain};
 
 /// A tile file's first bytes.
 pub const TILE_MAGIC: &[u8; 8] = b"VTITILE\0";
@@ -31,7 +31,7 @@ pub struct TiledState {
     pub tick: u64,
     pub energy_total_j: f64,
     pub last_peak_m: f64,
-    pub memory: crate::StepMemory,
+    pub memory: vti_terrain::StepMemory,
     /// In tile-index order.
     pub tiles: Vec<TileState>,
 }

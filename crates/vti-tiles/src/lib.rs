@@ -6,59 +6,26 @@
 //! ground answers from the surface definition, tiles from their state.
 //!
 //! The step is the CPU direct sum over the exact cell tables, in world cell order, so a tiled
-//! world steps every element bitwise as one [`crate::CpuBackend`] with
-//! [`crate::StressMethod::Direct`] over the same grid would (tested).
+//! world steps every element bitwise as one [`vti_terrain::CpuBackend`] with
+//! [`vti_terrain::StressMethod::Direct`] over the same grid would (tested).
 
-use crate::backend::{SoilBackend, StepReport};
-use crate::config::{ConfigError, TerrainConfig};
-use crate::cpu::{step_region, Region, RowOut, StressMethod, StressScratch};
-use crate::loads::{validate_on, ContactForce, GridPlace, LoadGrid, StepError};
-use crate::patch::{column_view, extract_from, ColumnSource, ColumnView, Patch, PatchError, PatchRequest};
-use crate::terrain::{Ground, Terrain};
-use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::Arc;
+use vti_ground::config::{ConfigError, TerrainConfig};
+use vti_ground::Ground;
+use vti_terrain::backend::{SoilBackend, StepReport};
+use vti_terrain::cpu::{step_region, Region, RowOut, StressMethod, StressScratch};
+use vti_terrain::loads::{validate_on, ContactForce, GridPlace, LoadGrid, StepError};
+use vti_terrain::patch::{column_view, extract_from, ColumnSource, ColumnView, Patch, PatchError, PatchRequest};
+use vti_terrain::{Cause, Terrain, TerrainGrid};
 
 mod file;
 mod split;
 use file::{read_tile, write_tile, Job, Writer};
 pub use file::{TileState, TiledState, TILE_MAGIC, TILE_VERSION};
 pub use split::{check_partition, region_of, tiles_across, Extent, SplitError, TileRect};
-
-/// The tiling section of a terrain config.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct TileConfig {
-    /// Columns along each side of a tile.
-    pub tile_columns: usize,
-    /// Resident tiles may use this much memory, MiB; beyond it the least recently used go to disk.
-    pub budget_mib: f64,
-    /// Where evicted tiles go; empty: a folder in the system's temporary directory.
-    pub spill_dir: PathBuf,
-}
-
-impl Default for TileConfig {
-    fn default() -> Self {
-        TileConfig { tile_columns: 64, budget_mib: 1024.0, spill_dir: PathBuf::new() }
-    }
-}
-
-impl TileConfig {
-    pub(crate) fn validate(&self) -> Result<(), ConfigError> {
-        let range = |field, value: f64, ok: bool, allowed| {
-            if ok {
-                Ok(())
-            } else {
-                Err(ConfigError::OutOfRange { field, value, allowed })
-            }
-        };
-        let n = self.tile_columns;
-        range("tiles.tile_columns", n as f64, (16..=4096).contains(&n), "16 ≤ tile_columns ≤ 4096")?;
-        let b = self.budget_mib;
-        range("tiles.budget_mib", b, b.is_finite() && b >= 0.0, "budget_mib ≥ 0")
-    }
-}
+pub use vti_ground::TileConfig;
 
 const HALO_HINT: &str = "a wheel's patch must fit in its region and halo: raise `split.halo_tiles`";
 
@@ -113,6 +80,8 @@ pub struct TileStats {
 
 /// A tiled world (CPU step).
 pub struct TiledTerrain {
+    /// The world's grid (each tile's is a part of it).
+    grid: TerrainGrid,
     world: TerrainConfig,
     tile_cfg: TileConfig,
     ground: Arc<Ground>,
@@ -130,7 +99,7 @@ pub struct TiledTerrain {
     loads: LoadGrid,
     todo: Vec<[u32; 2]>,
     /// World columns within reach of last tick's loads, and those updated last tick.
-    active: crate::ActiveRegions,
+    active: vti_terrain::ActiveRegions,
     /// In a split world, the tiles this daemon steps and those it owns.
     extent: Option<Extent>,
     /// The last failure to evict or bring back a tile, if any.
@@ -157,7 +126,7 @@ fn bytes_of(t: &Terrain) -> u64 {
 impl TiledTerrain {
     /// A tiled world for `config` (whose `tiles` section must be set) on `threads` threads.
     pub fn new(config: TerrainConfig, threads: Option<usize>) -> Result<TiledTerrain, ConfigError> {
-        let tile_cfg = config.tiles.clone().ok_or(ConfigError::Tiles(crate::config::TilesError::Missing))?;
+        let tile_cfg = config.tiles.clone().ok_or(ConfigError::Tiles(vti_ground::config::TilesError::Missing))?;
         config.validate()?;
         let ground = Arc::new(Ground::resolve(&config)?);
         let reach = config.reach_columns();
@@ -169,9 +138,10 @@ impl TiledTerrain {
         } else {
             (tile_cfg.spill_dir.clone(), false)
         };
-        let pool = crate::cpu::worker_pool(threads)
-            .map_err(|e| ConfigError::Tiles(crate::config::TilesError::ThreadPool(e.to_string())))?;
+        let pool = vti_terrain::cpu::worker_pool(threads)
+            .map_err(|e| ConfigError::Tiles(vti_ground::config::TilesError::ThreadPool(e.to_string())))?;
         Ok(TiledTerrain {
+            grid: config.grid(),
             world: config,
             tile_cfg,
             ground,
@@ -188,7 +158,7 @@ impl TiledTerrain {
             rows: Vec::new(),
             loads: LoadGrid::default(),
             todo: Vec::new(),
-            active: crate::ActiveRegions::default(),
+            active: vti_terrain::ActiveRegions::default(),
             extent: None,
             last_error: None,
             last_peak_m: 0.0,
@@ -270,12 +240,11 @@ impl TiledTerrain {
         self.drain(true);
     }
 
-    /// The configuration of tile (ti, tj): its columns and origin within the world.
-    fn tile_config(&self, idx: [u32; 2]) -> TerrainConfig {
+    /// The grid of tile (ti, tj): its columns and origin within the world.
+    fn tile_config(&self, idx: [u32; 2]) -> TerrainGrid {
         let t = self.tile_cfg.tile_columns;
         let (i0, j0) = (idx[0] as usize * t, idx[1] as usize * t);
-        let mut c = self.world.clone();
-        c.tiles = None;
+        let mut c = self.grid.clone();
         c.columns = [t.min(self.world.columns[0] - i0).max(2), t.min(self.world.columns[1] - j0).max(2)];
         c.origin_m = [self.world.origin_m[0] + i0 as f64 * c.spacing_m, self.world.origin_m[1] + j0 as f64 * c.spacing_m];
         c
@@ -289,19 +258,9 @@ impl TiledTerrain {
     /// `None` when its size does not fit the world's config.
     fn tile_from(&self, state: TileState) -> Option<Terrain> {
         let cfg = self.tile_config(state.index);
-        let [nx, ny] = cfg.columns;
-        if state.elements.rho_kg_m3.len() != nx * ny * cfg.layers || state.columns.height_m.len() != nx * ny {
-            return None;
-        }
-        Some(Terrain {
-            tables: self.ground.tables(&cfg, self.reach),
-            soils: self.ground.soils().to_vec(),
-            config: cfg,
-            elements: state.elements,
-            columns: state.columns,
-            tick: state.tick,
-            energy_total_j: state.energy_total_j,
-        })
+        let tables = self.ground.tables(&cfg, self.reach);
+        let soils = self.ground.soils().to_vec();
+        Terrain::from_state(cfg, soils, tables, state.elements, state.columns, state.tick, state.energy_total_j).ok()
     }
 
     /// Makes tile `idx` resident (creating or reloading it) and marks it used.
@@ -313,7 +272,7 @@ impl TiledTerrain {
         let clock = self.clock;
         if !self.tiles.contains_key(&idx) {
             let cfg = self.tile_config(idx);
-            let t = Terrain::with_ground_reach(cfg, &self.ground, Some(self.reach))?;
+            let t = self.ground.terrain_with_reach(cfg, self.reach)?;
             self.stats.created += 1;
             self.tiles.insert(idx, TileEntry { slot: Slot::Resident(Box::new(t)), last_used: clock });
         }
@@ -426,7 +385,7 @@ impl TiledTerrain {
         // Within the tile the usual bilinear stencil; across a tile edge the tile's own edge
         // columns (clamped), which is where the stencil's half cell falls.
         Ok(tile.height_at(x, y).or_else(|| {
-            let o = tile.config().origin_m;
+            let o = tile.grid().origin_m;
             let [tx, ty] = tile.size();
             let ci = (((x - o[0]) / s) as usize).min(tx - 1);
             let cj = (((y - o[1]) / s) as usize).min(ty - 1);
@@ -459,7 +418,7 @@ impl TiledTerrain {
         validate_on(&grid, contacts, dt_s)?;
         self.loads.distribute_sparse(&grid, contacts);
         let [nx, ny] = grid.columns;
-        let current = crate::cpu::reach_region(&self.loads.cells, self.reach, [nx, ny]);
+        let current = vti_terrain::cpu::reach_region(&self.loads.cells, self.reach, [nx, ny]);
         let plan = self.active.plan_hull(current);
         let region = plan.region;
         let stamp = self.clock + 1;
@@ -470,7 +429,7 @@ impl TiledTerrain {
         for &idx in &todo {
             if let Err(e) = self.touch(idx) {
                 self.todo = todo;
-                return Err(StepError::Tile(e));
+                return Err(StepError::Tile(Cause::new(e)));
             }
         }
         self.clear_dropped_power(&plan, &todo);
@@ -493,7 +452,7 @@ impl TiledTerrain {
 
     /// The tiles a step of `plan` changes into `todo`: first those it steps (near a load or last
     /// step's reach), then those only last step updated (power cleared); returns how many it steps.
-    fn tiles_of(&self, plan: &crate::HullPlan, todo: &mut Vec<[u32; 2]>) -> usize {
+    fn tiles_of(&self, plan: &vti_terrain::HullPlan, todo: &mut Vec<[u32; 2]>) -> usize {
         let t = self.tile_cfg.tile_columns;
         todo.clear();
         if let Some(r) = plan.region {
@@ -530,7 +489,7 @@ impl TiledTerrain {
 
     /// Clears the power of the columns the last step updated and this one does not (as the
     /// CPU backend does), on the tiles in `todo`.
-    fn clear_dropped_power(&mut self, plan: &crate::HullPlan, todo: &[[u32; 2]]) {
+    fn clear_dropped_power(&mut self, plan: &vti_terrain::HullPlan, todo: &[[u32; 2]]) {
         let t = self.tile_cfg.tile_columns;
         if let Some(prev) = plan.updated {
             for &idx in todo {
@@ -618,10 +577,10 @@ impl ColumnSource for TiledView<'_> {
         let (tile, li, lj) = self.tile_of(i, j)?;
         Ok(tile.columns.height_m[tile.column_index(li, lj)])
     }
-    fn footprint(&self, a_m: f64) -> crate::terrain::Footprint {
-        crate::terrain::Footprint::new(&self.0.world, a_m)
+    fn footprint(&self, a_m: f64) -> vti_terrain::terrain::Footprint {
+        vti_terrain::terrain::Footprint::new(&self.0.grid, a_m)
     }
-    fn column(&mut self, i: usize, j: usize, footprint: &crate::terrain::Footprint) -> Result<ColumnView, PatchError> {
+    fn column(&mut self, i: usize, j: usize, footprint: &vti_terrain::terrain::Footprint) -> Result<ColumnView, PatchError> {
         let (tile, li, lj) = self.tile_of(i, j)?;
         Ok(column_view(tile, li, lj, footprint))
     }
@@ -661,20 +620,20 @@ impl SoilBackend for TiledTerrain {
         extract_from(&mut TiledView(self), request, out)
     }
 
-    fn snapshot(&mut self) -> Result<&Terrain, crate::StateError> {
-        Err(crate::StateError::Tiled)
+    fn snapshot(&mut self) -> Result<&Terrain, vti_terrain::StateError> {
+        Err(vti_terrain::StateError::Tiled)
     }
 
-    fn tiled(&mut self) -> Option<&mut TiledTerrain> {
-        Some(self)
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
+        self
     }
 
-    fn step_memory(&self) -> crate::StepMemory {
+    fn step_memory(&self) -> vti_terrain::StepMemory {
         self.active.memory()
     }
 
-    fn set_step_memory(&mut self, memory: crate::StepMemory) {
-        self.active = crate::ActiveRegions::from_memory(memory);
+    fn set_step_memory(&mut self, memory: vti_terrain::StepMemory) {
+        self.active = vti_terrain::ActiveRegions::from_memory(memory);
     }
 }
 
@@ -696,4 +655,10 @@ impl Drop for TiledTerrain {
             }
         }
     }
+}
+
+/// The tiled world behind a backend, if it is one (its state is checkpointed tile by tile:
+/// [`TiledTerrain::export_state`]).
+pub fn tiled(backend: &mut dyn SoilBackend) -> Option<&mut TiledTerrain> {
+    backend.as_any_mut().downcast_mut::<TiledTerrain>()
 }

@@ -1,7 +1,10 @@
 //! Terrain configuration: grid, layers, undisturbed surface, soil and stress options.
 
 use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
 use vti_soil::{DriverStress, SoilParams};
+pub use vti_terrain::NuFrom;
+use vti_terrain::{Budget, GridError, TerrainGrid};
 
 /// The undisturbed base surface z(x, y), m (world z up): analytic forms for test beds and
 /// slopes, or a heightmap file.
@@ -20,7 +23,7 @@ pub enum Surface {
     /// `raster_cell_m`), `.flt` (OpenFlight database, highest surface rasterised at
     /// `raster_cell_m`).
     Heightmap {
-        path: std::path::PathBuf,
+        path: PathBuf,
         #[serde(default)]
         offset_m: f64,
         /// Raster cell for formats that are not grids (.crg, .flt), m; default 0.05.
@@ -52,7 +55,7 @@ impl Surface {
 
     /// The surface as a height function: analytic ones as they are, a heightmap read from its
     /// file (errors name the file, the line and the problem).
-    pub fn resolve(&self, budget: crate::heightmap::Budget) -> Result<ResolvedSurface, ConfigError> {
+    pub fn resolve(&self, budget: Budget) -> Result<ResolvedSurface, ConfigError> {
         match self {
             Surface::Heightmap { path, offset_m, raster_cell_m } => {
                 let map = crate::heightmap::read_any(path, raster_cell_m.unwrap_or(DEFAULT_RASTER_CELL_M), budget)
@@ -74,7 +77,7 @@ pub const DEFAULT_RASTER_CELL_M: f64 = 0.05;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Road {
-    pub path: std::path::PathBuf,
+    pub path: PathBuf,
     #[serde(default)]
     pub offset_m: f64,
     /// Raster cell, m; default 0.05.
@@ -84,11 +87,7 @@ pub struct Road {
 
 impl Road {
     /// The road's raster, read from its file.
-    pub fn resolve(
-        &self,
-        index: usize,
-        budget: crate::heightmap::Budget,
-    ) -> Result<(crate::heightmap::Heightmap, f64), ConfigError> {
+    pub fn resolve(&self, index: usize, budget: Budget) -> Result<(crate::heightmap::Heightmap, f64), ConfigError> {
         let map = crate::heightmap::read_any(&self.path, self.raster_cell_m.unwrap_or(DEFAULT_RASTER_CELL_M), budget)
             .map_err(|error| ConfigError::Road { index, error })?;
         Ok((map, self.offset_m))
@@ -155,26 +154,12 @@ pub struct TerrainConfig {
     pub soil_map: Option<crate::soilmap::SoilMapConfig>,
     /// Store the terrain in tiles created on first touch, evicted to disk beyond a memory
     /// budget (`columns` is then the world's extent). CPU backend only.
-    pub tiles: Option<crate::tiles::TileConfig>,
+    pub tiles: Option<TileConfig>,
     /// Memory the terrain and its input files may take, MiB: the grid's state, and what a
     /// heightmap or soil raster declares (or a rasterised road or mesh needs), are checked
     /// against it before anything is allocated.
     pub memory_budget_mib: u64,
 }
-
-/// The concentration factor from a depth down (`[[terrain.concentration_nu_by_depth]]`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NuFrom {
-    /// Depth below the undisturbed surface where this ν starts, m.
-    pub from_m: f64,
-    pub nu: f64,
-}
-
-/// Bytes of state per soil element (six f32 arrays and a u16 soil index) and per column
-/// (five f64 arrays), as `Terrain` holds them.
-pub const ELEMENT_BYTES: u64 = 26;
-pub const COLUMN_BYTES: u64 = 40;
 
 impl Default for TerrainConfig {
     fn default() -> Self {
@@ -196,7 +181,7 @@ impl Default for TerrainConfig {
             detail: Vec::new(),
             soil_map: None,
             tiles: None,
-            memory_budget_mib: crate::heightmap::Budget::DEFAULT_MIB,
+            memory_budget_mib: Budget::DEFAULT_MIB,
         }
     }
 }
@@ -221,13 +206,9 @@ pub enum ConfigError {
     /// extents.
     #[error("terrain `roads[{index}]`: {why}")]
     RoadOutside { index: usize, why: String },
-    /// A heightmap that does not cover column (i, j) of the terrain, or has no data there;
-    /// `why` names the file and compares its extent with the terrain's.
-    #[error("terrain `surface`: the heightmap does not cover column ({i}, {j}) at ({x:.3}, {y:.3}) m: {why}")]
-    NotCovered { i: usize, j: usize, x: f64, y: f64, why: String },
     /// A detail layer that cannot be read or generated.
-    #[error("terrain `detail`: {0}")]
-    Detail(String),
+    #[error("terrain `detail[{index}]`: {error}")]
+    Detail { index: usize, error: crate::detail::DetailError },
     /// A bad soil map (which profile, layer, polygon or code, and why).
     #[error("terrain `soil_map`: {0}")]
     SoilMap(Box<crate::soilmap::SoilMapError>),
@@ -235,9 +216,11 @@ pub enum ConfigError {
     /// worker pool failed.
     #[error("terrain `tiles`: {0}")]
     Tiles(TilesError),
-    /// The terrain would take more memory than `memory_budget_mib`.
-    #[error("{0}")]
-    Budget(String),
+    /// A grid that cannot hold the terrain (a field out of range, over the memory budget), or
+    /// a column the surface does not cover (`why` names the file and compares its extent with
+    /// the terrain's).
+    #[error(transparent)]
+    Grid(#[from] GridError),
 }
 
 /// Why a config cannot make the kind of terrain asked for (see [`ConfigError::Tiles`]).
@@ -246,7 +229,7 @@ pub enum TilesError {
     #[error("the config has no `tiles` section (a TiledTerrain needs one)")]
     Missing,
     #[error(
-        "a tiled world is a vti_terrain::tiles::TiledTerrain (CPU): `vti serve` serves it and `vti bench-world \
+        "a tiled world is a vti_tiles::TiledTerrain (CPU): `vti serve` serves it and `vti bench-world \
          --workload wl` drives one; `vti run` and a single Terrain hold whole terrains: remove the `tiles` section"
     )]
     NotASingleTerrain,
@@ -255,30 +238,33 @@ pub enum TilesError {
     ThreadPool(String),
 }
 
-/// Most layers a column may have (the CPU step keeps one column's stresses on the stack).
-pub const MAX_LAYERS: usize = 256;
-
 impl TerrainConfig {
-    /// The reach of a surface load in columns: `influence_radius_m` in column widths, rounded
-    /// up, at least 1 and less than the grid's larger side.
+    /// The grid and the stress model: what of this config the step reads.
+    pub fn grid(&self) -> TerrainGrid {
+        TerrainGrid {
+            origin_m: self.origin_m,
+            columns: self.columns,
+            spacing_m: self.spacing_m,
+            layers: self.layers,
+            layer_thickness_m: self.layer_thickness_m,
+            concentration_nu: self.concentration_nu,
+            concentration_nu_by_depth: self.concentration_nu_by_depth.clone(),
+            heading_harmonics: self.heading_harmonics,
+            driver: self.driver,
+            overburden: self.overburden,
+            influence_radius_m: self.influence_radius_m,
+            memory_budget_mib: self.memory_budget_mib,
+        }
+    }
+
+    /// The reach of a surface load in columns ([`TerrainGrid::reach_columns`]).
     pub fn reach_columns(&self) -> usize {
-        let [nx, ny] = self.columns;
-        ((self.influence_radius_m / self.spacing_m).ceil() as usize).clamp(1, nx.max(ny) - 1)
-    }
-
-    /// The concentration factor at a depth below the undisturbed surface (m).
-    pub fn nu_at(&self, depth_m: f64) -> f64 {
-        self.concentration_nu_by_depth.iter().rev().find(|e| depth_m >= e.from_m).map_or(self.concentration_nu, |e| e.nu)
-    }
-
-    /// ν of each layer, at its element centres' depth.
-    pub fn layer_nus(&self) -> Vec<f64> {
-        (0..self.layers).map(|k| self.nu_at((k as f64 + 0.5) * self.layer_thickness_m)).collect()
+        self.grid().reach_columns()
     }
 
     /// The memory budget readers and the grid are checked against.
-    pub fn budget(&self) -> crate::heightmap::Budget {
-        crate::heightmap::Budget::mib(self.memory_budget_mib)
+    pub fn budget(&self) -> Budget {
+        Budget::mib(self.memory_budget_mib)
     }
 
     /// Makes a relative heightmap path relative to `dir` (the directory of the file that named
@@ -316,44 +302,9 @@ impl TerrainConfig {
                 Err(ConfigError::OutOfRange { field, value, allowed })
             }
         };
-        let s = self.spacing_m;
-        range("spacing_m", s, s.is_finite() && (1e-3..=10.0).contains(&s), "0.001 ≤ spacing_m ≤ 10")?;
-        let h = self.layer_thickness_m;
-        range("layer_thickness_m", h, h.is_finite() && (1e-3..=1.0).contains(&h), "0.001 ≤ layer_thickness_m ≤ 1")?;
-        let [nx, ny] = self.columns;
-        let (max_side, max_cols) = if self.tiles.is_some() { (10_000_000, 1e14) } else { (20_000, 5e7) };
-        range("columns[0]", nx as f64, (2..=max_side).contains(&nx), "2 ≤ columns ≤ 20000 (10⁷ tiled)")?;
-        range("columns[1]", ny as f64, (2..=max_side).contains(&ny), "2 ≤ columns ≤ 20000 (10⁷ tiled)")?;
-        range("columns", (nx * ny) as f64, ((nx * ny) as f64) <= max_cols, "columns[0]·columns[1] ≤ 5e7 (untiled)")?;
+        self.grid().validate_for(self.tiles.is_some())?;
         if let Some(t) = &self.tiles {
             t.validate()?;
-        }
-        range("layers", self.layers as f64, (1..=MAX_LAYERS).contains(&self.layers), "1 ≤ layers ≤ 256")?;
-        range("memory_budget_mib", self.memory_budget_mib as f64, self.memory_budget_mib >= 1, "memory_budget_mib ≥ 1")?;
-        if self.tiles.is_none() {
-            let cells = (nx * ny) as u128;
-            let bytes = cells * (self.layers as u128 * ELEMENT_BYTES as u128 + COLUMN_BYTES as u128);
-            self.budget()
-                .check(|| format!("terrain `columns` {nx} × {ny} × {} layers", self.layers), bytes, 1)
-                .map_err(ConfigError::Budget)?;
-        }
-        let nu = self.concentration_nu;
-        range("concentration_nu", nu, vti_soil::check_concentration_factor(nu).is_ok(), "2 ≤ concentration_nu ≤ 10")?;
-        let mut last = -1.0;
-        for e in &self.concentration_nu_by_depth {
-            let ok = vti_soil::check_concentration_factor(e.nu).is_ok();
-            range("concentration_nu_by_depth.nu", e.nu, ok, "2 ≤ nu ≤ 10")?;
-            let deeper = e.from_m.is_finite() && e.from_m >= 0.0 && e.from_m > last;
-            range("concentration_nu_by_depth.from_m", e.from_m, deeper, "from_m ≥ 0, each entry deeper than the one before")?;
-            last = e.from_m;
-        }
-        let h = self.heading_harmonics;
-        let max_h = crate::tables::MAX_HARMONICS;
-        range("heading_harmonics", h as f64, (1..=max_h).contains(&h), "1 ≤ heading_harmonics ≤ 8")?;
-        let r = self.influence_radius_m;
-        range("influence_radius_m", r, r.is_finite() && r > 0.0, "influence_radius_m > 0")?;
-        for (field, v) in [("origin_m[0]", self.origin_m[0]), ("origin_m[1]", self.origin_m[1])] {
-            range(field, v, v.is_finite(), "a finite number")?;
         }
         if !matches!(self.surface, Surface::Heightmap { .. }) {
             let z = self.surface.height(self.origin_m[0], self.origin_m[1]);
@@ -370,5 +321,39 @@ impl TerrainConfig {
         }
         vti_soil::SoilModel::new(&self.soil)?;
         Ok(())
+    }
+}
+
+/// The tiling section of a terrain config.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TileConfig {
+    /// Columns along each side of a tile.
+    pub tile_columns: usize,
+    /// Resident tiles may use this much memory, MiB; beyond it the least recently used go to disk.
+    pub budget_mib: f64,
+    /// Where evicted tiles go; empty: a folder in the system's temporary directory.
+    pub spill_dir: PathBuf,
+}
+
+impl Default for TileConfig {
+    fn default() -> Self {
+        TileConfig { tile_columns: 64, budget_mib: 1024.0, spill_dir: PathBuf::new() }
+    }
+}
+
+impl TileConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let range = |field, value: f64, ok: bool, allowed| {
+            if ok {
+                Ok(())
+            } else {
+                Err(ConfigError::OutOfRange { field, value, allowed })
+            }
+        };
+        let n = self.tile_columns;
+        range("tiles.tile_columns", n as f64, (16..=4096).contains(&n), "16 ≤ tile_columns ≤ 4096")?;
+        let b = self.budget_mib;
+        range("tiles.budget_mib", b, b.is_finite() && b >= 0.0, "budget_mib ≥ 0")
     }
 }

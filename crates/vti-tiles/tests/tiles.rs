@@ -1,9 +1,10 @@
 //! Tiled worlds: bitwise the same soil as one big terrain, evictions that change nothing,
 //! tile files that come back intact or are refused by name.
 
-use vti_terrain::config::Surface;
-use vti_terrain::tiles::{TileConfig, TiledTerrain};
-use vti_terrain::{ContactForce, CpuBackend, SoilBackend, StressMethod, Terrain, TerrainConfig};
+use vti_ground::config::Surface;
+use vti_ground::TerrainConfig;
+use vti_terrain::{ContactForce, CpuBackend, SoilBackend, StressMethod};
+use vti_tiles::{TileConfig, TiledTerrain};
 
 fn world(budget_mib: f64, spill: &str) -> TerrainConfig {
     TerrainConfig {
@@ -70,7 +71,7 @@ fn a_tiled_world_steps_bitwise_like_one_terrain() {
     let mut tiled = run_tiled(world(1e6, ""));
     let mut flat_cfg = world(0.0, "");
     flat_cfg.tiles = None;
-    let mut flat = CpuBackend::new(Terrain::new(flat_cfg).unwrap(), Some(2)).unwrap().with_method(StressMethod::Direct);
+    let mut flat = CpuBackend::new(vti_ground::terrain(flat_cfg).unwrap(), Some(2)).unwrap().with_method(StressMethod::Direct);
     for k in 0..TICKS {
         flat.step(&contacts(k), 0.01).unwrap();
     }
@@ -203,7 +204,7 @@ fn a_world_rebuilt_from_its_exported_state_steps_bitwise_like_the_original() {
     let mut b = TiledTerrain::new(world(1e6, ""), Some(1)).unwrap();
     b.import_state(state.clone()).unwrap();
     let mut forgetful = TiledTerrain::new(world(1e6, ""), Some(1)).unwrap();
-    forgetful.import_state(vti_terrain::tiles::TiledState { memory: Default::default(), ..state }).unwrap();
+    forgetful.import_state(vti_tiles::TiledState { memory: Default::default(), ..state }).unwrap();
     // The wheels lift off for a tick (the soil they left recovers), then drive on.
     for k in 20..TICKS {
         let loads = if k == 20 { Vec::new() } else { contacts(k) };
@@ -219,11 +220,11 @@ fn a_world_rebuilt_from_its_exported_state_steps_bitwise_like_the_original() {
 
 #[test]
 fn the_wrong_kind_of_terrain_is_a_typed_config_error() {
-    use vti_terrain::config::TilesError;
-    use vti_terrain::ConfigError;
+    use vti_ground::config::TilesError;
+    use vti_ground::ConfigError;
     let tiled = world(64.0, "");
     // A single terrain from a tiled world's config, a tiled world from an untiled one.
-    assert_eq!(Terrain::new(tiled.clone()).unwrap_err(), ConfigError::Tiles(TilesError::NotASingleTerrain));
+    assert_eq!(vti_ground::terrain(tiled.clone()).unwrap_err(), ConfigError::Tiles(TilesError::NotASingleTerrain));
     let untiled = TerrainConfig { tiles: None, ..tiled.clone() };
     assert_eq!(TiledTerrain::new(untiled, Some(1)).err(), Some(ConfigError::Tiles(TilesError::Missing)));
     // Out-of-range tiling names the field, like every other number.

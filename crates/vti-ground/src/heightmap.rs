@@ -43,50 +43,7 @@ impl std::error::Error for HeightmapError {}
 /// Most cells a heightmap may have (a guard against hostile headers).
 pub const MAX_CELLS: usize = 200_000_000;
 
-/// A memory budget the readers, the rasterisers and the terrain check before they allocate:
-/// what a file declares (or a raster would need) is compared with it first, so a small
-/// hostile file is refused with an error instead of a multi-GB allocation or an abort.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Budget {
-    bytes: u64,
-}
-
-impl Budget {
-    /// The default, MiB (`terrain.memory_budget_mib`).
-    pub const DEFAULT_MIB: u64 = 4096;
-
-    /// A budget of `mib` MiB.
-    pub fn mib(mib: u64) -> Budget {
-        Budget { bytes: mib.saturating_mul(1 << 20) }
-    }
-
-    /// The budget, bytes.
-    pub fn bytes(&self) -> u64 {
-        self.bytes
-    }
-
-    /// Whether `count` items of `item_bytes` each fit; the error names `what`, the size and
-    /// the budget.
-    pub fn check(&self, what: impl FnOnce() -> String, count: u128, item_bytes: u64) -> Result<(), String> {
-        let need = count.saturating_mul(item_bytes as u128);
-        if need <= self.bytes as u128 {
-            return Ok(());
-        }
-        let mib = |b: u128| b as f64 / (1u64 << 20) as f64;
-        Err(format!(
-            "{} needs {:.0} MiB, over the memory budget of {:.0} MiB (terrain.memory_budget_mib)",
-            what(),
-            mib(need),
-            mib(self.bytes as u128)
-        ))
-    }
-}
-
-impl Default for Budget {
-    fn default() -> Self {
-        Budget::mib(Budget::DEFAULT_MIB)
-    }
-}
+pub use vti_terrain::{Budget, BudgetError};
 
 impl Heightmap {
     /// Height at world (x, y), bilinear between cell centres (clamped at the outer half cells);
@@ -98,8 +55,8 @@ impl Heightmap {
         if !(gu >= 0.0 && gv >= 0.0 && gu <= nx as f64 && gv <= ny as f64) {
             return None;
         }
-        let (i0, i1, wx) = crate::stencil::axis(gu - 0.5, nx);
-        let (j0, j1, wy) = crate::stencil::axis(gv - 0.5, ny);
+        let (i0, i1, wx) = vti_terrain::stencil::axis(gu - 0.5, nx);
+        let (j0, j1, wy) = vti_terrain::stencil::axis(gv - 0.5, ny);
         let h = |i: usize, j: usize| self.heights_m[j * nx + i];
         let z =
             h(i0, j0) * (1.0 - wx) * (1.0 - wy) + h(i1, j0) * wx * (1.0 - wy) + h(i0, j1) * (1.0 - wx) * wy + h(i1, j1) * wx * wy;
@@ -212,7 +169,7 @@ pub fn parse_esri_ascii(path: &Path, text: &str, budget: Budget) -> Result<Heigh
             format!("the header declares {nx} × {ny} values, more than a file of {} bytes can hold (truncated?)", text.len()),
         ));
     }
-    budget.check(|| format!("a {nx} × {ny} grid"), (nx * ny) as u128, 8).map_err(|e| fail(path, None, e))?;
+    budget.check(|| format!("a {nx} × {ny} grid"), (nx * ny) as u128, 8).map_err(|e| fail(path, None, e.to_string()))?;
     let mut heights = vec![f64::NAN; nx * ny];
     // The values are one stream, row after row from the north (as GDAL reads them): a writer
     // may wrap a row over several lines or run rows together.

@@ -247,7 +247,9 @@ impl FltMesh {
         if size[0] * size[1] > MAX_CELLS as f64 {
             return Err(format!("a {} × {} raster at {cell_m} m is too large", size[0], size[1]));
         }
-        budget.check(|| format!("the mesh's {} × {} raster at {cell_m} m", size[0], size[1]), (size[0] * size[1]) as u128, 8)?;
+        budget
+            .check(|| format!("the mesh's {} × {} raster at {cell_m} m", size[0], size[1]), (size[0] * size[1]) as u128, 8)
+            .map_err(|e| e.to_string())?;
         let size = [size[0] as usize, size[1] as usize];
         let mut heights = vec![f64::NAN; size[0] * size[1]];
         for t in &self.triangles {

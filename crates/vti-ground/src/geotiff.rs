@@ -50,12 +50,12 @@ fn parse_inner(path: &Path, bytes: &[u8], budget: Budget) -> Result<Heightmap, H
         return Err(fail(path, None, format!("{nx} × {ny} pixels: need at least 1 and at most {MAX_CELLS}")));
     }
     // Decoded samples (up to 8 bytes), their f64 copy and the grid.
-    budget.check(|| format!("a {nx} × {ny} pixel image"), (nx * ny) as u128, 24).map_err(|e| fail(path, None, e))?;
+    budget.check(|| format!("a {nx} × {ny} pixel image"), (nx * ny) as u128, 24).map_err(|e| fail(path, None, e.to_string()))?;
     match d.colortype().map_err(|e| tiff_err("colour type", e))? {
         tiff::ColorType::Gray(_) => {}
         other => return Err(fail(path, None, format!("a heightmap has one band (grey); this file is {other:?}"))),
     }
-    let keys = geo_keys(&mut d).map_err(|e| fail(path, None, e))?;
+    let keys = geo_keys(&mut d).map_err(|e| fail(path, None, e.to_string()))?;
     if let Some(2) = geo_key(&keys, 1024) {
         let crs = geo_key(&keys, 2048).map_or(String::new(), |c| format!(", EPSG:{c}"));
         return Err(fail(
@@ -68,7 +68,7 @@ fn parse_inner(path: &Path, bytes: &[u8], budget: Budget) -> Result<Heightmap, H
         RasterType::Area => 0.0,
         RasterType::Point => 0.5,
     };
-    let grid = georeference(&mut d, half, ny).map_err(|e| fail(path, None, e))?;
+    let grid = georeference(&mut d, half, ny).map_err(|e| fail(path, None, e.to_string()))?;
     let nodata = match d.find_tag(Tag::GdalNodata) {
         Ok(Some(v)) => {
             let s = v.into_string().map_err(|e| tiff_err("GDAL_NODATA (42113)", e))?;

@@ -3,6 +3,62 @@
 
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use vti_terrain::Cause;
+
+/// Why a detail layer cannot be read or generated. The I/O or parser's error is kept whole in
+/// `cause` (downcast it with [`Cause::get`]) and shown in this message, as the terrain config's
+/// errors show the readers' (not as a source, which would print it twice).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DetailError {
+    /// The NURBS file cannot be read.
+    #[error("{}: cannot read: {cause}", path.display())]
+    Read { path: PathBuf, cause: Cause },
+    /// The NURBS file is not a NURBS surface in TOML (the parser's error names the line).
+    #[error("{}: not a NURBS surface: {cause}", path.display())]
+    Parse { path: PathBuf, cause: Cause },
+    /// The NURBS surface is read but not well formed.
+    #[error("{}: {problem}", path.display())]
+    Nurbs { path: PathBuf, problem: NurbsError },
+    /// The roughness cannot be generated.
+    #[error(transparent)]
+    Roughness(#[from] RoughnessError),
+}
+
+/// What is wrong with a NURBS surface (the first problem found).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum NurbsError {
+    #[error("degree_{axis} = {degree}: allowed 1 to {MAX_DEGREE}")]
+    Degree { axis: char, degree: usize },
+    #[error("{points} control points along {axis}: degree {degree} needs at least {}", degree + 1)]
+    TooFewPoints { axis: char, points: usize, degree: usize },
+    #[error("knots_{axis} has {got} values: {points} points of degree {degree} need {}", points + degree + 1)]
+    KnotCount { axis: char, got: usize, points: usize, degree: usize },
+    #[error("knots_{axis} must be finite and non-decreasing")]
+    KnotOrder { axis: char },
+    #[error("knots_{axis}: the domain [k_p, k_n] is empty")]
+    EmptyDomain { axis: char },
+    #[error("points row {row} has {got} points, row 0 has {expected}")]
+    Ragged { row: usize, got: usize, expected: usize },
+    #[error("a control point is not finite")]
+    NonFinitePoint,
+    #[error("weights must be {rows} rows of {columns}, like points")]
+    WeightShape { rows: usize, columns: usize },
+    #[error("weights must be finite and > 0")]
+    BadWeight,
+}
+
+/// Why ISO 8608 roughness cannot be generated from its parameters.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RoughnessError {
+    #[error("ISO 8608 class `{0}`: allowed A to H")]
+    Class(char),
+    #[error("period_m {period_m} and sample_m {sample_m}: need sample_m > 0 and period_m ≥ 4·sample_m")]
+    Sampling { period_m: f64, sample_m: f64 },
+    #[error("waviness {0}: allowed 1 to 4 (ISO 8608 uses 2)")]
+    Waviness(f64),
+    #[error("{0} samples per period: at most 4096 (raise sample_m or lower period_m)")]
+    TooManySamples(usize),
+}
 
 /// One detail layer of a terrain's surface (config).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -47,7 +103,7 @@ impl Detail {
     }
 
     /// Reads or generates the detail.
-    pub fn resolve(&self) -> Result<ResolvedDetail, String> {
+    pub fn resolve(&self) -> Result<ResolvedDetail, DetailError> {
         match self {
             Detail::Nurbs { path } => Ok(ResolvedDetail::Nurbs(Box::new(NurbsSurface::read(path)?))),
             Detail::Iso8608 { class, seed, period_m, sample_m, waviness } => {
@@ -131,10 +187,11 @@ pub const MAX_DEGREE: usize = 15;
 
 impl NurbsSurface {
     /// Reads and checks a NURBS file.
-    pub fn read(path: &Path) -> Result<NurbsSurface, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-        let s: NurbsSurface = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-        s.check().map_err(|e| format!("{}: {e}", path.display()))?;
+    pub fn read(path: &Path) -> Result<NurbsSurface, DetailError> {
+        let text = std::fs::read_to_string(path).map_err(|e| DetailError::Read { path: path.into(), cause: Cause::new(e) })?;
+        let s: NurbsSurface =
+            toml::from_str(&text).map_err(|e| DetailError::Parse { path: path.into(), cause: Cause::new(e) })?;
+        s.check().map_err(|problem| DetailError::Nurbs { path: path.into(), problem })?;
         Ok(s)
     }
 
@@ -144,37 +201,37 @@ impl NurbsSurface {
     }
 
     /// Checks degrees, knots, net and weights; names the first problem.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), NurbsError> {
         let [nu, nv] = self.size();
-        for (name, p, n, knots) in [("u", self.degree_u, nu, &self.knots_u), ("v", self.degree_v, nv, &self.knots_v)] {
-            if p == 0 || p > MAX_DEGREE {
-                return Err(format!("degree_{name} = {p}: allowed 1 to {MAX_DEGREE}"));
+        for (axis, degree, points, knots) in [('u', self.degree_u, nu, &self.knots_u), ('v', self.degree_v, nv, &self.knots_v)] {
+            if degree == 0 || degree > MAX_DEGREE {
+                return Err(NurbsError::Degree { axis, degree });
             }
-            if n <= p {
-                return Err(format!("{n} control points along {name}: degree {p} needs at least {}", p + 1));
+            if points <= degree {
+                return Err(NurbsError::TooFewPoints { axis, points, degree });
             }
-            if knots.len() != n + p + 1 {
-                return Err(format!("knots_{name} has {} values: {n} points of degree {p} need {}", knots.len(), n + p + 1));
+            if knots.len() != points + degree + 1 {
+                return Err(NurbsError::KnotCount { axis, got: knots.len(), points, degree });
             }
             if knots.iter().any(|k| !k.is_finite()) || knots.windows(2).any(|w| w[1] < w[0]) {
-                return Err(format!("knots_{name} must be finite and non-decreasing"));
+                return Err(NurbsError::KnotOrder { axis });
             }
-            if knots[n] <= knots[p] {
-                return Err(format!("knots_{name}: the domain [k_p, k_n] is empty"));
+            if knots[points] <= knots[degree] {
+                return Err(NurbsError::EmptyDomain { axis });
             }
         }
-        if let Some(i) = self.points.iter().position(|r| r.len() != nv) {
-            return Err(format!("points row {i} has {} points, row 0 has {nv}", self.points[i].len()));
+        if let Some(row) = self.points.iter().position(|r| r.len() != nv) {
+            return Err(NurbsError::Ragged { row, got: self.points[row].len(), expected: nv });
         }
         if self.points.iter().flatten().flatten().any(|c| !c.is_finite()) {
-            return Err("a control point is not finite".into());
+            return Err(NurbsError::NonFinitePoint);
         }
         if !self.weights.is_empty() {
             if self.weights.len() != nu || self.weights.iter().any(|r| r.len() != nv) {
-                return Err(format!("weights must be {nu} rows of {nv}, like points"));
+                return Err(NurbsError::WeightShape { rows: nu, columns: nv });
             }
             if self.weights.iter().flatten().any(|w| !(w.is_finite() && *w > 0.0)) {
-                return Err("weights must be finite and > 0".into());
+                return Err(NurbsError::BadWeight);
             }
         }
         Ok(())
@@ -298,17 +355,23 @@ impl RoughnessField {
     /// is fixed by the PSD (only phases are random, from `seed`), spread over the modes of each
     /// x frequency in proportion to an isotropic spectrum |k|^−(w+1), so that the mean
     /// displacement PSD of x profiles is Gd(n) = Gd(n0)(n/n0)^−w at every n = k/period.
-    pub fn iso8608(class: char, seed: u64, period_m: f64, sample_m: f64, waviness: f64) -> Result<RoughnessField, String> {
-        let gd0 = iso8608_gd0(class).ok_or_else(|| format!("ISO 8608 class `{class}`: allowed A to H"))?;
+    pub fn iso8608(
+        class: char,
+        seed: u64,
+        period_m: f64,
+        sample_m: f64,
+        waviness: f64,
+    ) -> Result<RoughnessField, RoughnessError> {
+        let gd0 = iso8608_gd0(class).ok_or(RoughnessError::Class(class))?;
         if !(sample_m.is_finite() && sample_m > 0.0 && period_m.is_finite() && period_m >= 4.0 * sample_m) {
-            return Err(format!("period_m {period_m} and sample_m {sample_m}: need sample_m > 0 and period_m ≥ 4·sample_m"));
+            return Err(RoughnessError::Sampling { period_m, sample_m });
         }
         if !(waviness.is_finite() && (1.0..=4.0).contains(&waviness)) {
-            return Err(format!("waviness {waviness}: allowed 1 to 4 (ISO 8608 uses 2)"));
+            return Err(RoughnessError::Waviness(waviness));
         }
         let n = (period_m / sample_m).round() as usize;
         if n > 4096 {
-            return Err(format!("{n} samples per period: at most 4096 (raise sample_m or lower period_m)"));
+            return Err(RoughnessError::TooManySamples(n));
         }
         let period = n as f64 * sample_m;
         let dn = 1.0 / period;
@@ -503,23 +566,35 @@ mod tests {
     fn bad_nurbs_are_named() {
         let mut s = paraboloid();
         s.knots_u = vec![0.0, 0.0, 1.0, 1.0];
-        assert!(s.check().unwrap_err().contains("knots_u has 4 values"));
+        let err = s.check().unwrap_err();
+        assert_eq!(err, NurbsError::KnotCount { axis: 'u', got: 4, points: 3, degree: 2 });
+        assert_eq!(err.to_string(), "knots_u has 4 values: 3 points of degree 2 need 6");
         let mut s = paraboloid();
         s.weights[1][1] = 0.0;
-        assert!(s.check().unwrap_err().contains("weights"));
+        assert_eq!(s.check().unwrap_err(), NurbsError::BadWeight);
         let mut s = paraboloid();
         s.knots_v[4] = 0.5;
-        assert!(s.check().unwrap_err().contains("non-decreasing"));
+        assert_eq!(s.check().unwrap_err(), NurbsError::KnotOrder { axis: 'v' });
         let mut s = paraboloid();
         s.points[2].pop();
-        assert!(s.check().unwrap_err().contains("row 2"));
+        assert!(matches!(s.check().unwrap_err(), NurbsError::Ragged { row: 2, .. }));
         let dir = std::env::temp_dir().join(format!("vti-nurbs-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let f = dir.join("p.toml");
         std::fs::write(&f, toml::to_string(&paraboloid()).unwrap()).unwrap();
         assert_eq!(NurbsSurface::read(&f).unwrap(), paraboloid());
         std::fs::write(&f, "degree_u = 2\n").unwrap();
-        assert!(NurbsSurface::read(&f).unwrap_err().contains("p.toml"));
+        // Not a surface: named by file, the parser's own error (its line) kept as the source.
+        let err = NurbsSurface::read(&f).unwrap_err();
+        assert!(matches!(&err, DetailError::Parse { path, .. } if path == &f), "{err}");
+        let DetailError::Parse { cause, .. } = &err else { unreachable!() };
+        assert!(cause.get::<toml::de::Error>().is_some(), "{cause}");
+        assert!(err.to_string().contains("missing field"), "{err}");
+        // Not there: the I/O error is the source.
+        let err = NurbsSurface::read(&dir.join("missing.toml")).unwrap_err();
+        let DetailError::Read { cause, .. } = &err else { panic!("{err}") };
+        assert_eq!(cause.get::<std::io::Error>().map(|e| e.kind()), Some(std::io::ErrorKind::NotFound));
+        assert!(err.to_string().contains("missing.toml: cannot read: "), "{err}");
     }
 
     /// Mean one-sided periodogram of the field's profiles along x (`along_x`) or y, per
@@ -591,6 +666,8 @@ mod tests {
         let rms = |f: &RoughnessField| (f.heights_m.iter().map(|h| h * h).sum::<f64>() / f.heights_m.len() as f64).sqrt();
         // One class up is four times the PSD: twice the RMS.
         assert!((rms(&rough_d) / rms(&f) - 2.0).abs() < 1e-9);
-        assert!(RoughnessField::iso8608('J', 0, 25.6, 0.1, 2.0).unwrap_err().contains("class `J`"));
+        let err = RoughnessField::iso8608('J', 0, 25.6, 0.1, 2.0).unwrap_err();
+        assert_eq!(err, RoughnessError::Class('J'));
+        assert!(err.to_string().contains("class `J`"));
     }
 }

@@ -1,14 +1,14 @@
 //! A terrain built on detail and a soil map: heights are base + detail at every column, and
 //! each element starts in the state of the soil the map puts there.
 
+use vti_ground::config::Surface;
+use vti_ground::detail::{Detail, RoughnessField};
+use vti_ground::TerrainConfig;
 use vti_soil::{ElementState, SoilModel, SoilParams};
-use vti_terrain::config::Surface;
-use vti_terrain::detail::{Detail, RoughnessField};
-use vti_terrain::{Terrain, TerrainConfig};
 
 #[test]
 fn detail_and_soil_map_shape_the_terrain() {
-    let map: vti_terrain::soilmap::SoilMapConfig = toml::from_str(
+    let map: vti_ground::soilmap::SoilMapConfig = toml::from_str(
         r#"
         default = "clay"
         [[profiles.clay]]
@@ -35,7 +35,7 @@ fn detail_and_soil_map_shape_the_terrain() {
         soil_map: Some(map),
         ..Default::default()
     };
-    let t = Terrain::new(cfg.clone()).unwrap();
+    let t = vti_ground::terrain(cfg.clone()).unwrap();
     let field = match rough {
         Detail::Iso8608 { class, seed, period_m, sample_m, waviness } => {
             RoughnessField::iso8608(class, seed, period_m, sample_m, waviness).unwrap()
@@ -65,6 +65,7 @@ fn detail_and_soil_map_shape_the_terrain() {
     }
     assert!(spread > 1e-4, "class D roughness should show: {spread}");
     // Without the map the single `soil` applies.
-    let plain = Terrain::new(TerrainConfig { soil_map: None, soil: SoilParams::preset_named("SM").unwrap(), ..cfg }).unwrap();
+    let plain =
+        vti_ground::terrain(TerrainConfig { soil_map: None, soil: SoilParams::preset_named("SM").unwrap(), ..cfg }).unwrap();
     assert_eq!(plain.soils().len(), 1);
 }

@@ -11,8 +11,8 @@
 
 use std::path::Path;
 use std::process::Command;
-use vti_terrain::geotiff::read_geotiff;
-use vti_terrain::heightmap::Budget;
+use vti_ground::geotiff::read_geotiff;
+use vti_ground::heightmap::Budget;
 
 fn rasterio_ok() -> bool {
     Command::new("python3").args(["-c", "import rasterio"]).output().map(|o| o.status.success()).unwrap_or(false)
