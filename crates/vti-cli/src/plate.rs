@@ -11,7 +11,7 @@ use vti_soil::influence::circular_load_axis;
 use vti_soil::{SoilModel, SoilParams, Stress};
 use vti_terrain::cpu::column_stress;
 use vti_terrain::loads::LoadGrid;
-use vti_terrain::{ContactForce, Terrain};
+use vti_terrain::{ContactForce, SoilBackend, Terrain};
 
 /// Sub-samples per cell side used to lay the plate's pressure onto the grid.
 const SUBSAMPLES: usize = 4;
@@ -98,104 +98,132 @@ pub fn run(args: &PlateArgs) -> Result<()> {
     let Checked { a, q, s, dt, .. } = c;
     let soil = load_soil(&args.soil)?;
     let (config, n, layers) = soil_bed(args, &c, &soil)?;
-    let half_cells = n / 2;
-    let terrain = vti_ground::terrain(config).map_err(|e| anyhow::anyhow!("soil bed: {e}"))?;
-    let initial = terrain.clone();
-    let mut backend = vti_server::backend::backend_over(terrain, args.backend.into(), args.threads)?;
+    let terrain = vti_ground::terrain(config).context("soil bed")?;
+    let plate = Plate::on(&terrain, a, s, n / 2);
+    let mut backend = vti_server::backend::backend_over(terrain.clone(), args.backend.into(), args.threads)?;
     tracing::info!(backend = %backend.name(), columns = n, layers, "plate test");
-
-    let unit = disc_points(a, s);
-    // Each point carries an equal share of the plate force q·πa², so the total is exact.
-    let plate_area = std::f64::consts::PI * a * a;
-    let share = plate_area / unit.len() as f64;
-    let contacts_at = |p: f64| -> Vec<ContactForce> {
-        unit.iter().map(|&[x, y]| ContactForce { position_m: [x, y, 0.0], force_n: [0.0, 0.0, -p * share] }).collect()
-    };
-
-    let (ic, jc) = (half_cells, half_cells);
-    let under_plate: Vec<(usize, usize)> = (0..n)
-        .flat_map(|j| (0..n).map(move |i| (i, j)))
-        .filter(|&(i, j)| {
-            let (x, y) = initial.column_centre(i, j);
-            x * x + y * y <= a * a
-        })
-        .collect();
     let schedule = load_schedule(args, q);
     let peak_index = args.steps + args.hold_steps - 1;
-    let mut samples =
-        vec![Sample { time_s: 0.0, pressure_pa: 0.0, sinkage_centre_m: 0.0, sinkage_mean_m: 0.0, energy_total_j: 0.0 }];
-    let mut peak: Option<(Terrain, Vec<Stress>)> = None;
     let started = std::time::Instant::now();
-    let mut step_time = std::time::Duration::ZERO;
-    for (k, &p) in schedule.iter().enumerate() {
-        let contacts = if p > 0.0 { contacts_at(p) } else { Vec::new() };
-        let report = backend.step(&contacts, dt)?;
-        step_time += report.elapsed;
-        let t = backend.snapshot()?;
-        let mean = under_plate.iter().map(|&(i, j)| t.sinkage(i, j)).sum::<f64>() / under_plate.len() as f64;
-        samples.push(Sample {
-            time_s: (k + 1) as f64 * dt,
-            pressure_pa: p,
-            sinkage_centre_m: t.sinkage(ic, jc),
-            sinkage_mean_m: mean,
-            energy_total_j: report.energy_total_j,
-        });
-        if k == peak_index {
-            // The stress tensor under the centre from the same distributed load (the step keeps
-            // only the driver stress per element).
-            let mut grid = LoadGrid::default();
-            grid.distribute(t, &contacts);
-            let mut out = vec![[0.0; 6]; layers];
-            column_stress(t.tables(), &grid.cells, ic, jc, &mut out);
-            let stresses = out.into_iter().map(Stress::from_array).collect();
-            peak = Some((t.clone(), stresses));
-        }
-    }
+    let run = plate.press(backend.as_mut(), &schedule, dt, peak_index)?;
     let wall = started.elapsed();
-    let final_t = backend.snapshot()?;
-    let (peak_t, peak_stress) = peak.expect("the schedule reaches the peak");
-    let profile: Vec<ProfileRow> = (0..layers)
-        .map(|k| ProfileRow {
-            depth_m: initial.layer_depth(k),
-            sigma_z_pa: peak_stress[k].zz,
-            p_pa: peak_stress[k].mean(),
-            density_initial: initial.element(ic, jc, k).rho_kg_m3 as f64,
-            density_peak: peak_t.element(ic, jc, k).rho_kg_m3 as f64,
-            density_final: final_t.element(ic, jc, k).rho_kg_m3 as f64,
-        })
-        .collect();
+    let profile = plate.profile(&terrain, &run.peak.0, &run.peak.1, backend.snapshot()?);
 
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create --out {}", args.out.display()))?;
     write_profile(&args.out.join("profile.csv"), &profile)?;
-    write_sinkage(&args.out.join("sinkage.csv"), &samples)?;
+    write_sinkage(&args.out.join("sinkage.csv"), &run.samples)?;
     let png = args.out.join("plate.png");
     let closed: Vec<(f64, f64)> = profile.iter().map(|r| (r.depth_m, circular_load_axis(args.nu, q, a, r.depth_m).0)).collect();
-    plot::plate_figure(
-        &png,
-        &args.soil,
-        a,
-        q,
-        args.nu,
-        &profile,
-        &closed,
-        &samples.iter().map(|s| (s.time_s, s.pressure_pa, s.sinkage_centre_m, s.sinkage_mean_m)).collect::<Vec<_>>(),
-    )?;
-
+    let curve: Vec<_> = run.samples.iter().map(|s| (s.time_s, s.pressure_pa, s.sinkage_centre_m, s.sinkage_mean_m)).collect();
+    plot::plate_figure(&png, &args.soil, a, q, args.nu, &profile, &closed, &curve)?;
     let o = summary(
         args,
         &c,
         &soil,
         [n, layers],
         &backend.name(),
-        unit.len(),
+        plate.unit.len(),
         &profile,
-        &samples,
+        &run.samples,
         peak_index,
-        (step_time, wall, schedule.len()),
+        (run.step_time, wall, schedule.len()),
         &png,
     )?;
     std::io::stdout().write_all(o.as_bytes())?;
     Ok(())
+}
+
+/// The plate on its soil bed: the points its force is spread over, the columns under it, and
+/// the centre column.
+struct Plate {
+    unit: Vec<[f64; 2]>,
+    /// Each point's share of the plate's area: each carries p·share, so the total is exactly
+    /// p·πa².
+    share: f64,
+    under: Vec<(usize, usize)>,
+    centre: (usize, usize),
+    layers: usize,
+}
+
+/// What a pressing recorded: the sinkage and energy after every step, the time spent stepping,
+/// and the terrain and the centre column's stresses at the peak of the load.
+struct Pressed {
+    samples: Vec<Sample>,
+    step_time: std::time::Duration,
+    peak: (Terrain, Vec<Stress>),
+}
+
+impl Plate {
+    fn on(terrain: &Terrain, a: f64, s: f64, half_cells: usize) -> Plate {
+        let unit = disc_points(a, s);
+        let share = std::f64::consts::PI * a * a / unit.len() as f64;
+        let [nx, ny] = terrain.size();
+        let under = (0..ny)
+            .flat_map(|j| (0..nx).map(move |i| (i, j)))
+            .filter(|&(i, j)| {
+                let (x, y) = terrain.column_centre(i, j);
+                x * x + y * y <= a * a
+            })
+            .collect();
+        Plate { unit, share, under, centre: (half_cells, half_cells), layers: terrain.layers() }
+    }
+
+    fn contacts_at(&self, p: f64) -> Vec<ContactForce> {
+        if p <= 0.0 {
+            return Vec::new();
+        }
+        self.unit.iter().map(|&[x, y]| ContactForce { position_m: [x, y, 0.0], force_n: [0.0, 0.0, -p * self.share] }).collect()
+    }
+
+    /// Steps the load schedule, recording every step and the peak at `peak_index`.
+    fn press(&self, backend: &mut dyn SoilBackend, schedule: &[f64], dt: f64, peak_index: usize) -> Result<Pressed> {
+        let (ic, jc) = self.centre;
+        let mut samples =
+            vec![Sample { time_s: 0.0, pressure_pa: 0.0, sinkage_centre_m: 0.0, sinkage_mean_m: 0.0, energy_total_j: 0.0 }];
+        let mut peak = None;
+        let mut step_time = std::time::Duration::ZERO;
+        for (k, &p) in schedule.iter().enumerate() {
+            let contacts = self.contacts_at(p);
+            let report = backend.step(&contacts, dt)?;
+            step_time += report.elapsed;
+            let t = backend.snapshot()?;
+            let mean = self.under.iter().map(|&(i, j)| t.sinkage(i, j)).sum::<f64>() / self.under.len() as f64;
+            samples.push(Sample {
+                time_s: (k + 1) as f64 * dt,
+                pressure_pa: p,
+                sinkage_centre_m: t.sinkage(ic, jc),
+                sinkage_mean_m: mean,
+                energy_total_j: report.energy_total_j,
+            });
+            if k == peak_index {
+                // The stress tensor under the centre from the same distributed load (the step
+                // keeps only the driver stress per element).
+                let mut grid = LoadGrid::default();
+                grid.distribute(t, &contacts);
+                let mut out = vec![[0.0; 6]; self.layers];
+                column_stress(t.tables(), &grid.cells, ic, jc, &mut out);
+                peak = Some((t.clone(), out.into_iter().map(Stress::from_array).collect()));
+            }
+        }
+        let peak = peak.context("the load schedule ends before its peak")?;
+        Ok(Pressed { samples, step_time, peak })
+    }
+
+    /// The centre column, layer by layer: stresses at the peak, densities before, at the peak
+    /// and at the end.
+    fn profile(&self, initial: &Terrain, peak: &Terrain, peak_stress: &[Stress], last: &Terrain) -> Vec<ProfileRow> {
+        let (ic, jc) = self.centre;
+        (0..self.layers)
+            .map(|k| ProfileRow {
+                depth_m: initial.layer_depth(k),
+                sigma_z_pa: peak_stress[k].zz,
+                p_pa: peak_stress[k].mean(),
+                density_initial: initial.element(ic, jc, k).rho_kg_m3 as f64,
+                density_peak: peak.element(ic, jc, k).rho_kg_m3 as f64,
+                density_final: last.element(ic, jc, k).rho_kg_m3 as f64,
+            })
+            .collect()
+    }
 }
 
 /// The plate test's numbers, checked.

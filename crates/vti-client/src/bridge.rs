@@ -344,6 +344,7 @@ impl Pubs<'_> {
         remote::put(&self.replies[&zid], frame::bytes_of(r))
     }
 
+    #[allow(clippy::expect_used, reason = "the publisher is declared just above when absent")]
     fn patch(&mut self, wheel: u32, bytes: &[u8]) -> Result<(), ClientError> {
         if let Err(e) = remote::fits(remote::low_latency(), bytes.len(), "a patch") {
             // That patch is dropped, not the bridge: the wheel's client times out waiting for it
@@ -360,6 +361,7 @@ impl Pubs<'_> {
         remote::put(slot.as_ref().expect("declared above"), bytes)
     }
 
+    #[allow(clippy::expect_used, reason = "the publisher is declared just above when absent")]
     fn energy(&mut self, e: &SoilEnergy) -> Result<(), ClientError> {
         if self.energy.is_none() {
             self.energy = Some(remote::publisher(self.session, keys::topic(self.instance, topic::ENERGY), Priority::Data)?);

@@ -14,6 +14,10 @@
 //! variable; [`Client::connect_with`] chooses explicitly. Depends on vti-protocol, iceoryx2 and
 //! (with `remote`) zenoh.
 
+// Data from outside (files, the wire, configs) must never reach a panic: no unwrap or expect
+// outside tests; an invariant that needs one says why where it is allowed.
+#![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]
+
 #[cfg(feature = "remote")]
 pub mod bridge;
 pub mod capi;
@@ -604,7 +608,7 @@ impl<S: Service> Client<S> {
             || format!("the patch of wheel {wheel_id} for tick {tick}"),
             timeout,
         )?;
-        Ok(self.patch(wheel_id).expect("waited for it"))
+        self.patch(wheel_id).ok_or_else(|| ClientError::Protocol(format!("the patch of wheel {wheel_id} vanished after it came")))
     }
 
     /// Waits for the energy of `wheel_id` (or the total) for tick ≥ `tick`.
@@ -614,7 +618,8 @@ impl<S: Service> Client<S> {
             || format!("the energy of wheel {wheel_id} for tick {tick}"),
             timeout,
         )?;
-        Ok(self.energy(wheel_id).expect("waited for it"))
+        self.energy(wheel_id)
+            .ok_or_else(|| ClientError::Protocol(format!("the energy of wheel {wheel_id} vanished after it came")))
     }
 }
 

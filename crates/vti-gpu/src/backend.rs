@@ -11,7 +11,9 @@ use vti_terrain::cpu::Region;
 use vti_terrain::loads::{validate, StepError};
 use vti_terrain::patch::{node_range, patch_datum, PatchError};
 use vti_terrain::terrain::GRAVITY_M_S2;
-use vti_terrain::{ContactForce, Patch, PatchNode, PatchRequest, SoilBackend, StateError, StepMemory, StepReport, Terrain};
+use vti_terrain::{
+    Cause, ContactForce, Patch, PatchNode, PatchRequest, SoilBackend, StateError, StepMemory, StepReport, Terrain,
+};
 
 const COMMON: &str = include_str!("../../../shaders/common.wgsl");
 /// The stage shaders, in pipeline order, with their file names.
@@ -474,7 +476,7 @@ impl SoilBackend for GpuBackend {
         let cbytes = (self.contacts.len().max(1) * size_of::<Contact>()) as u64;
         // The work buffer's largest size is checked when the terrain is uploaded; the contact
         // list can still be too long for a small adapter, which refuses the step untouched.
-        let device = |e: GpuError| StepError::Device(e.to_string());
+        let device = |e: GpuError| StepError::Device(Cause::new(e));
         self.ensure(|b| &mut b.contacts, cbytes, "contacts").map_err(device)?;
         self.ensure(|b| &mut b.work, words as u64 * 4, "work").map_err(device)?;
         if !self.contacts.is_empty() {
@@ -515,7 +517,7 @@ impl SoilBackend for GpuBackend {
         let (pnx, pny) = (i1 - i0 + 1, j1 - j0 + 1);
         let nodes = pnx * pny;
         let bytes = (nodes * PATCH_NODE_FLOATS * 4) as u64;
-        let device = |e: GpuError| PatchError::Device(e.to_string());
+        let device = |e: GpuError| PatchError::Device(Cause::new(e));
         self.ensure(|b| &mut b.patch_out, bytes, "patch").map_err(device)?;
         let mut p = self.base_params();
         (p.p_i0, p.p_j0, p.p_nx, p.p_ny) = (i0 as u32, j0 as u32, pnx as u32, pny as u32);
@@ -554,7 +556,7 @@ impl SoilBackend for GpuBackend {
     }
 
     fn snapshot(&mut self) -> Result<&Terrain, StateError> {
-        self.terrain().map_err(|e| StateError::Device(e.to_string()))
+        self.terrain().map_err(|e| StateError::Device(Cause::new(e)))
     }
 
     fn as_any_mut(&mut self) -> &mut dyn std::any::Any {

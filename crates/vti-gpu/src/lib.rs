@@ -15,6 +15,10 @@
 //! within the tolerances of `tests/parity.rs` of the CPU backend's `Direct` method (f32 here,
 //! f64 accumulation there).
 
+// Data from outside (files, the wire, configs) must never reach a panic: no unwrap or expect
+// outside tests; an invariant that needs one says why where it is allowed.
+#![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod backend;
 pub mod device;
 pub mod layout;

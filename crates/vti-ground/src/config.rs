@@ -235,7 +235,7 @@ pub enum TilesError {
     NotASingleTerrain,
     /// The tiles' worker threads could not be made (the thread pool's own message).
     #[error("thread pool: {0}")]
-    ThreadPool(String),
+    ThreadPool(vti_terrain::Cause),
 }
 
 impl TerrainConfig {

@@ -10,6 +10,10 @@
 //! file, the line or byte offset, and the problem — never a panic — and check what a file
 //! declares against the memory budget before they allocate.
 
+// Data from outside (files, the wire, configs) must never reach a panic: no unwrap or expect
+// outside tests; an invariant that needs one says why where it is allowed.
+#![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod config;
 pub mod crg;
 pub mod detail;

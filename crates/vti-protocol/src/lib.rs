@@ -7,6 +7,10 @@
 //! Services are named `vti/<instance>/<topic>` ([`service_name`]); the daemon creates them all
 //! with the QoS in [`qos`], clients only open them.
 
+// Data from outside (files, the wire, configs) must never reach a panic: no unwrap or expect
+// outside tests; an invariant that needs one says why where it is allowed.
+#![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]
+
 use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 

@@ -33,9 +33,13 @@ use vti_terrain::{ContactForce, SoilBackend, StateError, StepReport, Terrain};
 /// Why the daemon could not start or run.
 #[derive(Debug, thiserror::Error)]
 pub enum ServeError {
-    /// An iceoryx2 call failed (`what` names it).
-    #[error("iceoryx2: {what}: {detail}")]
-    Bus { what: &'static str, detail: String },
+    /// An iceoryx2 call failed: `what` names it, its own error is the source.
+    #[error("iceoryx2: {what}")]
+    Bus {
+        what: &'static str,
+        #[source]
+        cause: Box<dyn std::error::Error + Send + Sync>,
+    },
     /// The config is invalid.
     #[error(transparent)]
     Config(#[from] ServerConfigError),
@@ -45,9 +49,12 @@ pub enum ServeError {
     /// The checkpoint to resume from could not be read or does not fit the config.
     #[error("resume: {0}")]
     Resume(#[from] crate::snapshot::SnapshotError),
-    /// A tiled checkpoint that does not fit the world.
-    #[error("resume: {0}")]
-    ResumeTiles(String),
+    /// A tiled checkpoint that does not fit the world (the world's error is the source).
+    #[error("resume: the checkpoint's tiles do not fit the world")]
+    ResumeTiles(#[source] vti_tiles::TileError),
+    /// A checkpoint of one kind of terrain where the config makes the other.
+    #[error("resume: the checkpoint holds one terrain, the config a tiled world")]
+    ResumeKind,
     /// The soil's worker thread died (a panic in the backend); the daemon stopped rather than
     /// serve a soil state that may be half stepped. Restart it (`--resume latest`).
     #[error("{0}")]
@@ -169,12 +176,10 @@ impl<S: Service> Daemon<S> {
             Some(state) => {
                 let world = vti_tiles::TiledTerrain::new(cfg.terrain.clone(), threads).map_err(BackendBuildError::from)?;
                 let mut world = crate::backend::split_world(&cfg, world)?;
-                world.import_state(state.clone()).map_err(|e| ServeError::ResumeTiles(e.to_string()))?;
+                world.import_state(state.clone()).map_err(ServeError::ResumeTiles)?;
                 Box::new(world)
             }
-            None if cfg.terrain.tiles.is_some() => {
-                return Err(ServeError::ResumeTiles("the checkpoint holds one terrain, the config a tiled world".into()))
-            }
+            None if cfg.terrain.tiles.is_some() => return Err(ServeError::ResumeKind),
             None => {
                 let mut terrain = vti_ground::terrain(cfg.terrain.clone()).map_err(BackendBuildError::from)?;
                 snap.restore_into(path, &mut terrain, &cfg.terrain)?;

@@ -10,6 +10,10 @@
 //! steps on its own thread ([`soil`]) and wheel states are answered at once from the newest
 //! surface; a wheel that outruns the soil's rate is told ([`smear`]). A daemon may step one region of a world split across daemons ([`split`]).
 
+// Data from outside (files, the wire, configs) must never reach a panic: no unwrap or expect
+// outside tests; an invariant that needs one says why where it is allowed.
+#![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod backend;
 pub mod clock;
 pub mod config;

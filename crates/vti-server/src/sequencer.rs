@@ -194,6 +194,7 @@ impl Sequencer {
         ids.into_iter().map(|i| (i, self.remove(i))).collect()
     }
 
+    #[allow(clippy::expect_used, reason = "the wheel was checked registered (and owned) before, in this same call chain")]
     fn remove(&mut self, i: u32) -> Wheel {
         let w = self.slots[i as usize].take().expect("checked by the caller");
         if self.registered() == 0 {
@@ -214,6 +215,7 @@ impl Sequencer {
     /// The tick rules for a wheel state from `sender` (its numbers are checked by
     /// [`crate::validate::check_wheel_state`]): the owner only, never older than the wheel's
     /// last state, and in lock-step at most one tick ahead of the daemon (kept for then).
+    #[allow(clippy::expect_used, reason = "the wheel was checked registered (and owned) before, in this same call chain")]
     pub fn accept_state(&mut self, s: &WheelState, sender: u128) -> Result<StateAction, Reject> {
         let w = self.owned(s.wheel_id, sender)?;
         if let Some(last) = w.last_state_tick.filter(|last| s.tick < *last) {
@@ -252,6 +254,7 @@ impl Sequencer {
 
     /// Keeps accepted contacts of `wheel` for `tick`, beside those of the other ticks since the
     /// last soil step ([`Sequencer::take_loads`] combines them).
+    #[allow(clippy::expect_used, reason = "the wheel was checked registered (and owned) before, in this same call chain")]
     pub fn store_contacts(&mut self, wheel: u32, tick: u64, contacts: &[ContactForce]) {
         let w = self.slots[wheel as usize].as_mut().expect("accepted contacts name a registered wheel");
         w.contacts.extend_from_slice(contacts);

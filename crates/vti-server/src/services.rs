@@ -25,8 +25,8 @@ pub(crate) struct Ports<S: Service> {
     pub wake_wheels: Vec<Notifier<S>>,
 }
 
-pub(crate) fn bus<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> ServeError {
-    move |e| ServeError::Bus { what, detail: format!("{e:?}") }
+pub(crate) fn bus<E: std::error::Error + Send + Sync + 'static>(what: &'static str) -> impl FnOnce(E) -> ServeError {
+    move |e| ServeError::Bus { what, cause: Box::new(e) }
 }
 
 fn name(instance: &str, topic: &str) -> Result<ServiceName, ServeError> {

@@ -132,7 +132,7 @@ impl Snapshot {
         config: &vti_ground::TerrainConfig,
     ) -> Result<Snapshot, vti_terrain::StateError> {
         if let Some(world) = vti_tiles::tiled(backend) {
-            let state = world.export_state().map_err(|e| vti_terrain::StateError::Device(e.to_string()))?;
+            let state = world.export_state().map_err(|e| vti_terrain::StateError::Tile(vti_terrain::Cause::new(e)))?;
             return Ok(Snapshot {
                 format: SNAPSHOT_FORMAT,
                 tick: state.tick,

@@ -108,6 +108,10 @@ impl std::fmt::Debug for SoilWorker {
 
 impl SoilWorker {
     /// Moves `backend` onto a worker thread.
+    #[allow(
+        clippy::expect_used,
+        reason = "at start-up only, as std::thread::spawn: a machine that cannot spawn one thread cannot serve; lent just above"
+    )]
     pub fn start(backend: Box<dyn SoilBackend>, grid: &vti_ground::TerrainConfig, patch_margin_m: f64) -> SoilWorker {
         let (to, jobs) = sync_channel::<ToWorker>(2);
         let (results, from) = sync_channel::<FromWorker>(2);
@@ -173,6 +177,10 @@ impl SoilWorker {
     /// The backend on the calling thread, after the job in flight (its result is kept for
     /// [`SoilWorker::try_done`]): for the rare work that needs the whole state (control
     /// requests, checkpoints). It goes back with the next job, or [`SoilWorker::give_back`].
+    #[allow(
+        clippy::expect_used,
+        reason = "at start-up only, as std::thread::spawn: a machine that cannot spawn one thread cannot serve; lent just above"
+    )]
     pub fn backend(&mut self) -> &mut Box<dyn SoilBackend> {
         if self.lent.is_none() {
             let _ = self.to.send(ToWorker::Lend);

@@ -12,6 +12,10 @@
 //!
 //! Conventions: SI units, depth z positive down from the surface, compressive stress positive.
 
+// Data from outside (files, the wire, configs) must never reach a panic: no unwrap or expect
+// outside tests; an invariant that needs one says why where it is allowed.
+#![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod compaction;
 pub mod contact;
 pub mod influence;

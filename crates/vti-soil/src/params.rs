@@ -196,6 +196,10 @@ impl SoilParams {
     /// The preset of a USCS class (PHYSICS.md §4; the CL row is the paper's soil, §1).
     /// Strength is the saturated cohesion (loose, uncompacted soil); compression indices come
     /// from Skempton's C_c = 0.009 (LL − 10) with a typical liquid limit per class, C_s = C_c/10.
+    #[allow(
+        clippy::expect_used,
+        reason = "the presets are a fixed table, each with strength data and CL among them (unit-tested)"
+    )]
     pub fn preset(class: Uscs) -> Result<SoilParams, ParamError> {
         // (ρ0, ρ_s, C_c, K)
         let (rho0, rho_s, c_c, k) = match class {
@@ -242,6 +246,10 @@ impl SoilParams {
     }
 
     /// The paper's soil: CL lean clay, ρ0 = 1250 kg/m³, σ_pc = 71.4021 kPa (PHYSICS.md §1).
+    #[allow(
+        clippy::expect_used,
+        reason = "the presets are a fixed table, each with strength data and CL among them (unit-tested)"
+    )]
     pub fn paper_cl() -> SoilParams {
         SoilParams::preset(Uscs::CL).expect("CL is a preset")
     }

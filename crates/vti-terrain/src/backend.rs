@@ -151,6 +151,19 @@ impl ActiveRegions {
 mod tests {
     use super::*;
 
+    #[test]
+    fn a_cause_is_kept_whole_shown_as_itself_and_equal_by_message() {
+        let io = std::io::Error::new(std::io::ErrorKind::PermissionDenied, "tile_3_4.bin: permission denied");
+        let e = StepError::Tile(Cause::new(io));
+        assert_eq!(e.to_string(), "tile_3_4.bin: permission denied");
+        let StepError::Tile(cause) = &e else { unreachable!() };
+        assert_eq!(cause.get::<std::io::Error>().map(|e| e.kind()), Some(std::io::ErrorKind::PermissionDenied));
+        assert!(cause.get::<std::fmt::Error>().is_none());
+        let same = StepError::Tile(Cause::new(std::io::Error::other("tile_3_4.bin: permission denied")));
+        assert_eq!(e.clone(), same);
+        assert_ne!(e, StepError::Tile(Cause::new(std::io::Error::other("tile_3_5.bin: permission denied"))));
+    }
+
     fn r(i0: usize, i1: usize, j0: usize, j1: usize) -> Region {
         Region { i0, i1, j0, j1 }
     }
@@ -207,9 +220,12 @@ pub enum StateError {
     /// A tiled world: its state lives in tiles.
     #[error("a tiled world has no single terrain (its state lives in tiles)")]
     Tiled,
-    /// The device could not read the state back.
+    /// The device could not read the state back (the device's own error, kept whole).
     #[error("the device could not read the soil state back: {0}")]
-    Device(String),
+    Device(Cause),
+    /// A tile of a tiled world could not be read back (the tile's error, kept whole).
+    #[error("a tile of the world could not be read back: {0}")]
+    Tile(Cause),
 }
 
 /// An error kept whole as the cause of another (a tile that cannot be created or read back, a

@@ -93,6 +93,10 @@ impl Fft2 {
     }
 
     /// Forward transform of `input` (px·py, row-major) into `spec` (h·py, column-major).
+    #[allow(
+        clippy::expect_used,
+        reason = "the buffers are made with the plan's own sizes; realfft fails only on a size mismatch"
+    )]
     fn forward(&self, input: &[f32], spec: &mut [C32], s: &mut Scratch) {
         for y in 0..self.py {
             s.row.copy_from_slice(&input[y * self.px..(y + 1) * self.px]);
@@ -106,6 +110,10 @@ impl Fft2 {
 
     /// Inverse transform of `s.spec` (destroyed) into the first `rows` rows of `out` (px·py,
     /// row-major), unnormalised. Rows past `rows` (the zero padding) are not computed.
+    #[allow(
+        clippy::expect_used,
+        reason = "the buffers are made with the plan's own sizes; realfft fails only on a size mismatch"
+    )]
     fn inverse(&self, s: &mut Scratch, rows: usize, out: &mut [f32]) {
         self.col_inv.process_with_scratch(&mut s.spec, &mut s.col);
         for y in 0..rows.min(self.py) {

@@ -15,6 +15,10 @@
 //! its centre in the undisturbed soil), so the influence tables are fixed for the life of the
 //! terrain and every backend uses the same geometry.
 
+// Data from outside (files, the wire, configs) must never reach a panic: no unwrap or expect
+// outside tests; an invariant that needs one says why where it is allowed.
+#![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod backend;
 pub mod cpu;
 pub mod direct;

@@ -49,7 +49,7 @@ pub enum StepError {
     /// The device refused the step (a buffer over its limits, a failed read-back); the state
     /// on the device is as it was before the step, or the backend is not to be used further.
     #[error("device: {0}")]
-    Device(String),
+    Device(crate::backend::Cause),
 }
 
 /// Where a grid of columns lies: what loads need to know of a terrain (or of a tiled world).
@@ -133,7 +133,8 @@ pub struct LoadGrid {
 
 impl LoadGrid {
     /// Distributes validated contacts onto the grid; `self.cells` lists the loaded cells in
-    /// column order. Deterministic: each cell sums its shares in contact order.
+    /// column order. Deterministic: each cell sums its shares in contact order. A contact off
+    /// the grid (one [`validate`] refuses) carries no load.
     pub fn distribute(&mut self, terrain: &Terrain, contacts: &[ContactForce]) {
         let grid = GridPlace::of(terrain);
         let [nx, ny] = grid.columns;
@@ -143,7 +144,7 @@ impl LoadGrid {
         self.touched.clear();
         self.cells.clear();
         for c in contacts {
-            for (i, j, w) in grid.shares(c.position_m[0], c.position_m[1]).expect("contacts are validated") {
+            for (i, j, w) in grid.shares(c.position_m[0], c.position_m[1]).into_iter().flatten() {
                 if w == 0.0 {
                     continue;
                 }
@@ -171,7 +172,7 @@ impl LoadGrid {
         self.shares.clear();
         self.cells.clear();
         for (n, c) in contacts.iter().enumerate() {
-            for (i, j, w) in grid.shares(c.position_m[0], c.position_m[1]).expect("contacts are validated") {
+            for (i, j, w) in grid.shares(c.position_m[0], c.position_m[1]).into_iter().flatten() {
                 if w != 0.0 {
                     self.shares.push(((j * nx + i) as u64, n as u32, [w * c.force_n[0], w * c.force_n[1], w * c.force_n[2]]));
                 }

@@ -65,11 +65,11 @@ pub enum PatchError {
     Outside { x: f64, y: f64 },
     /// A column the patch covers cannot be read (a tile that cannot come back from disk): no
     /// patch rather than one with made-up nodes.
-    #[error("column ({i}, {j}) is unavailable: {reason}")]
-    Unavailable { i: usize, j: usize, reason: String },
-    /// The device could not cut or read the patch back.
+    #[error("column ({i}, {j}) is unavailable: {cause}")]
+    Unavailable { i: usize, j: usize, cause: crate::backend::Cause },
+    /// The device could not cut or read the patch back (the device's own error, kept whole).
     #[error("device: {0}")]
-    Device(String),
+    Device(crate::backend::Cause),
 }
 
 impl Patch {

@@ -9,6 +9,10 @@
 //! world steps every element bitwise as one [`vti_terrain::CpuBackend`] with
 //! [`vti_terrain::StressMethod::Direct`] over the same grid would (tested).
 
+// Data from outside (files, the wire, configs) must never reach a panic: no unwrap or expect
+// outside tests; an invariant that needs one says why where it is allowed.
+#![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]
+
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -36,6 +40,9 @@ pub enum TileError {
     File { path: PathBuf, problem: String },
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// A tile brought in that is not resident after all (a fault of the tile store).
+    #[error("tile {tile:?} is not resident after being brought in")]
+    NotResident { tile: [u32; 2] },
     /// A tile this daemon's region of a split world does not step (its soil is a neighbour's).
     #[error("tile {tile:?} is outside this region of the split world ({stepped}, halo included; {HALO_HINT})")]
     OutsideRegion { tile: [u32; 2], stepped: TileRect },
@@ -139,7 +146,7 @@ impl TiledTerrain {
             (tile_cfg.spill_dir.clone(), false)
         };
         let pool = vti_terrain::cpu::worker_pool(threads)
-            .map_err(|e| ConfigError::Tiles(vti_ground::config::TilesError::ThreadPool(e.to_string())))?;
+            .map_err(|e| ConfigError::Tiles(vti_ground::config::TilesError::ThreadPool(Cause::new(e))))?;
         Ok(TiledTerrain {
             grid: config.grid(),
             world: config,
@@ -264,6 +271,7 @@ impl TiledTerrain {
     }
 
     /// Makes tile `idx` resident (creating or reloading it) and marks it used.
+    #[allow(clippy::expect_used, reason = "the tile was inserted or brought in just above (the tile store's own invariant)")]
     fn touch(&mut self, idx: [u32; 2]) -> Result<&mut Terrain, TileError> {
         if let Some(e) = self.extent.filter(|e| !e.stepped.contains(idx)) {
             return Err(TileError::OutsideRegion { tile: idx, stepped: e.stepped });
@@ -312,6 +320,7 @@ impl TiledTerrain {
 
     /// Writes the least recently used resident tiles to disk until the resident tiles fit the
     /// budget; tiles used at or after `keep_since` stay.
+    #[allow(clippy::expect_used, reason = "the tile was inserted or brought in just above (the tile store's own invariant)")]
     fn enforce_budget(&mut self, keep_since: u64) -> Result<(), TileError> {
         self.drain(false);
         let budget = (self.tile_cfg.budget_mib * 1024.0 * 1024.0) as u64;
@@ -509,6 +518,7 @@ impl TiledTerrain {
 
     /// Steps region `r` of the world on each of `tiles` (resident); returns the energy and the
     /// peak sinkage.
+    #[allow(clippy::expect_used, reason = "the tile was inserted or brought in just above (the tile store's own invariant)")]
     fn step_tiles(&mut self, r: Region, tiles: &[[u32; 2]], contacts: &[ContactForce], dt_s: f64) -> (f64, f64) {
         let t = self.tile_cfg.tile_columns;
         let mut energy = 0.0;
@@ -551,11 +561,11 @@ impl TiledView<'_> {
     fn tile_of(&mut self, i: usize, j: usize) -> Result<(&Terrain, usize, usize), PatchError> {
         let t = self.0.tile_cfg.tile_columns;
         let idx = [(i / t) as u32, (j / t) as u32];
-        let unavailable = |reason: String| PatchError::Unavailable { i, j, reason };
-        self.0.touch(idx).map_err(|e| unavailable(e.to_string()))?;
+        let unavailable = |e: TileError| PatchError::Unavailable { i, j, cause: Cause::new(e) };
+        self.0.touch(idx).map_err(unavailable)?;
         match self.0.tiles.get(&idx).map(|t| &t.slot) {
             Some(Slot::Resident(tile)) => Ok((&**tile, i % t, j % t)),
-            _ => Err(unavailable(format!("tile {idx:?} is not resident after being brought in"))),
+            _ => Err(unavailable(TileError::NotResident { tile: idx })),
         }
     }
 }

@@ -155,7 +155,10 @@ fn tile_files_are_checked_when_they_come_back() {
     let req =
         vti_terrain::PatchRequest { center_m: [centre[0], centre[1]], half_extent_m: [0.2, 0.2], footprint_half_size_m: 0.1 };
     match t.patch(&req) {
-        Err(vti_terrain::patch::PatchError::Unavailable { reason, .. }) => assert!(reason.contains(&name), "{reason}"),
+        Err(vti_terrain::patch::PatchError::Unavailable { cause, .. }) => {
+            assert!(cause.to_string().contains(&name), "{cause}");
+            assert!(cause.get::<vti_tiles::TileError>().is_some(), "the tile's own error, kept whole");
+        }
         other => panic!("a patch over an unreadable tile must be refused, got {other:?}"),
     }
     // A truncated one likewise.
