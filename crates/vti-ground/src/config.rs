@@ -162,27 +162,9 @@ pub struct TerrainConfig {
 }
 
 impl Default for TerrainConfig {
+    /// The default grid ([`TerrainGrid::default`]) on a flat surface of CL lean clay.
     fn default() -> Self {
-        TerrainConfig {
-            origin_m: [0.0, 0.0],
-            columns: [40, 40],
-            spacing_m: 0.0254,
-            layers: 35,
-            layer_thickness_m: 0.0254,
-            surface: Surface::default(),
-            roads: Vec::new(),
-            soil: SoilParams::paper_cl(),
-            concentration_nu: 4.0,
-            concentration_nu_by_depth: Vec::new(),
-            heading_harmonics: 4,
-            driver: DriverStress::SigmaZ,
-            overburden: false,
-            influence_radius_m: 1.0,
-            detail: Vec::new(),
-            soil_map: None,
-            tiles: None,
-            memory_budget_mib: Budget::DEFAULT_MIB,
-        }
+        TerrainConfig::on_grid(TerrainGrid::default())
     }
 }
 
@@ -239,6 +221,44 @@ pub enum TilesError {
 }
 
 impl TerrainConfig {
+    /// `grid` on a flat surface of CL lean clay, no roads, detail, soil map or tiles.
+    pub fn on_grid(grid: TerrainGrid) -> TerrainConfig {
+        let TerrainGrid {
+            origin_m,
+            columns,
+            spacing_m,
+            layers,
+            layer_thickness_m,
+            concentration_nu,
+            concentration_nu_by_depth,
+            heading_harmonics,
+            driver,
+            overburden,
+            influence_radius_m,
+            memory_budget_mib,
+        } = grid;
+        TerrainConfig {
+            origin_m,
+            columns,
+            spacing_m,
+            layers,
+            layer_thickness_m,
+            surface: Surface::default(),
+            roads: Vec::new(),
+            soil: SoilParams::paper_cl(),
+            concentration_nu,
+            concentration_nu_by_depth,
+            heading_harmonics,
+            driver,
+            overburden,
+            influence_radius_m,
+            detail: Vec::new(),
+            soil_map: None,
+            tiles: None,
+            memory_budget_mib,
+        }
+    }
+
     /// The grid and the stress model: what of this config the step reads.
     pub fn grid(&self) -> TerrainGrid {
         TerrainGrid {
@@ -355,5 +375,35 @@ impl TileConfig {
         range("tiles.tile_columns", n as f64, (16..=4096).contains(&n), "16 ≤ tile_columns ≤ 4096")?;
         let b = self.budget_mib;
         range("tiles.budget_mib", b, b.is_finite() && b >= 0.0, "budget_mib ≥ 0")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_grid_of_a_config_is_the_grid_it_was_made_on() {
+        let grid = TerrainGrid {
+            origin_m: [3.0, -2.0],
+            columns: [7, 9],
+            spacing_m: 0.05,
+            layers: 6,
+            layer_thickness_m: 0.03,
+            concentration_nu: 5.0,
+            concentration_nu_by_depth: vec![NuFrom { from_m: 0.1, nu: 6.0 }],
+            heading_harmonics: 2,
+            driver: DriverStress::MeanP,
+            overburden: true,
+            influence_radius_m: 0.4,
+            memory_budget_mib: 64,
+        };
+        assert_eq!(TerrainConfig::on_grid(grid.clone()).grid(), grid);
+        assert_eq!(TerrainConfig::default().grid(), TerrainGrid::default());
+        // The config's own fields parse into the same grid as the grid's.
+        let text = "columns = [7, 9]\nspacing_m = 0.05\nlayers = 6\n";
+        let from_toml: TerrainConfig = toml::from_str(text).unwrap();
+        let grid_toml: TerrainGrid = toml::from_str(text).unwrap();
+        assert_eq!(from_toml.grid(), grid_toml);
     }
 }

@@ -483,7 +483,7 @@ impl State {
             Ok(()) => {}
             // The terrain could not give the columns (a tile that cannot come back): the
             // client is told; no made-up patch is sent.
-            Err(e @ (vti_terrain::patch::PatchError::Unavailable { .. } | vti_terrain::patch::PatchError::Device(_))) => {
+            Err(e) if e.kind() != vti_terrain::BackendErrorKind::Input => {
                 self.stats.failed_patches += 1;
                 tracing::error!(wheel = s.wheel_id, tick = s.tick, "no patch: {e}");
                 return self.notice_to(p, owner, s.wheel_id, &format!("no patch for tick {}: {e}", s.tick));

@@ -152,6 +152,27 @@ mod tests {
     use super::*;
 
     #[test]
+    fn every_backend_error_says_its_kind() {
+        use crate::patch::PatchError;
+        let cause = || Cause::new(std::io::Error::other("lost"));
+        let step = [
+            (StepError::BadTimeStep(0.0), BackendErrorKind::Input),
+            (StepError::NonFinite { index: 0, what: "force", value: [f64::NAN; 3] }, BackendErrorKind::Input),
+            (StepError::Tile(cause()), BackendErrorKind::Tile),
+            (StepError::Device(cause()), BackendErrorKind::Device),
+        ];
+        for (e, kind) in step {
+            assert_eq!(e.kind(), kind, "{e}");
+        }
+        assert_eq!(PatchError::Outside { x: 0.0, y: 0.0 }.kind(), BackendErrorKind::Input);
+        assert_eq!(PatchError::Unavailable { i: 1, j: 2, cause: cause() }.kind(), BackendErrorKind::Tile);
+        assert_eq!(PatchError::Device(cause()).kind(), BackendErrorKind::Device);
+        assert_eq!(StateError::Tiled.kind(), BackendErrorKind::Input);
+        assert_eq!(StateError::Tile(cause()).kind(), BackendErrorKind::Tile);
+        assert_eq!(StateError::Device(cause()).kind(), BackendErrorKind::Device);
+    }
+
+    #[test]
     fn a_cause_is_kept_whole_shown_as_itself_and_equal_by_message() {
         let io = std::io::Error::new(std::io::ErrorKind::PermissionDenied, "tile_3_4.bin: permission denied");
         let e = StepError::Tile(Cause::new(io));
@@ -211,6 +232,28 @@ mod tests {
         let mut b = ActiveRegions::from_memory(a.memory());
         assert_eq!(b.plan_hull(first), a.plan_hull(first));
         assert_eq!(b.advance(&[], &mut Vec::new()), a.clone().advance(&[], &mut Vec::new()));
+    }
+}
+
+/// The three kinds of failure behind the seam, one for each of the backend's errors
+/// ([`crate::StepError`], [`crate::patch::PatchError`], [`StateError`]), so a caller makes
+/// one decision whatever the operation: an input is refused (the caller's to correct; nothing
+/// changed), a tile cannot be made or come back (the soil is unchanged; others may go on), the
+/// device failed (the soil is unchanged or the backend is not to be used further).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BackendErrorKind {
+    Input,
+    Tile,
+    Device,
+}
+
+impl StateError {
+    pub fn kind(&self) -> BackendErrorKind {
+        match self {
+            StateError::Tiled => BackendErrorKind::Input,
+            StateError::Tile(_) => BackendErrorKind::Tile,
+            StateError::Device(_) => BackendErrorKind::Device,
+        }
     }
 }
 

@@ -32,7 +32,7 @@ pub mod stencil;
 pub mod tables;
 pub mod terrain;
 
-pub use backend::{ActiveRegions, Cause, HullPlan, SoilBackend, StateError, StepMemory, StepReport};
+pub use backend::{ActiveRegions, BackendErrorKind, Cause, HullPlan, SoilBackend, StateError, StepMemory, StepReport};
 pub use cpu::{CpuBackend, StressMethod};
 pub use grid::{Budget, BudgetError, GridError, GroundModel, NuFrom, PlainGround, TerrainGrid};
 pub use loads::{ContactForce, StepError};

@@ -52,6 +52,18 @@ pub enum StepError {
     Device(crate::backend::Cause),
 }
 
+impl StepError {
+    /// Which of the backend's three kinds of failure this is.
+    pub fn kind(&self) -> crate::backend::BackendErrorKind {
+        use crate::backend::BackendErrorKind as K;
+        match self {
+            StepError::NonFinite { .. } | StepError::Outside { .. } | StepError::BadTimeStep(_) => K::Input,
+            StepError::Tile(_) => K::Tile,
+            StepError::Device(_) => K::Device,
+        }
+    }
+}
+
 /// Where a grid of columns lies: what loads need to know of a terrain (or of a tiled world).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GridPlace {

@@ -72,6 +72,18 @@ pub enum PatchError {
     Device(crate::backend::Cause),
 }
 
+impl PatchError {
+    /// Which of the backend's three kinds of failure this is.
+    pub fn kind(&self) -> crate::backend::BackendErrorKind {
+        use crate::backend::BackendErrorKind as K;
+        match self {
+            PatchError::Bad { .. } | PatchError::Outside { .. } => K::Input,
+            PatchError::Unavailable { .. } => K::Tile,
+            PatchError::Device(_) => K::Device,
+        }
+    }
+}
+
 impl Patch {
     /// Node (i, j).
     pub fn node(&self, i: usize, j: usize) -> &PatchNode {
