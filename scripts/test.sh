@@ -60,6 +60,8 @@ echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
+echo "== cargo doc -D warnings (every intra-doc link resolves: a moved module breaks them)"
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 echo "== cargo check -p vti-cli --no-default-features (the README's first command builds vti without the viewer)"
 cargo check -p vti-cli --no-default-features --locked
 echo "== dependency edges (docs/ARCHITECTURE.md)"

@@ -215,7 +215,7 @@ pub struct BenchPongArgs {
 pub struct RunArgs {
     /// Scenario file (default: config/paper-low-slip.toml, or the built-in paper case).
     pub scenario: Option<PathBuf>,
-    /// Output directory (default: out/<scenario name>).
+    /// Output directory (default: `out/<scenario name>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Step the terrain in this process instead of over the bus (same results, bitwise).

@@ -154,7 +154,7 @@ pub unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mu
 /// Gets scalar variables: one value per reference.
 ///
 /// # Safety
-/// As [`slice`] and [`slice_mut`].
+/// As [`slice()`] and [`slice_mut()`].
 pub unsafe fn get_values<T>(
     fmu: &Fmu,
     vrs: *const u32,
@@ -177,7 +177,7 @@ pub unsafe fn get_values<T>(
 /// Sets scalar variables: one value per reference.
 ///
 /// # Safety
-/// As [`slice`].
+/// As [`slice()`].
 pub unsafe fn set_values<T: Copy>(
     fmu: &mut Fmu,
     vrs: *const u32,
@@ -200,7 +200,7 @@ pub unsafe fn set_values<T: Copy>(
 /// Gets string variables; the pointers stay valid until the next call on the instance.
 ///
 /// # Safety
-/// As [`slice`] and [`slice_mut`].
+/// As [`slice()`] and [`slice_mut()`].
 pub unsafe fn get_strings(
     fmu: &mut Fmu,
     vrs: *const u32,
@@ -223,7 +223,7 @@ pub unsafe fn get_strings(
 /// Sets string variables.
 ///
 /// # Safety
-/// As [`slice`]; each string NULL or NUL-terminated.
+/// As [`slice()`]; each string NULL or NUL-terminated.
 pub unsafe fn set_strings(
     fmu: &mut Fmu,
     vrs: *const u32,

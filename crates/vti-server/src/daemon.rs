@@ -3,9 +3,9 @@
 //! work (departed clients, overdue wheels, stats). In lock-step the soil steps on this thread
 //! when a tick is complete (every `soil_every_ticks` ticks); in real time it steps on the soil
 //! worker ([`crate::soil`]) at `soil_rate_hz`, and wheel states are answered at once from the
-//! newest surface (the tick thread's side of it: [`crate::realtime`]). The parts live beside
-//! it: [`crate::services`] (ports and QoS), [`crate::sequencer`] (the wheel table and the tick
-//! rules), [`crate::control`] (control requests), [`crate::clock`] (deadlines), [`crate::wire`]
+//! newest surface (the tick thread's side of it: `realtime`). The parts live beside
+//! it: `services` (ports and QoS), [`crate::sequencer`] (the wheel table and the tick
+//! rules), `control` (control requests), [`crate::clock`] (deadlines), [`crate::wire`]
 //! (conversions), [`crate::backend`] (the backend factory), [`crate::stats`].
 //!
 //! Generic over the iceoryx2 transport: `ipc::Service` between processes, `local::Service`

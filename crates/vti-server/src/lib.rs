@@ -1,11 +1,11 @@
 //! # vti-server — the VTI terrain daemon as a library
 //!
 //! [`Daemon`] creates every service of an instance (`vti/<instance>/*`) with explicit QoS
-//! ([`services`]), runs one WaitSet loop ([`daemon`]), steps the soil in lock-step or real-time
+//! (`services`), runs one WaitSet loop ([`daemon`]), steps the soil in lock-step or real-time
 //! mode ([`config::Mode`]) by the rules of the [`sequencer`], checks every input at the
 //! boundary ([`validate`]) — a rejected input is counted and logged with the client's name and
 //! never touches the terrain — releases the wheels of clients that die or leave, answers
-//! control requests ([`control`]) and writes bincode snapshots ([`snapshot`]). The soil-step
+//! control requests (`control`) and writes bincode snapshots ([`snapshot`]). The soil-step
 //! backend comes from one factory ([`backend`]), shared with the CLI. In real time the soil
 //! steps on its own thread ([`soil`]) and wheel states are answered at once from the newest
 //! surface; a wheel that outruns the soil's rate is told ([`smear`]). A daemon may step one region of a world split across daemons ([`split`]).

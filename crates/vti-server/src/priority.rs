@@ -3,7 +3,7 @@
 //! patch back: the scheduler gives the tick thread the core as soon as it wakes.
 
 /// Sets the nice value of every thread of this process whose name starts with one of
-/// `prefixes` (Linux: /proc/self/task/<tid>/comm); 19 also puts them in the idle scheduling
+/// `prefixes` (Linux: `/proc/self/task/<tid>/comm`); 19 also puts them in the idle scheduling
 /// class (SCHED_IDLE: they run only on a core nothing else wants). Returns how many were
 /// changed. Neither needs a privilege. Elsewhere: nothing, 0.
 pub fn renice_threads(prefixes: &[&str], nice: i32) -> usize {

@@ -33,7 +33,7 @@ pub struct StepReport {
 /// terrain and inputs, `step` leaves the same state — bitwise for the CPU across thread
 /// counts, within the documented tolerance across backends; an `Err` leaves the state as it was.
 pub trait SoilBackend: Send {
-    /// A short name for logs and benchmarks ("cpu (2 threads)", "gpu: <adapter>").
+    /// A short name for logs and benchmarks (`cpu (2 threads)`, `gpu: <adapter>`).
     fn name(&self) -> String;
     /// Applies `contacts` for `dt_s` seconds.
     fn step(&mut self, contacts: &[ContactForce], dt_s: f64) -> Result<StepReport, StepError>;

@@ -29,7 +29,7 @@ pub(crate) const RING_CELLS: f64 = 1.5;
 impl CrgRoad {
     /// Rasterises the road onto a grid of `cell_m` cells covering it. Each cell centre takes
     /// the elevation of the quad it falls in (inverse bilinear map), the highest where quads
-    /// overlap; centres up to [`RING_CELLS`] cells outside the road take the boundary quads'
+    /// overlap; centres up to `RING_CELLS` cells outside the road take the boundary quads'
     /// continuation; the rest is NaN.
     pub fn to_heightmap(&self, cell_m: f64, budget: Budget) -> Result<Heightmap, String> {
         if !(cell_m.is_finite() && cell_m > 0.0) {
