@@ -380,18 +380,6 @@ fn downlink(
     up: &Mutex<Uplink>,
 ) -> Result<(), ClientError> {
     let mut said = false;
-    let connect = |said: &mut bool| -> Result<Option<ShmLink<ipc::Service>>, ClientError> {
-        match ShmLink::connect(bus, &format!("bridge-{bus}"), Duration::from_millis(500)) {
-            Ok(l) => Ok(Some(l)),
-            Err(ClientError::NoDaemon { .. }) => {
-                if !std::mem::replace(said, true) {
-                    tracing::info!(instance, "the bridge waits for the VTI daemon");
-                }
-                Ok(None)
-            }
-            Err(e) => Err(e),
-        }
-    };
     let mut pubs = Pubs {
         session,
         instance,
@@ -406,42 +394,8 @@ fn downlink(
     let mut buf = Vec::new();
     while !stop.load(Ordering::Relaxed) {
         let Some(l) = link.as_mut() else {
-            link = connect(&mut said)?;
-            let split = match link.as_mut().map(split_of).transpose() {
-                Ok(split) => split.flatten(),
-                Err(e) => {
-                    tracing::warn!(
-                        instance,
-                        "the daemon did not say whether it steps a region of a split world ({e}): trying again"
-                    );
-                    link = None;
-                    continue;
-                }
-            };
-            if let Some(l) = &link {
-                let d = l.daemon_node().unwrap_or(0);
-                // A region of a split world says so in its token: clients wait for every region.
-                let key = match split {
-                    Some((regions, region)) => {
-                        tracing::info!(instance, region, regions, "the daemon steps region {region} of a split world");
-                        keys::region_token(instance, regions, region, d)
-                    }
-                    None => keys::daemon_token(instance, d),
-                };
-                token = Some(
-                    session
-                        .liveliness()
-                        .declare_token(key)
-                        .wait()
-                        .map_err(|e| ClientError::bus("zenoh token", TransportError::boxed(e)))?,
-                );
-                tracing::info!(
-                    instance,
-                    daemon = %format!("{d:032x}"),
-                    low_latency = remote::low_latency(),
-                    "bridging the VTI daemon over Zenoh"
-                );
-                said = false;
+            if let Some((l, t)) = attach(instance, bus, session, &mut said)? {
+                (link, token, said) = (Some(l), Some(t), false);
             }
             continue;
         };
@@ -461,66 +415,138 @@ fn downlink(
         for w in std::mem::take(&mut lock(shared).closed) {
             l.close_wheel(w);
         }
-        while let Some(mut r) = l.recv_reply()? {
-            let mut unbridged = None;
-            let node = join_node_id(r.node_id);
-            let zid = {
-                let mut s = lock(shared);
-                match s.by_node.get_mut(&node) {
-                    Some(remote) => {
-                        let ok = r.status == Status::Ok as u32;
-                        if ok && r.kind == RequestKind::Register as u32 {
-                            // Before the client learns its wheel: its first patch must find the subscription.
-                            if let Err(e) = l.open_wheel(r.wheel_id) {
-                                // (Its patch service full, say.) The client is told; the others go on.
-                                let e = crate::report(&e);
-                                tracing::warn!(instance, wheel = r.wheel_id, "cannot carry this wheel's patches: {e}");
-                                unbridged = Some(format!("the bridge cannot carry wheel {}'s patches: {e}", r.wheel_id));
-                            }
-                            remote.wheels.insert(r.wheel_id);
-                        } else if ok && r.kind == RequestKind::Release as u32 {
-                            l.close_wheel(r.wheel_id);
-                            remote.wheels.remove(&r.wheel_id);
-                        }
-                        Some(remote.zid)
-                    }
-                    None => {
-                        // A local client took a wheel a remote one had: its patches are not ours.
-                        if r.status == Status::Ok as u32 && r.kind == RequestKind::Register as u32 && l.has_wheel(r.wheel_id) {
-                            l.close_wheel(r.wheel_id);
-                        }
-                        None
-                    }
-                }
-            };
-            if let Some(zid) = zid {
-                r.node_id = split_node_id(zid);
-                pubs.reply(zid, &r)?;
-                counters.down.fetch_add(1, Ordering::Relaxed);
-                if let Some(why) = unbridged {
-                    pubs.reply(zid, &bridge_notice(zid, &why))?;
-                }
+        forward_replies(l, shared, &mut pubs, counters, instance)?;
+        forward_surfaces(l, shared, &mut pubs, counters, &mut buf)?;
+    }
+    drop(token);
+    Ok(())
+}
+
+/// The daemon's shared memory and the bridge's liveliness token (the daemon's, or its region's
+/// in a split world, so clients wait for every region); `None` while there is no daemon yet
+/// (said once) or it has not said whether it steps a region (tried again).
+fn attach(
+    instance: &str,
+    bus: &str,
+    session: &zenoh::Session,
+    said: &mut bool,
+) -> Result<Option<(ShmLink<ipc::Service>, zenoh::liveliness::LivelinessToken)>, ClientError> {
+    let mut l = match ShmLink::connect(bus, &format!("bridge-{bus}"), Duration::from_millis(500)) {
+        Ok(l) => l,
+        Err(ClientError::NoDaemon { .. }) => {
+            if !std::mem::replace(said, true) {
+                tracing::info!(instance, "the bridge waits for the VTI daemon");
             }
+            return Ok(None);
         }
-        let mut failed = None;
-        l.recv_patches(|w, h, nodes| {
-            frame::write_slice(h, nodes, &mut buf);
-            if let Err(e) = pubs.patch(w, &buf) {
-                failed = Some(e);
+        Err(e) => return Err(e),
+    };
+    let split = match split_of(&mut l) {
+        Ok(split) => split,
+        Err(e) => {
+            tracing::warn!(instance, "the daemon did not say whether it steps a region of a split world ({e}): trying again");
+            return Ok(None);
+        }
+    };
+    let d = l.daemon_node().unwrap_or(0);
+    let key = match split {
+        Some((regions, region)) => {
+            tracing::info!(instance, region, regions, "the daemon steps region {region} of a split world");
+            keys::region_token(instance, regions, region, d)
+        }
+        None => keys::daemon_token(instance, d),
+    };
+    let token =
+        session.liveliness().declare_token(key).wait().map_err(|e| ClientError::bus("zenoh token", TransportError::boxed(e)))?;
+    tracing::info!(
+        instance,
+        daemon = %format!("{d:032x}"),
+        low_latency = remote::low_latency(),
+        "bridging the VTI daemon over Zenoh"
+    );
+    Ok(Some((l, token)))
+}
+
+/// The daemon's replies, each to the remote client whose node asked: a granted wheel's
+/// patches subscribed before the client learns it (a wheel the bridge cannot carry is told),
+/// a released one's dropped; a wheel a local client took is no longer carried.
+fn forward_replies(
+    l: &mut ShmLink<ipc::Service>,
+    shared: &SharedRef,
+    pubs: &mut Pubs<'_>,
+    counters: &BridgeCounters,
+    instance: &str,
+) -> Result<(), ClientError> {
+    while let Some(mut r) = l.recv_reply()? {
+        let mut unbridged = None;
+        let node = join_node_id(r.node_id);
+        let zid = {
+            let mut s = lock(shared);
+            match s.by_node.get_mut(&node) {
+                Some(remote) => {
+                    let ok = r.status == Status::Ok as u32;
+                    if ok && r.kind == RequestKind::Register as u32 {
+                        // Before the client learns its wheel: its first patch must find the subscription.
+                        if let Err(e) = l.open_wheel(r.wheel_id) {
+                            // (Its patch service full, say.) The client is told; the others go on.
+                            let e = crate::report(&e);
+                            tracing::warn!(instance, wheel = r.wheel_id, "cannot carry this wheel's patches: {e}");
+                            unbridged = Some(format!("the bridge cannot carry wheel {}'s patches: {e}", r.wheel_id));
+                        }
+                        remote.wheels.insert(r.wheel_id);
+                    } else if ok && r.kind == RequestKind::Release as u32 {
+                        l.close_wheel(r.wheel_id);
+                        remote.wheels.remove(&r.wheel_id);
+                    }
+                    Some(remote.zid)
+                }
+                None => {
+                    // A local client took a wheel a remote one had: its patches are not ours.
+                    if r.status == Status::Ok as u32 && r.kind == RequestKind::Register as u32 && l.has_wheel(r.wheel_id) {
+                        l.close_wheel(r.wheel_id);
+                    }
+                    None
+                }
             }
+        };
+        if let Some(zid) = zid {
+            r.node_id = split_node_id(zid);
+            pubs.reply(zid, &r)?;
             counters.down.fetch_add(1, Ordering::Relaxed);
-        })?;
-        if let Some(e) = failed {
-            return Err(e);
-        }
-        let any_remote = !lock(shared).by_node.is_empty();
-        while let Some(e) = l.recv_energy()? {
-            if any_remote {
-                pubs.energy(&e)?;
-                counters.down.fetch_add(1, Ordering::Relaxed);
+            if let Some(why) = unbridged {
+                pubs.reply(zid, &bridge_notice(zid, &why))?;
             }
         }
     }
-    drop(token);
+    Ok(())
+}
+
+/// The patches of the wheels the bridge carries, and the energy while any remote client is
+/// connected.
+fn forward_surfaces(
+    l: &mut ShmLink<ipc::Service>,
+    shared: &SharedRef,
+    pubs: &mut Pubs<'_>,
+    counters: &BridgeCounters,
+    buf: &mut Vec<u8>,
+) -> Result<(), ClientError> {
+    let mut failed = None;
+    l.recv_patches(|w, h, nodes| {
+        frame::write_slice(h, nodes, buf);
+        if let Err(e) = pubs.patch(w, buf) {
+            failed = Some(e);
+        }
+        counters.down.fetch_add(1, Ordering::Relaxed);
+    })?;
+    if let Some(e) = failed {
+        return Err(e);
+    }
+    let any_remote = !lock(shared).by_node.is_empty();
+    while let Some(e) = l.recv_energy()? {
+        if any_remote {
+            pubs.energy(&e)?;
+            counters.down.fetch_add(1, Ordering::Relaxed);
+        }
+    }
     Ok(())
 }
