@@ -104,7 +104,7 @@ impl State {
             }
             Some(RequestKind::Reset) => match make_backend(&self.cfg) {
                 Ok(b) => {
-                    self.soil.replace(b, self.cfg.soil_nice);
+                    self.soil.replace(b);
                     self.rt.surfaces.iter_mut().for_each(|s| *s = None);
                     self.rt.job_ticks = [None; MAX_WHEELS];
                     self.last_report = Default::default();

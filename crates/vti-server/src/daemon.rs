@@ -218,12 +218,8 @@ impl<S: Service> Daemon<S> {
         seq.resume_at(tick);
         let soil = match cfg.mode {
             Mode::LockStep => Soil::Inline(backend),
-            Mode::RealTime => Soil::Worker(Box::new(SoilWorker::start(backend, &cfg.terrain, cfg.patch_margin_m))),
+            Mode::RealTime => Soil::Worker(Box::new(SoilWorker::start(backend, &cfg.terrain, cfg.patch_margin_m, cfg.soil_nice))),
         };
-        if cfg.mode == Mode::RealTime && cfg.soil_nice > 0 {
-            let n = crate::priority::renice_threads(&["vti-soil", "vti-cpu-"], cfg.soil_nice);
-            tracing::debug!(threads = n, nice = cfg.soil_nice, "soil threads below the tick thread's priority");
-        }
         let rt = RealTime::new(cfg.mode == Mode::RealTime);
         let split = crate::split::Owner::new(&cfg);
         let state = State {

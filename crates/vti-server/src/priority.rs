@@ -19,6 +19,18 @@ pub fn renice_threads(prefixes: &[&str], nice: i32) -> usize {
     changed
 }
 
+/// Sets the nice value of the calling thread (19: also the idle class), as
+/// [`renice_threads`] does by name; whether it was changed. A thread that lowers itself needs
+/// no name, so it cannot be missed the way a thread still starting (its name not yet set) can.
+pub fn renice_current_thread(nice: i32) -> bool {
+    current_tid().is_some_and(|tid| set_nice(tid, nice))
+}
+
+/// The calling thread's id (Linux: `/proc/thread-self/stat`).
+pub fn current_tid() -> Option<u32> {
+    std::fs::read_to_string("/proc/thread-self/stat").ok()?.split_whitespace().next()?.parse().ok()
+}
+
 /// The nice value of thread `tid` (Linux: `getpriority(PRIO_PROCESS, tid)`).
 pub fn nice_of(tid: u32) -> Option<i32> {
     let text = std::fs::read_to_string(format!("/proc/self/task/{tid}/stat")).ok()?;

@@ -31,15 +31,12 @@ impl Soil {
     }
 
     /// Puts `backend` in place of the current one (a Reset); in real time the worker drops the
-    /// result of its last job on the old soil, and the new backend's threads go below the tick
-    /// thread too.
-    pub fn replace(&mut self, backend: Box<dyn SoilBackend>, soil_nice: i32) {
+    /// result of its last job on the old soil (and lowers the new backend's threads after its
+    /// first step, as it did the first's).
+    pub fn replace(&mut self, backend: Box<dyn SoilBackend>) {
         *self.backend() = backend;
         if let Soil::Worker(w) = self {
             w.replaced();
-            if soil_nice > 0 {
-                crate::priority::renice_threads(&["vti-soil", "vti-cpu-"], soil_nice);
-            }
         }
     }
 

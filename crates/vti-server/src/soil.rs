@@ -107,19 +107,31 @@ impl std::fmt::Debug for SoilWorker {
 }
 
 impl SoilWorker {
-    /// Moves `backend` onto a worker thread.
+    /// Moves `backend` onto a worker thread. With `nice` > 0 the worker runs below the tick
+    /// thread (19: the idle class): it lowers itself before this returns, and the backend's
+    /// pool threads after its first step (by then they have their names), again after a
+    /// backend comes back from the tick thread (it may be a new one: a Reset).
     #[allow(
         clippy::expect_used,
-        reason = "at start-up only, as std::thread::spawn: a machine that cannot spawn one thread cannot serve; lent just above"
+        reason = "at start-up only, as std::thread::spawn itself: a machine that cannot spawn one thread cannot serve"
     )]
-    pub fn start(backend: Box<dyn SoilBackend>, grid: &vti_ground::TerrainConfig, patch_margin_m: f64) -> SoilWorker {
+    pub fn start(backend: Box<dyn SoilBackend>, grid: &vti_ground::TerrainConfig, patch_margin_m: f64, nice: i32) -> SoilWorker {
         let (to, jobs) = sync_channel::<ToWorker>(2);
         let (results, from) = sync_channel::<FromWorker>(2);
         let g = Grid { spacing_m: grid.spacing_m, size: grid.columns, origin_m: grid.origin_m, margin_m: patch_margin_m };
+        let (ready_tx, ready) = sync_channel::<()>(1);
         let thread = std::thread::Builder::new()
             .name("vti-soil".into())
-            .spawn(move || work(backend, jobs, results, g))
+            .spawn(move || {
+                if nice > 0 && !crate::priority::renice_current_thread(nice) {
+                    tracing::warn!(nice, "the soil worker could not lower its priority: patches may wait for soil steps");
+                }
+                let _ = ready_tx.send(());
+                work(backend, jobs, results, g, nice)
+            })
             .expect("spawning the soil worker thread");
+        // (An error: the thread is gone already, which the first job reports.)
+        let _ = ready.recv();
         SoilWorker {
             to,
             from,
@@ -177,10 +189,7 @@ impl SoilWorker {
     /// The backend on the calling thread, after the job in flight (its result is kept for
     /// [`SoilWorker::try_done`]): for the rare work that needs the whole state (control
     /// requests, checkpoints). It goes back with the next job, or [`SoilWorker::give_back`].
-    #[allow(
-        clippy::expect_used,
-        reason = "at start-up only, as std::thread::spawn: a machine that cannot spawn one thread cannot serve; lent just above"
-    )]
+    #[allow(clippy::expect_used, reason = "lent just above")]
     pub fn backend(&mut self) -> &mut Box<dyn SoilBackend> {
         if self.lent.is_none() {
             let _ = self.to.send(ToWorker::Lend);
@@ -286,13 +295,20 @@ struct Grid {
     margin_m: f64,
 }
 
-fn work(mut backend: Box<dyn SoilBackend>, jobs: Receiver<ToWorker>, results: SyncSender<FromWorker>, g: Grid) {
+fn work(mut backend: Box<dyn SoilBackend>, jobs: Receiver<ToWorker>, results: SyncSender<FromWorker>, g: Grid, nice: i32) {
     let Grid { spacing_m: spacing, size, origin_m: origin, margin_m } = g;
+    // The backend's pool threads go below the tick thread once they have run a step (named).
+    let mut pool_pending = nice > 0;
     while let Ok(msg) = jobs.recv() {
         match msg {
             ToWorker::Job(mut job) => {
                 let t0 = Instant::now();
                 let step = job.step.take().map(|(contacts, dt)| (backend.step(&contacts, dt), contacts));
+                if pool_pending && step.is_some() {
+                    let n = crate::priority::renice_threads(&["vti-cpu-"], nice);
+                    tracing::debug!(threads = n, nice, "the soil's pool threads below the tick thread's priority");
+                    pool_pending = false;
+                }
                 let mut surfaces = Vec::with_capacity(job.wheels.len());
                 let mut failed = Vec::new();
                 for w in &job.wheels {
@@ -319,7 +335,10 @@ fn work(mut backend: Box<dyn SoilBackend>, jobs: Receiver<ToWorker>, results: Sy
                     return;
                 }
                 match jobs.recv() {
-                    Ok(ToWorker::Return(b)) => backend = b,
+                    Ok(ToWorker::Return(b)) => {
+                        backend = b;
+                        pool_pending = nice > 0;
+                    }
                     _ => return,
                 }
             }
