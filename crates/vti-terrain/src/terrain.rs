@@ -75,7 +75,7 @@ impl Terrain {
     pub fn build(grid: TerrainGrid, ground: &dyn GroundModel) -> Result<Terrain, GridError> {
         grid.validate()?;
         let tables = std::sync::Arc::new(grid.influence_tables(grid.reach_columns()));
-        Terrain::build_with(grid, ground, tables)
+        Terrain::build_valid(grid, ground, tables)
     }
 
     /// As [`Terrain::build`], with influence tables made before (tiles of one world share
@@ -87,6 +87,15 @@ impl Terrain {
         tables: std::sync::Arc<InfluenceTables>,
     ) -> Result<Terrain, GridError> {
         grid.validate()?;
+        Terrain::build_valid(grid, ground, tables)
+    }
+
+    /// [`Terrain::build_with`] on a grid already validated.
+    fn build_valid(
+        grid: TerrainGrid,
+        ground: &dyn GroundModel,
+        tables: std::sync::Arc<InfluenceTables>,
+    ) -> Result<Terrain, GridError> {
         let [nx, ny] = grid.columns;
         let nz = grid.layers;
         let soils = ground.soils();
