@@ -425,9 +425,11 @@ impl SoilBackend for GpuBackend {
     fn step(&mut self, contacts: &[ContactForce], dt_s: f64) -> Result<StepReport, StepError> {
         let t0 = Instant::now();
         validate(&self.shadow, contacts, dt_s)?;
-        let cfg = self.shadow.grid().clone();
-        let [nx, ny] = cfg.columns;
-        let nz = cfg.layers;
+        let (columns, nz, origin) = {
+            let g = self.shadow.grid();
+            (g.columns, g.layers, g.origin_m)
+        };
+        let [nx, ny] = columns;
         // Load window: the cells the contacts' stencils touch.
         let mut window: Option<Region> = None;
         self.contacts.clear();
@@ -438,8 +440,8 @@ impl SoilBackend for GpuBackend {
             let ([i0, i1], [j0, j1], _, _) = self.shadow.bilinear_stencil(gu, gv);
             window = Region::union_of(window, Some(Region { i0, i1, j0, j1 }));
             self.contacts.push(Contact {
-                x: (c.position_m[0] - cfg.origin_m[0]) as f32,
-                y: (c.position_m[1] - cfg.origin_m[1]) as f32,
+                x: (c.position_m[0] - origin[0]) as f32,
+                y: (c.position_m[1] - origin[1]) as f32,
                 fx: c.force_n[0] as f32,
                 fy: c.force_n[1] as f32,
                 fz: c.force_n[2] as f32,

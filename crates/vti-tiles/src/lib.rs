@@ -127,7 +127,7 @@ impl std::fmt::Debug for TiledTerrain {
 fn bytes_of(t: &Terrain) -> u64 {
     let e = t.elements.rho_kg_m3.len() as u64;
     let c = t.columns.height_m.len() as u64;
-    e * (6 * 4 + 2) + c * 5 * 8
+    e * vti_terrain::grid::ELEMENT_BYTES + c * vti_terrain::grid::COLUMN_BYTES
 }
 
 impl TiledTerrain {
