@@ -26,6 +26,7 @@ use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use iceoryx2::service::header::payload_header::PayloadHeader;
+use iceoryx2::waitset::WaitSetRunResult;
 use std::time::{Duration, Instant};
 use vti_protocol::*;
 use vti_terrain::{ContactForce, SoilBackend, StateError, StepReport, Terrain};
@@ -155,7 +156,28 @@ impl<S: Service> std::fmt::Debug for Daemon<S> {
     }
 }
 
-impl<S: Service> Daemon<S> {
+/// How soon the loop looks at its inputs again after a wake-up that found notifications.
+///
+/// iceoryx2 0.10's listener can be left marked "notified" with its socket empty: a client's
+/// notification that starts while the listener drains (`try_wait`) has its datagram read by
+/// that drain and marks the listener notified afterwards, and a marked listener's notifiers
+/// send nothing. Until the listener is drained again, no notification wakes the loop: seen as
+/// whole runs of 8 real-time wheels answered only at the soil period (patch p99 12 ms). Every
+/// wake-up drains the listener, whichever attachment fired, and a wake-up that found
+/// notifications (the only kind that can leave the mark) is followed by one more look: the
+/// mark lasts at most this long.
+const STUCK_CHECK: Duration = Duration::from_micros(100);
+
+/// One wake-up's work on the inputs: the listener drained, the queues read, the worker's
+/// results taken. True when the listener had notifications (see [`STUCK_CHECK`]).
+fn wake_up<S: Service>(ports: &Ports<S>, state: &mut State) -> bool {
+    let notified = ports.listener.try_wait(|_| {}).is_ok_and(|n| n > 0);
+    state.drain(ports);
+    state.poll_worker(ports);
+    notified
+}
+
+impl<S: Service + 'static> Daemon<S> {
     /// Creates every service (explicit QoS) and the terrain. Fails if another daemon already
     /// serves the instance.
     pub fn new(cfg: ServerConfig) -> Result<Daemon<S>, ServeError> {
@@ -218,7 +240,10 @@ impl<S: Service> Daemon<S> {
         seq.resume_at(tick);
         let soil = match cfg.mode {
             Mode::LockStep => Soil::Inline(backend),
-            Mode::RealTime => Soil::Worker(Box::new(SoilWorker::start(backend, &cfg.terrain, cfg.patch_margin_m, cfg.soil_nice))),
+            Mode::RealTime => {
+                let wake = crate::services::soil_waker::<S>(&cfg.instance);
+                Soil::Worker(Box::new(SoilWorker::start(backend, &cfg.terrain, cfg.patch_margin_m, cfg.soil_nice, Some(wake))))
+            }
         };
         let rt = RealTime::new(cfg.mode == Mode::RealTime);
         let split = crate::split::Owner::new(&cfg);
@@ -298,7 +323,7 @@ impl<S: Service> Daemon<S> {
         Listener<S>: SynchronousMultiplexing,
     {
         let waitset = WaitSetBuilder::new().create::<S>().map_err(bus("waitset"))?;
-        let wake = waitset.attach_notification(&self.ports.listener).map_err(bus("attach listener"))?;
+        let _wake = waitset.attach_notification(&self.ports.listener).map_err(bus("attach listener"))?;
         let housekeeping = waitset
             .attach_interval(Duration::from_secs_f64(self.state.cfg.dead_client_check_s))
             .map_err(bus("attach interval"))?;
@@ -311,44 +336,60 @@ impl<S: Service> Daemon<S> {
         let mut last_stats = Instant::now();
         let mut clock = DeadlineClock::new(period, Instant::now());
         let (ports, state, stop) = (&self.ports, &mut self.state, self.stop.clone());
-        let result = waitset.wait_and_process(|id| {
-            if id.has_event_from(&wake) {
-                let _ = ports.listener.try_wait(|_| {});
-            }
-            state.drain(ports);
-            state.poll_worker(ports);
-            if let Some(g) = &rt_guard {
-                if id.has_event_from(g) {
-                    // A soil period that found the last step still running is a missed one
-                    // (the contacts wait for the next; no patch waits for either).
-                    let mut missed = clock.fired(Instant::now());
-                    if !state.soil_tick(ports) {
-                        missed += 1;
+        // A wake-up that found notifications is followed by one more look after
+        // `STUCK_CHECK` (see `wake_up`), unless something wakes the loop before.
+        let mut look_again = false;
+        let result = loop {
+            let (mut called, mut found) = (false, false);
+            let timeout = if look_again { STUCK_CHECK } else { Duration::MAX };
+            let run = waitset.wait_and_process_once_with_timeout(
+                |id| {
+                    called = true;
+                    found |= wake_up(ports, state);
+                    if let Some(g) = &rt_guard {
+                        if id.has_event_from(g) {
+                            // A soil period that found the last step still running is a missed
+                            // one (the contacts wait for the next; no patch waits for either).
+                            let mut missed = clock.fired(Instant::now());
+                            if !state.soil_tick(ports) {
+                                missed += 1;
+                            }
+                            state.stats.deadline_misses += missed;
+                            if let Some(n) = clock.note(missed, Instant::now()) {
+                                tracing::warn!(
+                                    missed = n,
+                                    total = state.stats.deadline_misses,
+                                    "real time: soil periods missed (the soil step takes longer than 1/soil_rate_hz)"
+                                );
+                            }
+                        }
                     }
-                    state.stats.deadline_misses += missed;
-                    if let Some(n) = clock.note(missed, Instant::now()) {
-                        tracing::warn!(
-                            missed = n,
-                            total = state.stats.deadline_misses,
-                            "real time: soil periods missed (the soil step takes longer than 1/soil_rate_hz)"
-                        );
+                    if id.has_event_from(&housekeeping) {
+                        state.housekeeping::<S>(ports);
+                        if last_stats.elapsed().as_secs_f64() >= state.cfg.stats_period_s {
+                            last_stats = Instant::now();
+                            state.log_stats();
+                        }
                     }
+                    state.soil.settle();
+                    if stop.load(std::sync::atomic::Ordering::Relaxed) || state.soil_failed.is_some() {
+                        CallbackProgression::Stop
+                    } else {
+                        CallbackProgression::Continue
+                    }
+                },
+                timeout,
+            );
+            match run {
+                Ok(WaitSetRunResult::AllEventsHandled) if !called => {
+                    // The look after a wake-up with notifications: nothing woke the loop since.
+                    look_again = wake_up(ports, state);
+                    state.soil.settle();
                 }
+                Ok(WaitSetRunResult::AllEventsHandled) => look_again = found,
+                other => break other,
             }
-            if id.has_event_from(&housekeeping) {
-                state.housekeeping::<S>(ports);
-                if last_stats.elapsed().as_secs_f64() >= state.cfg.stats_period_s {
-                    last_stats = Instant::now();
-                    state.log_stats();
-                }
-            }
-            state.soil.settle();
-            if stop.load(std::sync::atomic::Ordering::Relaxed) || state.soil_failed.is_some() {
-                CallbackProgression::Stop
-            } else {
-                CallbackProgression::Continue
-            }
-        });
+        };
         self.state.log_stats();
         if let Some(why) = self.state.soil_failed.take() {
             return Err(ServeError::Soil(why));

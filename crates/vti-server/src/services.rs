@@ -33,6 +33,35 @@ fn name(instance: &str, topic: &str) -> Result<ServiceName, ServeError> {
     ServiceName::new(&service_name(instance, topic)).map_err(bus("service name"))
 }
 
+/// What the soil worker wakes the daemon with after each job: its own node and a notifier of
+/// `wake/daemon`, made on the worker's thread. A failure is logged and leaves the daemon to
+/// find results at its next wake-up.
+pub(crate) fn soil_waker<S: Service + 'static>(instance: &str) -> crate::soil::Waker {
+    let instance = instance.to_string();
+    Box::new(move || {
+        let open = || -> Result<_, ServeError> {
+            let node = NodeBuilder::new()
+                .name(&NodeName::new(&format!("vti-soil-{instance}")).map_err(bus("node name"))?)
+                .signal_handling_mode(SignalHandlingMode::Disabled)
+                .create::<S>()
+                .map_err(bus("soil worker node"))?;
+            let service =
+                node.service_builder(&name(&instance, topic::WAKE_DAEMON)?).event().open().map_err(bus("open wake/daemon"))?;
+            let notifier = service.notifier_builder().create().map_err(bus("soil worker notifier"))?;
+            Ok((node, notifier))
+        };
+        match open() {
+            Ok((node, notifier)) => Some(Box::new(move || {
+                let _ = (&node, notifier.notify());
+            }) as Box<dyn Fn()>),
+            Err(e) => {
+                tracing::warn!("the soil worker cannot wake the daemon ({e}): waiting states are answered at its next wake-up");
+                None
+            }
+        }
+    })
+}
+
 impl<S: Service> Ports<S> {
     /// Creates every service of `instance` on `node` and the daemon's ports on them. Fails if
     /// another daemon already serves the instance.
@@ -40,7 +69,8 @@ impl<S: Service> Ports<S> {
     /// opened if they exist, with the same QoS as a requirement.
     pub fn create(node: &Node<S>, instance: &str, max_wheels: usize, reuse: bool) -> Result<Ports<S>, ServeError> {
         let clients = MAX_CLIENTS;
-        let nodes = clients + 2;
+        // The clients, the daemon, the soil worker's node (real time) and one spare.
+        let nodes = clients + 3;
         // Every pub/sub service: explicit publisher/subscriber counts and buffer, no history,
         // safe overflow.
         macro_rules! pubsub {
@@ -82,7 +112,8 @@ impl<S: Service> Ports<S> {
         let wake_daemon = node
             .service_builder(&name(instance, topic::WAKE_DAEMON)?)
             .event()
-            .max_notifiers(clients + 1)
+            // The clients, the soil worker (its job done) and one spare.
+            .max_notifiers(clients + 2)
             .max_listeners(2)
             .max_nodes(nodes);
         let wake_daemon = if reuse {

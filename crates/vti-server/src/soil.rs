@@ -19,6 +19,11 @@ use vti_terrain::{ContactForce, Patch, SoilBackend, StepError, StepReport};
 /// Most nodes of one wheel's surface (a wheel on a fine grid, or fast, gets a shorter lead).
 pub const MAX_SURFACE_NODES: usize = 1 << 15;
 
+/// Builds, on the worker thread, what wakes the tick thread when a job is done (bus ports are
+/// not `Send`: the worker opens its own); `None` from it: the tick thread finds results at its
+/// next wake-up only.
+pub type Waker = Box<dyn FnOnce() -> Option<Box<dyn Fn()>> + Send>;
+
 /// An inclusive column range (i0, i1, j0, j1).
 pub type Columns = (usize, usize, usize, usize);
 
@@ -110,12 +115,21 @@ impl SoilWorker {
     /// Moves `backend` onto a worker thread. With `nice` > 0 the worker runs below the tick
     /// thread (19: the idle class): it lowers itself before this returns, and the backend's
     /// pool threads after its first step (by then they have their names), again after a
-    /// backend comes back from the tick thread (it may be a new one: a Reset).
+    /// backend comes back from the tick thread (it may be a new one: a Reset). With `wake`, the
+    /// worker wakes the tick thread after each job: a state that waits for a surface is answered
+    /// as soon as the surface exists, not at the tick thread's next wake-up (with every client
+    /// waiting for a patch, that is the next soil period).
     #[allow(
         clippy::expect_used,
         reason = "at start-up only, as std::thread::spawn itself: a machine that cannot spawn one thread cannot serve"
     )]
-    pub fn start(backend: Box<dyn SoilBackend>, grid: &vti_ground::TerrainConfig, patch_margin_m: f64, nice: i32) -> SoilWorker {
+    pub fn start(
+        backend: Box<dyn SoilBackend>,
+        grid: &vti_ground::TerrainConfig,
+        patch_margin_m: f64,
+        nice: i32,
+        wake: Option<Waker>,
+    ) -> SoilWorker {
         let (to, jobs) = sync_channel::<ToWorker>(2);
         let (results, from) = sync_channel::<FromWorker>(2);
         let g = Grid { spacing_m: grid.spacing_m, size: grid.columns, origin_m: grid.origin_m, margin_m: patch_margin_m };
@@ -126,8 +140,9 @@ impl SoilWorker {
                 if nice > 0 && !crate::priority::renice_current_thread(nice) {
                     tracing::warn!(nice, "the soil worker could not lower its priority: patches may wait for soil steps");
                 }
+                let wake = wake.and_then(|make| make());
                 let _ = ready_tx.send(());
-                work(backend, jobs, results, g, nice)
+                work(backend, jobs, results, g, nice, wake.as_deref())
             })
             .expect("spawning the soil worker thread");
         // (An error: the thread is gone already, which the first job reports.)
@@ -295,7 +310,14 @@ struct Grid {
     margin_m: f64,
 }
 
-fn work(mut backend: Box<dyn SoilBackend>, jobs: Receiver<ToWorker>, results: SyncSender<FromWorker>, g: Grid, nice: i32) {
+fn work(
+    mut backend: Box<dyn SoilBackend>,
+    jobs: Receiver<ToWorker>,
+    results: SyncSender<FromWorker>,
+    g: Grid,
+    nice: i32,
+    wake: Option<&dyn Fn()>,
+) {
     let Grid { spacing_m: spacing, size, origin_m: origin, margin_m } = g;
     // The backend's pool threads go below the tick thread once they have run a step (named).
     let mut pool_pending = nice > 0;
@@ -328,6 +350,9 @@ fn work(mut backend: Box<dyn SoilBackend>, jobs: Receiver<ToWorker>, results: Sy
                 let done = Done { step, surfaces, failed, wheels: job.wheels, soil_step, elapsed: t0.elapsed() };
                 if results.send(FromWorker::Done(done)).is_err() {
                     return;
+                }
+                if let Some(wake) = wake {
+                    wake();
                 }
             }
             ToWorker::Lend => {

@@ -48,7 +48,7 @@ fn the_soil_worker_and_its_pool_run_below_the_tick_thread_from_the_first_step() 
     let me = nice_of(current_tid().unwrap()).unwrap();
     for round in 0..5 {
         let backend = CpuBackend::new(vti_ground::terrain(cfg.clone()).unwrap(), Some(2)).unwrap();
-        let mut w = SoilWorker::start(Box::new(backend), &cfg, 0.1, 19);
+        let mut w = SoilWorker::start(Box::new(backend), &cfg, 0.1, 19, None);
         assert_eq!(nices("vti-soil"), [19], "round {round}: the worker is lowered before start returns");
         step(&mut w);
         let pool = nices("vti-cpu-");
