@@ -161,7 +161,13 @@ impl LoadGrid {
                     continue;
                 }
                 let col = j * nx + i;
-                self.touched.push(col as u32);
+                // A column's first share finds its force zero (every column outside `touched`
+                // is): listing it then keeps the list near the loaded cells' count, not four
+                // per contact, for the sort below. A sum that came back to exactly zero lists
+                // it again, which the dedup removes.
+                if self.force[col] == [0.0; 3] {
+                    self.touched.push(col as u32);
+                }
                 for a in 0..3 {
                     self.force[col][a] += w * c.force_n[a];
                 }
