@@ -292,14 +292,16 @@ fn a_reset_in_real_time_serves_the_undisturbed_terrain_after_it() {
     let state = |k: u64| WheelState { linear_velocity_m_s: [0.0; 3], ..scripted::wheel_state(w, k, 0.38, 0.38) };
     let deepest =
         |p: &vti_client::Patch| p.nodes.iter().map(|n| p.header.height_datum_m + n.height_m as f64).fold(0.0f64, f64::min);
-    // Press until the patch shows a rut.
+    // Press until the patch shows a rut, from the third soil step or later: the first patch
+    // after the Reset comes from its first or second step (the rut can show from step 1 when
+    // the first state is answered before step 1 starts, so step 1 alone would not tell).
     let mut k = 0;
     let rutted = loop {
         c.send_wheel_state(&state(k)).unwrap();
         let p = c.wait_patch(w, k, t).unwrap().clone();
         c.send_contacts(w, k, &scripted::contacts(40, 0.38, 0.38)).unwrap();
         k += 1;
-        if deepest(&p) < -1e-4 {
+        if deepest(&p) < -1e-4 && p.header.soil_step >= 3 {
             break p;
         }
         assert!(k < 20_000, "no rut formed");
