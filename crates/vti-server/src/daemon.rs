@@ -65,53 +65,6 @@ pub enum ServeError {
     Taken { instance: String, node: String, pid: u32 },
 }
 
-/// Before a daemon starts: refuses when a live daemon serves `instance`; removes what dead
-/// nodes left behind (a daemon killed with -9, crashed clients). Returns whether a dead daemon
-/// of the instance was found, whose services live on while its old clients hold them: the new
-/// daemon then opens them (same QoS, same build) instead of creating them.
-fn clean_up_after_dead_daemon<S: Service>(instance: &str) -> Result<bool, ServeError> {
-    let name = format!("vti-daemon-{instance}");
-    let mut found_dead = false;
-    // Another process (a client's node creation) may be cleaning the same dead node: wait
-    // until the dead daemon is gone from the list, so its ports are gone before ours exist.
-    let start = Instant::now();
-    loop {
-        let (mut alive, mut dead) = (None, false);
-        let _ = Node::<S>::list(Config::global_config(), |state| {
-            match state {
-                NodeState::Alive(view) => {
-                    if let Some(d) = view.details().as_ref().filter(|d| d.name().as_str() == name) {
-                        let pid = view.id().pid::<S>().map(|p| p.value() as u32).unwrap_or(0);
-                        alive = Some((d.name().to_string(), pid));
-                    }
-                }
-                NodeState::Dead(view) => {
-                    dead |= view.details().as_ref().is_some_and(|d| d.name().as_str() == name);
-                    let _ = view.try_remove_stale_resources();
-                }
-                _ => {}
-            }
-            CallbackProgression::Continue
-        });
-        if let Some((node, pid)) = alive {
-            return Err(ServeError::Taken { instance: instance.to_string(), node, pid });
-        }
-        found_dead |= dead;
-        if !dead {
-            break;
-        }
-        if start.elapsed() > Duration::from_secs(10) {
-            tracing::warn!("the dead daemon of instance '{instance}' could not be cleaned up in 10 s; starting anyway");
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    if found_dead {
-        tracing::warn!("a daemon of instance '{instance}' died before: its stale resources were removed");
-    }
-    Ok(found_dead)
-}
-
 /// The daemon's state apart from its ports.
 pub(crate) struct State {
     pub cfg: ServerConfig,
@@ -222,7 +175,7 @@ impl<S: Service + 'static> Daemon<S> {
     }
 
     fn with_backend(cfg: ServerConfig, backend: Box<dyn SoilBackend>, tick: u64) -> Result<Daemon<S>, ServeError> {
-        let reuse = clean_up_after_dead_daemon::<S>(&cfg.instance)?;
+        let reuse = crate::services::clean_up_after_dead_daemon::<S>(&cfg.instance)?;
         let node = NodeBuilder::new()
             .name(&NodeName::new(&format!("vti-daemon-{}", cfg.instance)).map_err(bus("node name"))?)
             .create::<S>()
@@ -346,23 +299,8 @@ impl<S: Service + 'static> Daemon<S> {
                 |id| {
                     called = true;
                     found |= wake_up(ports, state);
-                    if let Some(g) = &rt_guard {
-                        if id.has_event_from(g) {
-                            // A soil period that found the last step still running is a missed
-                            // one (the contacts wait for the next; no patch waits for either).
-                            let mut missed = clock.fired(Instant::now());
-                            if !state.soil_tick(ports) {
-                                missed += 1;
-                            }
-                            state.stats.deadline_misses += missed;
-                            if let Some(n) = clock.note(missed, Instant::now()) {
-                                tracing::warn!(
-                                    missed = n,
-                                    total = state.stats.deadline_misses,
-                                    "real time: soil periods missed (the soil step takes longer than 1/soil_rate_hz)"
-                                );
-                            }
-                        }
+                    if rt_guard.as_ref().is_some_and(|g| id.has_event_from(g)) {
+                        state.soil_period(ports, &mut clock);
                     }
                     if id.has_event_from(&housekeeping) {
                         state.housekeeping::<S>(ports);

@@ -3,6 +3,7 @@
 //! wheel state from its surface at once, handing the worker each soil period's load, and
 //! taking its results (energy, the new surfaces, the states that waited for them).
 
+use crate::clock::DeadlineClock;
 use crate::daemon::State;
 use crate::sequencer::Weight;
 use crate::services::Ports;
@@ -121,6 +122,24 @@ impl State {
                 p.wake_wheel(s.wheel_id);
             }
             Err(e) => tracing::error!("patch loan: {e:?}"),
+        }
+    }
+
+    /// Real time, the soil period's wake-up: the step handed over ([`State::soil_tick`]), and
+    /// the periods missed counted and logged. A period that found the last step still running
+    /// is a missed one (the contacts wait for the next; no patch waits for either).
+    pub(crate) fn soil_period<S: Service>(&mut self, p: &Ports<S>, clock: &mut DeadlineClock) {
+        let mut missed = clock.fired(Instant::now());
+        if !self.soil_tick(p) {
+            missed += 1;
+        }
+        self.stats.deadline_misses += missed;
+        if let Some(n) = clock.note(missed, Instant::now()) {
+            tracing::warn!(
+                missed = n,
+                total = self.stats.deadline_misses,
+                "real time: soil periods missed (the soil step takes longer than 1/soil_rate_hz)"
+            );
         }
     }
 

@@ -3,11 +3,13 @@
 //! only open them.
 
 use crate::daemon::ServeError;
+use iceoryx2::node::{NodeState, NodeView};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use std::time::{Duration, Instant};
 use vti_protocol::*;
 
 /// The daemon's ports (not `Send`: they stay on the tick thread).
@@ -60,6 +62,53 @@ pub(crate) fn soil_waker<S: Service + 'static>(instance: &str) -> crate::soil::W
             }
         }
     })
+}
+
+/// Before a daemon starts: refuses when a live daemon serves `instance`; removes what dead
+/// nodes left behind (a daemon killed with -9, crashed clients). Returns whether a dead daemon
+/// of the instance was found, whose services live on while its old clients hold them: the new
+/// daemon then opens them (same QoS, same build) instead of creating them.
+pub(crate) fn clean_up_after_dead_daemon<S: Service>(instance: &str) -> Result<bool, ServeError> {
+    let name = format!("vti-daemon-{instance}");
+    let mut found_dead = false;
+    // Another process (a client's node creation) may be cleaning the same dead node: wait
+    // until the dead daemon is gone from the list, so its ports are gone before ours exist.
+    let start = Instant::now();
+    loop {
+        let (mut alive, mut dead) = (None, false);
+        let _ = Node::<S>::list(Config::global_config(), |state| {
+            match state {
+                NodeState::Alive(view) => {
+                    if let Some(d) = view.details().as_ref().filter(|d| d.name().as_str() == name) {
+                        let pid = view.id().pid::<S>().map(|p| p.value() as u32).unwrap_or(0);
+                        alive = Some((d.name().to_string(), pid));
+                    }
+                }
+                NodeState::Dead(view) => {
+                    dead |= view.details().as_ref().is_some_and(|d| d.name().as_str() == name);
+                    let _ = view.try_remove_stale_resources();
+                }
+                _ => {}
+            }
+            CallbackProgression::Continue
+        });
+        if let Some((node, pid)) = alive {
+            return Err(ServeError::Taken { instance: instance.to_string(), node, pid });
+        }
+        found_dead |= dead;
+        if !dead {
+            break;
+        }
+        if start.elapsed() > Duration::from_secs(10) {
+            tracing::warn!("the dead daemon of instance '{instance}' could not be cleaned up in 10 s; starting anyway");
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    if found_dead {
+        tracing::warn!("a daemon of instance '{instance}' died before: its stale resources were removed");
+    }
+    Ok(found_dead)
 }
 
 impl<S: Service> Ports<S> {
