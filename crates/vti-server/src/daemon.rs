@@ -259,9 +259,8 @@ impl<S: Service + 'static> Daemon<S> {
     /// is complete (lock-step), then the periodic work (departed clients, overdue wheels) when
     /// `dead_client_check_s` has passed since it last ran. Returns without waiting.
     pub fn poll(&mut self) {
-        let _ = self.ports.listener.try_wait(|_| {});
-        self.state.drain(&self.ports);
-        self.state.poll_worker(&self.ports);
+        // (Whether notifications came does not matter here: the caller polls again.)
+        let _ = wake_up(&self.ports, &mut self.state);
         let every = Duration::from_secs_f64(self.state.cfg.dead_client_check_s);
         if self.last_housekeeping.elapsed() >= every {
             self.last_housekeeping = Instant::now();
