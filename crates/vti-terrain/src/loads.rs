@@ -80,6 +80,7 @@ impl GridPlace {
     }
 
     /// Fractional column coordinates of (x, y), or `None` outside the grid.
+    #[inline]
     fn coords(&self, x: f64, y: f64) -> Option<(f64, f64)> {
         let [nx, ny] = self.columns;
         let (u, v) = ((x - self.origin_m[0]) / self.spacing_m, (y - self.origin_m[1]) / self.spacing_m);
@@ -88,6 +89,7 @@ impl GridPlace {
 
     /// The four columns a force at (x, y) is shared by, with their bilinear weights (clamped
     /// onto the edge columns in the outer half cell). `None` outside the grid.
+    #[inline]
     fn shares(&self, x: f64, y: f64) -> Option<[(usize, usize, f64); 4]> {
         let (gu, gv) = self.coords(x, y)?;
         let (i0, i1, wx) = crate::stencil::axis(gu - 0.5, self.columns[0]);
@@ -156,21 +158,24 @@ impl LoadGrid {
         self.touched.clear();
         self.cells.clear();
         for c in contacts {
-            for (i, j, w) in grid.shares(c.position_m[0], c.position_m[1]).into_iter().flatten() {
+            let Some(shares) = grid.shares(c.position_m[0], c.position_m[1]) else { continue };
+            let f = c.force_n;
+            for (i, j, w) in shares {
                 if w == 0.0 {
                     continue;
                 }
                 let col = j * nx + i;
+                let sum = &mut self.force[col];
                 // A column's first share finds its force zero (every column outside `touched`
                 // is): listing it then keeps the list near the loaded cells' count, not four
                 // per contact, for the sort below. A sum that came back to exactly zero lists
                 // it again, which the dedup removes.
-                if self.force[col] == [0.0; 3] {
+                if sum[0] == 0.0 && sum[1] == 0.0 && sum[2] == 0.0 {
                     self.touched.push(col as u32);
                 }
-                for a in 0..3 {
-                    self.force[col][a] += w * c.force_n[a];
-                }
+                sum[0] += w * f[0];
+                sum[1] += w * f[1];
+                sum[2] += w * f[2];
             }
         }
         self.touched.sort_unstable();

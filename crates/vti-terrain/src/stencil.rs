@@ -10,9 +10,12 @@ pub fn axis(g: f64, n: usize) -> (usize, usize, f64) {
     if n < 2 {
         return (0, 0, 0.0);
     }
-    let g = g.clamp(0.0, (n - 1) as f64);
-    let i0 = (g.floor() as usize).min(n - 2);
-    (i0, i0 + 1, g - i0 as f64)
+    // Through i64, whose conversions are one instruction each on baseline x86-64 (usize's are
+    // several; `floor` a libm call): the same values, since 0 ≤ g ≤ n − 1 < 2⁵³ after the
+    // clamp, where truncation is the floor (a NaN gives 0 either way).
+    let g = g.clamp(0.0, (n - 1) as i64 as f64);
+    let i0 = (g as i64 as usize).min(n - 2);
+    (i0, i0 + 1, g - i0 as i64 as f64)
 }
 
 #[cfg(test)]
@@ -34,6 +37,26 @@ mod tests {
             let (i0, i1, w) = axis(g, 4);
             assert_eq!(i1, i0 + 1);
             assert!((i0 as f64 + w - g).abs() < 1e-15 && (0.0..=1.0).contains(&w), "{g}");
+        }
+    }
+
+    #[test]
+    fn the_conversions_through_i64_give_the_floor_bit_for_bit() {
+        // What `axis` computed with `floor` and usize conversions, for any input.
+        let by_floor = |g: f64, n: usize| {
+            let g = g.clamp(0.0, (n - 1) as f64);
+            let i0 = (g.floor() as usize).min(n - 2);
+            (i0, i0 + 1, g - i0 as f64)
+        };
+        let mut g = -3.7f64;
+        for n in [2, 3, 1000, 40_000, 1 << 40] {
+            for k in 0..20_000 {
+                g = (g * 1.37 + 0.61 * k as f64).rem_euclid(n as f64 + 9.0) - 4.0;
+                for x in [g, g.trunc(), f64::NAN, f64::INFINITY, -0.0, (n - 1) as f64 - 1e-9] {
+                    let (a, b) = (axis(x, n), by_floor(x, n));
+                    assert_eq!((a.0, a.1, a.2.to_bits()), (b.0, b.1, b.2.to_bits()), "g = {x}, n = {n}");
+                }
+            }
         }
     }
 }
