@@ -28,6 +28,8 @@ pub struct RunOutcome {
     /// States that waited for a surface, and inputs the daemon rejected.
     pub waited: f64,
     pub rejected: f64,
+    /// Whether the daemon's tick thread got the real-time class (`--priority`).
+    pub daemon_realtime: bool,
 }
 
 /// The terrain of a run and the (x, y) where the first vehicle's rear axle starts.
@@ -77,6 +79,7 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
             other => bail!("unknown --backend `{other}`: use cpu or gpu"),
         },
         threads: a.threads,
+        tick_priority: a.priority,
         checkpoint_every_s: 0.0,
         snapshot_dir: dir.join("snapshots"),
         terrain,
@@ -145,6 +148,10 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
         if let Some((_, ep)) = &remote {
             args.extend(["--remote".to_string(), ep.clone()]);
         }
+        if a.priority > 0 {
+            // One below the daemon's tick thread, which every client waits for.
+            args.extend(["--priority".to_string(), (a.priority - 1).max(1).to_string()]);
+        }
         clients.push(spawn("wheel client", &args, &dir.join(format!("wheel-{i}.log")))?);
     }
     let before = (probe.request(RequestKind::Stats, 6, "", t)?.values, probe.request(RequestKind::Stats, 2, "", t)?.values);
@@ -175,6 +182,9 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
         std::thread::sleep(Duration::from_millis(20));
     }
     drop(daemon);
+    let log = std::fs::read_to_string(dir.join("daemon.log")).unwrap_or_default();
+    // (The refusal is a warning, which every log level that keeps warnings shows.)
+    let daemon_realtime = a.priority > 0 && !log.contains("no real-time scheduling");
     let mut summaries = Vec::new();
     for i in 0..wheels {
         let path = dir.join(format!("wheel-{i}.toml"));
@@ -189,6 +199,7 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
         step_p99_ms: p0[2],
         waited: p6[1],
         rejected: p0[3],
+        daemon_realtime,
     })
 }
 
@@ -198,8 +209,17 @@ pub fn run(a: &BenchRtArgs) -> Result<()> {
     let mut report = String::new();
     writeln!(
         report,
-        "## WR: real time over the bus, {} terrain, vehicle {} Hz, soil {} Hz, {} s per run, daemon {} threads ({})",
-        a.terrain, a.rate_hz, a.soil_rate_hz, a.seconds, a.threads, a.backend
+        "## WR: real time over the bus, {} terrain, vehicle {} Hz, soil {} Hz, {} s per run, daemon {} threads ({}), {}",
+        a.terrain,
+        a.rate_hz,
+        a.soil_rate_hz,
+        a.seconds,
+        a.threads,
+        a.backend,
+        match a.priority {
+            0 => "normal scheduling".to_string(),
+            p => format!("SCHED_FIFO (daemon {p}, clients {})", (p - 1).max(1)),
+        }
     )?;
     writeln!(report, "| wheels | ticks per wheel | ticks late | patches missing | patch p50 µs | p99 µs | p99.9 µs | soil Hz | soil periods missed | soil step p50 / p99 ms | surface lag p50 / p99 ms | states that waited |")?;
     writeln!(report, "|---|---|---|---|---|---|---|---|---|---|---|---|")?;
@@ -226,6 +246,16 @@ pub fn run(a: &BenchRtArgs) -> Result<()> {
         );
         eprintln!("{line}");
         writeln!(report, "{line}")?;
+        let granted = r.clients.iter().filter(|c| c.realtime).count();
+        if a.priority > 0 && (!r.daemon_realtime || granted < r.clients.len()) {
+            writeln!(
+                report,
+                "\n(real-time scheduling refused: daemon {}, {granted} of {} clients granted; see the logs in {})",
+                if r.daemon_realtime { "granted" } else { "refused" },
+                r.clients.len(),
+                a.out.join(format!("{w}-wheels")).display()
+            )?;
+        }
         if r.rejected > 0.0 {
             writeln!(report, "\n({} inputs rejected in the {w}-wheel run: see its daemon.log)", r.rejected)?;
         }

@@ -181,6 +181,12 @@ pub struct BenchRtArgs {
     /// another machine), instead of shared memory.
     #[arg(long)]
     pub remote: bool,
+    /// Real-time scheduling (SCHED_FIFO): the daemon's tick thread at this priority
+    /// (`tick_priority`), each wheel client one below it, so the daemon every client waits for
+    /// goes first (1–99; 0: the normal class, the default). Needs CAP_SYS_NICE or an rtprio
+    /// limit; where refused the report says so.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=99))]
+    pub priority: i32,
 }
 
 /// Flags of `vti bench-bus`.
@@ -320,6 +326,10 @@ pub struct DriveArgs {
     /// Real time: the vehicle's tick rate, Hz.
     #[arg(long, default_value_t = 1000.0)]
     pub rate_hz: f64,
+    /// Real time: run the ticks in the real-time FIFO class at this priority (1–99; 0: the
+    /// normal class). Needs CAP_SYS_NICE or an rtprio limit; where refused it says so and goes on.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=99))]
+    pub priority: i32,
     /// Real time: how long to drive, s.
     #[arg(long, default_value_t = 10.0)]
     pub seconds: f64,

@@ -145,6 +145,9 @@ pub struct RealTimeSummary {
     pub lag_p99_ms: f64,
     /// Total soil energy at the end, J.
     pub energy_total_j: f64,
+    /// Whether the ticks ran in the real-time class (`--priority` asked for and granted).
+    #[serde(default)]
+    pub realtime: bool,
 }
 
 pub(crate) fn quantile(v: &mut [f64], q: f64) -> f64 {
@@ -190,6 +193,7 @@ fn real_time(a: &DriveArgs) -> Result<()> {
     for i in 0..a.wheels {
         ids.push(c.register(a.wheel.map(|w| w + i), t)?.wheel_id);
     }
+    let realtime = vti_server::priority::realtime_tick_thread(a.priority, "this wheel client");
     let period = Duration::from_secs_f64(1.0 / a.rate_hz);
     let ticks = (a.seconds * a.rate_hz).round() as u64;
     let place = |i: usize, k: u64| {
@@ -260,6 +264,7 @@ fn real_time(a: &DriveArgs) -> Result<()> {
         lag_p50_ms: quantile(&mut lag, 0.5),
         lag_p99_ms: quantile(&mut lag, 0.99),
         energy_total_j,
+        realtime,
     };
     println!(
         "{} wheel(s) at {} Hz for {:.1} s: {} ticks, {} late, {} patches missing; patch latency p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs; soil {:.0} Hz; surface lag p50 {:.1} ms, p99 {:.1} ms; energy {:.1} J",

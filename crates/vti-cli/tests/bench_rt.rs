@@ -1,8 +1,9 @@
 //! The real-time benchmark's short version (CI): `vti bench-rt` on a small terrain, two wheel
 //! clients pacing themselves at 1 kHz for 2 s. Only counts and invariants, never a time: every
 //! state was answered (no patch missing, none lost), the soil stepped at its own rate and
-//! absorbed energy, every patch named the surface it came from. The 60 s W4 runs are in
-//! BENCHMARKS.md.
+//! absorbed energy, every patch named the surface it came from; with `--priority`, the daemon
+//! and the clients took the real-time class exactly where this machine grants it, and the
+//! report says so where not. The 60 s W4 runs are in BENCHMARKS.md.
 
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -17,6 +18,7 @@ struct Summary {
     lag_p50_ms: f64,
     lag_p99_ms: f64,
     energy_total_j: f64,
+    realtime: bool,
 }
 
 #[test]
@@ -26,7 +28,20 @@ fn a_short_real_time_run_answers_every_state_and_steps_the_soil_on_its_own() {
     let mut child = Command::new(env!("CARGO_BIN_EXE_vti"))
         // A patch may take up to 2 s before it counts as missing: the count is of states never
         // answered, not of a loaded machine's slow ones.
-        .args(["bench-rt", "--terrain", "small", "--seconds", "2", "--wheels", "2", "--patch-timeout-ms", "2000", "--out"])
+        .args([
+            "bench-rt",
+            "--terrain",
+            "small",
+            "--seconds",
+            "2",
+            "--wheels",
+            "2",
+            "--patch-timeout-ms",
+            "2000",
+            "--priority",
+            "2",
+        ])
+        .arg("--out")
         .arg(&out)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -47,12 +62,17 @@ fn a_short_real_time_run_answers_every_state_and_steps_the_soil_on_its_own() {
     let report = std::fs::read_to_string(out.join("bench-rt.md")).unwrap();
     assert!(report.lines().any(|l| l.starts_with("| 2 | 2000 |")), "{report}");
     assert!(!report.contains("rejected"), "{report}");
+    // Whether this machine grants the real-time class (a thread of this test asks for it).
+    let granted = std::thread::spawn(|| vti_server::priority::realtime_current_thread(1).is_ok()).join().unwrap();
+    assert!(report.contains("SCHED_FIFO (daemon 2, clients 1)"), "{report}");
+    assert_eq!(report.contains("real-time scheduling refused"), !granted, "{report}");
     for w in 0..2 {
         let s: Summary = toml::from_str(&std::fs::read_to_string(out.join(format!("2-wheels/wheel-{w}.toml"))).unwrap()).unwrap();
         assert_eq!(s.ticks, 2000);
         assert_eq!((s.missing, s.patches), (0, s.expected), "wheel {w}: every state answered, none lost");
         assert!(s.soil_hz > 0.0, "the soil stepped on its own");
         assert!(s.energy_total_j > 0.0, "the loads reached the soil");
+        assert_eq!(s.realtime, granted, "wheel {w}: the real-time class where granted");
         assert!(s.lag_p50_ms >= 0.0 && s.lag_p50_ms <= s.lag_p99_ms && s.lag_p99_ms.is_finite(), "{s:?}");
     }
     let _ = std::fs::remove_dir_all(&out);

@@ -62,6 +62,11 @@ pub struct ServerConfig {
     /// also the idle scheduling class, SCHED_IDLE on Linux), so a soil step never holds the
     /// thread that answers wheel states off a core (measured: `vti bench-rt`, BENCHMARKS.md).
     pub soil_nice: i32,
+    /// Real time: the real-time (SCHED_FIFO) priority of the thread that answers wheel states,
+    /// 1 to 99, ahead of every normal thread on the machine; 0: the normal class. Needs
+    /// CAP_SYS_NICE or an rtprio limit; where refused the daemon says so and runs in the normal
+    /// class (measured: `vti bench-rt --priority`, BENCHMARKS.md).
+    pub tick_priority: i32,
     /// Lock-step: the vehicle tick's time step, s (the paper's 50 ms).
     pub dt_s: f64,
     /// Lock-step: the soil steps once every this many vehicle ticks (dt = soil_every_ticks ×
@@ -141,6 +146,7 @@ impl Default for ServerConfig {
             tick_rate_hz: 1000.0,
             soil_rate_hz: 100.0,
             soil_nice: 19,
+            tick_priority: 0,
             dt_s: 0.05,
             soil_every_ticks: 1,
             lock_step_timeout_s: 5.0,
@@ -282,6 +288,9 @@ impl ServerConfig {
         if !(0..=19).contains(&self.soil_nice) {
             return bad("soil_nice", self.soil_nice.to_string(), "0 ≤ soil_nice ≤ 19");
         }
+        if !(0..=crate::priority::MAX_REALTIME_PRIORITY).contains(&self.tick_priority) {
+            return bad("tick_priority", self.tick_priority.to_string(), "0 ≤ tick_priority ≤ 99 (0: the normal class)");
+        }
         if self.soil_every_ticks == 0 || self.soil_every_ticks > 10_000 {
             return bad("soil_every_ticks", self.soil_every_ticks.to_string(), "1 ≤ soil_every_ticks ≤ 10000");
         }
@@ -396,6 +405,11 @@ mod tests {
         assert!(cfg.validate().unwrap_err().to_string().contains("dt_s"));
         let cfg = ServerConfig { instance: "a/b".into(), ..Default::default() };
         assert!(cfg.validate().unwrap_err().to_string().contains("instance"));
+        for bad in [-1, 100] {
+            let cfg = ServerConfig { tick_priority: bad, ..Default::default() };
+            assert!(cfg.validate().unwrap_err().to_string().contains("tick_priority"), "{bad}");
+        }
+        assert!(ServerConfig { tick_priority: 99, ..Default::default() }.validate().is_ok());
         let mut cfg = ServerConfig::default();
         cfg.terrain.layers = 0;
         assert!(cfg.validate().unwrap_err().to_string().contains("layers"));

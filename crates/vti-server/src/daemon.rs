@@ -285,6 +285,9 @@ impl<S: Service + 'static> Daemon<S> {
         } else {
             None
         };
+        if self.state.cfg.mode == Mode::RealTime {
+            crate::priority::realtime_tick_thread(self.state.cfg.tick_priority, "the daemon's tick thread");
+        }
         let mut last_stats = Instant::now();
         let mut clock = DeadlineClock::new(period, Instant::now());
         let (ports, state, stop) = (&self.ports, &mut self.state, self.stop.clone());
