@@ -5,11 +5,13 @@
 //! soil steps per second the daemon achieved, and the surface's lag behind the vehicle.
 
 use crate::cli::BenchRtArgs;
-use crate::drive::RealTimeSummary;
+use crate::drive::{quantile, RealTimeSummary};
 use crate::soak::{signal, spawn};
 use anyhow::{bail, Context, Result};
 use iceoryx2::prelude::ipc;
 use std::fmt::Write as _;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use vti_client::{Client, RequestKind};
 use vti_ground::TerrainConfig;
@@ -30,6 +32,77 @@ pub struct RunOutcome {
     pub rejected: f64,
     /// Whether the daemon's tick thread got the real-time class (`--priority`).
     pub daemon_realtime: bool,
+    /// How late a thread of the clients' class woke at the vehicle's rate meanwhile.
+    pub machine: Lateness,
+}
+
+/// The machine's own floor under the run's load: a thread of this process, in the clients'
+/// scheduling class, sleeping to every vehicle period's deadline and recording how late it
+/// woke (cyclictest's measurement). No VTI code runs on it: what any thread here gets.
+struct Probe {
+    stop: Arc<AtomicBool>,
+    thread: std::thread::JoinHandle<Vec<f64>>,
+}
+
+/// How late the probe woke: p99 and p99.9 in µs, and the wake-ups later than one period.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Lateness {
+    pub p99_us: f64,
+    pub p999_us: f64,
+    pub over_period: usize,
+    pub wakeups: usize,
+}
+
+impl Probe {
+    fn start(rate_hz: f64, priority: i32) -> Probe {
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let thread = std::thread::spawn(move || {
+            if priority > 0 {
+                // Refused: the normal class, as the clients then are too.
+                let _ = vti_server::priority::realtime_current_thread(priority);
+            }
+            let period = Duration::from_secs_f64(1.0 / rate_hz);
+            let mut late = Vec::with_capacity(200_000);
+            let mut due = Instant::now() + period;
+            while !flag.load(Ordering::Relaxed) {
+                if let Some(d) = due.checked_duration_since(Instant::now()) {
+                    std::thread::sleep(d);
+                }
+                late.push(Instant::now().saturating_duration_since(due).as_secs_f64() * 1e6);
+                due += period;
+                // Behind by more than a period (a stall): count it once, then start afresh.
+                let now = Instant::now();
+                if now > due {
+                    due = now + period;
+                }
+            }
+            late
+        });
+        Probe { stop, thread }
+    }
+
+    fn finish(self, rate_hz: f64) -> Lateness {
+        self.stop.store(true, Ordering::Relaxed);
+        let mut late = self.thread.join().unwrap_or_default();
+        let period_us = 1e6 / rate_hz;
+        Lateness {
+            over_period: late.iter().filter(|&&l| l > period_us).count(),
+            wakeups: late.len(),
+            p99_us: quantile(&mut late, 0.99),
+            p999_us: quantile(&mut late, 0.999),
+        }
+    }
+}
+
+/// The wheel clients' real-time priority: one below the daemon's tick thread, which every
+/// client waits for (0: the normal class, as the daemon's).
+fn client_priority(daemon: i32) -> i32 {
+    if daemon == 0 {
+        0
+    } else {
+        (daemon - 1).max(1)
+    }
 }
 
 /// The terrain of a run and the (x, y) where the first vehicle's rear axle starts.
@@ -115,6 +188,7 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
     let length = if one_block { 0.4 } else { 3.3 + 2.0 };
     let speed = ((side - x0 - length) / a.seconds).min(10.0);
     let mut clients = Vec::new();
+    let floor = Probe::start(a.rate_hz, client_priority(a.priority));
     for i in 0..wheels {
         let (x, y) = if one_block { (x0, side / 2.0) } else { wheel_start(i, x0, side / 2.0) };
         let mut args: Vec<String> = [
@@ -150,7 +224,7 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
         }
         if a.priority > 0 {
             // One below the daemon's tick thread, which every client waits for.
-            args.extend(["--priority".to_string(), (a.priority - 1).max(1).to_string()]);
+            args.extend(["--priority".to_string(), client_priority(a.priority).to_string()]);
         }
         clients.push(spawn("wheel client", &args, &dir.join(format!("wheel-{i}.log")))?);
     }
@@ -168,6 +242,7 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
         }
     }
     let elapsed = started.elapsed().as_secs_f64();
+    let machine = floor.finish(a.rate_hz);
     let (p6, p2, p0) = (
         probe.request(RequestKind::Stats, 6, "", t)?.values,
         probe.request(RequestKind::Stats, 2, "", t)?.values,
@@ -200,6 +275,7 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
         waited: p6[1],
         rejected: p0[3],
         daemon_realtime,
+        machine,
     })
 }
 
@@ -218,18 +294,18 @@ pub fn run(a: &BenchRtArgs) -> Result<()> {
         a.backend,
         match a.priority {
             0 => "normal scheduling".to_string(),
-            p => format!("SCHED_FIFO (daemon {p}, clients {})", (p - 1).max(1)),
+            p => format!("SCHED_FIFO (daemon {p}, clients {})", client_priority(p)),
         }
     )?;
-    writeln!(report, "| wheels | ticks per wheel | ticks late | patches missing | patch p50 µs | p99 µs | p99.9 µs | soil Hz | soil periods missed | soil step p50 / p99 ms | surface lag p50 / p99 ms | states that waited |")?;
-    writeln!(report, "|---|---|---|---|---|---|---|---|---|---|---|---|")?;
+    writeln!(report, "| wheels | ticks per wheel | ticks late | patches missing | patch p50 µs | p99 µs | p99.9 µs | soil Hz | soil periods missed | soil step p50 / p99 ms | surface lag p50 / p99 ms | states that waited | machine wake-up late p99 / p99.9 µs | machine wake-ups over a period |")?;
+    writeln!(report, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")?;
     for &w in &a.wheels {
         eprintln!("bench-rt: {w} wheels for {} s …", a.seconds);
         let r = run_one(a, w)?;
         let worst = |f: fn(&RealTimeSummary) -> f64| r.clients.iter().map(f).fold(0.0, f64::max);
         let sum = |f: fn(&RealTimeSummary) -> u64| r.clients.iter().map(f).sum::<u64>();
         let line = format!(
-            "| {w} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.2} / {:.2} | {:.1} / {:.1} | {:.0} |",
+            "| {w} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.2} / {:.2} | {:.1} / {:.1} | {:.0} | {:.0} / {:.0} | {} of {} |",
             r.clients.iter().map(|c| c.ticks).min().unwrap_or(0),
             sum(|c| c.late),
             sum(|c| c.missing),
@@ -243,6 +319,10 @@ pub fn run(a: &BenchRtArgs) -> Result<()> {
             worst(|c| c.lag_p50_ms),
             worst(|c| c.lag_p99_ms),
             r.waited,
+            r.machine.p99_us,
+            r.machine.p999_us,
+            r.machine.over_period,
+            r.machine.wakeups,
         );
         eprintln!("{line}");
         writeln!(report, "{line}")?;

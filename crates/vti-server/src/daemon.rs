@@ -22,7 +22,6 @@ use crate::soil::{contacts_tick, SoilWorker};
 use crate::stats::Stats;
 use crate::validate::{check_contacts, check_wheel_state, ForceLimits, Reject};
 use crate::wire::{energy_message, load_shares, patch_request, wire_header, wire_node};
-use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use iceoryx2::service::header::payload_header::PayloadHeader;
@@ -78,6 +77,8 @@ pub(crate) struct State {
     pub stats: Stats,
     /// The daemon's own node id (its presence in the node list shows the list is complete).
     pub own_node: u128,
+    /// Lists the nodes off the tick thread (`None`: its thread could not start).
+    nodes: Option<crate::departures::NodeWatch>,
     /// When the last checkpoint was written.
     last_checkpoint: Instant,
     /// Reused buffers of the tick: contacts gathered for the step, loads, the patch.
@@ -200,6 +201,7 @@ impl<S: Service + 'static> Daemon<S> {
         };
         let rt = RealTime::new(cfg.mode == Mode::RealTime);
         let split = crate::split::Owner::new(&cfg);
+        let cfg_check_s = cfg.dead_client_check_s;
         let state = State {
             split,
             smear: crate::smear::SmearWatch::default(),
@@ -212,6 +214,9 @@ impl<S: Service + 'static> Daemon<S> {
             soil_failed: None,
             stats: Stats::default(),
             own_node: node.id().value(),
+            nodes: crate::departures::NodeWatch::start::<S>(Duration::from_secs_f64(cfg_check_s))
+                .inspect_err(|e| tracing::warn!("no node watcher thread ({e}): the tick thread lists the nodes"))
+                .ok(),
             scratch: Vec::with_capacity(MAX_WHEELS * MAX_CONTACTS),
             loads_n: [0.0; MAX_WHEELS],
             patch: vti_terrain::Patch {
@@ -613,27 +618,16 @@ impl State {
     /// resources are removed) and nodes that closed without releasing. Only when the node list
     /// is known to be complete (it lists the daemon itself).
     fn release_departed<S: Service>(&mut self) {
-        let mut alive = Vec::with_capacity(MAX_CLIENTS + 4);
-        let mut dead = Vec::new();
-        let listed = Node::<S>::list(Config::global_config(), |state| {
-            match state {
-                NodeState::Alive(view) => alive.push(view.id().value()),
-                NodeState::Dead(view) => {
-                    dead.push(view.id().value());
-                    if let Err(e) = view.try_remove_stale_resources() {
-                        tracing::warn!("cleaning up a dead node: {e:?}");
-                    }
-                }
-                NodeState::Inaccessible(id) | NodeState::Undefined(id) => alive.push(id.value()),
-            }
-            CallbackProgression::Continue
-        });
-        if listed.is_err() || !alive.contains(&self.own_node) {
-            return;
-        }
-        for (i, w) in self.seq.release_where(|owner| !alive.contains(&owner)) {
+        // The watcher's newest listing; without a watcher thread, one made here.
+        let listing = match &self.nodes {
+            Some(watch) => watch.latest(),
+            None => crate::departures::list::<S>(),
+        };
+        let Some(listing) = listing else { return };
+        let own = self.own_node;
+        for (i, w) in self.seq.release_where(|w| listing.departed(own, w.owner, w.registered_at)) {
             self.stats.released_dead += 1;
-            let how = if dead.contains(&w.owner) { "died" } else { "left without releasing it" };
+            let how = if listing.dead.contains(&w.owner) { "died" } else { "left without releasing it" };
             tracing::warn!("client '{}' (pid {}) {how}: wheel {i} released", w.name, w.pid);
         }
     }

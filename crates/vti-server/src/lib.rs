@@ -19,6 +19,7 @@ pub mod clock;
 pub mod config;
 mod control;
 pub mod daemon;
+pub mod departures;
 pub mod priority;
 mod realtime;
 pub mod sequencer;

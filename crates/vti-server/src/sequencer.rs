@@ -18,6 +18,8 @@ pub struct Wheel {
     /// Process id and name the client gave (for logs).
     pub pid: u32,
     pub name: String,
+    /// When it was registered.
+    pub registered_at: Instant,
     /// Tick of the newest contacts received, if any.
     pending: Option<u64>,
     /// The contacts of every message since the last soil step, in arrival order.
@@ -167,6 +169,7 @@ impl Sequencer {
             owner,
             pid,
             name: name.to_string(),
+            registered_at: now,
             pending: None,
             contacts: Vec::with_capacity(MAX_CONTACTS.min(1024)),
             messages: 0,
@@ -189,8 +192,8 @@ impl Sequencer {
     }
 
     /// Releases every wheel whose owner `gone` says has left; returns them with their ids.
-    pub fn release_where(&mut self, mut gone: impl FnMut(u128) -> bool) -> Vec<(u32, Wheel)> {
-        let ids: Vec<u32> = self.wheels().filter(|(_, w)| gone(w.owner)).map(|(i, _)| i).collect();
+    pub fn release_where(&mut self, mut gone: impl FnMut(&Wheel) -> bool) -> Vec<(u32, Wheel)> {
+        let ids: Vec<u32> = self.wheels().filter(|(_, w)| gone(w)).map(|(i, _)| i).collect();
         ids.into_iter().map(|i| (i, self.remove(i))).collect()
     }
 
@@ -527,7 +530,7 @@ mod tests {
         send(&mut q, 1, B, -1.0).unwrap();
         assert_eq!(q.overdue(t0 + 2 * S, S).map(|m| m.1), Some(vec![0]), "only the silent one");
         // Its client went away: releasing it completes the tick for the other wheel.
-        let gone = q.release_where(|owner| owner == A);
+        let gone = q.release_where(|w| w.owner == A);
         assert_eq!(gone.len(), 1);
         assert_eq!(gone[0].0, 0);
         assert!(q.ready(t0 + 2 * S));
