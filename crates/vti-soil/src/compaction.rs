@@ -375,6 +375,17 @@ pub fn preconsolidation_pa(model: &SoilModel, s: &ElementState) -> f64 {
     model.line().preconsolidation_pa(model.void_ratio(s.rho_plastic_kg_m3 as f64))
 }
 
+/// Whether, without its exponential, the element's last stress is known to be below its
+/// preconsolidation stress by more than [`tangent_modulus_pa`]'s 1e-3: a plastic state at least
+/// as dense as the undisturbed one has σ_pc at least the undisturbed σ_pc, which σ_e lies below
+/// (by the largest shear and 1e-6, [`crate::params::Quiet::sigma_elastic_pa`]). Most elements
+/// of a patch (all but those under a wheel's highest stresses) take this test only.
+#[inline]
+fn below_preconsolidation(model: &SoilModel, s: &ElementState) -> bool {
+    let q = model.quiet();
+    (s.sigma_last_pa as f64) < q.sigma_elastic_pa * (1.0 - 1e-3) && s.rho_plastic_kg_m3 as f64 >= q.rho_plastic_elastic
+}
+
 /// Constrained tangent modulus M = dσ/dε of an element for the next load increment, Pa
 /// (PHYSICS.md §5): (1+e) σ ln10 / C_c on the virgin branch, / C_s on the elastic branch,
 /// σ floored at σ_ref. The element is on the virgin branch when its last stress reached its
@@ -384,7 +395,7 @@ pub fn tangent_modulus_pa(model: &SoilModel, s: &ElementState) -> f64 {
     let line = model.line();
     let sigma = (s.sigma_last_pa as f64).max(line.sigma_ref_pa);
     let e = model.void_ratio(s.rho_kg_m3 as f64);
-    let virgin = s.sigma_last_pa as f64 >= preconsolidation_pa(model, s) * (1.0 - 1e-3);
+    let virgin = !below_preconsolidation(model, s) && s.sigma_last_pa as f64 >= preconsolidation_pa(model, s) * (1.0 - 1e-3);
     let slope = if virgin { line.loading_slope(line.log_stress(sigma)) } else { line.kappa };
     // λ = C_c / ln 10, so (1+e) σ ln10 / C_c = (1+e) σ / λ.
     (1.0 + e) * sigma / slope

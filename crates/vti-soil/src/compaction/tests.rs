@@ -353,6 +353,50 @@ fn mass_is_conserved_through_load_unload_reload() {
     }
 }
 
+/// The tangent modulus with its preconsolidation stress always computed (the exponential the
+/// shortcut skips): the reference the shortcut must equal to the bit.
+fn tangent_modulus_reference(model: &SoilModel, s: &ElementState) -> f64 {
+    let line = model.line();
+    let sigma = (s.sigma_last_pa as f64).max(line.sigma_ref_pa);
+    let e = model.void_ratio(s.rho_kg_m3 as f64);
+    let virgin = s.sigma_last_pa as f64 >= preconsolidation_pa(model, s) * (1.0 - 1e-3);
+    let slope = if virgin { line.loading_slope(line.log_stress(sigma)) } else { line.kappa };
+    (1.0 + e) * sigma / slope
+}
+
+#[test]
+fn the_tangent_modulus_shortcut_is_the_full_test_to_the_bit() {
+    let nc =
+        SoilParams { compression: CompressionLaw::CriticalState { n: 2.2, lambda: 0.1, kappa: 0.01 }, ..SoilParams::paper_cl() };
+    let (mut short, mut all) = (0, 0);
+    for (soil, params) in [("cl", SoilParams::paper_cl()), ("nc", nc), ("three-line", soilflex_params())] {
+        let Ok(m) = SoilModel::new(&params) else { continue };
+        let q = *m.quiet();
+        let top = if q.sigma_elastic_pa > 0.0 { 3.0 * q.sigma_elastic_pa } else { 1e5 };
+        let s0 = ElementState::undisturbed(&m, 0.05);
+        let mass = (0.05 * s0.rho_kg_m3 as f64) as f32;
+        // States compacted to several stresses, then unloaded or reloaded to every stress of a
+        // sweep that crosses σ_e and σ_pc (and the f32 neighbours of σ_e's bound).
+        for &pre in &[0.0, 0.3, 0.999, 1.0, 1.001, 1.5, 4.0] {
+            let mut start = s0;
+            if pre > 0.0 {
+                start = advance_full(&m, start, mass, Drive { sigma_pa: pre * top / 3.0, shear_ratio: 0.3 }, 0.05, 1e-3).state;
+            }
+            let bound = (q.sigma_elastic_pa * (1.0 - 1e-3)) as f32;
+            let near = [bound, f32::from_bits(bound.to_bits().saturating_sub(1)), f32::from_bits(bound.to_bits() + 1)];
+            let sweep = (0..=300).map(|k| (top * k as f64 / 300.0) as f32).chain(near);
+            for sigma_last in sweep {
+                let st = ElementState { sigma_last_pa: sigma_last, ..start };
+                let (a, b) = (tangent_modulus_pa(&m, &st), tangent_modulus_reference(&m, &st));
+                assert_eq!(a.to_bits(), b.to_bits(), "{soil} pre {pre} σ_last {sigma_last}: {a} vs {b}");
+                short += below_preconsolidation(&m, &st) as usize;
+                all += 1;
+            }
+        }
+    }
+    assert!(short > 1000 && short < all, "the shortcut taken {short} of {all} times");
+}
+
 #[test]
 fn tangent_modulus_branches() {
     let m = epc_116_soil(0.0, 0.0);
