@@ -90,7 +90,8 @@ pub struct ServerConfig {
     pub max_wheels: usize,
     /// Margin added around a wheel (radius along x, half width along y) to size its patch, m.
     pub patch_margin_m: f64,
-    /// How often to look for dead clients (and release their wheels), s.
+    /// How often to look for dead clients (and release their wheels), s: a dead client's
+    /// wheels are released within two such periods (the node listing runs on its own thread).
     pub dead_client_check_s: f64,
     /// How often to log statistics, s.
     pub stats_period_s: f64,
