@@ -39,7 +39,7 @@ pub struct RunOutcome {
 /// The machine's own floor under the run's load: a thread of this process, in the clients'
 /// scheduling class, sleeping to every vehicle period's deadline and recording how late it
 /// woke (cyclictest's measurement). No VTI code runs on it: what any thread here gets.
-struct Probe {
+struct FloorProbe {
     stop: Arc<AtomicBool>,
     thread: std::thread::JoinHandle<Vec<f64>>,
 }
@@ -53,8 +53,8 @@ pub struct Lateness {
     pub wakeups: usize,
 }
 
-impl Probe {
-    fn start(rate_hz: f64, priority: i32) -> Probe {
+impl FloorProbe {
+    fn start(rate_hz: f64, priority: i32) -> FloorProbe {
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
         let thread = std::thread::spawn(move || {
@@ -79,7 +79,7 @@ impl Probe {
             }
             late
         });
-        Probe { stop, thread }
+        FloorProbe { stop, thread }
     }
 
     fn finish(self, rate_hz: f64) -> Lateness {
@@ -188,7 +188,7 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
     let length = if one_block { 0.4 } else { 3.3 + 2.0 };
     let speed = ((side - x0 - length) / a.seconds).min(10.0);
     let mut clients = Vec::new();
-    let floor = Probe::start(a.rate_hz, client_priority(a.priority));
+    let floor = FloorProbe::start(a.rate_hz, client_priority(a.priority));
     for i in 0..wheels {
         let (x, y) = if one_block { (x0, side / 2.0) } else { wheel_start(i, x0, side / 2.0) };
         let mut args: Vec<String> = [
@@ -223,7 +223,6 @@ fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
             args.extend(["--remote".to_string(), ep.clone()]);
         }
         if a.priority > 0 {
-            // One below the daemon's tick thread, which every client waits for.
             args.extend(["--priority".to_string(), client_priority(a.priority).to_string()]);
         }
         clients.push(spawn("wheel client", &args, &dir.join(format!("wheel-{i}.log")))?);

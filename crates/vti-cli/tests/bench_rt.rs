@@ -60,7 +60,12 @@ fn a_short_real_time_run_answers_every_state_and_steps_the_soil_on_its_own() {
     let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
     assert!(o.status.success(), "bench-rt failed:\n{stdout}\n{stderr}");
     let report = std::fs::read_to_string(out.join("bench-rt.md")).unwrap();
-    assert!(report.lines().any(|l| l.starts_with("| 2 | 2000 |")), "{report}");
+    let row = report.lines().find(|l| l.starts_with("| 2 | 2000 |")).unwrap_or_else(|| panic!("{report}"));
+    // The machine floor's last cell, "X of N": the floor thread woke, some times late.
+    let floor = row.trim_end_matches(" |").rsplit("| ").next().unwrap_or_default();
+    let (over, of) = floor.split_once(" of ").unwrap_or_else(|| panic!("{row}"));
+    let (over, of): (usize, usize) = (over.parse().unwrap(), of.parse().unwrap());
+    assert!(of > 0 && over <= of, "{row}");
     assert!(!report.contains("rejected"), "{report}");
     // Whether this machine grants the real-time class (a thread of this test asks for it).
     let granted = std::thread::spawn(|| vti_server::priority::realtime_current_thread(1).is_ok()).join().unwrap();
