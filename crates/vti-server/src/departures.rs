@@ -8,7 +8,9 @@
 
 use iceoryx2::node::{Node, NodeState, NodeView};
 use iceoryx2::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, TrySendError};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// One listing of the nodes.
@@ -31,33 +33,43 @@ impl Listing {
     }
 }
 
-/// The node lister on its own thread; it stops when this is dropped.
+/// The node lister on its own thread; it stops when this is dropped (within one period).
 #[derive(Debug)]
 pub struct NodeWatch {
     listings: Receiver<Listing>,
+    stop: Arc<AtomicBool>,
 }
 
 impl NodeWatch {
     /// Lists the nodes every `every` on a thread named `vti-nodes`.
     pub fn start<S: Service>(every: Duration) -> std::io::Result<NodeWatch> {
         let (tx, listings) = sync_channel(1);
-        std::thread::Builder::new().name("vti-nodes".into()).spawn(move || loop {
-            let Some(listing) = list::<S>() else {
+        let stop = Arc::new(AtomicBool::new(false));
+        let stopped = stop.clone();
+        std::thread::Builder::new().name("vti-nodes".into()).spawn(move || {
+            while !stopped.load(Ordering::Relaxed) {
+                // A failed listing is tried again next period; a full channel (the tick thread
+                // has not taken the last listing yet) drops this one.
+                if let Some(listing) = list::<S>() {
+                    if let Err(TrySendError::Disconnected(_)) = tx.try_send(listing) {
+                        return;
+                    }
+                }
                 std::thread::sleep(every);
-                continue;
-            };
-            match tx.try_send(listing) {
-                // Full: the tick thread has not taken the last one yet; this one is dropped.
-                Ok(()) | Err(TrySendError::Full(_)) => std::thread::sleep(every),
-                Err(TrySendError::Disconnected(_)) => return,
             }
         })?;
-        Ok(NodeWatch { listings })
+        Ok(NodeWatch { listings, stop })
     }
 
     /// The newest listing since the last call, if any.
     pub fn latest(&self) -> Option<Listing> {
         self.listings.try_iter().last()
+    }
+}
+
+impl Drop for NodeWatch {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
     }
 }
 
@@ -95,5 +107,39 @@ mod tests {
         assert!(l.departed(1, 4, t0), "gone without a trace");
         assert!(!l.departed(1, 4, later + Duration::from_millis(1)), "registered after the listing began");
         assert!(!l.departed(9, 4, t0), "a listing without the daemon's own node is incomplete");
+    }
+
+    fn watcher_threads() -> usize {
+        std::fs::read_dir("/proc/self/task")
+            .map(|d| {
+                d.flatten()
+                    .filter(|t| std::fs::read_to_string(t.path().join("comm")).is_ok_and(|c| c.trim() == "vti-nodes"))
+                    .count()
+            })
+            .unwrap_or(0)
+    }
+
+    #[test]
+    fn the_watcher_lists_this_process_node_and_its_thread_ends_when_dropped() {
+        let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+        let me = node.id().value();
+        let watch = NodeWatch::start::<ipc::Service>(Duration::from_millis(10)).unwrap();
+        // Watchdog waits, not timings: a listing holding this node comes, and the thread goes.
+        let start = Instant::now();
+        let listing = loop {
+            match watch.latest() {
+                Some(l) if l.alive.contains(&me) => break l,
+                _ if start.elapsed() > Duration::from_secs(30) => panic!("no listing with this process's node in 30 s"),
+                _ => std::thread::sleep(Duration::from_millis(5)),
+            }
+        };
+        assert!(!listing.departed(me, me, start), "this node is alive");
+        assert_eq!(watcher_threads(), 1);
+        drop(watch);
+        let start = Instant::now();
+        while watcher_threads() > 0 {
+            assert!(start.elapsed() < Duration::from_secs(30), "the watcher thread outlived its NodeWatch");
+            std::thread::sleep(Duration::from_millis(5));
+        }
     }
 }
