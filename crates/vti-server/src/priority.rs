@@ -48,7 +48,7 @@ pub const MAX_REALTIME_PRIORITY: i32 = 99;
 /// runs as soon as it wakes, ahead of every thread of the normal class, until it waits again.
 /// Threads it starts later are back in the normal class (SCHED_RESET_ON_FORK), so a helper
 /// thread never inherits the priority. Needs CAP_SYS_NICE or an `rtprio` limit (`ulimit -r`)
-/// of at least `priority`; the error says what was refused. Elsewhere than Linux: unsupported.
+/// of at least `priority`; the error says what was refused (Linux).
 pub fn realtime_current_thread(priority: i32) -> std::io::Result<()> {
     if !(1..=MAX_REALTIME_PRIORITY).contains(&priority) {
         return Err(std::io::Error::new(
