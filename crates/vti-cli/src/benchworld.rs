@@ -84,11 +84,15 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     }
     anyhow::ensure!(!methods.is_empty(), "--methods: name at least one of point, direct, fft, auto");
     anyhow::ensure!(args.headings.iter().all(|h| h.is_finite()), "--headings: finite degrees, e.g. 0,30");
+    anyhow::ensure!(!args.far_field.is_empty(), "--far-field: name at least one rate, e.g. 1 (every step) or 1,10");
     let mut backends = Vec::new();
     for &heading in &args.headings {
-        for &m in &methods {
-            let terrain = vti_ground::terrain(cfg.clone()).context("W4 terrain")?;
-            backends.push((heading, CpuBackend::new(terrain, Some(args.threads))?.with_method(m)));
+        for &every in &args.far_field {
+            for &m in &methods {
+                let cfg = TerrainConfig { far_field_every_steps: every, near_field_m: args.near_field_m, ..cfg.clone() };
+                let terrain = vti_ground::terrain(cfg).context("W4 terrain (--far-field, --near-field-m)")?;
+                backends.push((heading, CpuBackend::new(terrain, Some(args.threads))?.with_method(m)));
+            }
         }
     }
     let mut times: Vec<Vec<Duration>> = vec![Vec::new(); backends.len()];
@@ -110,11 +114,15 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
         }
     }
     let label = |heading: f64, b: &CpuBackend| {
-        if args.headings.len() > 1 || heading != 0.0 {
-            format!("{} at {heading}°", b.name())
-        } else {
-            b.name().to_string()
+        let mut name = b.name();
+        let grid = b.terrain().grid();
+        if grid.far_field_every_steps > 1 {
+            name += &format!(", far field every {} steps beyond {} m", grid.far_field_every_steps, grid.near_field_m);
         }
+        if args.headings.len() > 1 || heading != 0.0 {
+            name += &format!(" at {heading}°");
+        }
+        name
     };
     for (heading, b) in &backends {
         eprintln!("W4 {}: state checksum {:016x}", label(*heading, b), state_checksum(b.terrain()));
@@ -158,6 +166,8 @@ struct Drive {
     rut: Vec<f64>,
     /// Dry density of every element under that track, kg/m³.
     density: Vec<f64>,
+    /// The surface height of every column, m.
+    heights: Vec<f64>,
     energy_j: f64,
     steps: usize,
     median_ms: f64,
@@ -196,7 +206,8 @@ fn w4_drive(cfg: &TerrainConfig, n: u32, threads: usize, speed: f64) -> Result<D
     let nz = t.layers();
     let density = cols.flat_map(|c| (0..nz).map(move |k| c * nz + k)).map(|e| t.elements.rho_kg_m3[e] as f64).collect();
     let steps = times.len();
-    Ok(Drive { rut, density, energy_j: t.energy_total_j, steps, median_ms: percentile(&mut times, 0.5) })
+    let heights = t.columns.height_m.clone();
+    Ok(Drive { rut, density, heights, energy_j: t.energy_total_j, steps, median_ms: percentile(&mut times, 0.5) })
 }
 
 /// Deviations of a drive from a reference one: (rut max, rut RMS, density max), relative to
@@ -232,7 +243,12 @@ fn rates(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
         let mut reference = None;
         for hz in [1000u32, 500, 200, 100, 50] {
             let d = w4_drive(&cfg, 1000 / hz, args.threads, speed)?;
-            let r = reference.get_or_insert_with(|| Drive { rut: d.rut.clone(), density: d.density.clone(), ..d });
+            let r = reference.get_or_insert_with(|| Drive {
+                rut: d.rut.clone(),
+                density: d.density.clone(),
+                heights: d.heights.clone(),
+                ..d
+            });
             let (max_dev, rms, rho, energy) = deviations(&d, r);
             let depth = d.rut.iter().fold(0.0f64, |a, v| a.max(*v)) * 1e3;
             let cells = speed / hz as f64 / cfg.spacing_m;
@@ -266,7 +282,12 @@ fn reach(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     let mut reference = None;
     for r in [1.5, 1.0, 0.75, 0.5, 0.35] {
         let d = w4_drive(&w4_terrain(r), 1, args.threads, 5.0)?;
-        let reff = reference.get_or_insert_with(|| Drive { rut: d.rut.clone(), density: d.density.clone(), ..d });
+        let reff = reference.get_or_insert_with(|| Drive {
+            rut: d.rut.clone(),
+            density: d.density.clone(),
+            heights: d.heights.clone(),
+            ..d
+        });
         let (max_dev, rms, rho, energy) = deviations(&d, reff);
         let depth = d.rut.iter().fold(0.0f64, |a, v| a.max(*v)) * 1e3;
         eprintln!("reach: {r} m: rut {depth:.2} mm, max deviation {:.3} %, step {:.2} ms", 100.0 * max_dev, d.median_ms);
@@ -279,6 +300,52 @@ fn reach(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
             100.0 * energy,
             d.median_ms
         )?;
+    }
+    Ok(())
+}
+
+/// What the two-rate step's far field costs in accuracy and saves in time: [`w4_drive`] at 1 kHz
+/// with the far field every 1 (exact, the reference), 2, 5, 10 and 20 steps beyond near fields
+/// of 0.25, 0.35 and 0.5 m, at 5 and 10 m/s. Besides the track's rut and densities, the surface
+/// of every column (the far field's lag shows there first), relative to the deepest rut.
+fn far(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
+    writeln!(report, "\n## The two-rate step: far field against accuracy, W4 driving 5 m, soil 1 kHz, {} threads", args.threads)?;
+    writeln!(report, "| speed m/s | near field m | far field every | rut depth max mm | rut max deviation from exact | surface max deviation (any column) | density max deviation | energy vs exact | median soil step ms | ratio to exact |")?;
+    writeln!(report, "|---|---|---|---|---|---|---|---|---|---|")?;
+    for speed in [10.0, 5.0] {
+        let exact = w4_drive(&w4_terrain(1.0), 1, args.threads, speed)?;
+        let peak = exact.rut.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let row = |report: &mut String, near: &str, every: u32, d: &Drive| -> Result<()> {
+            let (max_dev, _, rho, energy) = deviations(d, &exact);
+            let surface = d.heights.iter().zip(&exact.heights).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / peak;
+            let depth = d.rut.iter().fold(0.0f64, |a, v| a.max(*v)) * 1e3;
+            eprintln!(
+                "far: {speed} m/s, near {near} m, every {every}: rut max deviation {:.3} %, surface {:.3} %, energy {:+.3} %, step {:.2} ms",
+                100.0 * max_dev,
+                100.0 * surface,
+                100.0 * energy,
+                d.median_ms
+            );
+            writeln!(
+                report,
+                "| {speed} | {near} | {every} | {depth:.2} | {:.3} % | {:.3} % | {:.3} % | {:+.3} % | {:.2} | {:.1}× |",
+                100.0 * max_dev,
+                100.0 * surface,
+                100.0 * rho,
+                100.0 * energy,
+                d.median_ms,
+                exact.median_ms / d.median_ms
+            )?;
+            Ok(())
+        };
+        row(report, "—", 1, &exact)?;
+        for near in [0.25, 0.35, 0.5] {
+            for every in [2u32, 5, 10, 20] {
+                let cfg = TerrainConfig { far_field_every_steps: every, near_field_m: near, ..w4_terrain(1.0) };
+                let d = w4_drive(&cfg, 1, args.threads, speed)?;
+                row(report, &near.to_string(), every, &d)?;
+            }
+        }
     }
     Ok(())
 }
@@ -360,10 +427,11 @@ pub fn run(args: &BenchWorldArgs) -> Result<()> {
             "w4" => w4(args, &mut report)?,
             "rates" => rates(args, &mut report)?,
             "reach" => reach(args, &mut report)?,
+            "far" => far(args, &mut report)?,
             "wl" => wl(args, &mut report, &mut csv)?,
             "split" => crate::benchsplit::split(args, &mut report)?,
             "split-bus" => crate::benchsplitbus::split_bus(args, &mut report)?,
-            other => anyhow::bail!("unknown workload `{other}`: use w4, rates, reach, wl, split and/or split-bus"),
+            other => anyhow::bail!("unknown workload `{other}`: use w4, rates, reach, far, wl, split and/or split-bus"),
         }
     }
     std::fs::write(args.out.join("world.csv"), csv)?;

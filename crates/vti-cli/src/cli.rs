@@ -399,7 +399,8 @@ pub struct BenchArgs {
 /// Flags of `vti bench-world`.
 #[derive(Debug, Clone, Args)]
 pub struct BenchWorldArgs {
-    /// Workloads: w4, rates (soil rate against accuracy), reach (influence radius against accuracy), wl
+    /// Workloads: w4, rates (soil rate against accuracy), reach (influence radius against accuracy),
+    /// far (the two-rate step's far-field rate against accuracy), wl
     /// split (W4 on a world split across daemons, in one process) and/or split-bus (the same
     /// over the bus: one daemon against two, each behind its bridge, as processes).
     #[arg(long, value_delimiter = ',', default_value = "w4,wl")]
@@ -422,6 +423,13 @@ pub struct BenchWorldArgs {
     /// W4: the terrain's `heading_harmonics` (1 = the x/y split, docs/PHYSICS.md §2.5).
     #[arg(long, default_value_t = 4)]
     pub heading_harmonics: usize,
+    /// W4: the terrain's `far_field_every_steps` to time side by side (1: every element every
+    /// step, exact; N > 1: the two-rate step, an approximation measured by `--workload far`).
+    #[arg(long, value_delimiter = ',', default_value = "1")]
+    pub far_field: Vec<u32>,
+    /// W4: the terrain's `near_field_m` for `--far-field` N > 1.
+    #[arg(long, default_value_t = 0.35)]
+    pub near_field_m: f64,
     /// WL: distance to drive, m.
     #[arg(long, default_value_t = 1000.0)]
     pub distance_m: f64,

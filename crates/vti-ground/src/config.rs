@@ -148,6 +148,12 @@ pub struct TerrainConfig {
     /// Horizontal reach of a surface load, m: stresses from loads farther away than this are
     /// truncated (the "stated relative cut-off" of the fast paths). Limited to the grid size.
     pub influence_radius_m: f64,
+    /// The far field's rate, an approximation of the CPU step (1 = off: every element every
+    /// step, exact): elements farther than `near_field_m` from every loaded column are stepped
+    /// every this many steps, with those steps' time. BENCHMARKS.md measures what it costs.
+    pub far_field_every_steps: u32,
+    /// The near field's reach when `far_field_every_steps` > 1, m (at most the influence radius).
+    pub near_field_m: f64,
     /// High-frequency detail added to the base surface (NURBS files, ISO 8608 roughness).
     pub detail: Vec<crate::detail::Detail>,
     /// Where which soil is (replaces `soil` when given).
@@ -235,6 +241,8 @@ impl TerrainConfig {
             driver,
             overburden,
             influence_radius_m,
+            far_field_every_steps,
+            near_field_m,
             memory_budget_mib,
         } = grid;
         TerrainConfig {
@@ -252,6 +260,8 @@ impl TerrainConfig {
             driver,
             overburden,
             influence_radius_m,
+            far_field_every_steps,
+            near_field_m,
             detail: Vec::new(),
             soil_map: None,
             tiles: None,
@@ -273,6 +283,8 @@ impl TerrainConfig {
             driver: self.driver,
             overburden: self.overburden,
             influence_radius_m: self.influence_radius_m,
+            far_field_every_steps: self.far_field_every_steps,
+            near_field_m: self.near_field_m,
             memory_budget_mib: self.memory_budget_mib,
         }
     }
@@ -396,6 +408,8 @@ mod tests {
             driver: DriverStress::MeanP,
             overburden: true,
             influence_radius_m: 0.4,
+            far_field_every_steps: 8,
+            near_field_m: 0.2,
             memory_budget_mib: 64,
         };
         assert_eq!(TerrainConfig::on_grid(grid.clone()).grid(), grid);

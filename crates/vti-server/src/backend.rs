@@ -63,6 +63,7 @@ pub fn backend_over(
     threads: Option<usize>,
 ) -> Result<Box<dyn SoilBackend>, BackendBuildError> {
     if let Some(g) = gpu_backend(&terrain, kind)? {
+        exact_only(terrain.grid().far_field_every_steps, "the GPU step");
         return Ok(g);
     }
     Ok(Box::new(CpuBackend::new(terrain, threads)?))
@@ -76,11 +77,20 @@ pub fn make_backend(cfg: &ServerConfig) -> Result<Box<dyn SoilBackend>, BackendB
         if cfg.backend == BackendKind::Gpu {
             return Err(BackendBuildError::TiledOnGpu);
         }
+        exact_only(cfg.terrain.far_field_every_steps, "a tiled world");
         let world = split_world(cfg, vti_tiles::TiledTerrain::new(cfg.terrain.clone(), threads)?)?;
         tracing::info!(columns = ?cfg.terrain.columns, "tiled world, soil step on the CPU");
         return Ok(Box::new(world));
     }
     backend_over(vti_ground::terrain(cfg.terrain.clone())?, cfg.backend, threads)
+}
+
+/// The two-rate step (`far_field_every_steps` > 1) is the single-terrain CPU step's: `what`
+/// steps every element every step, which the log says.
+fn exact_only(every: u32, what: &str) {
+    if every > 1 {
+        tracing::warn!("terrain.far_field_every_steps = {every}: {what} steps every element every step (the two-rate step is the CPU step's on one terrain)");
+    }
 }
 
 /// `world` as the region `cfg.split` names (unchanged without a `[split]` section).

@@ -348,10 +348,30 @@ pub fn path(model: &SoilModel, s: &ElementState, sigma: f64) -> Path {
 /// (the plastic density and its work unchanged; the rebound line and its exact work).
 #[inline]
 fn elastic(model: &SoilModel, s: ElementState, mass_kg_m2: f32, sigma: f64, area_m2: f64) -> ElementStep {
+    elastic_with(model, s, mass_kg_m2, sigma, rebound_term(model, sigma), area_m2)
+}
+
+/// The rebound line's strain term of the elastic step, κ·max(ln(σ/σ_ref), 0): 0 without the
+/// logarithm where σ ≤ σ_ref (the same bits: ln(σ/σ_ref) ≤ 0 there, and ln(1) = +0). Depends on
+/// the stress alone, so a caller may take the logarithms of many elements in one go (they then
+/// overlap in the pipeline) before their [`elastic_with`].
+#[inline]
+pub fn rebound_term(model: &SoilModel, sigma: f64) -> f64 {
+    let line = model.line();
+    let ratio = sigma / line.sigma_ref_pa;
+    if ratio > 1.0 {
+        line.kappa * ratio.ln()
+    } else {
+        0.0
+    }
+}
+
+/// The elastic step ([`Path::Elastic`]) with its [`rebound_term`] already taken.
+#[inline]
+pub fn elastic_with(model: &SoilModel, s: ElementState, mass_kg_m2: f32, sigma: f64, term: f64, area_m2: f64) -> ElementStep {
     let line = model.line();
     let rho_s = model.params().particle_density_kg_m3;
-    let ln_ratio = if sigma > 0.0 { (sigma / line.sigma_ref_pa).ln() } else { f64::NEG_INFINITY };
-    let e = rho_s / s.rho_plastic_kg_m3 as f64 - 1.0 - line.kappa * ln_ratio.max(0.0);
+    let e = rho_s / s.rho_plastic_kg_m3 as f64 - 1.0 - term;
     let rho = (rho_s / (1.0 + e)) as f32;
     let solid_m = mass_kg_m2 as f64 / rho_s;
     let sref = line.sigma_ref_pa;

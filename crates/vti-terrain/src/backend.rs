@@ -60,7 +60,9 @@ pub trait SoilBackend: Send {
 /// What a backend carries from one step to the next besides the soil state: the columns
 /// within reach of the last step's loads (updated once more as they unload) and those it
 /// updated (their power is cleared when they drop out). A checkpoint keeps it, so a resumed
-/// run steps bitwise like the uninterrupted one.
+/// run steps bitwise like the uninterrupted one. (A two-rate step, `far_field_every_steps` >
+/// 1: `active` is the reach of the last far-field step's loads and every near field since,
+/// `updated` the last step's near field.)
 #[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct StepMemory {
     pub active: Vec<Region>,
@@ -128,6 +130,33 @@ impl ActiveRegions {
         std::mem::swap(&mut self.previous, &mut self.memory.updated);
         self.memory.updated.clear();
         self.memory.updated.extend_from_slice(regions);
+        &self.previous
+    }
+
+    /// A two-rate step's near-field step (`far_field_every_steps` > 1): it updates `near`
+    /// only; the far-field step to come unloads them too (they join `active`). Returns the
+    /// near field of the last step, whose columns outside `near` need their power cleared.
+    pub fn near_step(&mut self, near: &[Region]) -> &[Region] {
+        self.memory.active.extend_from_slice(near);
+        crate::cpu::merge_overlapping(&mut self.memory.active);
+        std::mem::swap(&mut self.previous, &mut self.memory.updated);
+        self.memory.updated.clear();
+        self.memory.updated.extend_from_slice(near);
+        &self.previous
+    }
+
+    /// A two-rate step's far-field step: `regions` becomes what it updates (`current`, the
+    /// reach of its loads, with the reach of the last far-field step's and every near field
+    /// since, merged); `near` is this step's near field. Returns the last step's near field.
+    pub fn far_step(&mut self, current: &[Region], near: &[Region], regions: &mut Vec<Region>) -> &[Region] {
+        regions.clear();
+        regions.extend(current.iter().chain(&self.memory.active).copied());
+        crate::cpu::merge_overlapping(regions);
+        self.memory.active.clear();
+        self.memory.active.extend_from_slice(current);
+        std::mem::swap(&mut self.previous, &mut self.memory.updated);
+        self.memory.updated.clear();
+        self.memory.updated.extend_from_slice(near);
         &self.previous
     }
 

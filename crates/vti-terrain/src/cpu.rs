@@ -15,7 +15,10 @@ pub use crate::points::{point_column_stress, PointLoad};
 use crate::tables::InfluenceTables;
 use crate::terrain::{Terrain, GRAVITY_M_S2};
 use rayon::prelude::*;
+
+mod far_field;
 use std::time::Instant;
+use vti_soil::compaction::{elastic_with, rebound_term};
 use vti_soil::{advance_along, path, Drive, DriverStress, ElementState, Path, SoilModel, Stress};
 
 /// How the step sums the subsoil stress.
@@ -229,7 +232,23 @@ struct StepCtx<'a> {
     overburden: bool,
     area_m2: f64,
     dt_s: f64,
+    /// The two-rate step's far field (`far_field_every_steps`): on a far-field step, columns
+    /// outside `near` advance by `far_dt_s`. Empty: every column by `dt_s`.
+    near: &'a [Region],
+    far_dt_s: f64,
     nz: usize,
+}
+
+impl StepCtx<'_> {
+    /// The time step of column (i, j).
+    #[inline]
+    fn dt_at(&self, i: usize, j: usize) -> f64 {
+        if self.near.is_empty() || self.near.iter().any(|r| r.contains(i, j)) {
+            self.dt_s
+        } else {
+            self.far_dt_s
+        }
+    }
 }
 
 /// The geostatic stress at the middle of an element of `mass` kg/m² under `above` kg/m² of
@@ -262,6 +281,10 @@ fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> 
     }
 }
 
+/// One row's columns, each in three passes over its layers: every element's driver stress and
+/// path; the logarithms of the elastic ones (back to back, so they overlap in the pipeline
+/// rather than each waiting behind the last one's divisions); then the law. The same
+/// operations on the same values as one pass, so the same bits.
 #[inline(always)]
 fn step_row_with(
     ctx: &StepCtx<'_>,
@@ -273,42 +296,73 @@ fn step_row_with(
 ) -> RowOut {
     let nz = ctx.nz;
     let mut stress = [[0.0f64; 6]; MAX_LAYERS];
+    // Per layer: driver stress, overburden, path, and the elastic path's rebound term.
+    let mut sigmas = [0.0f64; MAX_LAYERS];
+    let mut extras = [0.0f64; MAX_LAYERS];
+    let mut routes = [Path::Unloaded; MAX_LAYERS];
+    let mut terms = [0.0f64; MAX_LAYERS];
     let (mut energy, mut peak, mut touched) = (0.0, 0.0f64, 0usize);
     for i in i0..=i1 {
+        let dt_s = ctx.dt_at(i, j);
         let acc = &mut stress[..nz];
         ctx.source.column(i, j, acc);
         let base = i * nz;
-        let mut col_energy = 0.0;
-        let mut column_h = 0.0;
-        let mut above = 0.0;
-        // This column's elements (no bounds checks in the loop below).
+        // This column's elements (no bounds checks in the loops below).
         let col = base..base + nz;
         let (rho, rho_p, h, sigma_last) =
             (&mut row.rho[col.clone()], &mut row.rho_p[col.clone()], &mut row.h[col.clone()], &mut row.sigma[col.clone()]);
         let (energy_j, mass, soil_of) = (&mut row.energy[col.clone()], &row.mass[col.clone()], &row.soil[col]);
-        for (k, s) in acc.iter().enumerate() {
-            let mass = mass[k];
-            let extra = if ctx.overburden { overburden_pa(&mut above, mass) } else { 0.0 };
-            let stress = Stress::from_array(*s);
-            let state = ElementState {
-                rho_kg_m3: rho[k],
-                rho_plastic_kg_m3: rho_p[k],
-                thickness_m: h[k],
-                sigma_last_pa: sigma_last[k],
-                energy_j: energy_j[k],
+        macro_rules! state {
+            ($k:expr) => {
+                ElementState {
+                    rho_kg_m3: rho[$k],
+                    rho_plastic_kg_m3: rho_p[$k],
+                    thickness_m: h[$k],
+                    sigma_last_pa: sigma_last[$k],
+                    energy_j: energy_j[$k],
+                }
             };
-            let soil = &ctx.soils[soil_of[k] as usize];
-            let sigma = driver_pa(&stress, extra);
-            let route = path(soil, &state, sigma);
+        }
+        let mut above = 0.0;
+        let mut elastic = false;
+        for (k, ((s, (sigma, extra)), route)) in
+            acc.iter().zip(sigmas.iter_mut().zip(extras.iter_mut())).zip(routes.iter_mut()).enumerate()
+        {
+            *extra = if ctx.overburden { overburden_pa(&mut above, mass[k]) } else { 0.0 };
+            *sigma = driver_pa(&Stress::from_array(*s), *extra);
+            *route = path(&ctx.soils[soil_of[k] as usize], &state!(k), *sigma);
+            elastic |= *route == Path::Elastic;
+        }
+        if elastic {
+            for k in 0..nz {
+                if routes[k] == Path::Elastic {
+                    terms[k] = rebound_term(&ctx.soils[soil_of[k] as usize], sigmas[k]);
+                }
+            }
+        }
+        let mut col_energy = 0.0;
+        let mut column_h = 0.0;
+        for k in 0..nz {
+            let (route, sigma) = (routes[k], sigmas[k]);
             if route == Path::Unloaded {
                 // Unloaded and unloaded before: nothing can change.
                 column_h += h[k] as f64;
                 continue;
             }
-            // The whole tensor only for the full law (from the direct sum where the source
-            // gave only the driver components).
-            let drive = || Drive::from_stress(&ctx.source.full(i, j, k).map_or(stress, Stress::from_array), ctx.driver, extra);
-            let st = advance_along(soil, state, mass, route, sigma, drive, ctx.dt_s, ctx.area_m2);
+            let soil = &ctx.soils[soil_of[k] as usize];
+            let state = state!(k);
+            let st = match route {
+                Path::Elastic => elastic_with(soil, state, mass[k], sigma, terms[k], ctx.area_m2),
+                _ => {
+                    // The whole tensor only for the full law (from the direct sum where the
+                    // source gave only the driver components).
+                    let drive = || {
+                        let full = ctx.source.full(i, j, k).map_or(Stress::from_array(stress[k]), Stress::from_array);
+                        Drive::from_stress(&full, ctx.driver, extras[k])
+                    };
+                    advance_along(soil, state, mass[k], route, sigma, drive, dt_s, ctx.area_m2)
+                }
+            };
             h[k] = st.state.thickness_m;
             sigma_last[k] = st.state.sigma_last_pa;
             column_h += st.state.thickness_m as f64;
@@ -324,7 +378,7 @@ fn step_row_with(
         let sinkage = row.thickness0[i] - column_h;
         row.height[i] = row.undisturbed[i] - sinkage;
         row.col_energy[i] += col_energy;
-        row.power[i] = col_energy / ctx.dt_s;
+        row.power[i] = col_energy / dt_s;
         energy += col_energy;
         peak = peak.max(sinkage);
     }
@@ -394,6 +448,33 @@ pub fn step_region(
     scratch: &mut StressScratch,
     rows_out: &mut Vec<RowOut>,
 ) -> RowOut {
+    let every = FarField { near: &[], dt_s };
+    step_region_far(terrain, method, cells, cell_offset, contacts, region, dt_s, every, scratch, rows_out)
+}
+
+/// The far field of a two-rate step ([`step_region_far`]): the columns outside `near` advance
+/// by `dt_s` (the time since the last far-field step); none when `near` is empty.
+#[derive(Debug, Clone, Copy)]
+pub struct FarField<'a> {
+    pub near: &'a [Region],
+    pub dt_s: f64,
+}
+
+/// [`step_region`] on a two-rate step's far-field step: the columns of `far.near` by `dt_s`,
+/// the others by `far.dt_s`.
+#[allow(clippy::too_many_arguments)]
+pub fn step_region_far(
+    terrain: &mut Terrain,
+    method: StressMethod,
+    cells: &[LoadedCell],
+    cell_offset: [usize; 2],
+    contacts: &[ContactForce],
+    region: Region,
+    dt_s: f64,
+    far: FarField<'_>,
+    scratch: &mut StressScratch,
+    rows_out: &mut Vec<RowOut>,
+) -> RowOut {
     let Terrain { grid: config, soils, tables, elements: el, columns: col, .. } = terrain;
     let [nx, _] = config.columns;
     let nz = config.layers;
@@ -455,6 +536,8 @@ pub fn step_region(
         overburden: config.overburden,
         area_m2: config.spacing_m * config.spacing_m,
         dt_s,
+        near: far.near,
+        far_dt_s: far.dt_s,
         nz,
     };
     let rows = region.j1 - region.j0 + 1;
@@ -490,6 +573,8 @@ pub struct CpuBackend {
     rows: Vec<RowOut>,
     method: StressMethod,
     scratch: StressScratch,
+    /// The two-rate step's near field this step, and what its last far-field step updated.
+    two_rate: far_field::TwoRate,
 }
 
 /// The step's worker pool: `threads` workers (`None`: one per core), named `vti-cpu-<i>`.
@@ -518,6 +603,7 @@ impl CpuBackend {
             rows: Vec::new(),
             method: StressMethod::default(),
             scratch: StressScratch::default(),
+            two_rate: far_field::TwoRate::default(),
         })
     }
 
@@ -546,6 +632,42 @@ impl CpuBackend {
     pub fn loaded_cells(&self) -> &[LoadedCell] {
         &self.loads.cells
     }
+
+    /// Steps each of the disjoint `regions` with the loaded cells inside it (a cell's reach
+    /// lies inside one region, so each region needs only its own cells; the direct sums skip
+    /// the others anyway, so this changes no bit). Returns (energy, peak sinkage, elements).
+    fn step_regions(&mut self, regions: &[Region], contacts: &[ContactForce], dt_s: f64, far: FarField<'_>) -> RowOut {
+        let (mut energy, mut peak, mut touched) = (0.0, 0.0f64, 0);
+        for r in regions.iter().copied() {
+            self.region_cells.clear();
+            self.region_cells.extend(self.loads.cells.iter().filter(|c| r.contains(c.i as usize, c.j as usize)));
+            let (terrain, cells, rows, scratch, method) =
+                (&mut self.terrain, &self.region_cells, &mut self.rows, &mut self.scratch, self.method);
+            let small = (r.i1 - r.i0 + 1) * (r.j1 - r.j0 + 1) * terrain.layers() < SEQUENTIAL_BELOW;
+            let mut step = || step_region_far(terrain, method, cells, [0, 0], contacts, r, dt_s, far, scratch, rows);
+            // Waking the pool costs more than a small step; step_region runs it in order.
+            let (e, p, t) = if small && method != StressMethod::Fft { step() } else { self.pool.install(step) };
+            energy += e;
+            peak = peak.max(p);
+            touched += t;
+        }
+        (energy, peak, touched)
+    }
+}
+
+/// Columns updated last time (`previous`) and not now (outside `now`) had their last
+/// (recovery) power: clears it.
+fn clear_power(terrain: &mut Terrain, previous: &[Region], now: &[Region]) {
+    let nx = terrain.size()[0];
+    for prev in previous {
+        for j in prev.j0..=prev.j1 {
+            for i in prev.i0..=prev.i1 {
+                if !now.iter().any(|r| r.contains(i, j)) {
+                    terrain.columns.power_w[j * nx + i] = 0.0;
+                }
+            }
+        }
+    }
 }
 
 impl SoilBackend for CpuBackend {
@@ -567,37 +689,17 @@ impl SoilBackend for CpuBackend {
         // Disjoint regions: the loads' reach boxes merged where they overlap (the wheels of a
         // vehicle are often farther apart than twice the reach), with last tick's regions.
         reach_regions_into(&self.loads.cells, reach, size, &mut self.current);
-        let previous = self.active.advance(&self.current, &mut self.regions);
-        // Columns updated last tick but not now had their last (recovery) power: clear it.
-        let nx = size[0];
-        for prev in previous {
-            for j in prev.j0..=prev.j1 {
-                for i in prev.i0..=prev.i1 {
-                    if !self.regions.iter().any(|r| r.contains(i, j)) {
-                        self.terrain.columns.power_w[j * nx + i] = 0.0;
-                    }
-                }
-            }
-        }
-        let (mut energy, mut peak, mut touched) = (0.0, 0.0f64, 0);
-        for r in self.regions.iter().copied() {
-            // A cell's reach lies inside one region, so each region needs only its own cells;
-            // the direct sums skip the others anyway, so this changes no bit.
-            self.region_cells.clear();
-            self.region_cells.extend(self.loads.cells.iter().filter(|c| r.contains(c.i as usize, c.j as usize)));
-            let (terrain, cells, rows, scratch, method) =
-                (&mut self.terrain, &self.region_cells, &mut self.rows, &mut self.scratch, self.method);
-            let small = (r.i1 - r.i0 + 1) * (r.j1 - r.j0 + 1) * terrain.layers() < SEQUENTIAL_BELOW;
-            let (e, p, t) = if small && method != StressMethod::Fft {
-                // Waking the pool costs more than such a step; step_region runs it in order.
-                step_region(terrain, method, cells, [0, 0], contacts, r, dt_s, scratch, rows)
-            } else {
-                self.pool.install(|| step_region(terrain, method, cells, [0, 0], contacts, r, dt_s, scratch, rows))
-            };
-            energy += e;
-            peak = peak.max(p);
-            touched += t;
-        }
+        let every = self.terrain.grid().far_field_every_steps.max(1);
+        let (energy, peak, touched) = if every > 1 {
+            self.step_two_rate(contacts, dt_s, every)
+        } else {
+            let previous = self.active.advance(&self.current, &mut self.regions);
+            clear_power(&mut self.terrain, previous, &self.regions);
+            let regions = std::mem::take(&mut self.regions);
+            let out = self.step_regions(&regions, contacts, dt_s, FarField { near: &[], dt_s });
+            self.regions = regions;
+            out
+        };
         self.terrain.tick += 1;
         self.terrain.energy_total_j += energy;
         Ok(StepReport {

@@ -230,8 +230,9 @@ struct Ready {
     harmonic: Vec<bool>,
 }
 
-/// Kernel sets kept for reuse (one per transform size recently seen).
-const CACHE: usize = 3;
+/// Kernel sets kept for reuse (one per transform size recently seen: a two-rate step uses
+/// its near fields' and its regions').
+const CACHE: usize = 6;
 
 impl FftStress {
     /// Transforms the loads of `cells` (which must lie in `region`) and picks the kernels for

@@ -44,6 +44,13 @@ pub struct TerrainGrid {
     pub overburden: bool,
     /// Horizontal reach of a surface load, m (limited to the grid size).
     pub influence_radius_m: f64,
+    /// The far field's rate, an approximation (CPU step; 1 = off, every element every step):
+    /// elements farther than `near_field_m` from every loaded column are stepped only every
+    /// this many steps, with those steps' time; the near field every step. Measured in
+    /// BENCHMARKS.md ("two-rate soil").
+    pub far_field_every_steps: u32,
+    /// The near field's reach when `far_field_every_steps` > 1, m (at most `influence_radius_m`).
+    pub near_field_m: f64,
     /// Memory the terrain and its input files may take, MiB.
     pub memory_budget_mib: u64,
 }
@@ -71,6 +78,8 @@ impl Default for TerrainGrid {
             driver: DriverStress::SigmaZ,
             overburden: false,
             influence_radius_m: 1.0,
+            far_field_every_steps: 1,
+            near_field_m: 0.35,
             memory_budget_mib: Budget::DEFAULT_MIB,
         }
     }
@@ -101,6 +110,12 @@ impl TerrainGrid {
     pub fn reach_columns(&self) -> usize {
         let [nx, ny] = self.columns;
         ((self.influence_radius_m / self.spacing_m).ceil() as usize).clamp(1, nx.max(ny) - 1)
+    }
+
+    /// The near field's reach in columns ([`TerrainGrid::near_field_m`], like
+    /// [`TerrainGrid::reach_columns`]; at most the reach).
+    pub fn near_columns(&self) -> usize {
+        ((self.near_field_m / self.spacing_m).ceil() as usize).clamp(1, self.reach_columns())
     }
 
     /// The concentration factor at a depth below the undisturbed surface (m).
@@ -181,6 +196,13 @@ impl TerrainGrid {
         range("heading_harmonics", h as f64, (1..=max_h).contains(&h), "1 ≤ heading_harmonics ≤ 8")?;
         let r = self.influence_radius_m;
         range("influence_radius_m", r, r.is_finite() && r > 0.0, "influence_radius_m > 0")?;
+        let every = self.far_field_every_steps;
+        range("far_field_every_steps", every as f64, (1..=1000).contains(&every), "1 ≤ far_field_every_steps ≤ 1000 (1: off)")?;
+        let near = self.near_field_m;
+        range("near_field_m", near, near.is_finite() && near > 0.0, "near_field_m > 0")?;
+        if every > 1 {
+            range("near_field_m", near, near <= r, "near_field_m ≤ influence_radius_m (with far_field_every_steps > 1)")?;
+        }
         for (field, v) in [("origin_m[0]", self.origin_m[0]), ("origin_m[1]", self.origin_m[1])] {
             range(field, v, v.is_finite(), "a finite number")?;
         }

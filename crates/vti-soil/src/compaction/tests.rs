@@ -73,8 +73,12 @@ fn every_path_is_the_full_law_to_the_bit() {
                     start = advance_full(&m, start, mass, d, 0.05, 1e-3).state;
                 }
             }
-            for step in 0..=60 {
-                let sz = top * step as f64 / 60.0 * (1.0 - 1e-7 * (step % 3) as f64);
+            // The sweep, and stresses about σ_ref, where the elastic path's logarithm starts
+            // (`rebound_term`: none at or below σ_ref).
+            let sref = m.line().sigma_ref_pa;
+            let about_ref = [0.5, 0.999, 1.0 - f64::EPSILON, 1.0, 1.0 + f64::EPSILON, 1.0001, 1.001, 1.5].map(|f| f * sref);
+            let sweep = (0..=60).map(|step| top * step as f64 / 60.0 * (1.0 - 1e-7 * (step % 3) as f64));
+            for sz in sweep.chain(about_ref) {
                 for &(xx, xz, yz) in &[(0.0, 0.0, 0.0), (0.3, 0.1, 0.0), (-0.2, 0.4, 0.2), (0.9, 0.0, 0.9)] {
                     let t = Stress { xx: xx * sz, yy: 0.5 * xx * sz, zz: sz, xy: 0.0, xz: xz * sz, yz: yz * sz };
                     for driver in [DriverStress::SigmaZ, DriverStress::MeanP] {
