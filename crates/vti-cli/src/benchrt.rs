@@ -138,6 +138,7 @@ fn wheel_start(i: u32, x0: f64, y_mid: f64) -> (f64, f64) {
 /// Runs one wheel count.
 fn run_one(a: &BenchRtArgs, wheels: u32) -> Result<RunOutcome> {
     let (terrain, side, x0) = terrain(&a.terrain)?;
+    let terrain = TerrainConfig { far_field_every_steps: a.far_field, ..terrain };
     let instance = format!("bench-rt-{}-{wheels}", std::process::id());
     let dir = a.out.join(format!("{wheels}-wheels"));
     std::fs::create_dir_all(&dir)?;
@@ -296,6 +297,13 @@ pub fn run(a: &BenchRtArgs) -> Result<()> {
             p => format!("SCHED_FIFO (daemon {p}, clients {})", client_priority(p)),
         }
     )?;
+    if a.far_field > 1 {
+        writeln!(
+            report,
+            "\nThe two-rate soil step: the far field (beyond 0.35 m of the loads) every {} soil steps.\n",
+            a.far_field
+        )?;
+    }
     writeln!(report, "| wheels | ticks per wheel | ticks late | patches missing | patch p50 µs | p99 µs | p99.9 µs | soil Hz | soil periods missed | soil step p50 / p99 ms | surface lag p50 / p99 ms | states that waited | machine wake-up late p99 / p99.9 µs | machine wake-ups over a period |")?;
     writeln!(report, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")?;
     for &w in &a.wheels {

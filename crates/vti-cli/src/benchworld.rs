@@ -313,16 +313,27 @@ fn far(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     writeln!(report, "| speed m/s | near field m | far field every | rut depth max mm | rut max deviation from exact | surface max deviation (any column) | density max deviation | energy vs exact | median soil step ms | ratio to exact |")?;
     writeln!(report, "|---|---|---|---|---|---|---|---|---|---|")?;
     for speed in [10.0, 5.0] {
-        let exact = w4_drive(&w4_terrain(1.0), 1, args.threads, speed)?;
+        let exact_cfg = w4_terrain(1.0);
+        let exact = w4_drive(&exact_cfg, 1, args.threads, speed)?;
         let peak = exact.rut.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let row = |report: &mut String, near: &str, every: u32, d: &Drive| -> Result<()> {
             let (max_dev, _, rho, energy) = deviations(d, &exact);
-            let surface = d.heights.iter().zip(&exact.heights).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / peak;
+            let (at, worst) = d
+                .heights
+                .iter()
+                .zip(&exact.heights)
+                .map(|(a, b)| (a - b).abs())
+                .enumerate()
+                .fold((0, 0.0), |m, (i, v)| if v > m.1 { (i, v) } else { m });
+            let surface = worst / peak;
+            let (nx, dx) = (exact_cfg.columns[0], exact_cfg.spacing_m);
+            let (x, y) = (((at % nx) as f64 + 0.5) * dx, ((at / nx) as f64 + 0.5) * dx);
             let depth = d.rut.iter().fold(0.0f64, |a, v| a.max(*v)) * 1e3;
             eprintln!(
-                "far: {speed} m/s, near {near} m, every {every}: rut max deviation {:.3} %, surface {:.3} %, energy {:+.3} %, step {:.2} ms",
+                "far: {speed} m/s, near {near} m, every {every}: rut max deviation {:.3} %, surface {:.3} % ({:.3} mm at ({x:.2}, {y:.2}) m), energy {:+.3} %, step {:.2} ms",
                 100.0 * max_dev,
                 100.0 * surface,
+                worst * 1e3,
                 100.0 * energy,
                 d.median_ms
             );

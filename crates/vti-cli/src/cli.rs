@@ -187,6 +187,10 @@ pub struct BenchRtArgs {
     /// limit; where refused the report says so.
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=99))]
     pub priority: i32,
+    /// The terrain's `far_field_every_steps`: 1, every element every soil step (exact); N > 1,
+    /// the two-rate step (an approximation: beyond 0.35 m of the loads every N-th soil step).
+    #[arg(long, default_value_t = 1)]
+    pub far_field: u32,
 }
 
 /// Flags of `vti bench-bus`.
