@@ -122,15 +122,8 @@ impl ActiveRegions {
     /// loads, with the last step's, merged where they overlap, sorted); returns the regions
     /// the last step updated, whose columns outside `regions` need their power cleared.
     pub fn advance(&mut self, current: &[Region], regions: &mut Vec<Region>) -> &[Region] {
-        regions.clear();
-        regions.extend(current.iter().chain(&self.memory.active).copied());
-        crate::cpu::merge_overlapping(regions);
-        self.memory.active.clear();
-        self.memory.active.extend_from_slice(current);
-        std::mem::swap(&mut self.previous, &mut self.memory.updated);
-        self.memory.updated.clear();
-        self.memory.updated.extend_from_slice(regions);
-        &self.previous
+        self.reach_with_last(current, regions);
+        self.updated_now(regions)
     }
 
     /// A two-rate step's near-field step (`far_field_every_steps` > 1): it updates `near`
@@ -139,24 +132,31 @@ impl ActiveRegions {
     pub fn near_step(&mut self, near: &[Region]) -> &[Region] {
         self.memory.active.extend_from_slice(near);
         crate::cpu::merge_overlapping(&mut self.memory.active);
-        std::mem::swap(&mut self.previous, &mut self.memory.updated);
-        self.memory.updated.clear();
-        self.memory.updated.extend_from_slice(near);
-        &self.previous
+        self.updated_now(near)
     }
 
     /// A two-rate step's far-field step: `regions` becomes what it updates (`current`, the
     /// reach of its loads, with the reach of the last far-field step's and every near field
     /// since, merged); `near` is this step's near field. Returns the last step's near field.
     pub fn far_step(&mut self, current: &[Region], near: &[Region], regions: &mut Vec<Region>) -> &[Region] {
+        self.reach_with_last(current, regions);
+        self.updated_now(near)
+    }
+
+    /// `regions` = `current` with the remembered reach, merged; `current` is remembered.
+    fn reach_with_last(&mut self, current: &[Region], regions: &mut Vec<Region>) {
         regions.clear();
         regions.extend(current.iter().chain(&self.memory.active).copied());
         crate::cpu::merge_overlapping(regions);
         self.memory.active.clear();
         self.memory.active.extend_from_slice(current);
+    }
+
+    /// Records `now` as the columns this step updated; returns the last step's.
+    fn updated_now(&mut self, now: &[Region]) -> &[Region] {
         std::mem::swap(&mut self.previous, &mut self.memory.updated);
         self.memory.updated.clear();
-        self.memory.updated.extend_from_slice(near);
+        self.memory.updated.extend_from_slice(now);
         &self.previous
     }
 

@@ -432,8 +432,17 @@ macro_rules! region_rows {
     }};
 }
 
+/// The far field of a two-rate step's far-field step ([`step_region`]): the columns outside
+/// `near` advance by `dt_s` (the time since the last far-field step).
+#[derive(Debug, Clone, Copy)]
+pub struct FarField<'a> {
+    pub near: &'a [Region],
+    pub dt_s: f64,
+}
+
 /// Advances every column of `region` by one step under `cells` (or, for the point-load
-/// method, `contacts`). Returns (energy, peak sinkage, elements advanced), reduced in row order.
+/// method, `contacts`); on a two-rate step's far-field step (`far`), the columns outside its
+/// near field by the far field's time. Returns (energy, peak sinkage, elements advanced), reduced in row order.
 /// `cell_offset` is where this terrain's column (0, 0) lies in the cells' grid (a tile of a
 /// larger world; [0, 0] otherwise); a non-zero offset takes the direct sum.
 #[allow(clippy::too_many_arguments)]
@@ -445,36 +454,11 @@ pub fn step_region(
     contacts: &[ContactForce],
     region: Region,
     dt_s: f64,
+    far: Option<FarField<'_>>,
     scratch: &mut StressScratch,
     rows_out: &mut Vec<RowOut>,
 ) -> RowOut {
-    let every = FarField { near: &[], dt_s };
-    step_region_far(terrain, method, cells, cell_offset, contacts, region, dt_s, every, scratch, rows_out)
-}
-
-/// The far field of a two-rate step ([`step_region_far`]): the columns outside `near` advance
-/// by `dt_s` (the time since the last far-field step); none when `near` is empty.
-#[derive(Debug, Clone, Copy)]
-pub struct FarField<'a> {
-    pub near: &'a [Region],
-    pub dt_s: f64,
-}
-
-/// [`step_region`] on a two-rate step's far-field step: the columns of `far.near` by `dt_s`,
-/// the others by `far.dt_s`.
-#[allow(clippy::too_many_arguments)]
-pub fn step_region_far(
-    terrain: &mut Terrain,
-    method: StressMethod,
-    cells: &[LoadedCell],
-    cell_offset: [usize; 2],
-    contacts: &[ContactForce],
-    region: Region,
-    dt_s: f64,
-    far: FarField<'_>,
-    scratch: &mut StressScratch,
-    rows_out: &mut Vec<RowOut>,
-) -> RowOut {
+    let far = far.unwrap_or(FarField { near: &[], dt_s });
     let Terrain { grid: config, soils, tables, elements: el, columns: col, .. } = terrain;
     let [nx, _] = config.columns;
     let nz = config.layers;
@@ -636,7 +620,7 @@ impl CpuBackend {
     /// Steps each of the disjoint `regions` with the loaded cells inside it (a cell's reach
     /// lies inside one region, so each region needs only its own cells; the direct sums skip
     /// the others anyway, so this changes no bit). Returns (energy, peak sinkage, elements).
-    fn step_regions(&mut self, regions: &[Region], contacts: &[ContactForce], dt_s: f64, far: FarField<'_>) -> RowOut {
+    fn step_regions(&mut self, regions: &[Region], contacts: &[ContactForce], dt_s: f64, far: Option<FarField<'_>>) -> RowOut {
         let (mut energy, mut peak, mut touched) = (0.0, 0.0f64, 0);
         for r in regions.iter().copied() {
             self.region_cells.clear();
@@ -644,7 +628,7 @@ impl CpuBackend {
             let (terrain, cells, rows, scratch, method) =
                 (&mut self.terrain, &self.region_cells, &mut self.rows, &mut self.scratch, self.method);
             let small = (r.i1 - r.i0 + 1) * (r.j1 - r.j0 + 1) * terrain.layers() < SEQUENTIAL_BELOW;
-            let mut step = || step_region_far(terrain, method, cells, [0, 0], contacts, r, dt_s, far, scratch, rows);
+            let mut step = || step_region(terrain, method, cells, [0, 0], contacts, r, dt_s, far, scratch, rows);
             // Waking the pool costs more than a small step; step_region runs it in order.
             let (e, p, t) = if small && method != StressMethod::Fft { step() } else { self.pool.install(step) };
             energy += e;
@@ -696,7 +680,7 @@ impl SoilBackend for CpuBackend {
             let previous = self.active.advance(&self.current, &mut self.regions);
             clear_power(&mut self.terrain, previous, &self.regions);
             let regions = std::mem::take(&mut self.regions);
-            let out = self.step_regions(&regions, contacts, dt_s, FarField { near: &[], dt_s });
+            let out = self.step_regions(&regions, contacts, dt_s, None);
             self.regions = regions;
             out
         };

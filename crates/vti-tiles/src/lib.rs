@@ -538,7 +538,7 @@ impl TiledTerrain {
             let (cells, scratch, rows) = (&self.loads.cells, &mut self.scratch, &mut self.rows);
             let (e, p, touched) = self
                 .pool
-                .install(|| step_region(tile, StressMethod::Direct, cells, [oi, oj], contacts, local, dt_s, scratch, rows));
+                .install(|| step_region(tile, StressMethod::Direct, cells, [oi, oj], contacts, local, dt_s, None, scratch, rows));
             self.stats.elements_touched += touched as u64;
             tile.tick += 1;
             tile.energy_total_j += e;

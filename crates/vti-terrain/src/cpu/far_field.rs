@@ -45,14 +45,14 @@ impl CpuBackend {
             // The far field's time: the steps since its last update (this one alone, the first).
             let since = (self.terrain.tick + 1).min(every as u64);
             let far = FarField { near: &near, dt_s: since as f64 * dt_s };
-            let out = self.step_regions(&regions, contacts, dt_s, far);
+            let out = self.step_regions(&regions, contacts, dt_s, Some(far));
             self.two_rate.far_updated.clone_from(&regions);
             self.regions = regions;
             out
         } else {
             let previous = self.active.near_step(&near);
             clear_power(&mut self.terrain, previous, &near);
-            self.step_regions(&near, contacts, dt_s, FarField { near: &[], dt_s })
+            self.step_regions(&near, contacts, dt_s, None)
         };
         self.two_rate.near = near;
         out
