@@ -151,6 +151,11 @@ impl Kernels {
         Kernels { key: (px, py, rx, ry), fft, spectra, harmonic: std::sync::OnceLock::new() }
     }
 
+    /// Bytes of spectra held.
+    fn bytes(&self) -> usize {
+        (self.spectra.len() + self.harmonic.get().map_or(0, Vec::len)) * size_of::<C32>()
+    }
+
     /// The harmonics' spectra (12 per harmonic and layer: cosine kernel's 6 components, then
     /// the sine kernel's), made once.
     fn harmonic(&self, tables: &InfluenceTables) -> &[C32] {
@@ -218,6 +223,9 @@ pub struct FftStress {
     load_spec: Vec<C32>,
     /// The prepared step: its kernels, region and which tangential loads are non-zero.
     ready: Option<Ready>,
+    /// Kernel sets built so far (each a transform per layer and kernel: the cost the cache
+    /// saves).
+    kernel_sets_made: u64,
 }
 
 #[derive(Debug)]
@@ -230,9 +238,11 @@ struct Ready {
     harmonic: Vec<bool>,
 }
 
-/// Kernel sets kept for reuse (one per transform size recently seen: a two-rate step uses
-/// its near fields' and its regions').
-const CACHE: usize = 6;
+/// Bytes of kernel spectra kept for reuse, least recently used dropped first (at least the
+/// newest set is kept). Each transform size needs its own set, and a step may use a dozen
+/// sizes in turn (8 wheels in real time with the two-rate step: near fields and regions of 13
+/// sizes, the largest 26 MB): a cache of a few sets rebuilt one on nearly every step.
+const CACHE_BYTES: usize = 256 << 20;
 
 impl FftStress {
     /// Transforms the loads of `cells` (which must lie in `region`) and picks the kernels for
@@ -260,13 +270,19 @@ impl FftStress {
         let py = good_size(((noy - lo[1]).max(hi[1] + 1) + ry).max(noy));
         let key = (px, py, rx, ry);
         let kernels = match self.kernels.iter().position(|k| k.key == key) {
-            Some(p) => self.kernels[p].clone(),
+            Some(p) => {
+                // The most recently used last.
+                let k = self.kernels.remove(p);
+                self.kernels.push(k.clone());
+                k
+            }
             None => {
                 let k = Arc::new(Kernels::new(tables, px, py, rx, ry));
-                if self.kernels.len() == CACHE {
+                self.kernel_sets_made += 1;
+                self.kernels.push(k.clone());
+                while self.kernels.len() > 1 && self.kernels.iter().map(|k| k.bytes()).sum::<usize>() > CACHE_BYTES {
                     self.kernels.remove(0);
                 }
-                self.kernels.push(k.clone());
                 k
             }
         };
@@ -310,6 +326,11 @@ impl FftStress {
         }
         self.ready = Some(Ready { kernels, region, present, harmonic });
         true
+    }
+
+    /// Kernel sets built so far (one per transform size, again where the cache dropped it).
+    pub fn kernel_sets_made(&self) -> u64 {
+        self.kernel_sets_made
     }
 
     /// Stress components `comps` (0–5: xx, yy, zz, xy, xz, yz) of the prepared step into `out`,
@@ -386,6 +407,25 @@ impl FftStress {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Thirteen regions (ten transform sizes) used in turn, three times over: each kernel set
+    /// is built in the first round only.
+    #[test]
+    fn the_kernel_cache_keeps_a_dozen_sizes_in_turn() {
+        let tables = InfluenceTables::new(4.0, 0.05, 0.05, 4, 6);
+        let mut fft = FftStress::default();
+        let cell = |i, j| LoadedCell { i, j, normal_pa: 1e4, shear_x_pa: 0.0, shear_y_pa: 0.0 };
+        let mut made = Vec::new();
+        for _ in 0..3 {
+            for n in 0..13 {
+                let region = Region { i0: 0, i1: 12 + 2 * n, j0: 0, j1: 12 + (n % 3) };
+                assert!(fft.prepare(&tables, &[cell(6, 6)], region));
+            }
+            made.push(fft.kernel_sets_made());
+        }
+        assert!(made[0] >= 10, "the regions need ten sizes: {made:?}");
+        assert_eq!(made, vec![made[0]; 3], "built again after the first round");
+    }
 
     #[test]
     fn good_sizes() {
