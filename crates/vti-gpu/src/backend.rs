@@ -449,12 +449,7 @@ impl SoilBackend for GpuBackend {
             });
         }
         let reach = self.shadow.tables().reach();
-        let current = window.map(|w| Region {
-            i0: w.i0.saturating_sub(reach),
-            i1: (w.i1 + reach).min(nx - 1),
-            j0: w.j0.saturating_sub(reach),
-            j1: (w.j1 + reach).min(ny - 1),
-        });
+        let current = window.map(|w| w.grown(reach, [nx, ny]));
         let plan = self.active.plan_hull(current);
         let (region, columns) = (plan.region, plan.columns());
         self.active.commit_hull(current, plan);

@@ -16,7 +16,7 @@
 //! holds every load within reach of its columns, and (the near reach at most the reach) each
 //! lies inside one of the step's regions.
 
-use super::{clear_power, reach_region, reach_regions_into, CpuBackend, FarField, Region, RowOut};
+use super::{clear_power, reach_regions_into, CpuBackend, FarField, Region, RowOut};
 use crate::loads::{ContactForce, LoadedCell};
 
 /// What the two-rate step keeps between steps besides [`crate::ActiveRegions`].
@@ -35,7 +35,6 @@ impl CpuBackend {
         let size = self.terrain.size();
         let near_reach = self.terrain.grid().near_columns();
         let mut near = std::mem::take(&mut self.two_rate.near);
-        near.clear();
         near_fields(&self.loads.cells, near_reach, self.terrain.tables().reach(), size, &mut near);
         let out = if self.terrain.tick % every as u64 == 0 {
             let mut regions = std::mem::take(&mut self.regions);
@@ -64,13 +63,12 @@ impl CpuBackend {
 /// other's columns. Disjoint, sorted; every load within reach of a box's columns is in it.
 pub fn near_fields(cells: &[LoadedCell], near_reach: usize, reach: usize, size: [usize; 2], out: &mut Vec<Region>) {
     reach_regions_into(cells, near_reach, size, out);
-    let loads_in = |b: &Region| {
-        let inside: Vec<LoadedCell> = cells.iter().filter(|c| b.contains(c.i as usize, c.j as usize)).copied().collect();
-        reach_region(&inside, 0, size)
-    };
+    // The bounding box of a box's loads.
+    let loads_in =
+        |b: &Region| cells.iter().filter(|c| b.contains(c.i as usize, c.j as usize)).map(Region::of_cell).reduce(Region::union);
     'merge: loop {
         for a in 0..out.len() {
-            let grown = reach_region_of(out[a], reach, size);
+            let grown = out[a].grown(reach, size);
             for b in 0..out.len() {
                 if a != b && loads_in(&out[b]).is_some_and(|l| l.overlaps(&grown)) {
                     let (keep, gone) = (a.min(b), a.max(b));
@@ -82,16 +80,6 @@ pub fn near_fields(cells: &[LoadedCell], near_reach: usize, reach: usize, size: 
             }
         }
         break;
-    }
-}
-
-/// `r` grown by `reach` columns on every side, within the grid.
-fn reach_region_of(r: Region, reach: usize, size: [usize; 2]) -> Region {
-    Region {
-        i0: r.i0.saturating_sub(reach),
-        i1: (r.i1 + reach).min(size[0] - 1),
-        j0: r.j0.saturating_sub(reach),
-        j1: (r.j1 + reach).min(size[1] - 1),
     }
 }
 

@@ -33,21 +33,27 @@ impl Region {
     pub fn contains(&self, i: usize, j: usize) -> bool {
         (self.i0..=self.i1).contains(&i) && (self.j0..=self.j1).contains(&j)
     }
+
+    /// The region of one cell's column.
+    pub fn of_cell(c: &LoadedCell) -> Region {
+        let (i, j) = (c.i as usize, c.j as usize);
+        Region { i0: i, i1: i, j0: j, j1: j }
+    }
+
+    /// This region grown by `reach` columns on every side, within a grid of `size` columns.
+    pub fn grown(self, reach: usize, size: [usize; 2]) -> Region {
+        Region {
+            i0: self.i0.saturating_sub(reach),
+            i1: (self.i1 + reach).min(size[0] - 1),
+            j0: self.j0.saturating_sub(reach),
+            j1: (self.j1 + reach).min(size[1] - 1),
+        }
+    }
 }
 
 /// The columns within `reach` of any loaded cell.
 pub fn reach_region(cells: &[LoadedCell], reach: usize, size: [usize; 2]) -> Option<Region> {
-    let first = cells.first()?;
-    let mut r = Region { i0: first.i as usize, i1: first.i as usize, j0: first.j as usize, j1: first.j as usize };
-    for c in cells {
-        r = r.union(Region { i0: c.i as usize, i1: c.i as usize, j0: c.j as usize, j1: c.j as usize });
-    }
-    Some(Region {
-        i0: r.i0.saturating_sub(reach),
-        i1: (r.i1 + reach).min(size[0] - 1),
-        j0: r.j0.saturating_sub(reach),
-        j1: (r.j1 + reach).min(size[1] - 1),
-    })
+    cells.iter().map(Region::of_cell).reduce(Region::union).map(|r| r.grown(reach, size))
 }
 
 /// The columns within `reach` of the loaded cells as disjoint regions: each cell's reach box,
@@ -62,13 +68,7 @@ pub fn reach_regions(cells: &[LoadedCell], reach: usize, size: [usize; 2]) -> Ve
 pub fn reach_regions_into(cells: &[LoadedCell], reach: usize, size: [usize; 2], out: &mut Vec<Region>) {
     out.clear();
     for c in cells {
-        let (i, j) = (c.i as usize, c.j as usize);
-        let b = Region {
-            i0: i.saturating_sub(reach),
-            i1: (i + reach).min(size[0] - 1),
-            j0: j.saturating_sub(reach),
-            j1: (j + reach).min(size[1] - 1),
-        };
+        let b = Region::of_cell(c).grown(reach, size);
         match out.iter_mut().find(|r| r.overlaps(&b)) {
             Some(r) => *r = r.union(b),
             None => out.push(b),
