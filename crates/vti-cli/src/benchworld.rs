@@ -129,9 +129,10 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     }
     let base = percentile(&mut times[0], 0.5);
     for ((heading, b), t) in backends.iter().zip(times.iter_mut()) {
-        let (med, p99) = (percentile(t, 0.5), percentile(t, 0.99));
+        let (p10, med, p99) = (percentile(t, 0.1), percentile(t, 0.5), percentile(t, 0.99));
         let name = label(*heading, b);
-        eprintln!("W4 {name}: median {med:.2} ms, p99 {p99:.2} ms over {} ticks", t.len());
+        // (The 10th percentile: the least disturbed of a shared machine's ticks.)
+        eprintln!("W4 {name}: median {med:.2} ms, p10 {p10:.2} ms, p99 {p99:.2} ms over {} ticks", t.len());
         writeln!(report, "| {name} | {med:.2} | {p99:.2} | {:.1}× |", base / med)?;
     }
     Ok(())

@@ -246,8 +246,16 @@ fn is_quiet(model: &SoilModel, s: &ElementState, sigma: f64, eta: f64) -> bool {
     let q = model.quiet();
     let sref = model.line().sigma_ref_pa;
     (s.sigma_last_pa as f64) < sref
-        && sigma < sref * (1.0 - eta * q.shift_per_eta) * (1.0 - 1e-9)
+        && sigma < quiet_bound(sref, q.shift_per_eta, eta)
         && s.rho_plastic_kg_m3 as f64 >= q.rho_plastic_min
+}
+
+/// The driver stress below which a state dense enough and unloaded below σ_ref (`sref`) takes
+/// the quiet path at shear ratio `eta` ([`crate::params::Quiet::sigma_quiet_pa`] at the
+/// largest one).
+#[inline]
+pub fn quiet_bound(sref: f64, shift_per_eta: f64, eta: f64) -> f64 {
+    sref * (1.0 - eta * shift_per_eta) * (1.0 - 1e-9)
 }
 
 /// The quiet step: only the stress memory moves (h = m/ρ as the full path computes it).
@@ -330,17 +338,19 @@ pub enum Path {
 /// ratio up to [`MAX_SHEAR_RATIO`]. Each path gives the full law's bits where it is chosen.
 #[inline]
 pub fn path(model: &SoilModel, s: &ElementState, sigma: f64) -> Path {
+    let q = model.quiet();
     if sigma == 0.0 && s.sigma_last_pa == 0.0 {
         Path::Unloaded
-    } else if is_quiet(model, s, sigma, MAX_SHEAR_RATIO) {
+    } else if (s.sigma_last_pa as f64) < model.line().sigma_ref_pa
+        && sigma < q.sigma_quiet_pa
+        && s.rho_plastic_kg_m3 as f64 >= q.rho_plastic_min
+    {
+        // is_quiet at the largest shear ratio, its bound taken once.
         Path::Quiet
+    } else if sigma < q.sigma_elastic_pa && s.rho_plastic_kg_m3 as f64 >= q.rho_plastic_elastic {
+        Path::Elastic
     } else {
-        let q = model.quiet();
-        if sigma < q.sigma_elastic_pa && s.rho_plastic_kg_m3 as f64 >= q.rho_plastic_elastic {
-            Path::Elastic
-        } else {
-            Path::Full
-        }
+        Path::Full
     }
 }
 

@@ -399,6 +399,10 @@ pub struct Quiet {
     /// law needs only the driver stress there, not the shear ratio (the other stress
     /// components). 0 when the undisturbed state is looser than the virgin line at σ_ref.
     pub sigma_elastic_pa: f64,
+    /// Below this driver stress (with σ_last < σ_ref and ρ_p ≥ [`Quiet::rho_plastic_min`]) the
+    /// step is quiet for any shear ratio up to [`crate::compaction::MAX_SHEAR_RATIO`]: σ_ref
+    /// less the largest shear's shift, less 1e-9 (the bound `advance` tests, taken once).
+    pub sigma_quiet_pa: f64,
 }
 
 impl SoilModel {
@@ -471,8 +475,9 @@ impl SoilModel {
         } else {
             0.0
         };
-        let quiet =
-            Quiet { rho_plastic_min, shift_per_eta: d * (1.0 + line.e_lambda) / lk, rho_plastic_elastic, sigma_elastic_pa };
+        let shift_per_eta = d * (1.0 + line.e_lambda) / lk;
+        let sigma_quiet_pa = crate::compaction::quiet_bound(line.sigma_ref_pa, shift_per_eta, crate::compaction::MAX_SHEAR_RATIO);
+        let quiet = Quiet { rho_plastic_min, shift_per_eta, rho_plastic_elastic, sigma_elastic_pa, sigma_quiet_pa };
         Ok(SoilModel { params: p.clone(), line, initial_plastic_void_ratio: e0, quiet })
     }
 

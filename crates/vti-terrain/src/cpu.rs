@@ -67,22 +67,58 @@ enum StressSource<'a> {
 }
 
 impl StressSource<'_> {
-    #[inline]
-    fn column(&self, i: usize, j: usize, out: &mut [[f64; 6]]) {
+    /// The driver stress `driver_pa(stress, extra)` of every layer of column (i, j) into
+    /// `sigmas` (the overburden `extras` added). `stress` is scratch for the column's tensors
+    /// (the whole tensors for the point loads, the driver components for the direct sum;
+    /// the split source reads its planes straight, with its other components 0 as
+    /// `Stress::from_array` of the column would have them).
+    #[inline(always)]
+    fn drivers(
+        &self,
+        i: usize,
+        j: usize,
+        extras: &[f64],
+        stress: &mut [[f64; 6]],
+        sigmas: &mut [f64],
+        driver_pa: impl Fn(&Stress, f64) -> f64,
+    ) {
         match self {
             StressSource::Split { part, drv, region, .. } => {
                 let nox = region.i1 - region.i0 + 1;
                 let plane = nox * (region.j1 - region.j0 + 1);
                 let at = (j - region.j0) * nox + (i - region.i0);
                 let nd = drv.len();
-                for (k, o) in out.iter_mut().enumerate() {
-                    let e = k * plane + at;
-                    *o = [0.0; 6];
-                    for (m, &c) in drv.iter().enumerate() {
-                        o[c] = part[e * nd + m] as f64;
+                if **drv == [2] {
+                    for (k, (sigma, &extra)) in sigmas.iter_mut().zip(extras).enumerate() {
+                        let zz = part[k * plane + at] as f64;
+                        *sigma = driver_pa(&Stress { zz, ..Stress::default() }, extra);
+                    }
+                } else {
+                    for (k, (sigma, &extra)) in sigmas.iter_mut().zip(extras).enumerate() {
+                        let e = (k * plane + at) * nd;
+                        let mut a = [0.0; 6];
+                        for (m, &c) in drv.iter().enumerate() {
+                            a[c] = part[e + m] as f64;
+                        }
+                        *sigma = driver_pa(&Stress::from_array(a), extra);
                     }
                 }
             }
+            source => {
+                source.column(i, j, stress);
+                for ((sigma, &extra), s) in sigmas.iter_mut().zip(extras).zip(&*stress) {
+                    *sigma = driver_pa(&Stress::from_array(*s), extra);
+                }
+            }
+        }
+    }
+
+    /// The stress of column (i, j) from the direct sum (its driver components) or the point
+    /// loads (the whole tensor); the split source gives its drivers in [`StressSource::drivers`].
+    #[inline]
+    fn column(&self, i: usize, j: usize, out: &mut [[f64; 6]]) {
+        match self {
+            StressSource::Split { .. } => unreachable!("the split source's drivers come from its planes"),
             StressSource::Direct { tables, cells, offset, drv } => {
                 layer_stress(tables, cells, i + offset[0], j + offset[1], 0, drv, out)
             }
@@ -99,18 +135,19 @@ impl StressSource<'_> {
         }
     }
 
-    /// The whole stress tensor of element k of column (i, j) where [`StressSource::column`]
-    /// gave only its driver components (`None`: it gave the whole tensor).
+    /// The whole stress tensors of layers `k0..k0 + out.len()` of column (i, j) into `out`
+    /// where [`StressSource::column`] gave only the driver components (false: it gave the
+    /// whole tensor, and `out` is left as it is). Each layer's sums are those of that layer
+    /// alone (the same bits for any range).
     #[inline]
-    fn full(&self, i: usize, j: usize, k: usize) -> Option<[f64; 6]> {
+    fn full(&self, i: usize, j: usize, k0: usize, out: &mut [[f64; 6]]) -> bool {
         match self {
             StressSource::Split { tables, cells, .. } | StressSource::Direct { tables, cells, .. } => {
                 let offset = if let StressSource::Direct { offset, .. } = self { *offset } else { [0, 0] };
-                let mut s = [[0.0; 6]];
-                layer_stress(tables, cells, i + offset[0], j + offset[1], k, &ALL, &mut s);
-                Some(s[0])
+                layer_stress(tables, cells, i + offset[0], j + offset[1], k0, &ALL, out);
+                true
             }
-            _ => None,
+            _ => false,
         }
     }
 }
@@ -176,6 +213,13 @@ pub fn driver_components(driver: DriverStress) -> &'static [usize] {
     }
 }
 
+// The path classes of [`step_row_with`].
+const UNLOADED: usize = 0;
+const QUIET: usize = 1;
+const ELASTIC_LN: usize = 2;
+const ELASTIC: usize = 3;
+const FULL: usize = 4;
+
 /// Per-row outcome: (energy J, peak sinkage m, elements advanced).
 pub type RowOut = (f64, f64, usize);
 
@@ -206,13 +250,13 @@ fn step_row_with(
     // Per layer: driver stress, overburden, path, and the elastic path's rebound term.
     let mut sigmas = [0.0f64; MAX_LAYERS];
     let mut extras = [0.0f64; MAX_LAYERS];
-    let mut routes = [Path::Unloaded; MAX_LAYERS];
     let mut terms = [0.0f64; MAX_LAYERS];
+    // The layers of each path class, and the energy each layer's step took.
+    let mut layers = [[0u8; MAX_LAYERS]; 5];
+    let mut steps = [0.0f64; MAX_LAYERS];
     let (mut energy, mut peak, mut touched) = (0.0, 0.0f64, 0usize);
     for i in i0..=i1 {
         let dt_s = ctx.dt_at(i, j);
-        let acc = &mut stress[..nz];
-        ctx.source.column(i, j, acc);
         let base = i * nz;
         // This column's elements (no bounds checks in the loops below).
         let col = base..base + nz;
@@ -230,58 +274,89 @@ fn step_row_with(
                 }
             };
         }
-        let mut above = 0.0;
-        let mut elastic = false;
-        for (k, ((s, (sigma, extra)), route)) in
-            acc.iter().zip(sigmas.iter_mut().zip(extras.iter_mut())).zip(routes.iter_mut()).enumerate()
-        {
-            *extra = if ctx.overburden { overburden_pa(&mut above, mass[k]) } else { 0.0 };
-            *sigma = driver_pa(&Stress::from_array(*s), *extra);
-            *route = path(&ctx.soils[soil_of[k] as usize], &state!(k), *sigma);
-            elastic |= *route == Path::Elastic;
-        }
-        if elastic {
-            for k in 0..nz {
-                if routes[k] == Path::Elastic {
-                    terms[k] = rebound_term(&ctx.soils[soil_of[k] as usize], sigmas[k]);
-                }
-            }
-        }
-        let mut col_energy = 0.0;
-        let mut column_h = 0.0;
-        for k in 0..nz {
-            let (route, sigma) = (routes[k], sigmas[k]);
-            if route == Path::Unloaded {
-                // Unloaded and unloaded before: nothing can change.
-                column_h += h[k] as f64;
-                continue;
-            }
-            let soil = &ctx.soils[soil_of[k] as usize];
-            let state = state!(k);
-            let st = match route {
-                Path::Elastic => elastic_with(soil, state, mass[k], sigma, terms[k], ctx.area_m2),
-                _ => {
-                    // The whole tensor only for the full law (from the direct sum where the
-                    // source gave only the driver components).
-                    let drive = || {
-                        let full = ctx.source.full(i, j, k).map_or(Stress::from_array(stress[k]), Stress::from_array);
-                        Drive::from_stress(&full, ctx.driver, extras[k])
-                    };
-                    advance_along(soil, state, mass[k], route, sigma, drive, dt_s, ctx.area_m2)
-                }
-            };
-            h[k] = st.state.thickness_m;
-            sigma_last[k] = st.state.sigma_last_pa;
-            column_h += st.state.thickness_m as f64;
-            touched += 1;
-            if route != Path::Quiet {
-                // (The quiet path moves only the stress memory and h = m/ρ: its energy is 0.)
+        macro_rules! store {
+            ($k:expr, $st:expr) => {{
+                let (k, st) = ($k, $st);
+                h[k] = st.state.thickness_m;
+                sigma_last[k] = st.state.sigma_last_pa;
                 rho[k] = st.state.rho_kg_m3;
                 rho_p[k] = st.state.rho_plastic_kg_m3;
                 energy_j[k] = st.state.energy_j;
-                col_energy += st.energy_j;
+                steps[k] = st.energy_j;
+            }};
+        }
+        let mut above = 0.0;
+        for (extra, &m) in extras[..nz].iter_mut().zip(mass) {
+            *extra = if ctx.overburden { overburden_pa(&mut above, m) } else { 0.0 };
+        }
+        ctx.source.drivers(i, j, &extras[..nz], &mut stress[..nz], &mut sigmas[..nz], &driver_pa);
+        // Each element's path, and the layers of each path in order (no branch on the path
+        // in the loops below): unloaded, quiet, elastic above σ_ref (with a logarithm),
+        // elastic at or below it, full.
+        let mut count = [0usize; 5];
+        for (k, &sigma) in sigmas[..nz].iter().enumerate() {
+            let soil = &ctx.soils[soil_of[k] as usize];
+            let class = match path(soil, &state!(k), sigma) {
+                Path::Unloaded => UNLOADED,
+                Path::Quiet => QUIET,
+                Path::Elastic if sigma / soil.line().sigma_ref_pa > 1.0 => ELASTIC_LN,
+                Path::Elastic => ELASTIC,
+                Path::Full => FULL,
+            };
+            layers[class][count[class]] = k as u8;
+            count[class] += 1;
+        }
+        // The quiet path moves only the stress memory and h = m/ρ (its energy is 0).
+        for &k in &layers[QUIET][..count[QUIET]] {
+            let k = k as usize;
+            h[k] = mass[k] / rho[k];
+            sigma_last[k] = sigmas[k] as f32;
+        }
+        let moved = count[ELASTIC_LN] + count[ELASTIC] + count[FULL];
+        if moved > 0 {
+            steps[..nz].fill(0.0);
+            // The elastic logarithms back to back (they overlap in the pipeline rather than
+            // each waiting behind the last one's divisions).
+            for &k in &layers[ELASTIC_LN][..count[ELASTIC_LN]] {
+                let k = k as usize;
+                terms[k] = rebound_term(&ctx.soils[soil_of[k] as usize], sigmas[k]);
+            }
+            for &k in &layers[ELASTIC][..count[ELASTIC]] {
+                terms[k as usize] = 0.0;
+            }
+            let elastic = layers[ELASTIC_LN][..count[ELASTIC_LN]].iter().chain(&layers[ELASTIC][..count[ELASTIC]]);
+            for &k in elastic {
+                let k = k as usize;
+                let st = elastic_with(&ctx.soils[soil_of[k] as usize], state!(k), mass[k], sigmas[k], terms[k], ctx.area_m2);
+                store!(k, st);
+            }
+            if let [first, .., last] | [first @ last] = &layers[FULL][..count[FULL]] {
+                // The whole tensors (from the direct sum where the source gave only the driver
+                // components), of the full path's layers in one sum over the cells.
+                let (k0, k1) = (*first as usize, *last as usize);
+                ctx.source.full(i, j, k0, &mut stress[k0..=k1]);
+            }
+            for &k in &layers[FULL][..count[FULL]] {
+                let k = k as usize;
+                let drive = || Drive::from_stress(&Stress::from_array(stress[k]), ctx.driver, extras[k]);
+                let st = advance_along(
+                    &ctx.soils[soil_of[k] as usize],
+                    state!(k),
+                    mass[k],
+                    Path::Full,
+                    sigmas[k],
+                    drive,
+                    dt_s,
+                    ctx.area_m2,
+                );
+                store!(k, st);
             }
         }
+        touched += count[QUIET] + moved;
+        // In layer order, as one pass over the layers would sum them (an element that did not
+        // move adds +0.0, which changes no sum that starts at +0.0).
+        let column_h: f64 = h.iter().fold(0.0, |a, &t| a + t as f64);
+        let col_energy = if moved > 0 { steps[..nz].iter().fold(0.0, |a, &e| a + e) } else { 0.0 };
         let sinkage = row.thickness0[i] - column_h;
         row.height[i] = row.undisturbed[i] - sinkage;
         row.col_energy[i] += col_energy;
@@ -388,10 +463,15 @@ pub fn step_region(
             // it (a few hundred elements under each wheel), by the direct sum.
             let drv = driver_components(config.driver);
             let noy = region.j1 - region.j0 + 1;
-            scratch.part.clear();
-            scratch.part.resize(nz * noy * (region.i1 - region.i0 + 1) * drv.len(), 0.0);
+            let len = nz * noy * (region.i1 - region.i0 + 1) * drv.len();
             if scratch.fft.prepare(tables, cells, region) {
+                // (Every value is written: no zeroing first.)
+                scratch.part.resize(len, 0.0);
+                scratch.part.truncate(len);
                 scratch.fft.layers(drv, &mut scratch.part);
+            } else {
+                scratch.part.clear();
+                scratch.part.resize(len, 0.0);
             }
             StressSource::Split { part: &scratch.part, drv, region, tables, cells }
         }
