@@ -1,0 +1,329 @@
+//! One row of columns stepped by the element law: where each element's stress comes from,
+//! its path through the law, and the law (docs/PHYSICS.md §3).
+
+use super::Region;
+use crate::direct::{layer_stress, ALL};
+use crate::grid::MAX_LAYERS;
+use crate::loads::LoadedCell;
+use crate::points::{point_column_stress, PointLoad};
+use crate::tables::InfluenceTables;
+use crate::terrain::GRAVITY_M_S2;
+use vti_soil::compaction::{elastic_with, rebound_term};
+use vti_soil::{advance_along, path, Drive, DriverStress, ElementState, Path, SoilModel, Stress};
+
+/// Where a row's stresses come from.
+pub(super) enum StressSource<'a> {
+    /// The FFT path: the driver components `drv` of every element of `region`, precomputed
+    /// (f32, layer-major, `drv.len()` floats each); the other components are left 0. An element
+    /// whose law needs them ([`Path::Full`]: near a wheel, under the highest stresses) gets its
+    /// whole tensor from the direct sum over `cells` ([`StressSource::full`]).
+    Split { part: &'a [f32], drv: &'a [usize], region: Region, tables: &'a InfluenceTables, cells: &'a [LoadedCell] },
+    /// Direct sum over loaded cells, whose indices are `offset` ahead of this terrain's: the
+    /// driver components `drv` for every element, the whole tensor where the law needs it
+    /// ([`StressSource::full`]; the same bits as summing all six at once).
+    Direct { tables: &'a InfluenceTables, cells: &'a [LoadedCell], offset: [usize; 2], drv: &'a [usize] },
+    /// Point loads (the paper's method).
+    /// `nus`: the concentration factor of each layer.
+    Points { nus: &'a [f32], loads: &'a [PointLoad], depths: &'a [f32], spacing: f32 },
+}
+
+impl StressSource<'_> {
+    /// The driver stress `driver_pa(stress, extra)` of every layer of column (i, j) into
+    /// `sigmas` (the overburden `extras` added). `stress` is scratch for the column's tensors
+    /// (the whole tensors for the point loads, the driver components for the direct sum;
+    /// the split source reads its planes straight, with its other components 0 as
+    /// `Stress::from_array` of the column would have them).
+    #[inline(always)]
+    fn drivers(
+        &self,
+        i: usize,
+        j: usize,
+        extras: &[f64],
+        stress: &mut [[f64; 6]],
+        sigmas: &mut [f64],
+        driver_pa: impl Fn(&Stress, f64) -> f64,
+    ) {
+        match self {
+            StressSource::Split { part, drv, region, .. } => {
+                let nox = region.i1 - region.i0 + 1;
+                let plane = nox * (region.j1 - region.j0 + 1);
+                let at = (j - region.j0) * nox + (i - region.i0);
+                let nd = drv.len();
+                if **drv == [2] {
+                    for (k, (sigma, &extra)) in sigmas.iter_mut().zip(extras).enumerate() {
+                        let zz = part[k * plane + at] as f64;
+                        *sigma = driver_pa(&Stress { zz, ..Stress::default() }, extra);
+                    }
+                } else {
+                    for (k, (sigma, &extra)) in sigmas.iter_mut().zip(extras).enumerate() {
+                        let e = (k * plane + at) * nd;
+                        let mut a = [0.0; 6];
+                        for (m, &c) in drv.iter().enumerate() {
+                            a[c] = part[e + m] as f64;
+                        }
+                        *sigma = driver_pa(&Stress::from_array(a), extra);
+                    }
+                }
+            }
+            source => {
+                source.column(i, j, stress);
+                for ((sigma, &extra), s) in sigmas.iter_mut().zip(extras).zip(&*stress) {
+                    *sigma = driver_pa(&Stress::from_array(*s), extra);
+                }
+            }
+        }
+    }
+
+    /// The stress of column (i, j) from the direct sum (its driver components) or the point
+    /// loads (the whole tensor); the split source gives its drivers in [`StressSource::drivers`].
+    #[inline]
+    fn column(&self, i: usize, j: usize, out: &mut [[f64; 6]]) {
+        match self {
+            StressSource::Split { .. } => unreachable!("the split source's drivers come from its planes"),
+            StressSource::Direct { tables, cells, offset, drv } => {
+                layer_stress(tables, cells, i + offset[0], j + offset[1], 0, drv, out)
+            }
+            StressSource::Points { nus, loads, depths, spacing } => {
+                let (x, y) = ((i as f32 + 0.5) * spacing, (j as f32 + 0.5) * spacing);
+                // Each run of layers with one ν in one call.
+                let mut k0 = 0;
+                while k0 < depths.len() {
+                    let k1 = (k0..depths.len()).find(|&k| nus[k] != nus[k0]).unwrap_or(depths.len());
+                    point_column_stress(nus[k0], loads, x, y, &depths[k0..k1], &mut out[k0..k1]);
+                    k0 = k1;
+                }
+            }
+        }
+    }
+
+    /// The whole stress tensors of layers `k0..k0 + out.len()` of column (i, j) into `out`
+    /// where [`StressSource::column`] gave only the driver components (false: it gave the
+    /// whole tensor, and `out` is left as it is). Each layer's sums are those of that layer
+    /// alone (the same bits for any range).
+    #[inline]
+    fn full(&self, i: usize, j: usize, k0: usize, out: &mut [[f64; 6]]) -> bool {
+        match self {
+            StressSource::Split { tables, cells, .. } | StressSource::Direct { tables, cells, .. } => {
+                let offset = if let StressSource::Direct { offset, .. } = self { *offset } else { [0, 0] };
+                layer_stress(tables, cells, i + offset[0], j + offset[1], k0, &ALL, out);
+                true
+            }
+            _ => false,
+        }
+    }
+}
+
+/// Mutable views of one row of columns.
+pub(super) struct Row<'a> {
+    pub(super) rho: &'a mut [f32],
+    pub(super) rho_p: &'a mut [f32],
+    pub(super) h: &'a mut [f32],
+    pub(super) sigma: &'a mut [f32],
+    pub(super) energy: &'a mut [f32],
+    pub(super) mass: &'a [f32],
+    pub(super) soil: &'a [u16],
+    pub(super) height: &'a mut [f64],
+    pub(super) col_energy: &'a mut [f64],
+    pub(super) power: &'a mut [f64],
+    pub(super) undisturbed: &'a [f64],
+    pub(super) thickness0: &'a [f64],
+}
+
+/// Settings of one step shared by all rows.
+pub(super) struct StepCtx<'a> {
+    pub(super) source: StressSource<'a>,
+    pub(super) soils: &'a [SoilModel],
+    pub(super) driver: DriverStress,
+    pub(super) overburden: bool,
+    pub(super) area_m2: f64,
+    pub(super) dt_s: f64,
+    /// The two-rate step's far field (`far_field_every_steps`): on a far-field step, columns
+    /// outside `near` advance by `far_dt_s`. Empty: every column by `dt_s`.
+    pub(super) near: &'a [Region],
+    pub(super) far_dt_s: f64,
+    pub(super) nz: usize,
+}
+
+impl StepCtx<'_> {
+    /// The time step of column (i, j).
+    #[inline]
+    fn dt_at(&self, i: usize, j: usize) -> f64 {
+        if self.near.is_empty() || self.near.iter().any(|r| r.contains(i, j)) {
+            self.dt_s
+        } else {
+            self.far_dt_s
+        }
+    }
+}
+
+/// The geostatic stress at the middle of an element of `mass` kg/m² under `above` kg/m² of
+/// soil, which it then adds to `above`.
+#[inline]
+fn overburden_pa(above: &mut f64, mass: f32) -> f64 {
+    let m = mass as f64;
+    let g = GRAVITY_M_S2 * (*above + 0.5 * m);
+    *above += m;
+    g
+}
+
+/// The stress components the driver stress is made of (xx, yy, zz = 0, 1, 2).
+pub fn driver_components(driver: DriverStress) -> &'static [usize] {
+    match driver {
+        DriverStress::SigmaZ => &[2],
+        DriverStress::MeanP => &[0, 1, 2],
+    }
+}
+
+// The path classes of [`step_row_with`].
+const UNLOADED: usize = 0;
+const QUIET: usize = 1;
+const ELASTIC_LN: usize = 2;
+const ELASTIC: usize = 3;
+const FULL: usize = 4;
+
+/// Per-row outcome: (energy J, peak sinkage m, elements advanced).
+pub type RowOut = (f64, f64, usize);
+
+pub(super) fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> RowOut {
+    // One loop per driver, so the element loop does not compute (and wait for) a mean stress
+    // it does not use.
+    match ctx.driver {
+        DriverStress::SigmaZ => step_row_with(ctx, j, i0, i1, row, |s, extra| Drive::driver_pa(s, DriverStress::SigmaZ, extra)),
+        DriverStress::MeanP => step_row_with(ctx, j, i0, i1, row, |s, extra| Drive::driver_pa(s, DriverStress::MeanP, extra)),
+    }
+}
+
+/// One row's columns, each in three passes over its layers: every element's driver stress and
+/// path; the logarithms of the elastic ones (back to back, so they overlap in the pipeline
+/// rather than each waiting behind the last one's divisions); then the law. The same
+/// operations on the same values as one pass, so the same bits.
+#[inline(always)]
+fn step_row_with(
+    ctx: &StepCtx<'_>,
+    j: usize,
+    i0: usize,
+    i1: usize,
+    row: Row<'_>,
+    driver_pa: impl Fn(&Stress, f64) -> f64,
+) -> RowOut {
+    let nz = ctx.nz;
+    let mut stress = [[0.0f64; 6]; MAX_LAYERS];
+    // Per layer: driver stress, overburden, path, and the elastic path's rebound term.
+    let mut sigmas = [0.0f64; MAX_LAYERS];
+    let mut extras = [0.0f64; MAX_LAYERS];
+    let mut terms = [0.0f64; MAX_LAYERS];
+    // The layers of each path class, and the energy each layer's step took.
+    let mut layers = [[0u8; MAX_LAYERS]; 5];
+    let mut steps = [0.0f64; MAX_LAYERS];
+    let (mut energy, mut peak, mut touched) = (0.0, 0.0f64, 0usize);
+    for i in i0..=i1 {
+        let dt_s = ctx.dt_at(i, j);
+        let base = i * nz;
+        // This column's elements (no bounds checks in the loops below).
+        let col = base..base + nz;
+        let (rho, rho_p, h, sigma_last) =
+            (&mut row.rho[col.clone()], &mut row.rho_p[col.clone()], &mut row.h[col.clone()], &mut row.sigma[col.clone()]);
+        let (energy_j, mass, soil_of) = (&mut row.energy[col.clone()], &row.mass[col.clone()], &row.soil[col]);
+        macro_rules! state {
+            ($k:expr) => {
+                ElementState {
+                    rho_kg_m3: rho[$k],
+                    rho_plastic_kg_m3: rho_p[$k],
+                    thickness_m: h[$k],
+                    sigma_last_pa: sigma_last[$k],
+                    energy_j: energy_j[$k],
+                }
+            };
+        }
+        macro_rules! store {
+            ($k:expr, $st:expr) => {{
+                let (k, st) = ($k, $st);
+                h[k] = st.state.thickness_m;
+                sigma_last[k] = st.state.sigma_last_pa;
+                rho[k] = st.state.rho_kg_m3;
+                rho_p[k] = st.state.rho_plastic_kg_m3;
+                energy_j[k] = st.state.energy_j;
+                steps[k] = st.energy_j;
+            }};
+        }
+        let mut above = 0.0;
+        for (extra, &m) in extras[..nz].iter_mut().zip(mass) {
+            *extra = if ctx.overburden { overburden_pa(&mut above, m) } else { 0.0 };
+        }
+        ctx.source.drivers(i, j, &extras[..nz], &mut stress[..nz], &mut sigmas[..nz], &driver_pa);
+        // Each element's path, and the layers of each path in order (no branch on the path
+        // in the loops below): unloaded, quiet, elastic above σ_ref (with a logarithm),
+        // elastic at or below it, full.
+        let mut count = [0usize; 5];
+        for (k, &sigma) in sigmas[..nz].iter().enumerate() {
+            let soil = &ctx.soils[soil_of[k] as usize];
+            let class = match path(soil, &state!(k), sigma) {
+                Path::Unloaded => UNLOADED,
+                Path::Quiet => QUIET,
+                Path::Elastic if sigma / soil.line().sigma_ref_pa > 1.0 => ELASTIC_LN,
+                Path::Elastic => ELASTIC,
+                Path::Full => FULL,
+            };
+            layers[class][count[class]] = k as u8;
+            count[class] += 1;
+        }
+        // The quiet path moves only the stress memory and h = m/ρ (its energy is 0).
+        for &k in &layers[QUIET][..count[QUIET]] {
+            let k = k as usize;
+            h[k] = mass[k] / rho[k];
+            sigma_last[k] = sigmas[k] as f32;
+        }
+        let moved = count[ELASTIC_LN] + count[ELASTIC] + count[FULL];
+        if moved > 0 {
+            steps[..nz].fill(0.0);
+            // The elastic logarithms back to back (they overlap in the pipeline rather than
+            // each waiting behind the last one's divisions).
+            for &k in &layers[ELASTIC_LN][..count[ELASTIC_LN]] {
+                let k = k as usize;
+                terms[k] = rebound_term(&ctx.soils[soil_of[k] as usize], sigmas[k]);
+            }
+            for &k in &layers[ELASTIC][..count[ELASTIC]] {
+                terms[k as usize] = 0.0;
+            }
+            let elastic = layers[ELASTIC_LN][..count[ELASTIC_LN]].iter().chain(&layers[ELASTIC][..count[ELASTIC]]);
+            for &k in elastic {
+                let k = k as usize;
+                let st = elastic_with(&ctx.soils[soil_of[k] as usize], state!(k), mass[k], sigmas[k], terms[k], ctx.area_m2);
+                store!(k, st);
+            }
+            if let [first, .., last] | [first @ last] = &layers[FULL][..count[FULL]] {
+                // The whole tensors (from the direct sum where the source gave only the driver
+                // components), of the full path's layers in one sum over the cells.
+                let (k0, k1) = (*first as usize, *last as usize);
+                ctx.source.full(i, j, k0, &mut stress[k0..=k1]);
+            }
+            for &k in &layers[FULL][..count[FULL]] {
+                let k = k as usize;
+                let drive = || Drive::from_stress(&Stress::from_array(stress[k]), ctx.driver, extras[k]);
+                let st = advance_along(
+                    &ctx.soils[soil_of[k] as usize],
+                    state!(k),
+                    mass[k],
+                    Path::Full,
+                    sigmas[k],
+                    drive,
+                    dt_s,
+                    ctx.area_m2,
+                );
+                store!(k, st);
+            }
+        }
+        touched += count[QUIET] + moved;
+        // In layer order, as one pass over the layers would sum them (an element that did not
+        // move adds +0.0, which changes no sum that starts at +0.0).
+        let column_h: f64 = h.iter().fold(0.0, |a, &t| a + t as f64);
+        let col_energy = if moved > 0 { steps[..nz].iter().fold(0.0, |a, &e| a + e) } else { 0.0 };
+        let sinkage = row.thickness0[i] - column_h;
+        row.height[i] = row.undisturbed[i] - sinkage;
+        row.col_energy[i] += col_energy;
+        row.power[i] = col_energy / dt_s;
+        energy += col_energy;
+        peak = peak.max(sinkage);
+    }
+    (energy, peak, touched)
+}
