@@ -68,6 +68,9 @@ pub(crate) struct RealTime {
     last_handoff: Option<Instant>,
     /// How long the worker's last job took, s (how far ahead surfaces must reach).
     last_job_s: f64,
+    /// A soil period found the last step still running: the next step starts as soon as it
+    /// ends ([`State::poll_worker`]), not at the next period.
+    overdue: bool,
 }
 
 impl RealTime {
@@ -127,7 +130,7 @@ impl State {
 
     /// Real time, the soil period's wake-up: the step handed over ([`State::soil_tick`]), and
     /// the periods missed counted and logged. A period that found the last step still running
-    /// is a missed one (the contacts wait for the next; no patch waits for either).
+    /// is a missed one: the next step starts when that one ends (no patch waits for either).
     pub(crate) fn soil_period<S: Service>(&mut self, p: &Ports<S>, clock: &mut DeadlineClock) {
         let mut missed = clock.fired(Instant::now());
         if !self.soil_tick(p) {
@@ -145,13 +148,20 @@ impl State {
 
     /// Real time, at each soil period: hands the worker the time-averaged contacts since the
     /// last step and the wheels to cut surfaces for. False when the last step still runs (the
-    /// contacts wait for the next period).
+    /// contacts wait for it to end: [`State::poll_worker`] starts the next step then).
     pub(crate) fn soil_tick<S: Service>(&mut self, p: &Ports<S>) -> bool {
         self.poll_worker(p);
+        self.hand_off()
+    }
+
+    /// [`State::soil_tick`] once the worker is polled.
+    fn hand_off(&mut self) -> bool {
         let Soil::Worker(worker) = &self.soil else { return true };
         if worker.busy() {
+            self.rt.overdue = true;
             return false;
         }
+        self.rt.overdue = false;
         let now = Instant::now();
         let period = 1.0 / self.cfg.soil_rate_hz;
         // The soil step spans the time since the last: its load is the mean over that time.
@@ -186,7 +196,8 @@ impl State {
     }
 
     /// Real time: takes the worker's finished job (energy messages, the new surfaces, the
-    /// states that waited for them); starts a cut-only job when states wait and it is idle.
+    /// states that waited for them); starts the next step when a soil period passed during
+    /// that one, or else a cut-only job when states wait and it is idle.
     pub(crate) fn poll_worker<S: Service>(&mut self, p: &Ports<S>) {
         let Soil::Worker(worker) = &mut self.soil else { return };
         if self.soil_failed.is_none() {
@@ -225,6 +236,12 @@ impl State {
             }
             // After the waiting patches: a frame never delays one.
             self.tap_frame(None);
+            if self.rt.overdue {
+                // A period passed during that step: the next starts now, over the time since
+                // the last (a soil slower than its rate steps back to back, not every other
+                // period).
+                self.hand_off();
+            }
         }
         let idle = matches!(&self.soil, Soil::Worker(w) if !w.busy());
         if idle && self.rt.waiting.iter().any(Option::is_some) {

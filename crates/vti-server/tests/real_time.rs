@@ -209,6 +209,87 @@ fn patches_are_answered_while_the_soil_step_runs() {
     assert!(deepest < -1e-5, "the rut of the step is in the patch ({deepest} m)");
 }
 
+/// A soil step that outlasts its period does not leave the soil idle until the next period:
+/// the next step starts as soon as it ends, over the time since the last. At 1 Hz, with the
+/// first loaded step held 1.2 s (past the next period), the next loaded step's dt is that time
+/// (≥ 1.2 s), not the two periods (2 s) a wait for the following period would make it.
+#[test]
+fn a_step_that_overran_its_period_is_followed_at_once() {
+    let instance = format!("rt-overrun-{}", std::process::id());
+    let cfg = ServerConfig { tick_rate_hz: 1000.0, soil_rate_hz: 1.0, ..config(&instance) };
+    let terrain = vti_ground::terrain(cfg.terrain.clone()).unwrap();
+    let (entered_tx, entered) = std::sync::mpsc::sync_channel(8);
+    let (open, gate) = std::sync::mpsc::sync_channel(8);
+    let inner = vti_terrain::CpuBackend::new(terrain, Some(1)).unwrap();
+    let dts = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let gated = Timed { gated: Gated { inner, entered: entered_tx, gate, after: Default::default() }, dts: dts.clone() };
+    let (tx, rx) = std::sync::mpsc::channel();
+    let daemon = std::thread::spawn(move || {
+        let mut d = Daemon::<local::Service>::over(cfg, Box::new(gated)).expect("daemon");
+        tx.send(d.stop_handle()).unwrap();
+        d.run().expect("run");
+        d.stats().clone()
+    });
+    let stop = rx.recv_timeout(Duration::from_secs(10)).unwrap();
+    let t = Duration::from_secs(10);
+    let mut c = Client::<local::Service>::connect(&instance, "driver", t).unwrap();
+    let w = c.register_wheel(None, t).unwrap();
+    c.send_wheel_state(&scripted::wheel_state(w, 0, 0.38, 0.38)).unwrap();
+    c.wait_patch(w, 0, t).unwrap();
+    c.send_contacts(w, 0, &scripted::contacts(40, 0.38, 0.38)).unwrap();
+    entered.recv_timeout(t).expect("the first loaded step began");
+    // Contacts for the next step, then the held step outlasts the period.
+    c.send_contacts(w, 1, &scripted::contacts(40, 0.38, 0.38)).unwrap();
+    let hold = Duration::from_millis(1200);
+    std::thread::sleep(hold);
+    open.send(()).unwrap();
+    entered.recv_timeout(t).expect("the next loaded step began");
+    open.send(()).unwrap();
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let stats = daemon.join().unwrap();
+    let dts = dts.lock().unwrap();
+    let loaded: Vec<f64> = dts.iter().filter(|(n, _)| *n > 0).map(|(_, dt)| *dt).collect();
+    assert!(loaded.len() >= 2, "two loaded steps: {dts:?}");
+    assert!(stats.deadline_misses >= 1, "the held step missed a period");
+    assert!(loaded[1] >= hold.as_secs_f64(), "the next step spans the time since the last: {loaded:?}");
+    assert!(loaded[1] < 1.9, "the next step began when the held one ended, not at the period after: {loaded:?}");
+}
+
+/// [`Gated`], recording each step's (contacts, dt).
+struct Timed {
+    gated: Gated,
+    dts: std::sync::Arc<std::sync::Mutex<Vec<(usize, f64)>>>,
+}
+
+impl vti_terrain::SoilBackend for Timed {
+    fn name(&self) -> String {
+        self.gated.name()
+    }
+    fn step(
+        &mut self,
+        contacts: &[vti_terrain::ContactForce],
+        dt_s: f64,
+    ) -> Result<vti_terrain::StepReport, vti_terrain::StepError> {
+        self.dts.lock().unwrap().push((contacts.len(), dt_s));
+        self.gated.step(contacts, dt_s)
+    }
+    fn patch(&mut self, request: &vti_terrain::PatchRequest) -> Result<vti_terrain::Patch, vti_terrain::patch::PatchError> {
+        self.gated.patch(request)
+    }
+    fn snapshot(&mut self) -> Result<&vti_terrain::Terrain, vti_terrain::StateError> {
+        self.gated.snapshot()
+    }
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
+        self
+    }
+    fn step_memory(&self) -> vti_terrain::StepMemory {
+        self.gated.step_memory()
+    }
+    fn set_step_memory(&mut self, memory: vti_terrain::StepMemory) {
+        self.gated.set_step_memory(memory)
+    }
+}
+
 /// A CPU backend whose first loaded step panics (a bug in a backend).
 struct Faulty(vti_terrain::CpuBackend);
 
