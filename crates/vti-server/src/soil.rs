@@ -321,6 +321,8 @@ fn work(
     let Grid { spacing_m: spacing, size, origin_m: origin, margin_m } = g;
     // The backend's pool threads go below the tick thread once they have run a step (named).
     let mut pool_pending = nice > 0;
+    // The surfaces' requests, node ranges and patches, kept between jobs.
+    let mut cut = (Vec::new(), Vec::new(), Vec::new());
     while let Ok(msg) = jobs.recv() {
         match msg {
             ToWorker::Job(mut job) => {
@@ -333,13 +335,27 @@ fn work(
                 }
                 let mut surfaces = Vec::with_capacity(job.wheels.len());
                 let mut failed = Vec::new();
-                for w in &job.wheels {
+                // Every wheel's surface on the terrain, cut side by side where the backend can.
+                let (reqs, ranges, patches) = (&mut cut.0, &mut cut.1, &mut cut.2);
+                reqs.clear();
+                ranges.clear();
+                patches.clear();
+                for (at, w) in job.wheels.iter().enumerate() {
                     let req = surface_request(&w.state, margin_m, spacing, job.lead_s);
-                    let mut patch = job.spent.pop().unwrap_or_else(empty_patch);
-                    let cut =
-                        node_range_on(spacing, size, origin, &req).and_then(|r| backend.patch_into(&req, &mut patch).map(|_| r));
-                    match cut {
-                        Ok(columns) => surfaces.push(Surface { wheel: w.wheel, contacts_tick: w.contacts_tick, columns, patch }),
+                    match node_range_on(spacing, size, origin, &req) {
+                        Ok(columns) => {
+                            reqs.push(req);
+                            ranges.push((at, columns));
+                            patches.push(job.spent.pop().unwrap_or_else(empty_patch));
+                        }
+                        Err(e) => failed.push((w.wheel, e)),
+                    }
+                }
+                let cuts = backend.patches_into(reqs, patches);
+                for ((result, patch), &(at, columns)) in cuts.into_iter().zip(patches.drain(..)).zip(ranges.iter()) {
+                    let w = &job.wheels[at];
+                    match result {
+                        Ok(()) => surfaces.push(Surface { wheel: w.wheel, contacts_tick: w.contacts_tick, columns, patch }),
                         Err(e) => failed.push((w.wheel, e)),
                     }
                 }

@@ -44,6 +44,12 @@ pub trait SoilBackend: Send {
         *out = self.patch(request)?;
         Ok(())
     }
+    /// [`SoilBackend::patch_into`] for each request into the patch beside it (`outs[i]` for
+    /// `requests[i]`, the same patches one by one would give); a backend with worker threads
+    /// cuts them side by side.
+    fn patches_into(&mut self, requests: &[PatchRequest], outs: &mut [Patch]) -> Vec<Result<(), PatchError>> {
+        requests.iter().zip(outs).map(|(r, o)| self.patch_into(r, o)).collect()
+    }
     /// The whole current state as one terrain (a GPU backend reads it back first, which can
     /// fail); a tiled world has no single terrain.
     fn snapshot(&mut self) -> Result<&Terrain, StateError>;

@@ -375,6 +375,11 @@ impl SoilBackend for CpuBackend {
         extract_into(&self.terrain, request, out)
     }
 
+    fn patches_into(&mut self, requests: &[PatchRequest], outs: &mut [Patch]) -> Vec<Result<(), PatchError>> {
+        let terrain = &self.terrain;
+        self.pool.install(|| requests.par_iter().zip(outs.par_iter_mut()).map(|(r, o)| extract_into(terrain, r, o)).collect())
+    }
+
     fn snapshot(&mut self) -> Result<&Terrain, crate::StateError> {
         Ok(&self.terrain)
     }

@@ -332,3 +332,39 @@ fn fft_equals_direct_when_the_region_is_wider_than_the_loads_need() {
         assert_relative_eq!(fft.energy_total_j, direct.energy_total_j, max_relative = 1e-4);
     }
 }
+
+/// The patches of several wheels cut side by side (the pool's threads) are those cut one by
+/// one, in the requests' order, an error where one would be (a request off the terrain).
+#[test]
+fn patches_cut_side_by_side_are_those_cut_one_by_one() {
+    let mut b = CpuBackend::new(vti_ground::terrain(config()).unwrap(), Some(2)).unwrap();
+    for contacts in history() {
+        b.step(&contacts, 0.05).unwrap();
+    }
+    let req = |x: f64, y: f64, half: f64| vti_terrain::PatchRequest {
+        center_m: [x, y],
+        half_extent_m: [half, 0.8 * half],
+        footprint_half_size_m: 0.05,
+    };
+    let requests = [req(0.27, 0.25, 0.12), req(0.1, 0.1, 0.05), req(50.0, 50.0, 0.1), req(0.4, 0.3, 0.2)];
+    let one_by_one: Vec<_> = requests.iter().map(|r| b.patch(r)).collect();
+    // Reused patches of other sizes and contents, as the daemon hands them back.
+    let mut outs: Vec<vti_terrain::Patch> =
+        requests.iter().rev().map(|r| b.patch(r).unwrap_or_else(|_| b.patch(&requests[0]).unwrap())).collect();
+    let side_by_side = b.patches_into(&requests, &mut outs);
+    assert_eq!(side_by_side.len(), requests.len());
+    for (k, ((one, two), out)) in one_by_one.iter().zip(&side_by_side).zip(&outs).enumerate() {
+        match (one, two) {
+            (Ok(p), Ok(())) => assert_eq!(p, out, "patch {k}"),
+            (Err(e), Err(f)) => assert_eq!(e.to_string(), f.to_string(), "patch {k}"),
+            _ => panic!("patch {k}: {one:?} one by one, {two:?} side by side"),
+        }
+    }
+    assert!(one_by_one[2].is_err(), "the request off the terrain is refused");
+    assert!(one_by_one[0]
+        .as_ref()
+        .unwrap()
+        .nodes
+        .iter()
+        .any(|n| n.height_m != one_by_one[0].as_ref().unwrap().nodes[0].height_m));
+}
