@@ -78,13 +78,29 @@ fn real_time_mode_steps_on_its_clock_with_the_newest_contacts() {
     assert_eq!(daemon_stats.rejected_total(), 0);
 }
 
+/// A daemon over `backend` on its own thread (its stats when it stops) and its stop handle.
+fn start(
+    cfg: ServerConfig,
+    backend: Box<dyn vti_terrain::SoilBackend + Send>,
+) -> (std::thread::JoinHandle<vti_server::Stats>, std::sync::Arc<std::sync::atomic::AtomicBool>) {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let daemon = std::thread::spawn(move || {
+        let mut d = Daemon::<local::Service>::over(cfg, backend).expect("daemon");
+        tx.send(d.stop_handle()).unwrap();
+        d.run().expect("run");
+        d.stats().clone()
+    });
+    (daemon, rx.recv_timeout(Duration::from_secs(10)).unwrap())
+}
+
 /// A CPU backend whose loaded steps wait at a gate the test opens (it says when one is inside),
-/// keeping the terrain after every step.
+/// keeping the terrain after every step and every step's (contacts, dt).
 struct Gated {
     inner: vti_terrain::CpuBackend,
     entered: std::sync::mpsc::SyncSender<u64>,
     gate: std::sync::mpsc::Receiver<()>,
     after: std::sync::Arc<std::sync::Mutex<Vec<vti_terrain::Terrain>>>,
+    steps: std::sync::Arc<std::sync::Mutex<Vec<(usize, f64)>>>,
 }
 
 impl vti_terrain::SoilBackend for Gated {
@@ -96,6 +112,7 @@ impl vti_terrain::SoilBackend for Gated {
         contacts: &[vti_terrain::ContactForce],
         dt_s: f64,
     ) -> Result<vti_terrain::StepReport, vti_terrain::StepError> {
+        self.steps.lock().unwrap().push((contacts.len(), dt_s));
         if !contacts.is_empty() {
             let _ = self.entered.send(contacts.len() as u64);
             let _ = self.gate.recv();
@@ -134,16 +151,8 @@ fn patches_are_answered_while_the_soil_step_runs() {
     let (open, gate) = std::sync::mpsc::sync_channel(8);
     let kept = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
     let inner = vti_terrain::CpuBackend::new(terrain, Some(1)).unwrap();
-    let gated = Gated { inner, entered: entered_tx, gate, after: kept.clone() };
-    let (tx, rx) = std::sync::mpsc::channel();
-    let run_cfg = cfg.clone();
-    let daemon = std::thread::spawn(move || {
-        let mut d = Daemon::<local::Service>::over(run_cfg, Box::new(gated)).expect("daemon");
-        tx.send(d.stop_handle()).unwrap();
-        d.run().expect("run");
-        d.stats().clone()
-    });
-    let stop = rx.recv_timeout(Duration::from_secs(10)).unwrap();
+    let gated = Gated { inner, entered: entered_tx, gate, after: kept.clone(), steps: Default::default() };
+    let (daemon, stop) = start(cfg.clone(), Box::new(gated));
     let t = Duration::from_secs(10);
     let mut c = Client::<local::Service>::connect(&instance, "driver", t).unwrap();
     let w = c.register_wheel(None, t).unwrap();
@@ -222,15 +231,8 @@ fn a_step_that_overran_its_period_is_followed_at_once() {
     let (open, gate) = std::sync::mpsc::sync_channel(8);
     let inner = vti_terrain::CpuBackend::new(terrain, Some(1)).unwrap();
     let dts = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-    let gated = Timed { gated: Gated { inner, entered: entered_tx, gate, after: Default::default() }, dts: dts.clone() };
-    let (tx, rx) = std::sync::mpsc::channel();
-    let daemon = std::thread::spawn(move || {
-        let mut d = Daemon::<local::Service>::over(cfg, Box::new(gated)).expect("daemon");
-        tx.send(d.stop_handle()).unwrap();
-        d.run().expect("run");
-        d.stats().clone()
-    });
-    let stop = rx.recv_timeout(Duration::from_secs(10)).unwrap();
+    let gated = Gated { inner, entered: entered_tx, gate, after: Default::default(), steps: dts.clone() };
+    let (daemon, stop) = start(cfg, Box::new(gated));
     let t = Duration::from_secs(10);
     let mut c = Client::<local::Service>::connect(&instance, "driver", t).unwrap();
     let w = c.register_wheel(None, t).unwrap();
@@ -253,41 +255,6 @@ fn a_step_that_overran_its_period_is_followed_at_once() {
     assert!(stats.deadline_misses >= 1, "the held step missed a period");
     assert!(loaded[1] >= hold.as_secs_f64(), "the next step spans the time since the last: {loaded:?}");
     assert!(loaded[1] < 1.9, "the next step began when the held one ended, not at the period after: {loaded:?}");
-}
-
-/// [`Gated`], recording each step's (contacts, dt).
-struct Timed {
-    gated: Gated,
-    dts: std::sync::Arc<std::sync::Mutex<Vec<(usize, f64)>>>,
-}
-
-impl vti_terrain::SoilBackend for Timed {
-    fn name(&self) -> String {
-        self.gated.name()
-    }
-    fn step(
-        &mut self,
-        contacts: &[vti_terrain::ContactForce],
-        dt_s: f64,
-    ) -> Result<vti_terrain::StepReport, vti_terrain::StepError> {
-        self.dts.lock().unwrap().push((contacts.len(), dt_s));
-        self.gated.step(contacts, dt_s)
-    }
-    fn patch(&mut self, request: &vti_terrain::PatchRequest) -> Result<vti_terrain::Patch, vti_terrain::patch::PatchError> {
-        self.gated.patch(request)
-    }
-    fn snapshot(&mut self) -> Result<&vti_terrain::Terrain, vti_terrain::StateError> {
-        self.gated.snapshot()
-    }
-    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
-        self
-    }
-    fn step_memory(&self) -> vti_terrain::StepMemory {
-        self.gated.step_memory()
-    }
-    fn set_step_memory(&mut self, memory: vti_terrain::StepMemory) {
-        self.gated.set_step_memory(memory)
-    }
 }
 
 /// A CPU backend whose first loaded step panics (a bug in a backend).
@@ -408,14 +375,8 @@ fn a_reset_during_a_soil_step_drops_that_steps_surfaces() {
     let (entered_tx, entered) = std::sync::mpsc::sync_channel(8);
     let (open, gate) = std::sync::mpsc::sync_channel(8);
     let inner = vti_terrain::CpuBackend::new(vti_ground::terrain(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
-    let gated = Gated { inner, entered: entered_tx, gate, after: Default::default() };
-    let (tx, rx) = std::sync::mpsc::channel();
-    let daemon = std::thread::spawn(move || {
-        let mut d = Daemon::<local::Service>::over(cfg, Box::new(gated)).expect("daemon");
-        tx.send(d.stop_handle()).unwrap();
-        d.run().expect("run");
-    });
-    let stop = rx.recv_timeout(Duration::from_secs(10)).unwrap();
+    let gated = Gated { inner, entered: entered_tx, gate, after: Default::default(), steps: Default::default() };
+    let (daemon, stop) = start(cfg, Box::new(gated));
     let t = Duration::from_secs(10);
     let mut c = Client::<local::Service>::connect(&instance, "driver", t).unwrap();
     let w = c.register_wheel(None, t).unwrap();
