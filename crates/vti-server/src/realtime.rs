@@ -150,7 +150,12 @@ impl State {
     /// last step and the wheels to cut surfaces for. False when the last step still runs (the
     /// contacts wait for it to end: [`State::poll_worker`] starts the next step then).
     pub(crate) fn soil_tick<S: Service>(&mut self, p: &Ports<S>) -> bool {
+        let overdue = self.rt.overdue;
         self.poll_worker(p);
+        if overdue && !self.rt.overdue {
+            // The late step just ended and the poll started the next: this period's.
+            return true;
+        }
         self.hand_off()
     }
 
