@@ -193,10 +193,11 @@ pub(super) fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: R
     }
 }
 
-/// One row's columns, each in three passes over its layers: every element's driver stress and
-/// path; the logarithms of the elastic ones (back to back, so they overlap in the pipeline
-/// rather than each waiting behind the last one's divisions); then the law. The same
-/// operations on the same values as one pass, so the same bits.
+/// One row's columns, each in passes over its layers: every element's driver stress, then its
+/// path (the layers of each path listed in order); the quiet ones; the logarithms of the
+/// elastic ones (back to back, so they overlap in the pipeline rather than each waiting behind
+/// the last one's divisions); the elastic law; the full law. The same operations on the same
+/// values as one pass, so the same bits.
 #[inline(always)]
 fn step_row_with(
     ctx: &StepCtx<'_>,
