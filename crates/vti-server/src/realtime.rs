@@ -150,9 +150,7 @@ impl State {
     /// last step and the wheels to cut surfaces for. False when the last step still runs (the
     /// contacts wait for it to end: [`State::poll_worker`] starts the next step then).
     pub(crate) fn soil_tick<S: Service>(&mut self, p: &Ports<S>) -> bool {
-        let overdue = self.rt.overdue;
-        self.poll_worker(p);
-        if overdue && !self.rt.overdue {
+        if self.poll_worker(p) {
             // The late step just ended and the poll started the next: this period's.
             return true;
         }
@@ -202,14 +200,14 @@ impl State {
 
     /// Real time: takes the worker's finished job (energy messages, the new surfaces, the
     /// states that waited for them); starts the next step when a soil period passed during
-    /// that one, or else a cut-only job when states wait and it is idle.
-    pub(crate) fn poll_worker<S: Service>(&mut self, p: &Ports<S>) {
-        let Soil::Worker(worker) = &mut self.soil else { return };
+    /// that one (then true), or else a cut-only job when states wait and it is idle.
+    pub(crate) fn poll_worker<S: Service>(&mut self, p: &Ports<S>) -> bool {
+        let Soil::Worker(worker) = &mut self.soil else { return false };
         if self.soil_failed.is_none() {
             if let Some(why) = worker.failure() {
                 tracing::error!("{why}; the daemon stops (restart it with --resume latest)");
                 self.soil_failed = Some(why);
-                return;
+                return false;
             }
         }
         if let Some(done) = worker.try_done() {
@@ -245,7 +243,7 @@ impl State {
                 // A period passed during that step: the next starts now, over the time since
                 // the last (a soil slower than its rate steps back to back, not every other
                 // period).
-                self.hand_off();
+                return self.hand_off();
             }
         }
         let idle = matches!(&self.soil, Soil::Worker(w) if !w.busy());
@@ -256,6 +254,7 @@ impl State {
                 worker.submit(job);
             }
         }
+        false
     }
 
     /// Real time: a soil step's energy (per step: each wheel that loaded it, then the total).

@@ -148,7 +148,6 @@ pub fn step_region(
             if scratch.fft.prepare(tables, cells, region) {
                 // (Every value is written: no zeroing first.)
                 scratch.part.resize(len, 0.0);
-                scratch.part.truncate(len);
                 scratch.fft.layers(drv, &mut scratch.part);
             } else {
                 scratch.part.clear();
