@@ -200,6 +200,15 @@ impl<S: Service> Link<S> {
     fn open_wheel(&mut self, id: u32) -> Result<(), ClientError> {
         via!(self, l => l.open_wheel(id))
     }
+    /// Shared memory: whether a contact message wakes the daemon (over Zenoh the bridge on
+    /// the daemon's machine wakes it).
+    fn set_contacts_wake(&mut self, wake: bool) {
+        match self {
+            Link::Shm(l) => l.set_contacts_wake(wake),
+            #[cfg(feature = "remote")]
+            Link::Remote(_) => {}
+        }
+    }
     fn close_wheel(&mut self, id: u32) {
         via!(self, l => l.close_wheel(id))
     }
@@ -395,6 +404,8 @@ impl<S: Service> Client<S> {
             return Err(ClientError::Protocol(format!("the daemon gave wheel id {id}, beyond {MAX_WHEELS}")));
         }
         self.link.open_wheel(id)?;
+        // A real-time daemon takes contacts at its next wake-up (values[3] = 1).
+        self.link.set_contacts_wake(r.values[3] != 1.0);
         self.region_sum.set_regions(r.values[2] as u32);
         self.start_ticks[id as usize] = Some(r.tick);
         self.patches[id as usize] = None;

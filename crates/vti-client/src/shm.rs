@@ -104,6 +104,11 @@ pub struct ShmLink<S: Service> {
     wheels: Vec<Option<WheelPorts<S>>>,
     /// The node id of the daemon connected to (0 where the node list is not available).
     daemon_node: Option<u128>,
+    /// Whether a contact message wakes the daemon (not where it said it takes contacts at its
+    /// next wake-up: real time, [`ShmLink::set_contacts_wake`]).
+    contacts_wake: bool,
+    /// Contact messages sent since this link last woke the daemon (at most the wheels held).
+    unwoken: u8,
 }
 
 impl<S: Service> std::fmt::Debug for ShmLink<S> {
@@ -173,6 +178,8 @@ impl<S: Service> ShmLink<S> {
             listener,
             wheels: (0..MAX_WHEELS).map(|_| None).collect(),
             daemon_node,
+            contacts_wake: true,
+            unwoken: 0,
         })
     }
 
@@ -180,6 +187,8 @@ impl<S: Service> ShmLink<S> {
     /// `timeout`). Every wheel's ports are closed; register them again.
     pub fn reopen(&mut self, timeout: Duration) -> Result<(), ClientError> {
         self.wheels.iter_mut().for_each(|w| *w = None);
+        // The new daemon says again how it takes contacts (its Register replies).
+        self.contacts_wake = true;
         let start = Instant::now();
         let ports = loop {
             match open_all(&self.node, &self.instance) {
@@ -220,7 +229,7 @@ impl<S: Service> ShmLink<S> {
     /// Sends a control request as given and wakes the daemon.
     pub fn send_request(&mut self, req: ControlRequest) -> Result<(), ClientError> {
         self.control_pub.send_copy(req).map_err(bus("send request"))?;
-        let _ = self.notifier.notify();
+        self.wake();
         Ok(())
     }
 
@@ -232,12 +241,21 @@ impl<S: Service> ShmLink<S> {
     /// Sends a wheel state as given and wakes the daemon.
     pub fn send_state(&mut self, state: WheelState) -> Result<(), ClientError> {
         self.wheel_pub.send_copy(state).map_err(bus("send wheel state"))?;
-        let _ = self.notifier.notify();
+        self.wake();
         Ok(())
     }
 
+    /// Whether [`ShmLink::send_contacts`] wakes the daemon (the default). A real-time daemon
+    /// takes contacts at its next wake-up (the next wheel state, its soil period) and says so
+    /// in its Register reply: a contact message that woke it would cost a wake-up for nothing.
+    /// Without, a contact message still wakes it once this link has sent as many unwoken as
+    /// it holds wheels (a client that sends contacts but no states fills no queue).
+    pub fn set_contacts_wake(&mut self, wake: bool) {
+        self.contacts_wake = wake;
+    }
+
     /// Sends a contact message, each of its `count` points written in place in shared memory
-    /// by `point(i)`, and wakes the daemon.
+    /// by `point(i)`, and wakes the daemon (unless [`ShmLink::set_contacts_wake`] said not to).
     pub fn send_contacts(
         &mut self,
         header: ContactHeader,
@@ -247,8 +265,20 @@ impl<S: Service> ShmLink<S> {
         let mut sample = self.contact_pub.loan_slice_uninit(count).map_err(bus("loan contacts"))?;
         *sample.user_header_mut() = header;
         sample.write_from_fn(point).send().map_err(bus("send contacts"))?;
-        let _ = self.notifier.notify();
+        // Without a wake-up, at most one message a wheel held waits for the daemon's next
+        // (within its input buffer, 2 × MAX_WHEELS, whatever the other clients do).
+        let held = self.wheels.iter().filter(|w| w.is_some()).count();
+        if self.contacts_wake || usize::from(self.unwoken) >= held {
+            self.wake();
+        } else {
+            self.unwoken += 1;
+        }
         Ok(())
+    }
+
+    fn wake(&mut self) {
+        let _ = self.notifier.notify();
+        self.unwoken = 0;
     }
 
     /// Subscribes to wheel `id`'s patches and their wake-up.

@@ -73,7 +73,10 @@ impl State {
                         self.smear.forget(i);
                         let s = self.cfg.terrain.spacing_m;
                         let regions = self.split.as_ref().map_or(1, |o| o.regions.len()) as f64;
-                        self.reply(p, req, Status::Ok, i, [s, self.seq.tick() as f64, regions, 0.0], "registered");
+                        // Real time (one daemon): contacts are taken at the daemon's next
+                        // wake-up, so the client need not wake it for them.
+                        let quiet_contacts = f64::from(u8::from(self.cfg.mode == crate::Mode::RealTime && self.split.is_none()));
+                        self.reply(p, req, Status::Ok, i, [s, self.seq.tick() as f64, regions, quiet_contacts], "registered");
                         self.try_step_lock_step(p);
                     }
                     Err(r) => {

@@ -126,6 +126,7 @@ const STUCK_CHECK: Duration = Duration::from_micros(100);
 /// results taken. True when the listener had notifications (see [`STUCK_CHECK`]).
 fn wake_up<S: Service>(ports: &Ports<S>, state: &mut State) -> bool {
     let notified = ports.listener.try_wait(|_| {}).is_ok_and(|n| n > 0);
+    state.stats.notified_wake_ups += u64::from(notified);
     state.drain(ports);
     state.poll_worker(ports);
     notified
@@ -668,6 +669,7 @@ impl State {
             deadline_misses = self.stats.deadline_misses,
             rejected = self.stats.rejected_total(),
             wheels = self.seq.registered(),
+            notified_wake_ups = self.stats.notified_wake_ups,
             "stats"
         );
     }

@@ -37,6 +37,9 @@ pub struct Stats {
     pub contacts_received: u64,
     pub patches_sent: u64,
     pub energy_sent: u64,
+    /// The loop's wake-ups that found notifications (a client's message, the soil worker's
+    /// surfaces): what the clients' messages cost the tick thread in wake-ups.
+    pub notified_wake_ups: u64,
     /// Ring of the last [`STEP_WINDOW`] tick times, ms (allocated once).
     step_ms: Vec<f64>,
     next: usize,

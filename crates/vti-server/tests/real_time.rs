@@ -402,3 +402,87 @@ fn a_reset_during_a_soil_step_drops_that_steps_surfaces() {
     assert_eq!(after.header.contacts_tick, NO_TICK, "not a surface of the step before the Reset");
     assert_eq!(deepest, 0.0, "the undisturbed terrain");
 }
+
+/// A real-time daemon over its own CPU backend on its own thread, and its stop handle.
+fn start_cpu(cfg: ServerConfig) -> (std::thread::JoinHandle<vti_server::Stats>, std::sync::Arc<std::sync::atomic::AtomicBool>) {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let daemon = std::thread::spawn(move || {
+        let mut d = Daemon::<local::Service>::new(cfg).expect("daemon");
+        tx.send(d.stop_handle()).unwrap();
+        d.run().expect("run");
+        d.stats().clone()
+    });
+    (daemon, rx.recv_timeout(Duration::from_secs(10)).unwrap())
+}
+
+/// In real time the Register reply says contacts need no wake-up (a lock-step daemon's says
+/// they do), and a client that follows it wakes the daemon once a vehicle tick, with its state,
+/// not twice: every contact message still arrives, taken at the next wake-up.
+#[test]
+fn in_real_time_contacts_ride_on_the_next_wake_up() {
+    let t = Duration::from_secs(10);
+    let lock = format!("rt-lock-{}", std::process::id());
+    let (daemon, stop) = start_cpu(ServerConfig { mode: Mode::LockStep, ..config(&lock) });
+    let mut c = Client::<local::Service>::connect(&lock, "asks", t).unwrap();
+    let reply = c.request(RequestKind::Register, u32::MAX, "", t).unwrap();
+    assert_eq!(reply.values[3], 0.0, "lock-step: contacts must wake the daemon");
+    drop(c);
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    daemon.join().unwrap();
+
+    let instance = format!("rt-quiet-{}", std::process::id());
+    // A slow soil: its worker's notifications (one a step) are few beside the ticks'.
+    let (daemon, stop) = start_cpu(ServerConfig { tick_rate_hz: 1000.0, soil_rate_hz: 4.0, ..config(&instance) });
+    let mut c = Client::<local::Service>::connect(&instance, "driver", t).unwrap();
+    let reply = c.request(RequestKind::Register, u32::MAX, "", t).unwrap();
+    assert_eq!(reply.values[3], 1.0, "real time: contacts need no wake-up");
+    let w = c.register_wheel(None, t).unwrap();
+    let ticks = 200u64;
+    for k in 0..ticks {
+        c.send_wheel_state(&scripted::wheel_state(w, k, 0.2, 0.3)).unwrap();
+        c.wait_patch(w, k, t).unwrap();
+        c.send_contacts(w, k, &scripted::contacts(k.min(40), 0.2, 0.3)).unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let received = c.request(RequestKind::Stats, 1, "", t).unwrap();
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let stats = daemon.join().unwrap();
+    assert_eq!(received.values[1], ticks as f64, "every contact message arrived");
+    assert_eq!(stats.rejected_total(), 0);
+    // One wake-up a state (each waited for its patch, so none shares a wake-up), the
+    // worker's few and the requests'; a wake-up for every contact message too would be 2 a tick.
+    assert!(
+        stats.notified_wake_ups < ticks + ticks / 2,
+        "{} wake-ups with notifications for {ticks} ticks of a state and contacts each",
+        stats.notified_wake_ups
+    );
+}
+
+/// A client that sends contacts but no wheel states to a real-time daemon still wakes it often
+/// enough that its input queue never overflows: every message arrives, about one wake-up for two.
+#[test]
+fn contacts_without_states_still_wake_a_real_time_daemon_before_its_queue_fills() {
+    let t = Duration::from_secs(10);
+    let instance = format!("rt-contacts-only-{}", std::process::id());
+    // A soil period and a housekeeping interval far longer than the run: nothing else wakes it.
+    let cfg = ServerConfig { soil_rate_hz: 1.0, dead_client_check_s: 30.0, ..config(&instance) };
+    let (daemon, stop) = start_cpu(cfg);
+    let mut c = Client::<local::Service>::connect(&instance, "contacts-only", t).unwrap();
+    let w = c.register_wheel(None, t).unwrap();
+    // Several times the daemon's input buffer (2 × MAX_WHEELS messages).
+    let messages = 6 * vti_client::MAX_WHEELS as u64;
+    for k in 0..messages {
+        c.send_contacts(w, k, &scripted::contacts(k.min(40), 0.2, 0.3)).unwrap();
+        std::thread::sleep(Duration::from_micros(300));
+    }
+    let received = c.request(RequestKind::Stats, 1, "", t).unwrap();
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let stats = daemon.join().unwrap();
+    assert_eq!(received.values[1], messages as f64, "no contact message was lost");
+    assert_eq!(stats.rejected_total(), 0);
+    assert!(
+        stats.notified_wake_ups <= messages / 2 + 8,
+        "{} wake-ups with notifications for {messages} contact messages (one a message would be the old way)",
+        stats.notified_wake_ups
+    );
+}
