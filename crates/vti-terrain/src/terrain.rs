@@ -100,8 +100,10 @@ impl Terrain {
         let nz = grid.layers;
         let soils = ground.soils();
         // One column's undisturbed elements per distinct stack of soils, settled under the
-        // overburden when that is on.
-        let column_of = |stack: &[u16]| -> Vec<ElementState> {
+        // overburden when that is on, each with its dry mass per area m = ρ h (f32) and its
+        // thickness as m/ρ: the thickness every step of the law leaves (h = m/ρ), so a step
+        // that leaves ρ as it is (the quiet path) leaves h as it is too, to the bit.
+        let column_of = |stack: &[u16]| -> Vec<(ElementState, f32)> {
             let mut above_kg_m2 = 0.0;
             stack
                 .iter()
@@ -111,11 +113,9 @@ impl Terrain {
                     let m = e.thickness_m as f64 * e.rho_kg_m3 as f64;
                     let geo = GRAVITY_M_S2 * (above_kg_m2 + 0.5 * m);
                     above_kg_m2 += m;
-                    if grid.overburden {
-                        ElementState::settled(soil, grid.layer_thickness_m, geo)
-                    } else {
-                        e
-                    }
+                    let e = if grid.overburden { ElementState::settled(soil, grid.layer_thickness_m, geo) } else { e };
+                    let mass = e.thickness_m * e.rho_kg_m3;
+                    (ElementState { thickness_m: mass / e.rho_kg_m3, ..e }, mass)
                 })
                 .collect()
         };
@@ -129,7 +129,9 @@ impl Terrain {
             mass_kg_m2: Vec::with_capacity(n),
             soil: Vec::with_capacity(n),
         };
-        let mut stacks: Vec<(Vec<u16>, Vec<ElementState>, f64)> = Vec::new();
+        // Per distinct stack: its soils, its elements with their masses, its total thickness.
+        type Stack = (Vec<u16>, Vec<(ElementState, f32)>, f64);
+        let mut stacks: Vec<Stack> = Vec::new();
         let mut undisturbed = Vec::with_capacity(nx * ny);
         let mut thickness0 = Vec::with_capacity(nx * ny);
         let mut soils_here = vec![0u16; nz];
@@ -146,19 +148,19 @@ impl Terrain {
                     Some(p) => p,
                     None => {
                         let column = column_of(&soils_here);
-                        let total: f64 = column.iter().map(|e| e.thickness_m as f64).sum();
+                        let total: f64 = column.iter().map(|(e, _)| e.thickness_m as f64).sum();
                         stacks.push((soils_here.clone(), column, total));
                         stacks.len() - 1
                     }
                 };
                 let (soil, column, total) = &stacks[at];
-                for (e, &s) in column.iter().zip(soil) {
+                for ((e, mass), &s) in column.iter().zip(soil) {
                     elements.rho_kg_m3.push(e.rho_kg_m3);
                     elements.rho_plastic_kg_m3.push(e.rho_plastic_kg_m3);
                     elements.thickness_m.push(e.thickness_m);
                     elements.sigma_last_pa.push(e.sigma_last_pa);
                     elements.energy_j.push(e.energy_j);
-                    elements.mass_kg_m2.push(e.thickness_m * e.rho_kg_m3);
+                    elements.mass_kg_m2.push(*mass);
                     elements.soil.push(s);
                 }
                 thickness0.push(*total);
@@ -537,5 +539,33 @@ mod tests {
         let err =
             Terrain::from_state(t.grid().clone(), t.soils().to_vec(), t.tables().clone(), foreign, t.columns.clone(), 0, 0.0);
         assert!(matches!(err, Err(GridError::OutOfRange { field: "elements.soil", .. })));
+    }
+
+    /// Every element starts with h = m/ρ to the bit (what every step of the law leaves, so the
+    /// quiet path need not write it): with and without the overburden's settling, for layer
+    /// thicknesses whose products with ρ round.
+    #[test]
+    fn every_element_starts_with_its_thickness_its_mass_over_its_density() {
+        for overburden in [false, true] {
+            for thickness in [0.05, 0.0254, 0.013] {
+                let grid =
+                    TerrainGrid { columns: [3, 3], layers: 30, layer_thickness_m: thickness, overburden, ..Default::default() };
+                let t = on(grid, |_, _| 0.0).unwrap();
+                let e = &t.elements;
+                for (n, ((&h, &m), &rho)) in e.thickness_m.iter().zip(&e.mass_kg_m2).zip(&e.rho_kg_m3).enumerate() {
+                    assert_eq!(
+                        h.to_bits(),
+                        (m / rho).to_bits(),
+                        "element {n} (overburden {overburden}, h {thickness}): {h} vs {}",
+                        m / rho
+                    );
+                }
+                // And the undisturbed heights are those of the thicknesses.
+                for c in 0..9 {
+                    let sum = e.thickness_m[c * 30..(c + 1) * 30].iter().fold(0.0, |a, &h| a + h as f64);
+                    assert_eq!(t.columns.thickness0_m[c].to_bits(), sum.to_bits());
+                }
+            }
+        }
     }
 }

@@ -102,6 +102,12 @@ fn the_direct_step_is_the_law_on_the_whole_tensor_to_the_bit() {
                     };
                     assert_eq!(bits(got), bits(want), "element ({i}, {j}, {k}) tick {}: {got:?} vs {want:?}", t.tick);
                 }
+                // Every column's height is that of its thicknesses, stepped or not (a column
+                // that no step moved keeps the height it has).
+                let c = j * nx + i;
+                let h = t.elements.thickness_m[c * nz..(c + 1) * nz].iter().fold(0.0, |a, &h| a + h as f64);
+                let want = t.columns.undisturbed_m[c] - (t.columns.thickness0_m[c] - h);
+                assert_eq!(t.columns.height_m[c].to_bits(), want.to_bits(), "column ({i}, {j}) tick {}", t.tick);
             }
         }
     }

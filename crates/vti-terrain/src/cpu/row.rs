@@ -268,10 +268,10 @@ fn step_row_with(
             layers[class][count[class]] = k as u8;
             count[class] += 1;
         }
-        // The quiet path moves only the stress memory and h = m/ρ (its energy is 0).
+        // The quiet path moves only the stress memory (its energy is 0): it leaves ρ, and h is
+        // m/ρ already (every path leaves h = m/ρ, and the terrain starts so).
         for &k in &layers[QUIET][..count[QUIET]] {
             let k = k as usize;
-            h[k] = mass[k] / rho[k];
             sigma_last[k] = sigmas[k] as f32;
         }
         let moved = count[ELASTIC_LN] + count[ELASTIC] + count[FULL];
@@ -315,10 +315,17 @@ fn step_row_with(
             }
         }
         touched += count[QUIET] + moved;
+        if moved == 0 {
+            // No thickness moved: the column's height is the one its last change left (every
+            // height in the terrain is that of its thicknesses), and its energy and power 0.
+            row.power[i] = 0.0;
+            peak = peak.max(row.undisturbed[i] - row.height[i]);
+            continue;
+        }
         // In layer order, as one pass over the layers would sum them (an element that did not
         // move adds +0.0, which changes no sum that starts at +0.0).
         let column_h: f64 = h.iter().fold(0.0, |a, &t| a + t as f64);
-        let col_energy = if moved > 0 { steps[..nz].iter().fold(0.0, |a, &e| a + e) } else { 0.0 };
+        let col_energy = steps[..nz].iter().fold(0.0, |a, &e| a + e);
         let sinkage = row.thickness0[i] - column_h;
         row.height[i] = row.undisturbed[i] - sinkage;
         row.col_energy[i] += col_energy;
