@@ -176,10 +176,9 @@ pub fn driver_components(driver: DriverStress) -> &'static [usize] {
 
 // The path classes of [`step_row_with`].
 const UNLOADED: usize = 0;
-const QUIET: usize = 1;
-const ELASTIC_LN: usize = 2;
-const ELASTIC: usize = 3;
-const FULL: usize = 4;
+const ELASTIC_LN: usize = 1;
+const ELASTIC: usize = 2;
+const FULL: usize = 3;
 
 /// Per-row outcome: (energy J, peak sinkage m, elements advanced).
 pub type RowOut = (f64, f64, usize);
@@ -194,10 +193,11 @@ pub(super) fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: R
 }
 
 /// One row's columns, each in passes over its layers: every element's driver stress, then its
-/// path (the layers of each path listed in order); the quiet ones; the logarithms of the
-/// elastic ones (back to back, so they overlap in the pipeline rather than each waiting behind
-/// the last one's divisions); the elastic law; the full law. The same operations on the same
-/// values as one pass, so the same bits.
+/// path (the quiet ones stepped there, the layers of each other path listed in order); the
+/// logarithms of the elastic ones (back to back, so they overlap in the pipeline rather than
+/// each waiting behind the last one's divisions); the elastic law; the full law; the column's
+/// height where a thickness moved. The same operations on the same values as one pass, so the
+/// same bits.
 #[inline(always)]
 fn step_row_with(
     ctx: &StepCtx<'_>,
@@ -214,7 +214,7 @@ fn step_row_with(
     let mut extras = [0.0f64; MAX_LAYERS];
     let mut terms = [0.0f64; MAX_LAYERS];
     // The layers of each path class, and the energy each layer's step took.
-    let mut layers = [[0u8; MAX_LAYERS]; 5];
+    let mut layers = [[0u8; MAX_LAYERS]; 4];
     let mut steps = [0.0f64; MAX_LAYERS];
     let (mut energy, mut peak, mut touched) = (0.0, 0.0f64, 0usize);
     for i in i0..=i1 {
@@ -252,27 +252,28 @@ fn step_row_with(
             *extra = if ctx.overburden { overburden_pa(&mut above, m) } else { 0.0 };
         }
         ctx.source.drivers(i, j, &extras[..nz], &mut stress[..nz], &mut sigmas[..nz], &driver_pa);
-        // Each element's path, and the layers of each path in order (no branch on the path
-        // in the loops below): unloaded, quiet, elastic above σ_ref (with a logarithm),
-        // elastic at or below it, full.
-        let mut count = [0usize; 5];
+        // Each element's path, and the layers of each other path in order (no branch on the
+        // path in the loops below): unloaded, elastic above σ_ref (with a logarithm), elastic
+        // at or below it, full. The quiet path (most elements of a step) is taken there and
+        // then: it moves only the stress memory (its energy is 0), as it leaves ρ and h is m/ρ
+        // already (every path leaves h = m/ρ, and the terrain starts so).
+        let mut count = [0usize; 4];
+        let mut quiet = 0;
         for (k, &sigma) in sigmas[..nz].iter().enumerate() {
             let soil = &ctx.soils[soil_of[k] as usize];
             let class = match path(soil, &state!(k), sigma) {
+                Path::Quiet => {
+                    sigma_last[k] = sigma as f32;
+                    quiet += 1;
+                    continue;
+                }
                 Path::Unloaded => UNLOADED,
-                Path::Quiet => QUIET,
                 Path::Elastic if sigma / soil.line().sigma_ref_pa > 1.0 => ELASTIC_LN,
                 Path::Elastic => ELASTIC,
                 Path::Full => FULL,
             };
             layers[class][count[class]] = k as u8;
             count[class] += 1;
-        }
-        // The quiet path moves only the stress memory (its energy is 0): it leaves ρ, and h is
-        // m/ρ already (every path leaves h = m/ρ, and the terrain starts so).
-        for &k in &layers[QUIET][..count[QUIET]] {
-            let k = k as usize;
-            sigma_last[k] = sigmas[k] as f32;
         }
         let moved = count[ELASTIC_LN] + count[ELASTIC] + count[FULL];
         if moved > 0 {
@@ -314,7 +315,7 @@ fn step_row_with(
                 store!(k, st);
             }
         }
-        touched += count[QUIET] + moved;
+        touched += quiet + moved;
         if moved == 0 {
             // No thickness moved: the column's height is the one its last change left (every
             // height in the terrain is that of its thicknesses), and its energy and power 0.
