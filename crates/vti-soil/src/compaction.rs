@@ -431,5 +431,18 @@ pub fn tangent_modulus_pa(model: &SoilModel, s: &ElementState) -> f64 {
     (1.0 + e) * sigma / slope
 }
 
+/// An element's compliance h/M for the next load increment, m/Pa: its thickness over its
+/// [`tangent_modulus_pa`], as h/M = (m/ρ)·slope/((1+e) σ) = m·slope/(ρ_s σ) (1 + e = ρ_s/ρ,
+/// m the dry mass per area `mass_kg_m2`): the same branches and the same σ, with one division
+/// where the modulus and the thickness over it take three.
+#[inline]
+pub fn tangent_compliance_m_pa(model: &SoilModel, s: &ElementState, mass_kg_m2: f32) -> f64 {
+    let line = model.line();
+    let sigma = (s.sigma_last_pa as f64).max(line.sigma_ref_pa);
+    let virgin = !below_preconsolidation(model, s) && s.sigma_last_pa as f64 >= preconsolidation_pa(model, s) * (1.0 - 1e-3);
+    let slope = if virgin { line.loading_slope(line.log_stress(sigma)) } else { line.kappa };
+    mass_kg_m2 as f64 * slope / (model.params().particle_density_kg_m3 * sigma)
+}
+
 #[cfg(test)]
 mod tests;

@@ -3,7 +3,7 @@
 
 use crate::grid::{GridError, GroundModel, TerrainGrid};
 use crate::tables::InfluenceTables;
-use vti_soil::compaction::{preconsolidation_pa, tangent_modulus_pa};
+use vti_soil::compaction::{preconsolidation_pa, tangent_compliance_m_pa};
 use vti_soil::{ElementState, SoilModel};
 
 /// Standard gravity, m/s², for the optional overburden.
@@ -368,12 +368,14 @@ impl Terrain {
     }
 
     /// [`Terrain::contact_stiffness`] with the layers' factors computed once (a patch's nodes
-    /// share them); the same bits.
+    /// share them); the same bits. Each layer's h_k/M_k is its
+    /// [`tangent_compliance_m_pa`] (without the void ratio).
     pub fn contact_stiffness_for(&self, i: usize, j: usize, footprint: &Footprint) -> f64 {
         let mut compliance = 0.0;
-        for k in 0..self.layers() {
+        let c = self.column_index(i, j) * self.layers();
+        for (k, &mass) in self.elements.mass_kg_m2[c..c + self.layers()].iter().enumerate() {
             let e = self.element(i, j, k);
-            compliance += e.thickness_m as f64 * footprint.factors[k] / tangent_modulus_pa(self.soil_of(i, j, k), &e);
+            compliance += footprint.factors[k] * tangent_compliance_m_pa(self.soil_of(i, j, k), &e, mass);
         }
         1.0 / compliance
     }

@@ -401,6 +401,33 @@ fn the_tangent_modulus_shortcut_is_the_full_test_to_the_bit() {
     assert!(short > 1000 && short < all, "the shortcut taken {short} of {all} times");
 }
 
+/// The compliance h/M without the void ratio is the thickness over the tangent modulus, on
+/// every branch (elastic, virgin, recompression) of every form of the compression line.
+#[test]
+fn the_tangent_compliance_is_the_thickness_over_the_tangent_modulus() {
+    let nc =
+        SoilParams { compression: CompressionLaw::CriticalState { n: 2.2, lambda: 0.1, kappa: 0.01 }, ..SoilParams::paper_cl() };
+    let mut virgin = 0;
+    for (soil, params) in [("cl", SoilParams::paper_cl()), ("nc", nc), ("three-line", soilflex_params())] {
+        let Ok(m) = SoilModel::new(&params) else { continue };
+        let s0 = ElementState::undisturbed(&m, 0.05);
+        let mass = (0.05 * s0.rho_kg_m3 as f64) as f32;
+        for k in 0..=60 {
+            // Loaded along the virgin line to σ, then unloaded to a tenth of it.
+            let sigma = 2e3 * 1.12f64.powi(k);
+            let loaded = advance_full(&m, s0, mass, Drive { sigma_pa: sigma, shear_ratio: 0.3 }, 0.05, 1e-3).state;
+            let unloaded = advance_full(&m, loaded, mass, Drive { sigma_pa: 0.1 * sigma, shear_ratio: 0.0 }, 0.05, 1e-3).state;
+            for st in [s0, loaded, unloaded] {
+                let want = st.thickness_m as f64 / tangent_modulus_pa(&m, &st);
+                let got = tangent_compliance_m_pa(&m, &st, mass);
+                assert!((got - want).abs() <= 1e-6 * want, "{soil} σ {sigma}: {got} vs {want}");
+                virgin += usize::from(st.sigma_last_pa as f64 >= preconsolidation_pa(&m, &st) * (1.0 - 1e-3));
+            }
+        }
+    }
+    assert!(virgin > 30, "virgin states checked: {virgin}");
+}
+
 #[test]
 fn tangent_modulus_branches() {
     let m = epc_116_soil(0.0, 0.0);
