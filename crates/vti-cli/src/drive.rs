@@ -3,7 +3,7 @@
 //! process. It counts every patch and energy message it receives and says whether any was lost.
 
 use crate::cli::DriveArgs;
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use iceoryx2::prelude::ipc;
 use std::time::{Duration, Instant};
 use vti_client::{scripted, Client, ClientError, Transport};
@@ -125,13 +125,13 @@ pub struct RealTimeSummary {
     pub wheels: u32,
     pub rate_hz: f64,
     pub seconds: f64,
-    /// Vehicle ticks sent (per wheel).
+    /// Vehicle ticks paced by the clock (per wheel; after each wheel's first patch, of tick 0).
     pub ticks: u64,
     /// Ticks whose patches had not all arrived by the next tick's start (or never came).
     pub late: u64,
     /// Patches that never came (within 0.1 s).
     pub missing: u64,
-    /// Patches received and expected (ticks × wheels).
+    /// Patches received and expected ((ticks + 1) × wheels: tick 0's too).
     pub patches: u64,
     pub expected: u64,
     /// Latency from sending a wheel state to holding its patch, µs.
@@ -204,9 +204,21 @@ fn real_time(a: &DriveArgs) -> Result<()> {
     let (mut late, mut missing) = (0u64, 0u64);
     let mut soil = (u64::MAX, 0u64);
     let wait = Duration::from_millis(a.patch_timeout_ms);
+    // The vehicle stands on the ground before it drives: a wheel's first state is answered
+    // when the first surface that covers it is cut (after the soil step that takes it in, the
+    // longer while the soil builds the transforms for a new region), so the clock starts once
+    // every wheel has its patch of tick 0 (not counted below).
+    for (i, &id) in ids.iter().enumerate() {
+        let [x, y] = place(i, 0);
+        c.send_wheel_state(&w4_wheel_state(id, 0, x, y, a.speed_m_s))?;
+    }
+    for &id in &ids {
+        c.wait_patch(id, 0, t).with_context(|| format!("wheel {id}'s first patch"))?;
+    }
     let t0 = Instant::now();
-    for k in 0..ticks {
-        let due = t0 + period * k as u32;
+    // Vehicle ticks 1..=ticks, tick k due at t0 + (k − 1) periods.
+    for k in 1..=ticks {
+        let due = t0 + period * (k - 1) as u32;
         if let Some(d) = due.checked_duration_since(Instant::now()) {
             std::thread::sleep(d);
         }
@@ -256,7 +268,7 @@ fn real_time(a: &DriveArgs) -> Result<()> {
         late,
         missing,
         patches: received.patches,
-        expected: ticks * ids.len() as u64,
+        expected: (ticks + 1) * ids.len() as u64,
         latency_p50_us: quantile(&mut latency, 0.5),
         latency_p99_us: quantile(&mut latency, 0.99),
         latency_p999_us: quantile(&mut latency, 0.999),
