@@ -145,10 +145,10 @@ pub fn step_region(
             let drv = driver_components(config.driver);
             let noy = region.j1 - region.j0 + 1;
             let len = nz * noy * (region.i1 - region.i0 + 1) * drv.len();
-            if scratch.fft.prepare(tables, cells, region) {
+            if scratch.fft.prepare(tables, cells, region, drv) {
                 // (Every value is written: no zeroing first.)
                 scratch.part.resize(len, 0.0);
-                scratch.fft.layers(drv, &mut scratch.part);
+                scratch.fft.layers(&mut scratch.part);
             } else {
                 scratch.part.clear();
                 scratch.part.resize(len, 0.0);

@@ -131,24 +131,44 @@ impl Fft2 {
     }
 }
 
-/// Kernel spectra for one transform size and truncation: per layer, 18 spectra (6 tensor
-/// components × normal, tangential-x, tangential-y loads), pre-scaled by 1/(px·py); and, made
-/// on the first step with a traction off the grid axes, 12 per heading harmonic (its cosine
-/// and sine kernels, docs/PHYSICS.md §2.5).
+/// Kernel spectra for one transform size and truncation, of the stress components `comps`
+/// only (the CPU step's driver stress: σ_zz alone, or the three normal components): per layer,
+/// 3 × `comps.len()` spectra (normal, tangential-x, tangential-y loads, each component in
+/// `comps` order), pre-scaled by 1/(px·py); and, made on the first step with a traction off the
+/// grid axes, 2 × `comps.len()` per heading harmonic (its cosine and sine kernels,
+/// docs/PHYSICS.md §2.5). Each spectrum is the one a set of all six components holds, to the
+/// bit; a set of fewer costs that many fewer transforms (σ_zz alone: a sixth).
 #[derive(Debug)]
 struct Kernels {
-    key: (usize, usize, usize, usize),
+    /// (px, py, rx, ry, the components as a bit mask).
+    key: (usize, usize, usize, usize, u8),
+    comps: Vec<usize>,
     fft: Fft2,
     spectra: Vec<C32>,
     harmonic: std::sync::OnceLock<Vec<C32>>,
 }
 
+/// The bit mask of stress components `comps`.
+fn comp_mask(comps: &[usize]) -> u8 {
+    comps.iter().fold(0, |m, &c| m | 1 << c)
+}
+
 impl Kernels {
-    fn new(tables: &InfluenceTables, px: usize, py: usize, rx: usize, ry: usize) -> Kernels {
+    fn new(tables: &InfluenceTables, px: usize, py: usize, rx: usize, ry: usize, comps: &[usize]) -> Kernels {
         let fft = Fft2::new(px, py);
-        let spectra =
-            Self::transform(tables, &fft, (rx, ry), 18, |kernel| if kernel < 12 { (kernel, false) } else { (kernel - 6, true) });
-        Kernels { key: (px, py, rx, ry), fft, spectra, harmonic: std::sync::OnceLock::new() }
+        let nc = comps.len();
+        // Load field f (normal, tangential-x, tangential-y) of component c: the normal kernel's
+        // table component c, the x kernel's 6 + c, the y kernel the x kernel transposed.
+        let spectra = Self::transform(tables, &fft, (rx, ry), 3 * nc, |kernel| {
+            let (f, c) = (kernel / nc, comps[kernel % nc]);
+            if f == 0 {
+                (c, false)
+            } else {
+                (6 + c, f == 2)
+            }
+        });
+        let key = (px, py, rx, ry, comp_mask(comps));
+        Kernels { key, comps: comps.to_vec(), fft, spectra, harmonic: std::sync::OnceLock::new() }
     }
 
     /// Bytes of spectra held.
@@ -156,13 +176,19 @@ impl Kernels {
         (self.spectra.len() + self.harmonic.get().map_or(0, Vec::len)) * size_of::<C32>()
     }
 
-    /// The harmonics' spectra (12 per harmonic and layer: cosine kernel's 6 components, then
+    /// The harmonics' spectra (per harmonic and layer: the cosine kernel's components, then
     /// the sine kernel's), made once.
     fn harmonic(&self, tables: &InfluenceTables) -> &[C32] {
         self.harmonic.get_or_init(|| {
-            let per = 12 * (tables.harmonics() - 1);
+            let nc = self.comps.len();
+            let per = 2 * nc * (tables.harmonics() - 1);
             let (rx, ry) = (self.key.2, self.key.3);
-            Self::transform(tables, &self.fft, (rx, ry), per, |kernel| (ENTRY + 6 * (kernel / 12) + kernel % 6, kernel % 12 >= 6))
+            // Field f: harmonic f / 2's cosine kernel (even f) or sine kernel (the cosine one
+            // transposed).
+            Self::transform(tables, &self.fft, (rx, ry), per, |kernel| {
+                let (f, c) = (kernel / nc, self.comps[kernel % nc]);
+                (ENTRY + 6 * (f / 2) + c, f % 2 == 1)
+            })
         })
     }
 
@@ -245,9 +271,11 @@ struct Ready {
 const CACHE_BYTES: usize = 256 << 20;
 
 impl FftStress {
-    /// Transforms the loads of `cells` (which must lie in `region`) and picks the kernels for
-    /// the layers of `region`. Returns false when there are no loads (every stress is 0).
-    pub fn prepare(&mut self, tables: &InfluenceTables, cells: &[LoadedCell], region: Region) -> bool {
+    /// Transforms the loads of `cells` (which must lie in `region`) and picks the kernels of
+    /// stress components `comps` (0–5: xx, yy, zz, xy, xz, yz; what [`FftStress::layers`] then
+    /// gives) for the layers of `region`. Returns false when there are no loads (every stress
+    /// is 0).
+    pub fn prepare(&mut self, tables: &InfluenceTables, cells: &[LoadedCell], region: Region, comps: &[usize]) -> bool {
         self.ready = None;
         if cells.is_empty() {
             return false;
@@ -268,7 +296,7 @@ impl FftStress {
         }
         let px = good_size(((nox - lo[0]).max(hi[0] + 1) + rx).max(nox));
         let py = good_size(((noy - lo[1]).max(hi[1] + 1) + ry).max(noy));
-        let key = (px, py, rx, ry);
+        let key = (px, py, rx, ry, comp_mask(comps));
         let kernels = match self.kernels.iter().position(|k| k.key == key) {
             Some(p) => {
                 // The most recently used last.
@@ -277,7 +305,7 @@ impl FftStress {
                 k
             }
             None => {
-                let k = Arc::new(Kernels::new(tables, px, py, rx, ry));
+                let k = Arc::new(Kernels::new(tables, px, py, rx, ry, comps));
                 self.kernel_sets_made += 1;
                 self.kernels.push(k.clone());
                 while self.kernels.len() > 1 && self.kernels.iter().map(|k| k.bytes()).sum::<usize>() > CACHE_BYTES {
@@ -333,14 +361,15 @@ impl FftStress {
         self.kernel_sets_made
     }
 
-    /// Stress components `comps` (0–5: xx, yy, zz, xy, xz, yz) of the prepared step into `out`,
-    /// layer-major planes of the region's elements, `comps.len()` floats each: component
-    /// `comps[m]` of element (x, y) of layer k at `out[((k·noy + y)·nox + x)·comps.len() + m]`
-    /// (f32, as the transforms give it). Does nothing unless [`FftStress::prepare`] returned
-    /// true.
-    pub fn layers(&self, comps: &[usize], out: &mut [f32]) {
-        let stride = comps.len();
+    /// The stress components `comps` [`FftStress::prepare`] was given, of the prepared step,
+    /// into `out`: layer-major planes of the region's elements, `comps.len()` floats each:
+    /// component `comps[m]` of element (x, y) of layer k at
+    /// `out[((k·noy + y)·nox + x)·comps.len() + m]` (f32, as the transforms give it). Does
+    /// nothing unless `prepare` returned true.
+    pub fn layers(&self, out: &mut [f32]) {
         let Some(ready) = &self.ready else { return };
+        // Floats per element: one per component.
+        let nc = ready.kernels.comps.len();
         let region = ready.region;
         let (nox, noy) = (region.i1 - region.i0 + 1, region.j1 - region.j0 + 1);
         let plane = nox * noy;
@@ -352,13 +381,13 @@ impl FftStress {
         let spectra = &ready.kernels.spectra;
         let harmonic_present = &ready.harmonic;
         let harmonic_spectra: &[C32] = ready.kernels.harmonic.get().map_or(&[], |v| v.as_slice());
-        out.par_chunks_mut(plane * stride).enumerate().for_each_init(
+        out.par_chunks_mut(plane * nc).enumerate().for_each_init(
             || (fft.scratch(), vec![0.0f32; grid]),
             |(s, real), (k, layer)| {
-                for (slot, &c) in comps.iter().enumerate() {
-                    let kn = &spectra[(k * 18 + c) * n..][..n];
-                    let kx = &spectra[(k * 18 + 6 + c) * n..][..n];
-                    let ky = &spectra[(k * 18 + 12 + c) * n..][..n];
+                for slot in 0..nc {
+                    let kn = &spectra[(k * 3 * nc + slot) * n..][..n];
+                    let kx = &spectra[(k * 3 * nc + nc + slot) * n..][..n];
+                    let ky = &spectra[(k * 3 * nc + 2 * nc + slot) * n..][..n];
                     let (ln, lx, ly) = (&load_spec[..n], &load_spec[n..2 * n], &load_spec[2 * n..]);
                     match (present[1], present[2]) {
                         (true, true) => {
@@ -384,7 +413,7 @@ impl FftStress {
                     }
                     // The heading harmonics' fields f = 3 + 2h (cosine) and 4 + 2h (sine).
                     for (f, _) in harmonic_present.iter().enumerate().filter(|(_, p)| **p) {
-                        let kh = &harmonic_spectra[((k * harmonic_present.len() + f) * 6 + c) * n..][..n];
+                        let kh = &harmonic_spectra[((k * harmonic_present.len() + f) * nc + slot) * n..][..n];
                         let lh = &load_spec[(3 + f) * n..(4 + f) * n];
                         for m in 0..n {
                             s.spec[m] += kh[m] * lh[m];
@@ -393,8 +422,8 @@ impl FftStress {
                     fft.inverse(s, noy, real);
                     for y in 0..noy {
                         let src = &real[y * px..y * px + nox];
-                        let dst = &mut layer[y * nox * stride..(y + 1) * nox * stride];
-                        for (d, v) in dst.chunks_exact_mut(stride).zip(src) {
+                        let dst = &mut layer[y * nox * nc..(y + 1) * nox * nc];
+                        for (d, v) in dst.chunks_exact_mut(nc).zip(src) {
                             d[slot] = *v;
                         }
                     }
@@ -419,12 +448,47 @@ mod tests {
         for _ in 0..3 {
             for n in 0..13 {
                 let region = Region { i0: 0, i1: 12 + 2 * n, j0: 0, j1: 12 + (n % 3) };
-                assert!(fft.prepare(&tables, &[cell(6, 6)], region));
+                assert!(fft.prepare(&tables, &[cell(6, 6)], region, &[2]));
             }
             made.push(fft.kernel_sets_made());
         }
         assert!(made[0] >= 10, "the regions need ten sizes: {made:?}");
         assert_eq!(made, vec![made[0]; 3], "built again after the first round");
+    }
+
+    /// A kernel set of some components gives those components of the full set's planes to the
+    /// bit, with and without tractions off the grid axes (the heading harmonics), and a set of
+    /// other components is a set of its own.
+    #[test]
+    fn fewer_components_are_the_same_planes_to_the_bit() {
+        let nus = [3.0, 4.0, 5.0, 4.0];
+        let tables = InfluenceTables::with_layer_nus(&nus, 0.05, 0.05, 6, 4);
+        let region = Region { i0: 0, i1: 19, j0: 0, j1: 15 };
+        let plane = 20 * 16 * nus.len();
+        for (sx, sy) in [(0.0, 0.0), (3e3, 0.0), (2e3, -1.5e3)] {
+            let cells: Vec<LoadedCell> = [(8, 7), (9, 7), (9, 8), (12, 10)]
+                .iter()
+                .map(|&(i, j)| LoadedCell { i, j, normal_pa: 1e4 + 1e3 * i as f32, shear_x_pa: sx, shear_y_pa: sy })
+                .collect();
+            let mut fft = FftStress::default();
+            assert!(fft.prepare(&tables, &cells, region, &[0, 1, 2, 3, 4, 5]));
+            let mut all = vec![0.0f32; plane * 6];
+            fft.layers(&mut all);
+            for comps in [&[2][..], &[0, 1, 2], &[1, 3, 5]] {
+                let made = fft.kernel_sets_made();
+                assert!(fft.prepare(&tables, &cells, region, comps));
+                assert_eq!(fft.kernel_sets_made(), made + 1, "{comps:?}: a set of its own");
+                let mut some = vec![0.0f32; plane * comps.len()];
+                fft.layers(&mut some);
+                for e in 0..plane {
+                    for (m, &c) in comps.iter().enumerate() {
+                        let (a, b) = (some[e * comps.len() + m], all[e * 6 + c]);
+                        assert_eq!(a.to_bits(), b.to_bits(), "traction ({sx}, {sy}), {comps:?}: element {e} component {c}");
+                    }
+                }
+            }
+            assert!(all.iter().any(|v| *v != 0.0));
+        }
     }
 
     #[test]

@@ -71,9 +71,9 @@ fn fields(h: usize, deg: f64) -> (Vec<Stress>, Vec<Stress>, Vec<Stress>) {
     let cells = b.loaded_cells().to_vec();
     let region = Region { i0: 0, i1: 40, j0: 0, j1: 40 };
     let mut fft = FftStress::default();
-    assert!(fft.prepare(t.tables(), &cells, region));
+    assert!(fft.prepare(t.tables(), &cells, region, &[0, 1, 2, 3, 4, 5]));
     let mut planes = vec![0.0f32; 41 * 41 * 10 * 6];
-    fft.layers(&[0, 1, 2, 3, 4, 5], &mut planes);
+    fft.layers(&mut planes);
     let (mut direct, mut fast, mut exact) = (Vec::new(), Vec::new(), Vec::new());
     let mut col = vec![[0.0; 6]; 10];
     for (i, j) in columns() {
