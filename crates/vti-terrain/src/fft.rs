@@ -267,7 +267,8 @@ struct Ready {
 /// Bytes of kernel spectra kept for reuse, least recently used dropped first (at least the
 /// newest set is kept). Each transform size needs its own set, and a step may use a dozen
 /// sizes in turn (8 wheels in real time with the two-rate step: near fields and regions of 13
-/// sizes, the largest 26 MB): a cache of a few sets rebuilt one on nearly every step.
+/// sizes, the largest 26 MB with all six components, a sixth of it with σ_zz alone): a cache
+/// of a few sets rebuilt one on nearly every step.
 const CACHE_BYTES: usize = 256 << 20;
 
 impl FftStress {
@@ -356,7 +357,8 @@ impl FftStress {
         true
     }
 
-    /// Kernel sets built so far (one per transform size, again where the cache dropped it).
+    /// Kernel sets built so far (one per transform size and set of components, again where
+    /// the cache dropped it).
     pub fn kernel_sets_made(&self) -> u64 {
         self.kernel_sets_made
     }
