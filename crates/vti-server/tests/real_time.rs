@@ -78,19 +78,26 @@ fn real_time_mode_steps_on_its_clock_with_the_newest_contacts() {
     assert_eq!(daemon_stats.rejected_total(), 0);
 }
 
-/// A daemon over `backend` on its own thread (its stats when it stops) and its stop handle.
-fn start(
-    cfg: ServerConfig,
-    backend: Box<dyn vti_terrain::SoilBackend + Send>,
+/// The daemon `make` makes, run on its own thread (its stats when it stops), and its stop handle.
+fn start_with(
+    make: impl FnOnce() -> Daemon<local::Service> + Send + 'static,
 ) -> (std::thread::JoinHandle<vti_server::Stats>, std::sync::Arc<std::sync::atomic::AtomicBool>) {
     let (tx, rx) = std::sync::mpsc::channel();
     let daemon = std::thread::spawn(move || {
-        let mut d = Daemon::<local::Service>::over(cfg, backend).expect("daemon");
+        let mut d = make();
         tx.send(d.stop_handle()).unwrap();
         d.run().expect("run");
         d.stats().clone()
     });
     (daemon, rx.recv_timeout(Duration::from_secs(10)).unwrap())
+}
+
+/// A daemon over `backend` on its own thread (its stats when it stops) and its stop handle.
+fn start(
+    cfg: ServerConfig,
+    backend: Box<dyn vti_terrain::SoilBackend + Send>,
+) -> (std::thread::JoinHandle<vti_server::Stats>, std::sync::Arc<std::sync::atomic::AtomicBool>) {
+    start_with(move || Daemon::over(cfg, backend).expect("daemon"))
 }
 
 /// A CPU backend whose loaded steps wait at a gate the test opens (it says when one is inside),
@@ -403,16 +410,9 @@ fn a_reset_during_a_soil_step_drops_that_steps_surfaces() {
     assert_eq!(deepest, 0.0, "the undisturbed terrain");
 }
 
-/// A real-time daemon over its own CPU backend on its own thread, and its stop handle.
+/// A daemon over the backend its config names, on its own thread, and its stop handle.
 fn start_cpu(cfg: ServerConfig) -> (std::thread::JoinHandle<vti_server::Stats>, std::sync::Arc<std::sync::atomic::AtomicBool>) {
-    let (tx, rx) = std::sync::mpsc::channel();
-    let daemon = std::thread::spawn(move || {
-        let mut d = Daemon::<local::Service>::new(cfg).expect("daemon");
-        tx.send(d.stop_handle()).unwrap();
-        d.run().expect("run");
-        d.stats().clone()
-    });
-    (daemon, rx.recv_timeout(Duration::from_secs(10)).unwrap())
+    start_with(move || Daemon::new(cfg).expect("daemon"))
 }
 
 /// In real time the Register reply says contacts need no wake-up (a lock-step daemon's says
