@@ -422,13 +422,22 @@ fn below_preconsolidation(model: &SoilModel, s: &ElementState) -> bool {
 /// preconsolidation stress.
 #[inline]
 pub fn tangent_modulus_pa(model: &SoilModel, s: &ElementState) -> f64 {
-    let line = model.line();
-    let sigma = (s.sigma_last_pa as f64).max(line.sigma_ref_pa);
+    let (sigma, slope) = tangent(model, s);
     let e = model.void_ratio(s.rho_kg_m3 as f64);
-    let virgin = !below_preconsolidation(model, s) && s.sigma_last_pa as f64 >= preconsolidation_pa(model, s) * (1.0 - 1e-3);
-    let slope = if virgin { line.loading_slope(line.log_stress(sigma)) } else { line.kappa };
     // λ = C_c / ln 10, so (1+e) σ ln10 / C_c = (1+e) σ / λ.
     (1.0 + e) * sigma / slope
+}
+
+/// The stress (σ_last floored at σ_ref) and the slope of the line (the virgin line's where the
+/// element's last stress reached its preconsolidation stress, κ else) of an element's next load
+/// increment: what [`tangent_modulus_pa`] and [`tangent_compliance_m_pa`] are made of.
+#[inline]
+fn tangent(model: &SoilModel, s: &ElementState) -> (f64, f64) {
+    let line = model.line();
+    let sigma = (s.sigma_last_pa as f64).max(line.sigma_ref_pa);
+    let virgin = !below_preconsolidation(model, s) && s.sigma_last_pa as f64 >= preconsolidation_pa(model, s) * (1.0 - 1e-3);
+    let slope = if virgin { line.loading_slope(line.log_stress(sigma)) } else { line.kappa };
+    (sigma, slope)
 }
 
 /// An element's compliance h/M for the next load increment, m/Pa: its thickness over its
@@ -437,10 +446,7 @@ pub fn tangent_modulus_pa(model: &SoilModel, s: &ElementState) -> f64 {
 /// where the modulus and the thickness over it take three.
 #[inline]
 pub fn tangent_compliance_m_pa(model: &SoilModel, s: &ElementState, mass_kg_m2: f32) -> f64 {
-    let line = model.line();
-    let sigma = (s.sigma_last_pa as f64).max(line.sigma_ref_pa);
-    let virgin = !below_preconsolidation(model, s) && s.sigma_last_pa as f64 >= preconsolidation_pa(model, s) * (1.0 - 1e-3);
-    let slope = if virgin { line.loading_slope(line.log_stress(sigma)) } else { line.kappa };
+    let (sigma, slope) = tangent(model, s);
     mass_kg_m2 as f64 * slope / (model.params().particle_density_kg_m3 * sigma)
 }
 
