@@ -175,10 +175,9 @@ pub fn driver_components(driver: DriverStress) -> &'static [usize] {
 }
 
 // The path classes of [`step_row_with`].
-const UNLOADED: usize = 0;
-const ELASTIC_LN: usize = 1;
-const ELASTIC: usize = 2;
-const FULL: usize = 3;
+const ELASTIC_LN: usize = 0;
+const ELASTIC: usize = 1;
+const FULL: usize = 2;
 
 /// Per-row outcome: (energy J, peak sinkage m, elements advanced).
 pub type RowOut = (f64, f64, usize);
@@ -214,7 +213,7 @@ fn step_row_with(
     let mut extras = [0.0f64; MAX_LAYERS];
     let mut terms = [0.0f64; MAX_LAYERS];
     // The layers of each path class, and the energy each layer's step took.
-    let mut layers = [[0u8; MAX_LAYERS]; 4];
+    let mut layers = [[0u8; MAX_LAYERS]; 3];
     let mut steps = [0.0f64; MAX_LAYERS];
     let (mut energy, mut peak, mut touched) = (0.0, 0.0f64, 0usize);
     for i in i0..=i1 {
@@ -252,12 +251,13 @@ fn step_row_with(
             *extra = if ctx.overburden { overburden_pa(&mut above, m) } else { 0.0 };
         }
         ctx.source.drivers(i, j, &extras[..nz], &mut stress[..nz], &mut sigmas[..nz], &driver_pa);
-        // Each element's path, and the layers of each other path in order (no branch on the
-        // path in the loops below): unloaded, elastic above σ_ref (with a logarithm), elastic
-        // at or below it, full. The quiet path (most elements of a step) is taken there and
-        // then: it moves only the stress memory (its energy is 0), as it leaves ρ and h is m/ρ
-        // already (every path leaves h = m/ρ, and the terrain starts so).
-        let mut count = [0usize; 4];
+        // Each element's path, and the layers of each path that moves the element in order
+        // (no branch on the path in the loops below): elastic above σ_ref (with a logarithm),
+        // elastic at or below it, full. An unloaded element stays as it is; the quiet path
+        // (most elements of a step) is taken there and then: it moves only the stress memory
+        // (its energy is 0), as it leaves ρ and h is m/ρ already (every path leaves h = m/ρ,
+        // and the terrain starts so).
+        let mut count = [0usize; 3];
         let mut quiet = 0;
         for (k, &sigma) in sigmas[..nz].iter().enumerate() {
             let soil = &ctx.soils[soil_of[k] as usize];
@@ -267,7 +267,7 @@ fn step_row_with(
                     quiet += 1;
                     continue;
                 }
-                Path::Unloaded => UNLOADED,
+                Path::Unloaded => continue,
                 Path::Elastic if sigma / soil.line().sigma_ref_pa > 1.0 => ELASTIC_LN,
                 Path::Elastic => ELASTIC,
                 Path::Full => FULL,
