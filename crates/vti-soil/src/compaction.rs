@@ -182,8 +182,7 @@ pub(crate) fn advance_full(
         rho_p += (rho_target - rho_p) * lag_fraction(dt_s, p.viscous_time_s);
     }
     let rho_p32 = rho_p as f32;
-    let e = rho_s / rho_p32 as f64 - 1.0 - line.kappa * ln_ratio.max(0.0);
-    let rho = (rho_s / (1.0 + e)) as f32;
+    let rho = rebound_density(rho_s, rho_p32, line.kappa * ln_ratio.max(0.0));
     let h_new = mass_kg_m2 / rho;
     // Work per tick, split by branch (h = m/ρ_s · (1 + e)): the plastic void-ratio change at the
     // stress that drives it (`plastic_work_stress`), plus the elastic work integrated exactly along the rebound line,
@@ -376,13 +375,23 @@ pub fn rebound_term(model: &SoilModel, sigma: f64) -> f64 {
     }
 }
 
+/// The density on the rebound line of plastic density `rho_p` at strain term `term`
+/// (κ·ln⁺(σ/σ_ref)): ρ_s/(1 + e) with e = ρ_s/ρ_p − 1 − term, taken as ρ_s·ρ_p/(ρ_s − term·ρ_p)
+/// — one division, not two (the divisions are what the elastic step waits for). The full and
+/// the elastic step both take it so, so they agree to the bit; at term 0 it gives ρ_p back (the
+/// f64 quotient is within an ulp of ρ_p, which is an f32), as the undisturbed state has it.
+#[inline]
+pub fn rebound_density(rho_s: f64, rho_p: f32, term: f64) -> f32 {
+    let rho_p = rho_p as f64;
+    ((rho_s * rho_p) / (rho_s - term * rho_p)) as f32
+}
+
 /// The elastic step ([`Path::Elastic`]) with its [`rebound_term`] already taken.
 #[inline]
 pub fn elastic_with(model: &SoilModel, s: ElementState, mass_kg_m2: f32, sigma: f64, term: f64, area_m2: f64) -> ElementStep {
     let line = model.line();
     let rho_s = model.params().particle_density_kg_m3;
-    let e = rho_s / s.rho_plastic_kg_m3 as f64 - 1.0 - term;
-    let rho = (rho_s / (1.0 + e)) as f32;
+    let rho = rebound_density(rho_s, s.rho_plastic_kg_m3, term);
     let solid_m = mass_kg_m2 as f64 / rho_s;
     let sref = line.sigma_ref_pa;
     let elastic = line.kappa * solid_m * (sigma.max(sref) - (s.sigma_last_pa as f64).max(sref));

@@ -38,6 +38,34 @@ fn the_quiet_path_is_the_full_law_to_the_bit() {
     assert!(quiet_taken > checked / 5 && quiet_taken < checked, "{quiet_taken} of {checked} quiet");
 }
 
+/// The rebound line's density in one division: ρ_p itself at term 0 (the undisturbed state's
+/// ρ = ρ_p, and what the quiet path leaves), and ρ_s/(1 + e) of the two-division form within
+/// an f32 ulp everywhere (equal in all but a few of the cases: both are the same value to
+/// f64 rounding, which the f32 result hides unless it lies on an f32 midpoint), over plastic
+/// densities, particle densities and strain terms from 0 to 0.1.
+#[test]
+fn the_rebound_density_in_one_division_is_the_two_division_form() {
+    let (mut equal, mut checked) = (0usize, 0usize);
+    for rho_s in [1500.0, 2650.0, 2700.0, 3500.0] {
+        for n in 0..2000 {
+            let rho_p = (400.0 + 0.65 * n as f64) as f32;
+            if rho_p as f64 >= 0.95 * rho_s {
+                continue;
+            }
+            assert_eq!(rebound_density(rho_s, rho_p, 0.0).to_bits(), rho_p.to_bits(), "ρ_s {rho_s} ρ_p {rho_p}");
+            for term in [1e-9, 1e-4, 3.7e-3, 0.02, 0.1] {
+                let e = rho_s / rho_p as f64 - 1.0 - term;
+                let two = (rho_s / (1.0 + e)) as f32;
+                let one = rebound_density(rho_s, rho_p, term);
+                assert!(one.to_bits().abs_diff(two.to_bits()) <= 1, "ρ_s {rho_s} ρ_p {rho_p} term {term}: {one} vs {two}");
+                equal += usize::from(one == two);
+                checked += 1;
+            }
+        }
+    }
+    assert!(equal * 1000 >= checked * 999, "{equal} of {checked} equal");
+}
+
 fn assert_same_bits(a: &ElementStep, b: &ElementStep, what: &str) {
     let bits = |s: &ElementStep| {
         let t = s.state;

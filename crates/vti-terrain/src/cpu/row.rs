@@ -268,7 +268,10 @@ fn step_row_with(
                     continue;
                 }
                 Path::Unloaded => continue,
-                Path::Elastic if sigma / soil.line().sigma_ref_pa > 1.0 => ELASTIC_LN,
+                // σ > σ_ref, not σ/σ_ref > 1 as `rebound_term` tests (no division): they differ
+                // only where σ/σ_ref rounds to 1, whose logarithm is +0, the term of the other
+                // class.
+                Path::Elastic if sigma > soil.line().sigma_ref_pa => ELASTIC_LN,
                 Path::Elastic => ELASTIC,
                 Path::Full => FULL,
             };
