@@ -244,7 +244,7 @@ pub fn log_mean(a: f64, b: f64) -> f64 {
 fn is_quiet(model: &SoilModel, s: &ElementState, sigma: f64, eta: f64) -> bool {
     let q = model.quiet();
     let sref = model.line().sigma_ref_pa;
-    (s.sigma_last_pa as f64) < sref
+    s.sigma_last_pa < q.sigma_last_below_ref
         && sigma < quiet_bound(sref, q.shift_per_eta, eta)
         && s.rho_plastic_kg_m3 as f64 >= q.rho_plastic_min
 }
@@ -324,7 +324,8 @@ pub enum Path {
     /// looser than the virgin line at σ_ref (the terrain skips such elements; its states never
     /// are that loose).
     Unloaded,
-    /// Only the stress memory moves ([`advance`]'s quiet path, for any shear ratio).
+    /// Only the stress memory moves (for any shear ratio: [`advance`]'s quiet path, or an
+    /// elastic step that stays at or below σ_ref; see [`path`]).
     Quiet,
     /// On the rebound line for any shear ratio: the law without its yield branch, needing
     /// only the driver stress.
@@ -335,18 +336,23 @@ pub enum Path {
 
 /// The path of an element with state `s` under driver stress `sigma` (≥ 0) for any shear
 /// ratio up to [`MAX_SHEAR_RATIO`]. Each path gives the full law's bits where it is chosen.
+///
+/// Quiet: the last step below σ_ref, and either [`advance`]'s quiet test at the largest shear
+/// ratio, or an elastic step (no yield at any shear ratio) at σ ≤ σ_ref — whose density is
+/// that of the rebound line with no strain term, as the last step left it, and whose elastic
+/// work κ (m/ρ_s)(max(σ, σ_ref) − max(σ_last, σ_ref)) is 0.
 #[inline]
 pub fn path(model: &SoilModel, s: &ElementState, sigma: f64) -> Path {
     let q = model.quiet();
+    let rho_p = s.rho_plastic_kg_m3 as f64;
+    let elastic = sigma < q.sigma_elastic_pa && rho_p >= q.rho_plastic_elastic;
     if sigma == 0.0 && s.sigma_last_pa == 0.0 {
         Path::Unloaded
-    } else if (s.sigma_last_pa as f64) < model.line().sigma_ref_pa
-        && sigma < q.sigma_quiet_pa
-        && s.rho_plastic_kg_m3 as f64 >= q.rho_plastic_min
+    } else if s.sigma_last_pa < q.sigma_last_below_ref
+        && ((sigma < q.sigma_quiet_pa && rho_p >= q.rho_plastic_min) || (elastic && sigma <= model.line().sigma_ref_pa))
     {
-        // is_quiet at the largest shear ratio, its bound taken once.
         Path::Quiet
-    } else if sigma < q.sigma_elastic_pa && s.rho_plastic_kg_m3 as f64 >= q.rho_plastic_elastic {
+    } else if elastic {
         Path::Elastic
     } else {
         Path::Full

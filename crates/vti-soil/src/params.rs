@@ -403,6 +403,11 @@ pub struct Quiet {
     /// step is quiet for any shear ratio up to [`crate::compaction::MAX_SHEAR_RATIO`]: σ_ref
     /// less the largest shear's shift, less 1e-9 (the bound `advance` tests, taken once).
     pub sigma_quiet_pa: f64,
+    /// The largest f32 at or below σ_ref. A stress memory (f32) below it is that of a step
+    /// below σ_ref (the rounding to f32 is monotone and this bound is an f32), which left the
+    /// density on the rebound line with no strain term; a memory that is merely below σ_ref
+    /// may be a step just above it, rounded down.
+    pub sigma_last_below_ref: f32,
 }
 
 impl SoilModel {
@@ -477,7 +482,13 @@ impl SoilModel {
         };
         let shift_per_eta = d * (1.0 + line.e_lambda) / lk;
         let sigma_quiet_pa = crate::compaction::quiet_bound(line.sigma_ref_pa, shift_per_eta, crate::compaction::MAX_SHEAR_RATIO);
-        let quiet = Quiet { rho_plastic_min, shift_per_eta, rho_plastic_elastic, sigma_elastic_pa, sigma_quiet_pa };
+        let sigma_last_below_ref = match line.sigma_ref_pa as f32 {
+            // The f32 below (σ_ref ≥ 1 is positive: the bits one less).
+            r if r as f64 > line.sigma_ref_pa => f32::from_bits(r.to_bits() - 1),
+            r => r,
+        };
+        let quiet =
+            Quiet { rho_plastic_min, shift_per_eta, rho_plastic_elastic, sigma_elastic_pa, sigma_quiet_pa, sigma_last_below_ref };
         Ok(SoilModel { params: p.clone(), line, initial_plastic_void_ratio: e0, quiet })
     }
 

@@ -66,6 +66,49 @@ fn the_rebound_density_in_one_division_is_the_two_division_form() {
     assert!(equal * 1000 >= checked * 999, "{equal} of {checked} equal");
 }
 
+/// A stress memory just below σ_ref may be a step just above it rounded to f32, whose density
+/// has a (tiny) strain term: the quiet path must not take it for a step below σ_ref. A soil
+/// whose σ_ref is not an f32, a step at a σ above σ_ref that rounds to the f32 below it, then a
+/// step at 0.9 σ_ref: by [`path`], the full law's bits, over plastic states where that density
+/// is not the no-term one (and is where it is).
+#[test]
+fn a_memory_rounded_below_sigma_ref_is_not_taken_for_one_below_it() {
+    // σ_ref just above an f32 at the bottom of its binade (the largest relative rounding of a
+    // memory), the stiffest rebound line the parameters allow, dense states near the top of
+    // their binade (the smallest relative ulp of ρ): where the strain term is large enough to
+    // show in ρ's f32.
+    let a = 1024.001f32;
+    let b = f32::from_bits(a.to_bits() + 1);
+    let sref = a as f64 + 0.01 * (b - a) as f64;
+    let soil = SoilParams {
+        sigma_ref_pa: sref,
+        bulk_density_kg_m3: 1800.0,
+        particle_density_kg_m3: 2700.0,
+        compression: CompressionLaw::CriticalState { n: 3.0, lambda: 1.5, kappa: 1.49 },
+        ..SoilParams::paper_cl()
+    };
+    let m = SoilModel::new(&soil).unwrap();
+    assert_eq!(m.quiet().sigma_last_below_ref, a);
+    let sigma_prev = a as f64 + 0.49 * (b - a) as f64;
+    assert!(sigma_prev > sref && (sigma_prev as f32) == a && (a as f64) < sref);
+    let s0 = ElementState::undisturbed(&m, 0.05);
+    let mass = (0.05 * s0.rho_kg_m3 as f64) as f32;
+    let (mut with_term, mut checked) = (0, 0);
+    for n in 0..2000 {
+        let rho_p = 2040.0 + 0.004 * n as f32;
+        let start = ElementState { rho_kg_m3: rho_p, rho_plastic_kg_m3: rho_p, ..s0 };
+        let prev = advance_full(&m, start, mass, Drive { sigma_pa: sigma_prev, shear_ratio: 0.0 }, 0.05, 1e-3).state;
+        assert_eq!(prev.rho_plastic_kg_m3, rho_p, "an elastic step");
+        with_term += usize::from(prev.rho_kg_m3 != rho_p);
+        let t = Stress { zz: 0.9 * sref, ..Stress::default() };
+        let x = advance_from_stress(&m, prev, mass, &t, DriverStress::SigmaZ, 0.0, 0.05, 1e-3);
+        let y = advance_full(&m, prev, mass, Drive::from_stress(&t, DriverStress::SigmaZ, 0.0), 0.05, 1e-3);
+        assert_same_bits(&x, &y, &format!("ρ_p {rho_p}"));
+        checked += 1;
+    }
+    assert!(with_term > checked / 2, "{with_term} of {checked} with a strain term");
+}
+
 fn assert_same_bits(a: &ElementStep, b: &ElementStep, what: &str) {
     let bits = |s: &ElementStep| {
         let t = s.state;
@@ -92,8 +135,9 @@ fn every_path_is_the_full_law_to_the_bit() {
         let thick = 0.05;
         let s0 = ElementState::undisturbed(&m, thick);
         let mass = (thick * s0.rho_kg_m3 as f64) as f32;
-        for &pre in &[0.0, 0.5, 1.0, 1.3, 3.0] {
-            // An element after three full steps at `pre` × the elastic bound (undisturbed for 0).
+        for &pre in &[0.0, 0.01, 0.5, 1.0, 1.3, 3.0] {
+            // An element after three full steps at `pre` × the elastic bound (undisturbed for 0;
+            // 0.01: a memory below σ_ref, from a step).
             let mut start = s0;
             for _ in 0..3 {
                 if pre > 0.0 {
