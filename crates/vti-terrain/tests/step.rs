@@ -67,11 +67,18 @@ fn cpu_step_is_bitwise_identical_for_one_and_many_threads() {
 /// The direct step sums only the driver stress for most elements and the whole tensor where
 /// the law can yield; that is, bit for bit, the law applied to every element's whole tensor
 /// (`column_stress`, all six components), step after step through the load–unload–reload
-/// history, on soil whose elements take every path (quiet, elastic and full).
+/// history, on soil whose elements take every path (quiet, elastic and full); with 12 layers
+/// and with 60 (more than the row scratch's usual size: the other size of the element loop).
 #[test]
 fn the_direct_step_is_the_law_on_the_whole_tensor_to_the_bit() {
+    for layers in [12, 60] {
+        direct_step_is_the_law_to_the_bit(TerrainConfig { layers, ..config() });
+    }
+}
+
+fn direct_step_is_the_law_to_the_bit(cfg: TerrainConfig) {
     use vti_soil::{advance_from_stress, path, Drive, Path};
-    let mut b = CpuBackend::new(vti_ground::terrain(config()).unwrap(), Some(2)).unwrap().with_method(StressMethod::Direct);
+    let mut b = CpuBackend::new(vti_ground::terrain(cfg).unwrap(), Some(2)).unwrap().with_method(StressMethod::Direct);
     let mut paths = [0usize; 4];
     for contacts in history() {
         let before = b.terrain().clone();

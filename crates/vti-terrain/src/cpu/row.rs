@@ -182,12 +182,21 @@ const FULL: usize = 2;
 /// Per-row outcome: (energy J, peak sinkage m, elements advanced).
 pub type RowOut = (f64, f64, usize);
 
+/// The layers a row's scratch holds unless the terrain has more (up to [`MAX_LAYERS`]): the
+/// scratch is zeroed for every row, and at 256 layers that was 21 kB a row (most of the L1
+/// cache, and a memset the profile showed) for the 20–35 layers terrains have.
+const FEW_LAYERS: usize = 48;
+
 pub(super) fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> RowOut {
     // One loop per driver, so the element loop does not compute (and wait for) a mean stress
     // it does not use.
-    match ctx.driver {
-        DriverStress::SigmaZ => step_row_with(ctx, j, i0, i1, row, |s, extra| Drive::driver_pa(s, DriverStress::SigmaZ, extra)),
-        DriverStress::MeanP => step_row_with(ctx, j, i0, i1, row, |s, extra| Drive::driver_pa(s, DriverStress::MeanP, extra)),
+    let sigma_z = |s: &Stress, extra| Drive::driver_pa(s, DriverStress::SigmaZ, extra);
+    let mean_p = |s: &Stress, extra| Drive::driver_pa(s, DriverStress::MeanP, extra);
+    match (ctx.driver, ctx.nz <= FEW_LAYERS) {
+        (DriverStress::SigmaZ, true) => step_row_with::<FEW_LAYERS>(ctx, j, i0, i1, row, sigma_z),
+        (DriverStress::SigmaZ, false) => step_row_with::<MAX_LAYERS>(ctx, j, i0, i1, row, sigma_z),
+        (DriverStress::MeanP, true) => step_row_with::<FEW_LAYERS>(ctx, j, i0, i1, row, mean_p),
+        (DriverStress::MeanP, false) => step_row_with::<MAX_LAYERS>(ctx, j, i0, i1, row, mean_p),
     }
 }
 
@@ -196,9 +205,9 @@ pub(super) fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: R
 /// logarithms of the elastic ones (back to back, so they overlap in the pipeline rather than
 /// each waiting behind the last one's divisions); the elastic law; the full law; the column's
 /// height where a thickness moved. The same operations on the same values as one pass, so the
-/// same bits.
+/// same bits. `N` ≥ the terrain's layers: the size of the row's scratch.
 #[inline(always)]
-fn step_row_with(
+fn step_row_with<const N: usize>(
     ctx: &StepCtx<'_>,
     j: usize,
     i0: usize,
@@ -207,14 +216,14 @@ fn step_row_with(
     driver_pa: impl Fn(&Stress, f64) -> f64,
 ) -> RowOut {
     let nz = ctx.nz;
-    let mut stress = [[0.0f64; 6]; MAX_LAYERS];
+    let mut stress = [[0.0f64; 6]; N];
     // Per layer: driver stress, overburden, path, and the elastic path's rebound term.
-    let mut sigmas = [0.0f64; MAX_LAYERS];
-    let mut extras = [0.0f64; MAX_LAYERS];
-    let mut terms = [0.0f64; MAX_LAYERS];
-    // The layers of each path class, and the energy each layer's step took.
-    let mut layers = [[0u8; MAX_LAYERS]; 3];
-    let mut steps = [0.0f64; MAX_LAYERS];
+    let mut sigmas = [0.0f64; N];
+    let mut extras = [0.0f64; N];
+    let mut terms = [0.0f64; N];
+    // The layers of each path class (u8: N ≤ 256), and the energy each layer's step took.
+    let mut layers = [[0u8; N]; 3];
+    let mut steps = [0.0f64; N];
     let (mut energy, mut peak, mut touched) = (0.0, 0.0f64, 0usize);
     for i in i0..=i1 {
         let dt_s = ctx.dt_at(i, j);
