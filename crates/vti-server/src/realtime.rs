@@ -66,11 +66,15 @@ pub(crate) struct RealTime {
     job_loads: [f64; MAX_WHEELS],
     pub(crate) job_ticks: [Option<u64>; MAX_WHEELS],
     last_handoff: Option<Instant>,
-    /// How long the worker's last job took, s (how far ahead surfaces must reach).
+    /// How long the worker's last soil step took, s (how far ahead surfaces must reach).
     last_job_s: f64,
-    /// A soil period found the last step still running: the next step starts as soon as it
-    /// ends ([`State::poll_worker`]), not at the next period.
+    /// The next step starts as soon as the worker's job ends ([`State::poll_worker`]), not at
+    /// the next period: a soil period found the last step still running, or it cut the first
+    /// surfaces of waiting states before the step ([`RealTime::cut_first`]).
     overdue: bool,
+    /// This period's step waits for a cut of the surfaces states wait for (once a period, so
+    /// a wheel no surface covers does not hold the soil back).
+    cut_first: bool,
 }
 
 impl RealTime {
@@ -157,13 +161,28 @@ impl State {
         self.hand_off()
     }
 
-    /// [`State::soil_tick`] once the worker is polled.
+    /// [`State::soil_tick`] once the worker is polled. When states wait for a surface (a new
+    /// wheel's first, one that jumped), the worker first cuts theirs from the soil as it is,
+    /// and the step follows as soon as that is done: the step may take long (one that takes a
+    /// new wheel in builds the transforms of its regions' sizes, tens of ms), and the state
+    /// would wait for it.
     fn hand_off(&mut self) -> bool {
         let Soil::Worker(worker) = &self.soil else { return true };
         if worker.busy() {
             self.rt.overdue = true;
             return false;
         }
+        if !self.rt.cut_first && self.rt.waiting.iter().any(Option::is_some) {
+            self.rt.cut_first = true;
+            self.rt.overdue = true;
+            self.rt.job_ticks = [None; MAX_WHEELS];
+            let job = self.job(None);
+            if let Soil::Worker(worker) = &mut self.soil {
+                worker.submit(job);
+            }
+            return true;
+        }
+        self.rt.cut_first = false;
         self.rt.overdue = false;
         let now = Instant::now();
         let period = 1.0 / self.cfg.soil_rate_hz;
@@ -211,9 +230,9 @@ impl State {
             }
         }
         if let Some(done) = worker.try_done() {
-            self.rt.last_job_s = done.elapsed.as_secs_f64();
             self.rt.wheels = done.wheels;
             if let Some((result, contacts)) = done.step {
+                self.rt.last_job_s = done.elapsed.as_secs_f64();
                 self.rt.contacts = contacts;
                 self.finish_soil_step(p, result, done.elapsed);
             }
@@ -240,9 +259,9 @@ impl State {
             // After the waiting patches: a frame never delays one.
             self.tap_frame(None);
             if self.rt.overdue {
-                // A period passed during that step: the next starts now, over the time since
-                // the last (a soil slower than its rate steps back to back, not every other
-                // period).
+                // A period passed during that step (or that job cut the surfaces states waited
+                // for before this period's step): the next starts now, over the time since the
+                // last (a soil slower than its rate steps back to back, not every other period).
                 return self.hand_off();
             }
         }

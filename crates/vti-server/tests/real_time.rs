@@ -225,6 +225,61 @@ fn patches_are_answered_while_the_soil_step_runs() {
     assert!(deepest < -1e-5, "the rut of the step is in the patch ({deepest} m)");
 }
 
+/// A wheel that joins while a long soil step runs gets its first patch when that step ends,
+/// cut from its surface before the next step (the one that takes the new wheel in, whose new
+/// regions need new transforms) — not after it. The next step is held at the gate: the first
+/// patch comes all the same, from the step that was running, and the step follows the cut.
+#[test]
+fn a_new_wheels_first_patch_does_not_wait_for_the_step_that_takes_it_in() {
+    let instance = format!("rt-join-{}", std::process::id());
+    let cfg = ServerConfig { tick_rate_hz: 1000.0, soil_rate_hz: 100.0, ..config(&instance) };
+    let terrain = vti_ground::terrain(cfg.terrain.clone()).unwrap();
+    let (entered_tx, entered) = std::sync::mpsc::sync_channel(8);
+    let (open, gate) = std::sync::mpsc::sync_channel(8);
+    let inner = vti_terrain::CpuBackend::new(terrain, Some(1)).unwrap();
+    let gated = Gated { inner, entered: entered_tx, gate, after: Default::default(), steps: Default::default() };
+    let (daemon, stop) = start(cfg, Box::new(gated));
+    let t = Duration::from_secs(10);
+    let mut c = Client::<local::Service>::connect(&instance, "driver", t).unwrap();
+    let a = c.register_wheel(None, t).unwrap();
+    c.send_wheel_state(&scripted::wheel_state(a, 0, 0.38, 0.38)).unwrap();
+    let s0 = c.wait_patch(a, 0, t).unwrap().header.soil_step;
+    c.send_contacts(a, 0, &scripted::contacts(40, 0.38, 0.38)).unwrap();
+    let held = entered.recv_timeout(t).expect("the first loaded step began");
+    assert!(held > 0);
+    // While it is held: the next step's contacts, and a new wheel's first state (no surface
+    // covers it yet: it waits).
+    c.send_contacts(a, 1, &scripted::contacts(40, 0.38, 0.38)).unwrap();
+    let mut joiner = Client::<local::Service>::connect(&instance, "joiner", t).unwrap();
+    let b = joiner.register_wheel(None, t).unwrap();
+    joiner.send_wheel_state(&scripted::wheel_state(b, 0, 0.2, 0.55)).unwrap();
+    std::thread::sleep(Duration::from_millis(50));
+    joiner.poll().unwrap();
+    assert!(joiner.patch(b).is_none(), "no surface for the new wheel while the step runs");
+    // The held step ends; the next (loaded: tick 1's contacts) is held in turn at the gate.
+    open.send(()).unwrap();
+    let first = joiner.wait_patch(b, 0, t).expect("the first patch, while the next step is held").clone();
+    assert!(first.header.soil_step > s0, "cut after the held step ({} vs {s0})", first.header.soil_step);
+    assert_eq!(first.header.contacts_tick, NO_TICK, "a surface without the new wheel's contacts");
+    entered.recv_timeout(t).expect("the next loaded step began after the cut");
+    open.send(()).unwrap();
+    // The soil goes on: a later patch of the new wheel comes from a later step.
+    let mut k = 1;
+    loop {
+        joiner.send_wheel_state(&scripted::wheel_state(b, k, 0.2, 0.55)).unwrap();
+        if joiner.wait_patch(b, k, t).unwrap().header.soil_step > first.header.soil_step {
+            break;
+        }
+        k += 1;
+        assert!(k < 10_000, "no later surface for the new wheel");
+    }
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    drop(open);
+    let stats = daemon.join().unwrap();
+    assert!(stats.soil_steps > first.header.soil_step);
+    assert_eq!(stats.rejected_total(), 0);
+}
+
 /// A soil step that outlasts its period does not leave the soil idle until the next period:
 /// the next step starts as soon as it ends, over the time since the last. At 1 Hz, with the
 /// first loaded step held 1.2 s (past the next period), the next loaded step's dt is that time
