@@ -304,15 +304,15 @@ pub fn run(a: &BenchRtArgs) -> Result<()> {
             a.far_field
         )?;
     }
-    writeln!(report, "| wheels | ticks per wheel | ticks late | patches missing | patch p50 µs | p99 µs | p99.9 µs | soil Hz | soil periods missed | soil step p50 / p99 ms | surface lag p50 / p99 ms | states that waited | machine wake-up late p99 / p99.9 µs | machine wake-ups over a period |")?;
-    writeln!(report, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")?;
+    writeln!(report, "| wheels | ticks per wheel | ticks late | patches missing | patch p50 µs | p99 µs | p99.9 µs | soil Hz | soil periods missed | soil step p50 / p99 ms | surface lag p50 / p99 ms | states that waited | first patches ms | machine wake-up late p99 / p99.9 µs | machine wake-ups over a period |")?;
+    writeln!(report, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")?;
     for &w in &a.wheels {
         eprintln!("bench-rt: {w} wheels for {} s …", a.seconds);
         let r = run_one(a, w)?;
         let worst = |f: fn(&RealTimeSummary) -> f64| r.clients.iter().map(f).fold(0.0, f64::max);
         let sum = |f: fn(&RealTimeSummary) -> u64| r.clients.iter().map(f).sum::<u64>();
         let line = format!(
-            "| {w} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.2} / {:.2} | {:.1} / {:.1} | {:.0} | {:.0} / {:.0} | {} of {} |",
+            "| {w} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.2} / {:.2} | {:.1} / {:.1} | {:.0} | {:.1} | {:.0} / {:.0} | {} of {} |",
             r.clients.iter().map(|c| c.ticks).min().unwrap_or(0),
             sum(|c| c.late),
             sum(|c| c.missing),
@@ -326,6 +326,7 @@ pub fn run(a: &BenchRtArgs) -> Result<()> {
             worst(|c| c.lag_p50_ms),
             worst(|c| c.lag_p99_ms),
             r.waited,
+            worst(|c| c.first_patches_ms),
             r.machine.p99_us,
             r.machine.p999_us,
             r.machine.over_period,

@@ -148,6 +148,10 @@ pub struct RealTimeSummary {
     /// Whether the ticks ran in the real-time class (`--priority` asked for and granted).
     #[serde(default)]
     pub realtime: bool,
+    /// The standing start: from sending the wheels' first states to holding all their first
+    /// patches, ms (the first surfaces cut for them; not counted in the ticks).
+    #[serde(default)]
+    pub first_patches_ms: f64,
 }
 
 pub(crate) fn quantile(v: &mut [f64], q: f64) -> f64 {
@@ -208,6 +212,7 @@ fn real_time(a: &DriveArgs) -> Result<()> {
     // when the first surface that covers it is cut (after the soil step that takes it in, the
     // longer while the soil builds the transforms for a new region), so the clock starts once
     // every wheel has its patch of tick 0 (not counted below).
+    let standing = Instant::now();
     for (i, &id) in ids.iter().enumerate() {
         let [x, y] = place(i, 0);
         c.send_wheel_state(&w4_wheel_state(id, 0, x, y, a.speed_m_s))?;
@@ -215,6 +220,7 @@ fn real_time(a: &DriveArgs) -> Result<()> {
     for &id in &ids {
         c.wait_patch(id, 0, t).with_context(|| format!("wheel {id}'s first patch"))?;
     }
+    let first_patches_ms = standing.elapsed().as_secs_f64() * 1e3;
     let t0 = Instant::now();
     // Vehicle ticks 1..=ticks, tick k due at t0 + (k − 1) periods.
     for k in 1..=ticks {
@@ -277,10 +283,11 @@ fn real_time(a: &DriveArgs) -> Result<()> {
         lag_p99_ms: quantile(&mut lag, 0.99),
         energy_total_j,
         realtime,
+        first_patches_ms,
     };
     println!(
-        "{} wheel(s) at {} Hz for {:.1} s: {} ticks, {} late, {} patches missing; patch latency p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs; soil {:.0} Hz; surface lag p50 {:.1} ms, p99 {:.1} ms; energy {:.1} J",
-        s.wheels, s.rate_hz, s.seconds, s.ticks, s.late, s.missing, s.latency_p50_us, s.latency_p99_us, s.latency_p999_us, s.soil_hz, s.lag_p50_ms, s.lag_p99_ms, s.energy_total_j
+        "{} wheel(s) at {} Hz for {:.1} s: {} ticks, {} late, {} patches missing; patch latency p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs; soil {:.0} Hz; surface lag p50 {:.1} ms, p99 {:.1} ms; energy {:.1} J; first patches after {:.1} ms",
+        s.wheels, s.rate_hz, s.seconds, s.ticks, s.late, s.missing, s.latency_p50_us, s.latency_p99_us, s.latency_p999_us, s.soil_hz, s.lag_p50_ms, s.lag_p99_ms, s.energy_total_j, s.first_patches_ms
     );
     if let Some(path) = &a.summary {
         std::fs::write(path, toml::to_string(&s)?)?;

@@ -19,6 +19,7 @@ struct Summary {
     lag_p99_ms: f64,
     energy_total_j: f64,
     realtime: bool,
+    first_patches_ms: f64,
 }
 
 #[test]
@@ -79,6 +80,7 @@ fn a_short_real_time_run_answers_every_state_and_steps_the_soil_on_its_own() {
         assert!(s.energy_total_j > 0.0, "the loads reached the soil");
         assert_eq!(s.realtime, granted, "wheel {w}: the real-time class where granted");
         assert!(s.lag_p50_ms >= 0.0 && s.lag_p50_ms <= s.lag_p99_ms && s.lag_p99_ms.is_finite(), "{s:?}");
+        assert!(s.first_patches_ms > 0.0 && s.first_patches_ms.is_finite(), "the standing start is measured: {s:?}");
     }
     let _ = std::fs::remove_dir_all(&out);
 }
