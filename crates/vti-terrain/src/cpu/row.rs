@@ -179,6 +179,45 @@ const ELASTIC_LN: usize = 0;
 const ELASTIC: usize = 1;
 const FULL: usize = 2;
 
+/// Whether every element of a column of one soil takes [`path`]'s quiet path (or is
+/// unloaded, which the quiet step leaves as it is too), from the column's largest stress and
+/// stress memory and its loosest plastic state against the quiet bounds — counts over its
+/// layers, without a branch per layer; `None` where that does not show it (the top layer, under the
+/// highest stress, tested first), and the element loop then finds each path. Stresses are
+/// finite (the step validates its loads).
+#[inline]
+fn all_quiet(soils: &[SoilModel], soil_of: &[u16], sigmas: &[f64], sigma_last: &[f32], rho_p: &[f32]) -> bool {
+    let first = soil_of[0];
+    let soil = &soils[first as usize];
+    let (q, sref) = (soil.quiet(), soil.line().sigma_ref_pa);
+    // `path`'s second quiet test, σ < σ_e ∧ σ ≤ σ_ref, as one bound (σ ≤ σ_ref ⟺ σ < the next
+    // f64 above it, σ_ref ≥ 1 being positive).
+    let elastic_below = q.sigma_elastic_pa.min(f64::from_bits(sref.to_bits() + 1));
+    if sigmas[0] >= elastic_below.max(q.sigma_quiet_pa) {
+        return false;
+    }
+    // The plastic-density bounds as f32: a stored density passes either just where it passes
+    // the f64 bound (the smallest f32 at or above it).
+    let at_least = |b: f64| match b as f32 {
+        c if (c as f64) < b => f32::from_bits(c.to_bits() + 1),
+        c => c,
+    };
+    // Counts of the elements within each bound, one array at a time (a compare and an add per
+    // element, which vectorise; NaN is within none).
+    let n = sigmas.len();
+    let below = |bound: f64| sigmas.iter().map(|&s| usize::from(s < bound)).sum::<usize>() == n;
+    let dense = |bound: f32| rho_p.iter().map(|&r| u32::from(r >= bound)).sum::<u32>() as usize == n;
+    let memory = sigma_last.iter().map(|&l| u32::from(l < q.sigma_last_below_ref)).sum::<u32>() as usize;
+    let one_soil = soil_of.iter().map(|&s| u32::from(s == first)).sum::<u32>() as usize;
+    if memory != n || one_soil != n {
+        return false;
+    }
+    // Each element then passes one of `path`'s quiet tests: the elastic one (denser than the
+    // undisturbed state, at or below σ_ref and σ_e) or the plain one.
+    (below(elastic_below) && dense(at_least(q.rho_plastic_elastic)))
+        || (below(q.sigma_quiet_pa) && dense(at_least(q.rho_plastic_min)))
+}
+
 /// Per-row outcome: (energy J, peak sinkage m, elements advanced).
 pub type RowOut = (f64, f64, usize);
 
@@ -260,6 +299,21 @@ fn step_row_with<const N: usize>(
             *extra = if ctx.overburden { overburden_pa(&mut above, m) } else { 0.0 };
         }
         ctx.source.drivers(i, j, &extras[..nz], &mut stress[..nz], &mut sigmas[..nz], &driver_pa);
+        if all_quiet(ctx.soils, soil_of, &sigmas[..nz], sigma_last, rho_p) {
+            // Every element quiet (or unloaded), as most columns away from the wheels are:
+            // their stress memories, and nothing moved.
+            let mut loaded = 0;
+            for (last, &sigma) in sigma_last.iter_mut().zip(&sigmas[..nz]) {
+                // (An unloaded one keeps its memory, as `path` leaves it: the same bits.)
+                let unloaded = (sigma == 0.0) & (*last == 0.0);
+                *last = if unloaded { *last } else { sigma as f32 };
+                loaded += usize::from(!unloaded);
+            }
+            touched += loaded;
+            row.power[i] = 0.0;
+            peak = peak.max(row.undisturbed[i] - row.height[i]);
+            continue;
+        }
         // Each element's path, and the layers of each path that moves the element in order
         // (no branch on the path in the loops below): elastic above σ_ref (with a logarithm),
         // elastic at or below it, full. An unloaded element stays as it is; the quiet path
@@ -347,4 +401,84 @@ fn step_row_with<const N: usize>(
         peak = peak.max(sinkage);
     }
     (energy, peak, touched)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vti_soil::params::{CompressionLaw, SoilParams};
+
+    /// `all_quiet` says a column is quiet only where `path` finds every element quiet or
+    /// unloaded, and says so for most such columns: columns of 20 layers drawn from stresses,
+    /// memories and plastic densities at and about every bound (σ_quiet, σ_ref, σ_e, the
+    /// memory bound, the two density bounds), of one soil or two, for a soil with an elastic
+    /// path and one on its virgin line (where it has none).
+    /// A xorshift draw in 0..n.
+    fn next(seed: &mut u64, n: usize) -> usize {
+        *seed ^= *seed << 13;
+        *seed ^= *seed >> 7;
+        *seed ^= *seed << 17;
+        (*seed % n as u64) as usize
+    }
+
+    #[test]
+    fn a_column_is_all_quiet_only_where_every_element_is() {
+        let cl = SoilModel::new(&SoilParams::paper_cl()).unwrap();
+        let nc = SoilModel::new(&SoilParams {
+            compression: CompressionLaw::CriticalState { n: 2.2, lambda: 0.1, kappa: 0.01 },
+            ..SoilParams::paper_cl()
+        })
+        .unwrap();
+        for soils in [vec![cl.clone(), nc.clone()], vec![nc, cl]] {
+            let q = *soils[0].quiet();
+            let sref = soils[0].line().sigma_ref_pa;
+            let about = |v: f64| [v * (1.0 - 1e-6), v, f64::from_bits(v.to_bits() + 1), v * (1.0 + 1e-6)];
+            let mut sigmas = vec![0.0, 1.0, 0.3 * q.sigma_quiet_pa, -5.0, 2.0 * q.sigma_elastic_pa.max(sref)];
+            for v in [q.sigma_quiet_pa, sref, q.sigma_elastic_pa] {
+                sigmas.extend(about(v));
+            }
+            let last_bound = q.sigma_last_below_ref as f64;
+            let mut lasts: Vec<f32> = vec![0.0, 10.0, (0.5 * sref) as f32];
+            lasts.extend(about(last_bound).map(|v| v as f32));
+            let mut rhos: Vec<f32> = vec![(q.rho_plastic_elastic as f32) + 50.0];
+            for v in [q.rho_plastic_min, q.rho_plastic_elastic] {
+                rhos.extend(about(v).map(|v| v as f32));
+            }
+            // A column is mostly elements of one kind: each element drawn near the column's
+            // own, so that quiet columns come up often.
+            let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+            let (mut said, mut quiet_columns) = (0, 0);
+            for _ in 0..20_000 {
+                let (s0, l0, r0) = (next(&mut seed, sigmas.len()), next(&mut seed, lasts.len()), next(&mut seed, rhos.len()));
+                let rare = next(&mut seed, 4) == 0;
+                let mut col: Vec<(f64, f32, f32, u16)> = Vec::new();
+                for _ in 0..20 {
+                    let mut pick =
+                        |base: usize, n: usize| if rare && next(&mut seed, 8) == 0 { next(&mut seed, n) } else { base };
+                    let (a, b, c) = (pick(s0, sigmas.len()), pick(l0, lasts.len()), pick(r0, rhos.len()));
+                    let soil = u16::from(rare && next(&mut seed, 20) == 0);
+                    col.push((sigmas[a], lasts[b], rhos[c], soil));
+                }
+                let s: Vec<f64> = col.iter().map(|c| c.0).collect();
+                let l: Vec<f32> = col.iter().map(|c| c.1).collect();
+                let r: Vec<f32> = col.iter().map(|c| c.2).collect();
+                let o: Vec<u16> = col.iter().map(|c| c.3).collect();
+                let every = col.iter().all(|&(sigma, last, rho, soil)| {
+                    let state = ElementState {
+                        rho_kg_m3: rho,
+                        rho_plastic_kg_m3: rho,
+                        thickness_m: 0.05,
+                        sigma_last_pa: last,
+                        energy_j: 0.0,
+                    };
+                    matches!(path(&soils[soil as usize], &state, sigma), Path::Quiet | Path::Unloaded)
+                });
+                let fast = all_quiet(&soils, &o, &s, &l, &r);
+                assert!(!fast || every, "said quiet where an element is not: {col:?}");
+                said += usize::from(fast);
+                quiet_columns += usize::from(every);
+            }
+            assert!(said > 1000 && said * 10 >= quiet_columns * 8, "{said} said of {quiet_columns} quiet columns");
+        }
+    }
 }
