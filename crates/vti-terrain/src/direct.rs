@@ -29,6 +29,29 @@ pub fn layer_stress(
     comps: &[usize],
     out: &mut [[f64; 6]],
 ) {
+    // The component sets the step asks for, each as a constant (its loops unrolled: the whole
+    // tensor of the full-law elements was a tenth of a W4 step's instructions), the same
+    // operations on each component as any other set.
+    if comps == ALL {
+        layer_stress_of(tables, cells, i, j, k0, &ALL, out)
+    } else if comps == [2] {
+        layer_stress_of(tables, cells, i, j, k0, &[2], out)
+    } else {
+        layer_stress_of(tables, cells, i, j, k0, comps, out)
+    }
+}
+
+/// [`layer_stress`] (inlined into each call, so a constant `comps` unrolls).
+#[inline(always)]
+fn layer_stress_of(
+    tables: &InfluenceTables,
+    cells: &[LoadedCell],
+    i: usize,
+    j: usize,
+    k0: usize,
+    comps: &[usize],
+    out: &mut [[f64; 6]],
+) {
     let reach = tables.reach() as i64;
     let (harmonics, hs) = (tables.harmonics(), tables.harmonic_stride());
     for s in out.iter_mut() {
