@@ -180,11 +180,10 @@ const ELASTIC: usize = 1;
 const FULL: usize = 2;
 
 /// Whether every element of a column of one soil takes [`path`]'s quiet path (or is
-/// unloaded, which the quiet step leaves as it is too), from the column's largest stress and
-/// stress memory and its loosest plastic state against the quiet bounds — counts over its
-/// layers, without a branch per layer; `None` where that does not show it (the top layer, under the
-/// highest stress, tested first), and the element loop then finds each path. Stresses are
-/// finite (the step validates its loads).
+/// unloaded, which the quiet step leaves as it is too): every layer's stress, stress memory
+/// and plastic density against the quiet bounds, counted without a branch per layer (the top
+/// layer, under the highest stress, tested first). False where that does not show it; the
+/// element loop then finds each element's path.
 #[inline]
 fn all_quiet(soils: &[SoilModel], soil_of: &[u16], sigmas: &[f64], sigma_last: &[f32], rho_p: &[f32]) -> bool {
     let first = soil_of[0];
