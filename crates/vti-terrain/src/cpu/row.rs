@@ -407,11 +407,6 @@ mod tests {
     use super::*;
     use vti_soil::params::{CompressionLaw, SoilParams};
 
-    /// `all_quiet` says a column is quiet only where `path` finds every element quiet or
-    /// unloaded, and says so for most such columns: columns of 20 layers drawn from stresses,
-    /// memories and plastic densities at and about every bound (σ_quiet, σ_ref, σ_e, the
-    /// memory bound, the two density bounds), of one soil or two, for a soil with an elastic
-    /// path and one on its virgin line (where it has none).
     /// A xorshift draw in 0..n.
     fn next(seed: &mut u64, n: usize) -> usize {
         *seed ^= *seed << 13;
@@ -420,6 +415,11 @@ mod tests {
         (*seed % n as u64) as usize
     }
 
+    /// `all_quiet` says a column is quiet only where `path` finds every element quiet or
+    /// unloaded, and says so for most such columns: columns of 20 layers drawn from stresses,
+    /// memories and plastic densities at and about every bound (σ_quiet, σ_ref, σ_e, the
+    /// memory bound, the two density bounds), of one soil or two, for a soil with an elastic
+    /// path and one on its virgin line (where it has none).
     #[test]
     fn a_column_is_all_quiet_only_where_every_element_is() {
         let cl = SoilModel::new(&SoilParams::paper_cl()).unwrap();
