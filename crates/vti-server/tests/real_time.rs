@@ -110,6 +110,18 @@ struct Gated {
     steps: std::sync::Arc<std::sync::Mutex<Vec<(usize, f64)>>>,
 }
 
+impl Gated {
+    /// A gated backend over `cfg`'s terrain on one thread, the channel that says a loaded step
+    /// is inside, and the gate's opener.
+    fn new(cfg: &ServerConfig) -> (Gated, std::sync::mpsc::Receiver<u64>, std::sync::mpsc::SyncSender<()>) {
+        let terrain = vti_ground::terrain(cfg.terrain.clone()).unwrap();
+        let (entered, inside) = std::sync::mpsc::sync_channel(8);
+        let (open, gate) = std::sync::mpsc::sync_channel(8);
+        let inner = vti_terrain::CpuBackend::new(terrain, Some(1)).unwrap();
+        (Gated { inner, entered, gate, after: Default::default(), steps: Default::default() }, inside, open)
+    }
+}
+
 impl vti_terrain::SoilBackend for Gated {
     fn name(&self) -> String {
         "gated cpu".into()
@@ -153,12 +165,8 @@ impl vti_terrain::SoilBackend for Gated {
 fn patches_are_answered_while_the_soil_step_runs() {
     let instance = format!("rt-gate-{}", std::process::id());
     let cfg = ServerConfig { tick_rate_hz: 1000.0, soil_rate_hz: 100.0, ..config(&instance) };
-    let terrain = vti_ground::terrain(cfg.terrain.clone()).unwrap();
-    let (entered_tx, entered) = std::sync::mpsc::sync_channel(8);
-    let (open, gate) = std::sync::mpsc::sync_channel(8);
-    let kept = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-    let inner = vti_terrain::CpuBackend::new(terrain, Some(1)).unwrap();
-    let gated = Gated { inner, entered: entered_tx, gate, after: kept.clone(), steps: Default::default() };
+    let (gated, entered, open) = Gated::new(&cfg);
+    let kept = gated.after.clone();
     let (daemon, stop) = start(cfg.clone(), Box::new(gated));
     let t = Duration::from_secs(10);
     let mut c = Client::<local::Service>::connect(&instance, "driver", t).unwrap();
@@ -233,11 +241,7 @@ fn patches_are_answered_while_the_soil_step_runs() {
 fn a_new_wheels_first_patch_does_not_wait_for_the_step_that_takes_it_in() {
     let instance = format!("rt-join-{}", std::process::id());
     let cfg = ServerConfig { tick_rate_hz: 1000.0, soil_rate_hz: 100.0, ..config(&instance) };
-    let terrain = vti_ground::terrain(cfg.terrain.clone()).unwrap();
-    let (entered_tx, entered) = std::sync::mpsc::sync_channel(8);
-    let (open, gate) = std::sync::mpsc::sync_channel(8);
-    let inner = vti_terrain::CpuBackend::new(terrain, Some(1)).unwrap();
-    let gated = Gated { inner, entered: entered_tx, gate, after: Default::default(), steps: Default::default() };
+    let (gated, entered, open) = Gated::new(&cfg);
     let (daemon, stop) = start(cfg, Box::new(gated));
     let t = Duration::from_secs(10);
     let mut c = Client::<local::Service>::connect(&instance, "driver", t).unwrap();
@@ -288,12 +292,8 @@ fn a_new_wheels_first_patch_does_not_wait_for_the_step_that_takes_it_in() {
 fn a_step_that_overran_its_period_is_followed_at_once() {
     let instance = format!("rt-overrun-{}", std::process::id());
     let cfg = ServerConfig { tick_rate_hz: 1000.0, soil_rate_hz: 1.0, ..config(&instance) };
-    let terrain = vti_ground::terrain(cfg.terrain.clone()).unwrap();
-    let (entered_tx, entered) = std::sync::mpsc::sync_channel(8);
-    let (open, gate) = std::sync::mpsc::sync_channel(8);
-    let inner = vti_terrain::CpuBackend::new(terrain, Some(1)).unwrap();
-    let dts = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-    let gated = Gated { inner, entered: entered_tx, gate, after: Default::default(), steps: dts.clone() };
+    let (gated, entered, open) = Gated::new(&cfg);
+    let dts = gated.steps.clone();
     let (daemon, stop) = start(cfg, Box::new(gated));
     let t = Duration::from_secs(10);
     let mut c = Client::<local::Service>::connect(&instance, "driver", t).unwrap();
@@ -434,10 +434,7 @@ fn a_reset_in_real_time_serves_the_undisturbed_terrain_after_it() {
 fn a_reset_during_a_soil_step_drops_that_steps_surfaces() {
     let instance = format!("rt-reset-gate-{}", std::process::id());
     let cfg = config(&instance);
-    let (entered_tx, entered) = std::sync::mpsc::sync_channel(8);
-    let (open, gate) = std::sync::mpsc::sync_channel(8);
-    let inner = vti_terrain::CpuBackend::new(vti_ground::terrain(cfg.terrain.clone()).unwrap(), Some(1)).unwrap();
-    let gated = Gated { inner, entered: entered_tx, gate, after: Default::default(), steps: Default::default() };
+    let (gated, entered, open) = Gated::new(&cfg);
     let (daemon, stop) = start(cfg, Box::new(gated));
     let t = Duration::from_secs(10);
     let mut c = Client::<local::Service>::connect(&instance, "driver", t).unwrap();
