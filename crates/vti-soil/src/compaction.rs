@@ -373,9 +373,15 @@ fn elastic(model: &SoilModel, s: ElementState, mass_kg_m2: f32, sigma: f64, area
 #[inline]
 pub fn rebound_term(model: &SoilModel, sigma: f64) -> f64 {
     let line = model.line();
-    let ratio = sigma / line.sigma_ref_pa;
+    rebound_term_of_ratio(line.kappa, sigma / line.sigma_ref_pa)
+}
+
+/// [`rebound_term`] from the stress ratio σ/σ_ref already taken (`ratio`, by a caller that
+/// divides many elements' stresses at once): κ·ln(ratio) above 1, else 0.
+#[inline]
+pub fn rebound_term_of_ratio(kappa: f64, ratio: f64) -> f64 {
     if ratio > 1.0 {
-        line.kappa * ratio.ln()
+        kappa * ratio.ln()
     } else {
         0.0
     }
@@ -395,22 +401,51 @@ pub fn rebound_density(rho_s: f64, rho_p: f32, term: f64) -> f32 {
 /// The elastic step ([`Path::Elastic`]) with its [`rebound_term`] already taken.
 #[inline]
 pub fn elastic_with(model: &SoilModel, s: ElementState, mass_kg_m2: f32, sigma: f64, term: f64, area_m2: f64) -> ElementStep {
-    let line = model.line();
-    let rho_s = model.params().particle_density_kg_m3;
-    let rho = rebound_density(rho_s, s.rho_plastic_kg_m3, term);
-    let solid_m = mass_kg_m2 as f64 / rho_s;
-    let sref = line.sigma_ref_pa;
-    let elastic = line.kappa * solid_m * (sigma.max(sref) - (s.sigma_last_pa as f64).max(sref));
-    let energy = area_m2 * (0.0 + elastic);
+    let e = Elastic::of(model);
+    let (rho, thickness_m, energy) = e.step(s.rho_plastic_kg_m3, s.sigma_last_pa, mass_kg_m2, sigma, term, area_m2);
     ElementStep {
         state: ElementState {
             rho_kg_m3: rho,
-            thickness_m: mass_kg_m2 / rho,
+            thickness_m,
             sigma_last_pa: sigma as f32,
             energy_j: (s.energy_j as f64 + energy) as f32,
             ..s
         },
         energy_j: energy,
+    }
+}
+
+/// The constants of one soil's elastic step ([`elastic_with`]), for a caller that steps many
+/// elements of that soil in one loop (a column's layers side by side, which vectorises: no
+/// branch and no table lookup per element).
+#[derive(Debug, Clone, Copy)]
+pub struct Elastic {
+    /// ρ_s, kg/m³.
+    pub rho_s: f64,
+    /// κ.
+    pub kappa: f64,
+    /// σ_ref, Pa.
+    pub sigma_ref_pa: f64,
+}
+
+impl Elastic {
+    /// The elastic step's constants of `model`.
+    #[inline]
+    pub fn of(model: &SoilModel) -> Elastic {
+        let line = model.line();
+        Elastic { rho_s: model.params().particle_density_kg_m3, kappa: line.kappa, sigma_ref_pa: line.sigma_ref_pa }
+    }
+
+    /// The elastic step of an element of plastic density `rho_p`, stress memory `sigma_last`
+    /// and dry mass `mass_kg_m2` to stress `sigma` at strain term `term` ([`rebound_term`]):
+    /// (ρ, h, its energy J over `area_m2`) — [`elastic_with`]'s, which is made of it.
+    #[inline(always)]
+    pub fn step(&self, rho_p: f32, sigma_last: f32, mass_kg_m2: f32, sigma: f64, term: f64, area_m2: f64) -> (f32, f32, f64) {
+        let rho = rebound_density(self.rho_s, rho_p, term);
+        let solid_m = mass_kg_m2 as f64 / self.rho_s;
+        let sref = self.sigma_ref_pa;
+        let elastic = self.kappa * solid_m * (sigma.max(sref) - (sigma_last as f64).max(sref));
+        (rho, mass_kg_m2 / rho, area_m2 * (0.0 + elastic))
     }
 }
 

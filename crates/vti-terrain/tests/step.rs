@@ -68,12 +68,31 @@ fn cpu_step_is_bitwise_identical_for_one_and_many_threads() {
 /// the law can yield; that is, bit for bit, the law applied to every element's whole tensor
 /// (`column_stress`, all six components), step after step through the load–unload–reload
 /// history, on soil whose elements take every path (quiet, elastic and full); with 12 layers
-/// and with 60 (more than the row scratch's usual size: the other size of the element loop).
+/// and with 60 (more than the row scratch's usual size: the other size of the element loop);
+/// and on a layered soil map (CL over CH beside SM: columns of two soils take the element
+/// loop's per-element paths, columns of one soil its loops over the layers side by side).
 #[test]
 fn the_direct_step_is_the_law_on_the_whole_tensor_to_the_bit() {
     for layers in [12, 60] {
         direct_step_is_the_law_to_the_bit(TerrainConfig { layers, ..config() });
     }
+    use vti_ground::soilmap::{Layer, Polygon, SoilMapConfig, SoilSpec};
+    let preset = |p: &str| SoilSpec::Preset { preset: p.into() };
+    let map = SoilMapConfig {
+        default: "clay".into(),
+        profiles: [
+            (
+                "clay".to_string(),
+                vec![Layer { thickness_m: 0.06, soil: preset("CL") }, Layer { thickness_m: 0.0, soil: preset("CH") }],
+            ),
+            ("sand".to_string(), vec![Layer { thickness_m: 0.0, soil: preset("SM") }]),
+        ]
+        .into(),
+        // The loads straddle the edge between the two profiles.
+        polygons: vec![Polygon { profile: "sand".into(), vertices: vec![[0.0, 0.0], [0.26, 0.0], [0.26, 1.0], [0.0, 1.0]] }],
+        raster: None,
+    };
+    direct_step_is_the_law_to_the_bit(TerrainConfig { soil_map: Some(map), ..config() });
 }
 
 fn direct_step_is_the_law_to_the_bit(cfg: TerrainConfig) {

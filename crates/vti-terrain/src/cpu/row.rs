@@ -8,7 +8,7 @@ use crate::loads::LoadedCell;
 use crate::points::{point_column_stress, PointLoad};
 use crate::tables::InfluenceTables;
 use crate::terrain::GRAVITY_M_S2;
-use vti_soil::compaction::{elastic_with, rebound_term};
+use vti_soil::compaction::{elastic_with, rebound_term, rebound_term_of_ratio, Elastic};
 use vti_soil::{advance_along, path, Drive, DriverStress, ElementState, Path, SoilModel, Stress};
 
 /// Where a row's stresses come from.
@@ -174,10 +174,99 @@ pub fn driver_components(driver: DriverStress) -> &'static [usize] {
     }
 }
 
-// The path classes of [`step_row_with`].
+// The path classes of [`step_row_with`]: the elastic path above σ_ref (with a logarithm) and
+// at or below it, the full law, the quiet path, unloaded.
 const ELASTIC_LN: usize = 0;
 const ELASTIC: usize = 1;
 const FULL: usize = 2;
+const QUIET: usize = 3;
+const UNLOADED: usize = 4;
+
+/// [`path`]'s class of each element of a column of one soil (`classes`, one of the classes
+/// above), in one loop without a branch or a soil lookup per element (it vectorises), with
+/// each element's σ/σ_ref (`ratios`, for [`rebound_term_of_ratio`]) and its strain term 0
+/// (`terms`, the elastic path's at or below σ_ref).
+#[inline(always)]
+fn classify(
+    soil: &SoilModel,
+    sigmas: &[f64],
+    sigma_last: &[f32],
+    rho_p: &[f32],
+    classes: &mut [u8],
+    ratios: &mut [f64],
+    terms: &mut [f64],
+) {
+    let (q, sref) = (soil.quiet(), soil.line().sigma_ref_pa);
+    let n = sigmas.len();
+    let (sigma_last, rho_p, classes, ratios, terms) =
+        (&sigma_last[..n], &rho_p[..n], &mut classes[..n], &mut ratios[..n], &mut terms[..n]);
+    for k in 0..n {
+        let (sigma, last, rp) = (sigmas[k], sigma_last[k], rho_p[k] as f64);
+        // `path`'s tests, each on its own (`&` and `|`, not `&&` and `||`: no branch).
+        let elastic = (sigma < q.sigma_elastic_pa) & (rp >= q.rho_plastic_elastic);
+        let unloaded = (sigma == 0.0) & (last == 0.0);
+        let quiet = (last < q.sigma_last_below_ref)
+            & (((sigma < q.sigma_quiet_pa) & (rp >= q.rho_plastic_min)) | (elastic & (sigma <= sref)));
+        // σ > σ_ref, not σ/σ_ref > 1 as `rebound_term` tests: they differ only where σ/σ_ref
+        // rounds to 1, whose logarithm is +0, the term of the other class.
+        let moving = if elastic {
+            if sigma > sref {
+                ELASTIC_LN
+            } else {
+                ELASTIC
+            }
+        } else {
+            FULL
+        };
+        classes[k] = if unloaded {
+            UNLOADED
+        } else if quiet {
+            QUIET
+        } else {
+            moving
+        } as u8;
+        ratios[k] = sigma / sref;
+        terms[k] = 0.0;
+    }
+}
+
+/// The elastic and the quiet steps of a column of one soil, every layer in one loop without a
+/// branch (it vectorises: the divisions of several layers at once): each layer's elastic step
+/// is computed ([`Elastic::step`], [`elastic_with`]'s own) and kept where its class is
+/// elastic; a quiet one's stress memory moves; `steps` gets each layer's energy (0 but the
+/// elastic ones'). The full and the unloaded layers are left as they are.
+#[allow(clippy::too_many_arguments, reason = "a column's arrays, each its own slice")]
+#[inline(always)]
+fn elastic_column(
+    law: Elastic,
+    classes: &[u8],
+    sigmas: &[f64],
+    terms: &[f64],
+    mass: &[f32],
+    area_m2: f64,
+    rho: &mut [f32],
+    rho_p: &[f32],
+    h: &mut [f32],
+    sigma_last: &mut [f32],
+    energy_j: &mut [f32],
+    steps: &mut [f64],
+) {
+    let n = classes.len();
+    let (sigmas, terms, mass, rho, rho_p) = (&sigmas[..n], &terms[..n], &mass[..n], &mut rho[..n], &rho_p[..n]);
+    let (h, sigma_last, energy_j, steps) = (&mut h[..n], &mut sigma_last[..n], &mut energy_j[..n], &mut steps[..n]);
+    for k in 0..n {
+        let c = classes[k] as usize;
+        let elastic = (c == ELASTIC_LN) | (c == ELASTIC);
+        let (sigma, last) = (sigmas[k], sigma_last[k]);
+        let (rho_e, h_e, energy) = law.step(rho_p[k], last, mass[k], sigma, terms[k], area_m2);
+        let total = (energy_j[k] as f64 + energy) as f32;
+        rho[k] = if elastic { rho_e } else { rho[k] };
+        h[k] = if elastic { h_e } else { h[k] };
+        energy_j[k] = if elastic { total } else { energy_j[k] };
+        steps[k] = if elastic { energy } else { 0.0 };
+        sigma_last[k] = if elastic | (c == QUIET) { sigma as f32 } else { last };
+    }
+}
 
 /// Whether every element of a column of one soil takes [`path`]'s quiet path (or is
 /// unloaded, which the quiet step leaves as it is too): every layer's stress, stress memory
@@ -226,6 +315,31 @@ pub type RowOut = (f64, f64, usize);
 const FEW_LAYERS: usize = 48;
 
 pub(super) fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> RowOut {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: this CPU has AVX2 (just detected; std caches the answer).
+        #[allow(unsafe_code, reason = "a function built for AVX2 is called where the CPU has it")]
+        return unsafe { step_row_avx2(ctx, j, i0, i1, row) };
+    }
+    step_row_any(ctx, j, i0, i1, row)
+}
+
+/// [`step_row`] built for AVX2 (four f64 lanes where the baseline x86-64 build has two): the
+/// column loops over layers side by side — the classes, the elastic steps' divisions, the
+/// quiet tests — vectorise twice as wide. No FMA is enabled, and Rust never fuses a multiply
+/// and an add by itself: the same operations, the same bits.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code, reason = "a function built for AVX2 is unsafe to call where the CPU may lack it")]
+#[target_feature(enable = "avx2")]
+unsafe fn step_row_avx2(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> RowOut {
+    step_row_any(ctx, j, i0, i1, row)
+}
+
+#[inline(always)]
+fn step_row_any(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: Row<'_>) -> RowOut {
     // One loop per driver, so the element loop does not compute (and wait for) a mean stress
     // it does not use.
     let sigma_z = |s: &Stress, extra| Drive::driver_pa(s, DriverStress::SigmaZ, extra);
@@ -238,12 +352,14 @@ pub(super) fn step_row(ctx: &StepCtx<'_>, j: usize, i0: usize, i1: usize, row: R
     }
 }
 
-/// One row's columns, each in passes over its layers: every element's driver stress, then its
-/// path (the quiet ones stepped there, the layers of each other path listed in order); the
-/// logarithms of the elastic ones (back to back, so they overlap in the pipeline rather than
-/// each waiting behind the last one's divisions); the elastic law; the full law; the column's
-/// height where a thickness moved. The same operations on the same values as one pass, so the
-/// same bits. `N` ≥ the terrain's layers: the size of the row's scratch.
+/// One row's columns, each in passes over its layers: every element's driver stress; a whole
+/// quiet column's memories; else each element's path (in one loop over the layers where the
+/// column is of one soil, [`classify`]), the logarithms of the elastic ones above σ_ref (back
+/// to back, so they overlap in the pipeline rather than each waiting behind the last one's
+/// divisions), the elastic law (every layer side by side where the column is of one soil,
+/// [`elastic_column`]), the full law; the column's height where a thickness moved. The same
+/// operations on the same values as one pass, so the same bits. `N` ≥ the terrain's layers:
+/// the size of the row's scratch.
 #[inline(always)]
 fn step_row_with<const N: usize>(
     ctx: &StepCtx<'_>,
@@ -259,8 +375,10 @@ fn step_row_with<const N: usize>(
     let mut sigmas = [0.0f64; N];
     let mut extras = [0.0f64; N];
     let mut terms = [0.0f64; N];
+    let mut ratios = [0.0f64; N];
+    let mut classes = [0u8; N];
     // The layers of each path class (u8: N ≤ 256), and the energy each layer's step took.
-    let mut layers = [[0u8; N]; 3];
+    let mut layers = [[0u8; N]; 5];
     let mut steps = [0.0f64; N];
     let (mut energy, mut peak, mut touched) = (0.0, 0.0f64, 0usize);
     for i in i0..=i1 {
@@ -313,35 +431,59 @@ fn step_row_with<const N: usize>(
             peak = peak.max(row.undisturbed[i] - row.height[i]);
             continue;
         }
-        // Each element's path, and the layers of each path that moves the element in order
-        // (no branch on the path in the loops below): elastic above σ_ref (with a logarithm),
-        // elastic at or below it, full. An unloaded element stays as it is; the quiet path
-        // (most elements of a step) is taken there and then: it moves only the stress memory
-        // (its energy is 0), as it leaves ρ and h is m/ρ already (every path leaves h = m/ρ,
-        // and the terrain starts so).
-        let mut count = [0usize; 3];
-        let mut quiet = 0;
-        for (k, &sigma) in sigmas[..nz].iter().enumerate() {
-            let soil = &ctx.soils[soil_of[k] as usize];
-            let class = match path(soil, &state!(k), sigma) {
-                Path::Quiet => {
-                    sigma_last[k] = sigma as f32;
-                    quiet += 1;
-                    continue;
-                }
-                Path::Unloaded => continue,
-                // σ > σ_ref, not σ/σ_ref > 1 as `rebound_term` tests (no division): they differ
-                // only where σ/σ_ref rounds to 1, whose logarithm is +0, the term of the other
-                // class.
-                Path::Elastic if sigma > soil.line().sigma_ref_pa => ELASTIC_LN,
-                Path::Elastic => ELASTIC,
-                Path::Full => FULL,
-            };
-            layers[class][count[class]] = k as u8;
-            count[class] += 1;
-        }
-        let moved = count[ELASTIC_LN] + count[ELASTIC] + count[FULL];
-        if moved > 0 {
+        // Each element's path, and the layers of each path listed in order: elastic above
+        // σ_ref (with a logarithm), elastic at or below it, full, quiet, unloaded. An unloaded
+        // element stays as it is; the quiet path (most elements of a step) moves only the
+        // stress memory (its energy is 0), as it leaves ρ and h is m/ρ already (every path
+        // leaves h = m/ρ, and the terrain starts so).
+        let mut count = [0usize; 5];
+        if soil_of.iter().map(|&s| u32::from(s == soil_of[0])).sum::<u32>() as usize == nz {
+            // A column of one soil (most are): its classes, logarithms and elastic steps in
+            // loops over its layers side by side; the same operations on the same values as
+            // the loops below, so the same bits.
+            let soil = &ctx.soils[soil_of[0] as usize];
+            classify(soil, &sigmas[..nz], sigma_last, rho_p, &mut classes[..nz], &mut ratios[..nz], &mut terms[..nz]);
+            for (k, &c) in classes[..nz].iter().enumerate() {
+                layers[c as usize][count[c as usize]] = k as u8;
+                count[c as usize] += 1;
+            }
+            let kappa = soil.line().kappa;
+            for &k in &layers[ELASTIC_LN][..count[ELASTIC_LN]] {
+                terms[k as usize] = rebound_term_of_ratio(kappa, ratios[k as usize]);
+            }
+            let law = Elastic::of(soil);
+            elastic_column(
+                law,
+                &classes[..nz],
+                &sigmas[..nz],
+                &terms[..nz],
+                mass,
+                ctx.area_m2,
+                rho,
+                rho_p,
+                h,
+                sigma_last,
+                energy_j,
+                &mut steps[..nz],
+            );
+        } else {
+            // Layers of several soils: each element's path through `path`, then the
+            // logarithms and the elastic steps of the elastic layers listed.
+            for (k, &sigma) in sigmas[..nz].iter().enumerate() {
+                let soil = &ctx.soils[soil_of[k] as usize];
+                let class = match path(soil, &state!(k), sigma) {
+                    Path::Quiet => {
+                        sigma_last[k] = sigma as f32;
+                        QUIET
+                    }
+                    Path::Unloaded => UNLOADED,
+                    Path::Elastic if sigma > soil.line().sigma_ref_pa => ELASTIC_LN,
+                    Path::Elastic => ELASTIC,
+                    Path::Full => FULL,
+                };
+                layers[class][count[class]] = k as u8;
+                count[class] += 1;
+            }
             steps[..nz].fill(0.0);
             // The elastic logarithms back to back (they overlap in the pipeline rather than
             // each waiting behind the last one's divisions).
@@ -358,27 +500,28 @@ fn step_row_with<const N: usize>(
                 let st = elastic_with(&ctx.soils[soil_of[k] as usize], state!(k), mass[k], sigmas[k], terms[k], ctx.area_m2);
                 store!(k, st);
             }
-            if let [first, .., last] | [first @ last] = &layers[FULL][..count[FULL]] {
-                // The whole tensors (from the direct sum where the source gave only the driver
-                // components), of the full path's layers in one sum over the cells.
-                let (k0, k1) = (*first as usize, *last as usize);
-                ctx.source.full(i, j, k0, &mut stress[k0..=k1]);
-            }
-            for &k in &layers[FULL][..count[FULL]] {
-                let k = k as usize;
-                let drive = || Drive::from_stress(&Stress::from_array(stress[k]), ctx.driver, extras[k]);
-                let st = advance_along(
-                    &ctx.soils[soil_of[k] as usize],
-                    state!(k),
-                    mass[k],
-                    Path::Full,
-                    sigmas[k],
-                    drive,
-                    dt_s,
-                    ctx.area_m2,
-                );
-                store!(k, st);
-            }
+        }
+        let (quiet, moved) = (count[QUIET], count[ELASTIC_LN] + count[ELASTIC] + count[FULL]);
+        if let [first, .., last] | [first @ last] = &layers[FULL][..count[FULL]] {
+            // The whole tensors (from the direct sum where the source gave only the driver
+            // components), of the full path's layers in one sum over the cells.
+            let (k0, k1) = (*first as usize, *last as usize);
+            ctx.source.full(i, j, k0, &mut stress[k0..=k1]);
+        }
+        for &k in &layers[FULL][..count[FULL]] {
+            let k = k as usize;
+            let drive = || Drive::from_stress(&Stress::from_array(stress[k]), ctx.driver, extras[k]);
+            let st = advance_along(
+                &ctx.soils[soil_of[k] as usize],
+                state!(k),
+                mass[k],
+                Path::Full,
+                sigmas[k],
+                drive,
+                dt_s,
+                ctx.area_m2,
+            );
+            store!(k, st);
         }
         touched += quiet + moved;
         if moved == 0 {
@@ -415,6 +558,139 @@ mod tests {
         (*seed % n as u64) as usize
     }
 
+    /// A soil with an elastic path (CL) and one on its virgin line (none).
+    fn two_soils() -> [SoilModel; 2] {
+        let cl = SoilModel::new(&SoilParams::paper_cl()).unwrap();
+        let nc = SoilModel::new(&SoilParams {
+            compression: CompressionLaw::CriticalState { n: 2.2, lambda: 0.1, kappa: 0.01 },
+            ..SoilParams::paper_cl()
+        })
+        .unwrap();
+        [cl, nc]
+    }
+
+    /// Stresses, stress memories and plastic densities at and about each of `soil`'s bounds
+    /// (σ_quiet, σ_ref, σ_e, the memory bound, the two density bounds) and away from them.
+    fn about_the_bounds(soil: &SoilModel) -> (Vec<f64>, Vec<f32>, Vec<f32>) {
+        let q = *soil.quiet();
+        let sref = soil.line().sigma_ref_pa;
+        let about = |v: f64| [v * (1.0 - 1e-6), v, f64::from_bits(v.to_bits() + 1), v * (1.0 + 1e-6)];
+        let mut sigmas = vec![0.0, 1.0, 0.3 * q.sigma_quiet_pa, -5.0, 2.0 * q.sigma_elastic_pa.max(sref)];
+        for v in [q.sigma_quiet_pa, sref, q.sigma_elastic_pa] {
+            sigmas.extend(about(v));
+        }
+        let last_bound = q.sigma_last_below_ref as f64;
+        let mut lasts: Vec<f32> = vec![0.0, 10.0, (0.5 * sref) as f32, (1.5 * sref) as f32];
+        lasts.extend(about(last_bound).map(|v| v as f32));
+        let mut rhos: Vec<f32> = vec![(q.rho_plastic_elastic as f32) + 50.0];
+        for v in [q.rho_plastic_min, q.rho_plastic_elastic] {
+            rhos.extend(about(v).map(|v| v as f32));
+        }
+        (sigmas, lasts, rhos)
+    }
+
+    /// A column's classes and elastic steps in loops over its layers (`classify`,
+    /// `elastic_column`) are `path` and `elastic_with` element by element, to the bit: every
+    /// combination of stress, memory and plastic density about each bound, 20 layers a column,
+    /// for a soil with an elastic path and one without.
+    #[test]
+    fn a_columns_classes_and_elastic_steps_are_the_laws_element_by_element() {
+        for soil in two_soils() {
+            let (sigmas, lasts, rhos) = about_the_bounds(&soil);
+            let mut all = Vec::new();
+            for &sigma in &sigmas {
+                for &last in &lasts {
+                    for &rho_p in &rhos {
+                        // ρ on the element's rebound line at its memory, h = m/ρ, some energy.
+                        let mass = 0.05 * rho_p * (1.0 + all.len() as f32 * 1e-4);
+                        let state = ElementState {
+                            rho_kg_m3: rho_p * 1.001,
+                            rho_plastic_kg_m3: rho_p,
+                            thickness_m: 0.05,
+                            sigma_last_pa: last,
+                            energy_j: 3.0,
+                        };
+                        all.push((sigma, state, mass));
+                    }
+                }
+            }
+            let sref = soil.line().sigma_ref_pa;
+            let mut seen = [0usize; 5];
+            for col in all.chunks(20) {
+                let n = col.len();
+                let sig: Vec<f64> = col.iter().map(|c| c.0).collect();
+                let mut last: Vec<f32> = col.iter().map(|c| c.1.sigma_last_pa).collect();
+                let rho_p: Vec<f32> = col.iter().map(|c| c.1.rho_plastic_kg_m3).collect();
+                let mut rho: Vec<f32> = col.iter().map(|c| c.1.rho_kg_m3).collect();
+                let mut h: Vec<f32> = col.iter().map(|c| c.1.thickness_m).collect();
+                let mut energy: Vec<f32> = col.iter().map(|c| c.1.energy_j).collect();
+                let mass: Vec<f32> = col.iter().map(|c| c.2).collect();
+                let (mut classes, mut ratios, mut terms) = (vec![9u8; n], vec![-1.0; n], vec![-1.0; n]);
+                classify(&soil, &sig, &last, &rho_p, &mut classes, &mut ratios, &mut terms);
+                for k in 0..n {
+                    let want = match path(&soil, &col[k].1, sig[k]) {
+                        Path::Unloaded => UNLOADED,
+                        Path::Quiet => QUIET,
+                        Path::Elastic if sig[k] > sref => ELASTIC_LN,
+                        Path::Elastic => ELASTIC,
+                        Path::Full => FULL,
+                    };
+                    assert_eq!(classes[k] as usize, want, "σ {} memory {} ρ_p {}", sig[k], last[k], rho_p[k]);
+                    assert_eq!(ratios[k].to_bits(), (sig[k] / sref).to_bits());
+                    seen[want] += 1;
+                    if want == ELASTIC_LN {
+                        terms[k] = rebound_term_of_ratio(soil.line().kappa, ratios[k]);
+                        assert_eq!(terms[k].to_bits(), rebound_term(&soil, sig[k]).to_bits());
+                    }
+                }
+                let mut steps = vec![-1.0; n];
+                elastic_column(
+                    Elastic::of(&soil),
+                    &classes,
+                    &sig,
+                    &terms,
+                    &mass,
+                    0.0025,
+                    &mut rho,
+                    &rho_p,
+                    &mut h,
+                    &mut last,
+                    &mut energy,
+                    &mut steps,
+                );
+                for k in 0..n {
+                    let (s0, c) = (col[k].1, classes[k] as usize);
+                    let (want, step) = match c {
+                        ELASTIC_LN | ELASTIC => {
+                            let st = elastic_with(&soil, s0, mass[k], sig[k], terms[k], 0.0025);
+                            (st.state, st.energy_j)
+                        }
+                        QUIET => (ElementState { sigma_last_pa: sig[k] as f32, ..s0 }, 0.0),
+                        _ => (s0, 0.0),
+                    };
+                    let got = ElementState {
+                        rho_kg_m3: rho[k],
+                        rho_plastic_kg_m3: rho_p[k],
+                        thickness_m: h[k],
+                        sigma_last_pa: last[k],
+                        energy_j: energy[k],
+                    };
+                    let bits = |s: ElementState| {
+                        [s.rho_kg_m3, s.rho_plastic_kg_m3, s.thickness_m, s.sigma_last_pa, s.energy_j].map(f32::to_bits)
+                    };
+                    assert_eq!(bits(got), bits(want), "class {c}: {got:?} vs {want:?}");
+                    assert_eq!(steps[k].to_bits(), step.to_bits());
+                }
+            }
+            // Every class comes up (the virgin-line soil has no elastic path).
+            let elastic = seen[ELASTIC_LN] > 0 && seen[ELASTIC] > 0;
+            assert!(
+                seen[UNLOADED] > 0 && seen[QUIET] > 0 && seen[FULL] > 0 && (elastic || soil.quiet().sigma_elastic_pa <= 0.0),
+                "{seen:?}"
+            );
+        }
+    }
+
     /// `all_quiet` says a column is quiet only where `path` finds every element quiet or
     /// unloaded, and says so for most such columns: columns of 20 layers drawn from stresses,
     /// memories and plastic densities at and about every bound (σ_quiet, σ_ref, σ_e, the
@@ -422,27 +698,9 @@ mod tests {
     /// path and one on its virgin line (where it has none).
     #[test]
     fn a_column_is_all_quiet_only_where_every_element_is() {
-        let cl = SoilModel::new(&SoilParams::paper_cl()).unwrap();
-        let nc = SoilModel::new(&SoilParams {
-            compression: CompressionLaw::CriticalState { n: 2.2, lambda: 0.1, kappa: 0.01 },
-            ..SoilParams::paper_cl()
-        })
-        .unwrap();
+        let [cl, nc] = two_soils();
         for soils in [vec![cl.clone(), nc.clone()], vec![nc, cl]] {
-            let q = *soils[0].quiet();
-            let sref = soils[0].line().sigma_ref_pa;
-            let about = |v: f64| [v * (1.0 - 1e-6), v, f64::from_bits(v.to_bits() + 1), v * (1.0 + 1e-6)];
-            let mut sigmas = vec![0.0, 1.0, 0.3 * q.sigma_quiet_pa, -5.0, 2.0 * q.sigma_elastic_pa.max(sref)];
-            for v in [q.sigma_quiet_pa, sref, q.sigma_elastic_pa] {
-                sigmas.extend(about(v));
-            }
-            let last_bound = q.sigma_last_below_ref as f64;
-            let mut lasts: Vec<f32> = vec![0.0, 10.0, (0.5 * sref) as f32];
-            lasts.extend(about(last_bound).map(|v| v as f32));
-            let mut rhos: Vec<f32> = vec![(q.rho_plastic_elastic as f32) + 50.0];
-            for v in [q.rho_plastic_min, q.rho_plastic_elastic] {
-                rhos.extend(about(v).map(|v| v as f32));
-            }
+            let (sigmas, lasts, rhos) = about_the_bounds(&soils[0]);
             // A column is mostly elements of one kind: each element drawn near the column's
             // own, so that quiet columns come up often.
             let mut seed = 0x9e37_79b9_7f4a_7c15u64;
