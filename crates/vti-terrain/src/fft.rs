@@ -390,48 +390,110 @@ impl FftStress {
                     let kn = &spectra[(k * 3 * nc + slot) * n..][..n];
                     let kx = &spectra[(k * 3 * nc + nc + slot) * n..][..n];
                     let ky = &spectra[(k * 3 * nc + 2 * nc + slot) * n..][..n];
-                    let (ln, lx, ly) = (&load_spec[..n], &load_spec[n..2 * n], &load_spec[2 * n..]);
-                    match (present[1], present[2]) {
-                        (true, true) => {
-                            for m in 0..n {
-                                s.spec[m] = kn[m] * ln[m] + kx[m] * lx[m] + ky[m] * ly[m];
-                            }
-                        }
-                        (true, false) => {
-                            for m in 0..n {
-                                s.spec[m] = kn[m] * ln[m] + kx[m] * lx[m];
-                            }
-                        }
-                        (false, true) => {
-                            for m in 0..n {
-                                s.spec[m] = kn[m] * ln[m] + ky[m] * ly[m];
-                            }
-                        }
-                        (false, false) => {
-                            for m in 0..n {
-                                s.spec[m] = kn[m] * ln[m];
-                            }
-                        }
-                    }
+                    let (ln, lx, ly) = (&load_spec[..n], &load_spec[n..2 * n], &load_spec[2 * n..3 * n]);
                     // The heading harmonics' fields f = 3 + 2h (cosine) and 4 + 2h (sine).
-                    for (f, _) in harmonic_present.iter().enumerate().filter(|(_, p)| **p) {
+                    let harmonics = harmonic_present.iter().enumerate().filter(|(_, p)| **p).map(|(f, _)| {
                         let kh = &harmonic_spectra[((k * harmonic_present.len() + f) * nc + slot) * n..][..n];
-                        let lh = &load_spec[(3 + f) * n..(4 + f) * n];
-                        for m in 0..n {
-                            s.spec[m] += kh[m] * lh[m];
-                        }
-                    }
+                        (kh, &load_spec[(3 + f) * n..(4 + f) * n])
+                    });
+                    spectral_product(
+                        &mut s.spec[..n],
+                        (kn, ln),
+                        present[1].then_some((kx, lx)),
+                        present[2].then_some((ky, ly)),
+                        harmonics,
+                    );
                     fft.inverse(s, noy, real);
                     for y in 0..noy {
                         let src = &real[y * px..y * px + nox];
                         let dst = &mut layer[y * nox * nc..(y + 1) * nox * nc];
-                        for (d, v) in dst.chunks_exact_mut(nc).zip(src) {
-                            d[slot] = *v;
+                        if nc == 1 {
+                            // σ_zz alone (the usual driver): the row as it is.
+                            dst.copy_from_slice(src);
+                        } else {
+                            for (d, v) in dst.chunks_exact_mut(nc).zip(src) {
+                                d[slot] = *v;
+                            }
                         }
                     }
                 }
             },
         );
+    }
+}
+
+/// A kernel spectrum and a load spectrum, to be multiplied element by element.
+type Pair<'a> = (&'a [C32], &'a [C32]);
+
+/// `out` = kn·ln (plus kx·lx where the x traction is present, plus ky·ly where the y one is),
+/// then plus each heading harmonic's kh·lh: a layer's spectrum, element by element in that
+/// order.
+/// Built a second time for AVX2 where the CPU has it (eight f32 lanes where the baseline
+/// build has four; no FMA, and Rust never fuses a multiply and an add: the same bits).
+fn spectral_product<'a>(
+    out: &mut [C32],
+    n: Pair<'_>,
+    x: Option<Pair<'_>>,
+    y: Option<Pair<'_>>,
+    harmonics: impl Iterator<Item = Pair<'a>>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: this CPU has AVX2 (just detected; std caches the answer).
+        #[allow(unsafe_code, reason = "a function built for AVX2 is called where the CPU has it")]
+        return unsafe { spectral_product_avx2(out, n, x, y, harmonics) };
+    }
+    spectral_product_any(out, n, x, y, harmonics)
+}
+
+/// [`spectral_product`] built for AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code, reason = "a function built for AVX2 is unsafe to call where the CPU may lack it")]
+#[target_feature(enable = "avx2")]
+unsafe fn spectral_product_avx2<'a>(
+    out: &mut [C32],
+    n: Pair<'_>,
+    x: Option<Pair<'_>>,
+    y: Option<Pair<'_>>,
+    harmonics: impl Iterator<Item = Pair<'a>>,
+) {
+    spectral_product_any(out, n, x, y, harmonics)
+}
+
+/// [`spectral_product`]'s loops (zipped slices: no bounds checks, so they vectorise).
+#[inline(always)]
+fn spectral_product_any<'a>(
+    out: &mut [C32],
+    (kn, ln): Pair<'_>,
+    x: Option<Pair<'_>>,
+    y: Option<Pair<'_>>,
+    harmonics: impl Iterator<Item = Pair<'a>>,
+) {
+    let pairs = out.iter_mut().zip(kn.iter().zip(ln));
+    match (x, y) {
+        (Some((kx, lx)), Some((ky, ly))) => {
+            for ((o, (a, b)), ((c, d), (e, f))) in pairs.zip(kx.iter().zip(lx).zip(ky.iter().zip(ly))) {
+                *o = a * b + c * d + e * f;
+            }
+        }
+        (Some((kc, lc)), None) | (None, Some((kc, lc))) => {
+            for ((o, (a, b)), (c, d)) in pairs.zip(kc.iter().zip(lc)) {
+                *o = a * b + c * d;
+            }
+        }
+        (None, None) => {
+            for (o, (a, b)) in pairs {
+                *o = a * b;
+            }
+        }
+    }
+    for (kh, lh) in harmonics {
+        for (o, (a, b)) in out.iter_mut().zip(kh.iter().zip(lh)) {
+            *o += a * b;
+        }
     }
 }
 

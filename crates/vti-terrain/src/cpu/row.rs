@@ -273,7 +273,7 @@ fn elastic_column(
 /// and plastic density against the quiet bounds, counted without a branch per layer (the top
 /// layer, under the highest stress, tested first). False where that does not show it; the
 /// element loop then finds each element's path.
-#[inline]
+#[inline(always)]
 fn all_quiet(soils: &[SoilModel], soil_of: &[u16], sigmas: &[f64], sigma_last: &[f32], rho_p: &[f32]) -> bool {
     let first = soil_of[0];
     let soil = &soils[first as usize];
