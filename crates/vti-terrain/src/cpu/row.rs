@@ -373,6 +373,7 @@ fn step_row_with<const N: usize>(
     let mut stress = [[0.0f64; 6]; N];
     // Per layer: driver stress, overburden, path, and the elastic path's rebound term.
     let mut sigmas = [0.0f64; N];
+    // (0 without the overburden: only written with it.)
     let mut extras = [0.0f64; N];
     let mut terms = [0.0f64; N];
     let mut ratios = [0.0f64; N];
@@ -411,9 +412,11 @@ fn step_row_with<const N: usize>(
                 steps[k] = st.energy_j;
             }};
         }
-        let mut above = 0.0;
-        for (extra, &m) in extras[..nz].iter_mut().zip(mass) {
-            *extra = if ctx.overburden { overburden_pa(&mut above, m) } else { 0.0 };
+        if ctx.overburden {
+            let mut above = 0.0;
+            for (extra, &m) in extras[..nz].iter_mut().zip(mass) {
+                *extra = overburden_pa(&mut above, m);
+            }
         }
         ctx.source.drivers(i, j, &extras[..nz], &mut stress[..nz], &mut sigmas[..nz], &driver_pa);
         if all_quiet(ctx.soils, soil_of, &sigmas[..nz], sigma_last, rho_p) {
@@ -443,9 +446,18 @@ fn step_row_with<const N: usize>(
             // the loops below, so the same bits.
             let soil = &ctx.soils[soil_of[0] as usize];
             classify(soil, &sigmas[..nz], sigma_last, rho_p, &mut classes[..nz], &mut ratios[..nz], &mut terms[..nz]);
-            for (k, &c) in classes[..nz].iter().enumerate() {
-                layers[c as usize][count[c as usize]] = k as u8;
-                count[c as usize] += 1;
+            // The count of each class (compares and adds, which vectorise), and the layers of
+            // the two classes that are stepped from a list: the logarithms' and the full law's
+            // (most columns have none of the latter).
+            for (c, n) in count.iter_mut().enumerate() {
+                *n = classes[..nz].iter().map(|&k| u32::from(k as usize == c)).sum::<u32>() as usize;
+            }
+            for class in [ELASTIC_LN, FULL].into_iter().filter(|&c| count[c] > 0) {
+                let mut n = 0;
+                for (k, &c) in classes[..nz].iter().enumerate() {
+                    layers[class][n] = k as u8;
+                    n += usize::from(c as usize == class);
+                }
             }
             let kappa = soil.line().kappa;
             for &k in &layers[ELASTIC_LN][..count[ELASTIC_LN]] {
