@@ -290,20 +290,19 @@ fn all_quiet(soils: &[SoilModel], soil_of: &[u16], sigmas: &[f64], sigma_last: &
         c if (c as f64) < b => f32::from_bits(c.to_bits() + 1),
         c => c,
     };
-    // Counts of the elements within each bound, one array at a time (a compare and an add per
-    // element, which vectorise; NaN is within none).
-    let n = sigmas.len();
-    let below = |bound: f64| sigmas.iter().map(|&s| usize::from(s < bound)).sum::<usize>() == n;
-    let dense = |bound: f32| rho_p.iter().map(|&r| u32::from(r >= bound)).sum::<u32>() as usize == n;
-    let memory = sigma_last.iter().map(|&l| u32::from(l < q.sigma_last_below_ref)).sum::<u32>() as usize;
-    let one_soil = soil_of.iter().map(|&s| u32::from(s == first)).sum::<u32>() as usize;
-    if memory != n || one_soil != n {
-        return false;
+    // Counts of the elements that pass each of `path`'s quiet tests — the elastic one (denser
+    // than the undisturbed state, at or below σ_ref and σ_e) and the plain one — with the
+    // memory below σ_ref and the column's soil, in one loop over the layers (compares, ands
+    // and adds, which vectorise; NaN passes none).
+    let (d_elastic, d_plain) = (at_least(q.rho_plastic_elastic), at_least(q.rho_plastic_min));
+    let (mut elastic, mut plain) = (0u32, 0u32);
+    for (((&s, &l), &r), &o) in sigmas.iter().zip(sigma_last).zip(rho_p).zip(soil_of) {
+        let common = (l < q.sigma_last_below_ref) & (o == first);
+        elastic += u32::from(common & (s < elastic_below) & (r >= d_elastic));
+        plain += u32::from(common & (s < q.sigma_quiet_pa) & (r >= d_plain));
     }
-    // Each element then passes one of `path`'s quiet tests: the elastic one (denser than the
-    // undisturbed state, at or below σ_ref and σ_e) or the plain one.
-    (below(elastic_below) && dense(at_least(q.rho_plastic_elastic)))
-        || (below(q.sigma_quiet_pa) && dense(at_least(q.rho_plastic_min)))
+    let n = sigmas.len() as u32;
+    elastic == n || plain == n
 }
 
 /// Per-row outcome: (energy J, peak sinkage m, elements advanced).
