@@ -21,17 +21,24 @@ type C32 = Complex<f32>;
 /// Index map of the y-kernel from the x-kernel: T_y(di, dj)[c] = T_x(dj, di)[SWAP[c]].
 const SWAP: [usize; 6] = [1, 0, 2, 3, 5, 4];
 
-/// Smallest n ≥ m whose only prime factors are 2, 3 and 5 (fast FFT sizes).
+/// Smallest n ≥ m that rustfft transforms fast: 2^a·3^b, or 2^a·3^b·5 with a ≥ 3. Its AVX
+/// kernels cover those; a 5² or a 5 beside a small power of two (25, 30, 45, 50, 90, 100, …)
+/// falls to scalar butterflies at 2–4× the time per point (rustfft 6.4 and realfft 3.5 on the
+/// project's 2-core AMD EPYC, f32: 90 points 2.3 ns a point where 96 take 0.93; BENCHMARKS.md),
+/// so the next such size is faster even where it is longer. A fixed rule, so a region's
+/// transform size, and with it every bit of the result, is the same on every machine.
 pub fn good_size(m: usize) -> usize {
     let mut n = m.max(1);
     loop {
         let mut r = n;
-        for p in [2, 3, 5] {
+        let mut powers = [0u32; 3];
+        for (p, e) in [2, 3, 5].into_iter().zip(&mut powers) {
             while r % p == 0 {
                 r /= p;
+                *e += 1;
             }
         }
-        if r == 1 {
+        if r == 1 && (powers[2] == 0 || (powers[2] == 1 && powers[0] >= 3)) {
             return n;
         }
         n += 1;
@@ -511,7 +518,7 @@ mod tests {
         let mut made = Vec::new();
         for _ in 0..3 {
             for n in 0..13 {
-                let region = Region { i0: 0, i1: 12 + 2 * n, j0: 0, j1: 12 + (n % 3) };
+                let region = Region { i0: 0, i1: 12 + 7 * n, j0: 0, j1: 12 + (n % 3) };
                 assert!(fft.prepare(&tables, &[cell(6, 6)], region, &[2]));
             }
             made.push(fft.kernel_sets_made());
@@ -558,8 +565,17 @@ mod tests {
     #[test]
     fn good_sizes() {
         assert_eq!(good_size(79), 80);
-        assert_eq!(good_size(97), 100);
+        assert_eq!(good_size(97), 108);
+        assert_eq!(good_size(84), 96);
+        assert_eq!(good_size(41), 48);
+        assert_eq!(good_size(115), 120);
         assert_eq!(good_size(1), 1);
         assert_eq!(good_size(7), 8);
+        // A size is its own good size, and never much longer than asked for (the fast forms
+        // are dense: at most 3/2·… apart below 100, under a fifth above).
+        for m in 1..5000 {
+            let n = good_size(m);
+            assert!(n >= m && good_size(n) == n && (m < 100 || 5 * n <= 6 * m), "good_size({m}) = {n}");
+        }
     }
 }
