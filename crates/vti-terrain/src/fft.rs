@@ -13,7 +13,7 @@ use crate::loads::LoadedCell;
 use crate::tables::{signs, InfluenceTables, ENTRY};
 use rayon::prelude::*;
 use realfft::num_complex::Complex;
-use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use realfft::{RealFftPlanner, RealToComplex};
 use std::sync::Arc;
 
 type C32 = Complex<f32>;
@@ -52,7 +52,8 @@ struct Fft2 {
     py: usize,
     h: usize,
     r2c: Arc<dyn RealToComplex<f32>>,
-    c2r: Arc<dyn ComplexToReal<f32>>,
+    /// The rows' inverse: a complex transform of px, two real rows at once.
+    row_inv: Arc<dyn rustfft::Fft<f32>>,
     col_fwd: Arc<dyn rustfft::Fft<f32>>,
     col_inv: Arc<dyn rustfft::Fft<f32>>,
 }
@@ -61,6 +62,10 @@ struct Fft2 {
 struct Scratch {
     row: Vec<f32>,
     row_spec: Vec<C32>,
+    /// The second row's half spectrum of an inverse's pair of rows, and the two as one
+    /// complex row (px).
+    row_spec2: Vec<C32>,
+    pair: Vec<C32>,
     real: Vec<C32>,
     col: Vec<C32>,
     spec: Vec<C32>,
@@ -81,18 +86,20 @@ impl Fft2 {
             py,
             h: px / 2 + 1,
             r2c: rp.plan_fft_forward(px),
-            c2r: rp.plan_fft_inverse(px),
+            row_inv: cp.plan_fft_inverse(px),
             col_fwd: cp.plan_fft_forward(py),
             col_inv: cp.plan_fft_inverse(py),
         }
     }
 
     fn scratch(&self) -> Scratch {
-        let real = self.r2c.get_scratch_len().max(self.c2r.get_scratch_len());
+        let real = self.r2c.get_scratch_len().max(self.row_inv.get_inplace_scratch_len());
         let col = self.col_fwd.get_inplace_scratch_len().max(self.col_inv.get_inplace_scratch_len());
         Scratch {
             row: vec![0.0; self.px],
             row_spec: vec![C32::default(); self.h],
+            row_spec2: vec![C32::default(); self.h],
+            pair: vec![C32::default(); self.px],
             real: vec![C32::default(); real],
             col: vec![C32::default(); col],
             spec: vec![C32::default(); self.h * self.py],
@@ -115,25 +122,62 @@ impl Fft2 {
         self.col_fwd.process_with_scratch(spec, &mut s.col);
     }
 
-    /// Inverse transform of `s.spec` (destroyed) into the first `rows` rows of `out` (px·py,
-    /// row-major), unnormalised. Rows past `rows` (the zero padding) are not computed.
-    #[allow(
-        clippy::expect_used,
-        reason = "the buffers are made with the plan's own sizes; realfft fails only on a size mismatch"
-    )]
-    fn inverse(&self, s: &mut Scratch, rows: usize, out: &mut [f32]) {
+    /// Inverse transform of `s.spec` (destroyed), unnormalised: the first `width` values of
+    /// each of its first `rows` rows into `out`, row y at `out[y·stride..]` (`width` ≤ px ≤
+    /// `stride` for the whole grid, or `width` = `stride` for a region's plane). Rows past
+    /// `rows` (the zero padding) are not computed.
+    ///
+    /// The columns' inverse, then the rows two at a time: rows a and b are real, so one
+    /// complex inverse of A + i·B (their spectra made whole by Hermitian symmetry,
+    /// X[px − k] = X[k]*) has a for its real part and b for its imaginary part — one complex
+    /// transform of px for two real ones (realfft's, a scalar pre-pass and a complex
+    /// transform of px/2 each: rustfft's AVX kernels do the whole length faster).
+    fn inverse(&self, s: &mut Scratch, rows: usize, out: &mut [f32], stride: usize, width: usize) {
         self.col_inv.process_with_scratch(&mut s.spec, &mut s.col);
-        for y in 0..rows.min(self.py) {
-            for x in 0..self.h {
-                s.row_spec[x] = s.spec[x * self.py + y];
+        let (px, py, h) = (self.px, self.py, self.h);
+        let rows = rows.min(py);
+        for y in (0..rows).step_by(2) {
+            // Row y's half spectrum, and row y + 1's (0 past the last row).
+            let (a, b) = (&mut s.row_spec, &mut s.row_spec2);
+            for (d, v) in a.iter_mut().zip(s.spec[y..].iter().step_by(py)) {
+                *d = *v;
             }
-            // A real signal's DC (and, for even px, Nyquist) bins are real; drop rounding residue.
-            s.row_spec[0].im = 0.0;
-            if self.px % 2 == 0 {
-                s.row_spec[self.h - 1].im = 0.0;
+            if y + 1 < rows {
+                for (d, v) in b.iter_mut().zip(s.spec[y + 1..].iter().step_by(py)) {
+                    *d = *v;
+                }
+            } else {
+                b.fill(C32::default());
             }
-            let out = &mut out[y * self.px..(y + 1) * self.px];
-            self.c2r.process_with_scratch(&mut s.row_spec, out, &mut s.real).expect("sizes match the plan");
+            // A real signal's DC (and, for even px, Nyquist) bins are real; drop rounding
+            // residue (it would leak from one row into the other).
+            for x in [0, h - 1].into_iter().filter(|&x| x == 0 || px % 2 == 0) {
+                a[x].im = 0.0;
+                b[x].im = 0.0;
+            }
+            // Z[k] = A[k] + i·B[k]: (Ar − Bi) + i(Ai + Br) for k < h, and from the conjugates
+            // A[px − k]*, B[px − k]* above: (Ar + Bi) + i(Br − Ai).
+            let (lower, upper) = s.pair.split_at_mut(h);
+            for ((z, a), b) in lower.iter_mut().zip(a.iter()).zip(b.iter()) {
+                *z = C32::new(a.re - b.im, a.im + b.re);
+            }
+            for (z, (a, b)) in upper.iter_mut().rev().zip(a[1..].iter().zip(&b[1..])) {
+                *z = C32::new(a.re + b.im, b.re - a.im);
+            }
+            self.row_inv.process_with_scratch(&mut s.pair, &mut s.real);
+            let z = &s.pair[..width];
+            let tail = &mut out[y * stride..];
+            let (row_a, rest) = tail.split_at_mut(stride.min(tail.len()));
+            if y + 1 < rows {
+                for ((z, a), b) in z.iter().zip(&mut row_a[..width]).zip(&mut rest[..width]) {
+                    *a = z.re;
+                    *b = z.im;
+                }
+            } else {
+                for (z, a) in z.iter().zip(&mut row_a[..width]) {
+                    *a = z.re;
+                }
+            }
         }
     }
 }
@@ -410,14 +454,14 @@ impl FftStress {
                         present[2].then_some((ky, ly)),
                         harmonics,
                     );
-                    fft.inverse(s, noy, real);
-                    for y in 0..noy {
-                        let src = &real[y * px..y * px + nox];
-                        let dst = &mut layer[y * nox * nc..(y + 1) * nox * nc];
-                        if nc == 1 {
-                            // σ_zz alone (the usual driver): the row as it is.
-                            dst.copy_from_slice(src);
-                        } else {
+                    if nc == 1 {
+                        // σ_zz alone (the usual driver): the rows straight into the plane.
+                        fft.inverse(s, noy, layer, nox, nox);
+                    } else {
+                        fft.inverse(s, noy, real, px, nox);
+                        for y in 0..noy {
+                            let src = &real[y * px..y * px + nox];
+                            let dst = &mut layer[y * nox * nc..(y + 1) * nox * nc];
                             for (d, v) in dst.chunks_exact_mut(nc).zip(src) {
                                 d[slot] = *v;
                             }
@@ -559,6 +603,40 @@ mod tests {
                 }
             }
             assert!(all.iter().any(|v| *v != 0.0));
+        }
+    }
+
+    /// The inverse (its rows two at a time as one complex transform) undoes the forward one:
+    /// px·py times the input, for even and odd row lengths and an odd number of rows asked for
+    /// (the last row alone), to f32 rounding.
+    #[test]
+    fn the_inverse_undoes_the_forward_transform() {
+        for (px, py, rows) in [(48, 96, 84), (27, 16, 15), (16, 27, 27), (9, 8, 1)] {
+            let fft = Fft2::new(px, py);
+            let mut s = fft.scratch();
+            let mut seed = 0x2545_f491_4f6c_dd1du64;
+            let input: Vec<f32> = (0..px * py)
+                .map(|_| {
+                    seed ^= seed << 13;
+                    seed ^= seed >> 7;
+                    seed ^= seed << 17;
+                    (seed % 2001) as f32 / 1000.0 - 1.0
+                })
+                .collect();
+            let mut spec = vec![C32::default(); fft.h * py];
+            fft.forward(&input, &mut spec, &mut s);
+            s.spec.copy_from_slice(&spec);
+            let mut out = vec![f32::NAN; px * py];
+            fft.inverse(&mut s, rows, &mut out, px, px);
+            let n = (px * py) as f32;
+            for y in 0..rows {
+                for x in 0..px {
+                    let (got, want) = (out[y * px + x] / n, input[y * px + x]);
+                    assert!((got - want).abs() < 2e-5, "{px}×{py}: ({x}, {y}) {got} vs {want}");
+                }
+            }
+            // Rows past those asked for are not written.
+            assert!(out[rows * px..].iter().all(|v| v.is_nan()));
         }
     }
 
