@@ -435,7 +435,9 @@ impl FftStress {
         let harmonic_present = &ready.harmonic;
         let harmonic_spectra: &[C32] = ready.kernels.harmonic.get().map_or(&[], |v| v.as_slice());
         out.par_chunks_mut(plane * nc).enumerate().for_each_init(
-            || (fft.scratch(), vec![0.0f32; grid]),
+            // (The whole grid only to interleave several components: σ_zz alone goes straight
+            // into its plane.)
+            || (fft.scratch(), vec![0.0f32; if nc == 1 { 0 } else { grid }]),
             |(s, real), (k, layer)| {
                 for slot in 0..nc {
                     let kn = &spectra[(k * 3 * nc + slot) * n..][..n];
