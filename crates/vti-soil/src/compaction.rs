@@ -168,7 +168,8 @@ pub(crate) fn advance_full(
     let mut rho_p = s.rho_plastic_kg_m3 as f64;
     let e_p = rho_s / rho_p - 1.0;
     // ln(σ/σ_ref), once; the floor σ_ref becomes a floor of 0 on the logarithm.
-    let ln_ratio = if sigma > 0.0 { (sigma / line.sigma_ref_pa).ln() } else { f64::NEG_INFINITY };
+    // (crate::ln, as the elastic step's rebound term takes it: the two agree to the bit.)
+    let ln_ratio = if sigma > 0.0 { crate::ln::ln(sigma / line.sigma_ref_pa) } else { f64::NEG_INFINITY };
     // Shear-induced compaction as an effective driver: the Bailey–Johnson strain D·η shifts the
     // virgin point by Δe = D·η·(1 + e), i.e. ln(σ_eff/σ) = D·η·(1 + e)/(λ − κ). Yield, target
     // and stress memory all use σ_eff, so the lag and the memory stay consistent.
@@ -377,11 +378,14 @@ pub fn rebound_term(model: &SoilModel, sigma: f64) -> f64 {
 }
 
 /// [`rebound_term`] from the stress ratio σ/σ_ref already taken (`ratio`, by a caller that
-/// divides many elements' stresses at once): κ·ln(ratio) above 1, else 0.
-#[inline]
+/// divides many elements' stresses at once): κ·ln(ratio) above 1, else 0. Branch-free
+/// ([`crate::ln::ln_normal`], [`crate::ln::ln`]'s own above 1, and a select), so a loop of it
+/// over a column's layers vectorises.
+#[inline(always)]
 pub fn rebound_term_of_ratio(kappa: f64, ratio: f64) -> f64 {
+    let term = kappa * crate::ln::ln_normal(ratio);
     if ratio > 1.0 {
-        kappa * ratio.ln()
+        term
     } else {
         0.0
     }

@@ -7,6 +7,7 @@
 //!   closed forms of a uniform circular load (§2.3–§2.4);
 //! - [`compaction`]: the visco-elasto-plastic law of one element with stress memory, viscous
 //!   lag, shear-induced compaction, mass-conserving thickness and energy (§3);
+//! - [`ln`]: the natural logarithm the law takes, without a branch, so loops of it vectorise;
 //! - [`params`] and [`pedotransfer`]: soil parameters, USCS presets, pedotransfer functions and
 //!   their validation (§4).
 //!
@@ -19,6 +20,7 @@
 pub mod compaction;
 pub mod contact;
 pub mod influence;
+pub mod ln;
 pub mod params;
 pub mod pedotransfer;
 pub mod quadrature;

@@ -174,32 +174,21 @@ pub fn driver_components(driver: DriverStress) -> &'static [usize] {
     }
 }
 
-// The path classes of [`step_row_with`]: the elastic path above σ_ref (with a logarithm) and
-// at or below it, the full law, the quiet path, unloaded.
-const ELASTIC_LN: usize = 0;
-const ELASTIC: usize = 1;
-const FULL: usize = 2;
-const QUIET: usize = 3;
-const UNLOADED: usize = 4;
+// The path classes of [`step_row_with`]: the elastic path, the full law, the quiet path,
+// unloaded.
+const ELASTIC: usize = 0;
+const FULL: usize = 1;
+const QUIET: usize = 2;
+const UNLOADED: usize = 3;
+const CLASSES: usize = 4;
 
 /// [`path`]'s class of each element of a column of one soil (`classes`, one of the classes
-/// above), in one loop without a branch or a soil lookup per element (it vectorises), with
-/// each element's σ/σ_ref (`ratios`, for [`rebound_term_of_ratio`]) and its strain term 0
-/// (`terms`, the elastic path's at or below σ_ref).
+/// above), in one loop without a branch or a soil lookup per element (it vectorises).
 #[inline(always)]
-fn classify(
-    soil: &SoilModel,
-    sigmas: &[f64],
-    sigma_last: &[f32],
-    rho_p: &[f32],
-    classes: &mut [u8],
-    ratios: &mut [f64],
-    terms: &mut [f64],
-) {
+fn classify(soil: &SoilModel, sigmas: &[f64], sigma_last: &[f32], rho_p: &[f32], classes: &mut [u8]) {
     let (q, sref) = (soil.quiet(), soil.line().sigma_ref_pa);
     let n = sigmas.len();
-    let (sigma_last, rho_p, classes, ratios, terms) =
-        (&sigma_last[..n], &rho_p[..n], &mut classes[..n], &mut ratios[..n], &mut terms[..n]);
+    let (sigma_last, rho_p, classes) = (&sigma_last[..n], &rho_p[..n], &mut classes[..n]);
     for k in 0..n {
         let (sigma, last, rp) = (sigmas[k], sigma_last[k], rho_p[k] as f64);
         // `path`'s tests, each on its own (`&` and `|`, not `&&` and `||`: no branch).
@@ -207,32 +196,16 @@ fn classify(
         let unloaded = (sigma == 0.0) & (last == 0.0);
         let quiet = (last < q.sigma_last_below_ref)
             & (((sigma < q.sigma_quiet_pa) & (rp >= q.rho_plastic_min)) | (elastic & (sigma <= sref)));
-        // σ > σ_ref, not σ/σ_ref > 1 as `rebound_term` tests: they differ only where σ/σ_ref
-        // rounds to 1, whose logarithm is +0, the term of the other class.
-        let moving = if elastic {
-            if sigma > sref {
-                ELASTIC_LN
-            } else {
-                ELASTIC
-            }
-        } else {
-            FULL
-        };
-        classes[k] = if unloaded {
-            UNLOADED
-        } else if quiet {
-            QUIET
-        } else {
-            moving
-        } as u8;
-        ratios[k] = sigma / sref;
-        terms[k] = 0.0;
+        // Unloaded before quiet before elastic before full, as `path` tests them: the largest
+        // of the classes that apply (a max, not a chain of ifs, which the vectoriser left).
+        classes[k] = (UNLOADED as u8 * u8::from(unloaded)).max(QUIET as u8 * u8::from(quiet)).max(FULL as u8 * u8::from(!elastic));
     }
 }
 
 /// The elastic and the quiet steps of a column of one soil, every layer in one loop without a
-/// branch (it vectorises: the divisions of several layers at once): each layer's elastic step
-/// is computed ([`Elastic::step`], [`elastic_with`]'s own) and kept where its class is
+/// branch (it vectorises: the divisions and the logarithms of several layers at once): each
+/// layer's rebound term ([`rebound_term_of_ratio`], [`rebound_term`]'s own) and elastic step
+/// ([`Elastic::step`], [`elastic_with`]'s own) are computed and kept where its class is
 /// elastic; a quiet one's stress memory moves; `steps` gets each layer's energy (0 but the
 /// elastic ones'). The full and the unloaded layers are left as they are.
 #[allow(clippy::too_many_arguments, reason = "a column's arrays, each its own slice")]
@@ -241,7 +214,7 @@ fn elastic_column(
     law: Elastic,
     classes: &[u8],
     sigmas: &[f64],
-    terms: &[f64],
+    terms: &mut [f64],
     mass: &[f32],
     area_m2: f64,
     rho: &mut [f32],
@@ -252,11 +225,16 @@ fn elastic_column(
     steps: &mut [f64],
 ) {
     let n = classes.len();
-    let (sigmas, terms, mass, rho, rho_p) = (&sigmas[..n], &terms[..n], &mass[..n], &mut rho[..n], &rho_p[..n]);
+    let (sigmas, terms, mass, rho, rho_p) = (&sigmas[..n], &mut terms[..n], &mass[..n], &mut rho[..n], &rho_p[..n]);
+    // The rebound terms first, in a loop of their own (the vectoriser takes it whole; inside
+    // the loop below it took the logarithm two lanes at a time, or one).
+    for (term, &sigma) in terms.iter_mut().zip(sigmas) {
+        *term = rebound_term_of_ratio(law.kappa, sigma / law.sigma_ref_pa);
+    }
     let (h, sigma_last, energy_j, steps) = (&mut h[..n], &mut sigma_last[..n], &mut energy_j[..n], &mut steps[..n]);
     for k in 0..n {
         let c = classes[k] as usize;
-        let elastic = (c == ELASTIC_LN) | (c == ELASTIC);
+        let elastic = c == ELASTIC;
         let (sigma, last) = (sigmas[k], sigma_last[k]);
         let (rho_e, h_e, energy) = law.step(rho_p[k], last, mass[k], sigma, terms[k], area_m2);
         let total = (energy_j[k] as f64 + energy) as f32;
@@ -370,15 +348,14 @@ fn step_row_with<const N: usize>(
 ) -> RowOut {
     let nz = ctx.nz;
     let mut stress = [[0.0f64; 6]; N];
-    // Per layer: driver stress, overburden, path, and the elastic path's rebound term.
+    // Per layer: driver stress, overburden, path, the elastic path's rebound term.
     let mut sigmas = [0.0f64; N];
     // (0 without the overburden: only written with it.)
     let mut extras = [0.0f64; N];
     let mut terms = [0.0f64; N];
-    let mut ratios = [0.0f64; N];
     let mut classes = [0u8; N];
     // The layers of each path class (u8: N ≤ 256), and the energy each layer's step took.
-    let mut layers = [[0u8; N]; 5];
+    let mut layers = [[0u8; N]; CLASSES];
     let mut steps = [0.0f64; N];
     let (mut energy, mut peak, mut touched) = (0.0, 0.0f64, 0usize);
     for i in i0..=i1 {
@@ -433,41 +410,35 @@ fn step_row_with<const N: usize>(
             peak = peak.max(row.undisturbed[i] - row.height[i]);
             continue;
         }
-        // Each element's path, and the layers of each path listed in order: elastic above
-        // σ_ref (with a logarithm), elastic at or below it, full, quiet, unloaded. An unloaded
+        // Each element's path, and the layers of each path listed in order: elastic, full,
+        // quiet, unloaded. An unloaded
         // element stays as it is; the quiet path (most elements of a step) moves only the
         // stress memory (its energy is 0), as it leaves ρ and h is m/ρ already (every path
         // leaves h = m/ρ, and the terrain starts so).
-        let mut count = [0usize; 5];
+        let mut count = [0usize; CLASSES];
         if soil_of.iter().map(|&s| u32::from(s == soil_of[0])).sum::<u32>() as usize == nz {
             // A column of one soil (most are): its classes, logarithms and elastic steps in
             // loops over its layers side by side; the same operations on the same values as
             // the loops below, so the same bits.
             let soil = &ctx.soils[soil_of[0] as usize];
-            classify(soil, &sigmas[..nz], sigma_last, rho_p, &mut classes[..nz], &mut ratios[..nz], &mut terms[..nz]);
+            classify(soil, &sigmas[..nz], sigma_last, rho_p, &mut classes[..nz]);
             // The count of each class (compares and adds, which vectorise), and the layers of
-            // the two classes that are stepped from a list: the logarithms' and the full law's
-            // (most columns have none of the latter).
+            // the full law, the one class stepped from a list (most columns have none).
             for (c, n) in count.iter_mut().enumerate() {
                 *n = classes[..nz].iter().map(|&k| u32::from(k as usize == c)).sum::<u32>() as usize;
             }
-            for class in [ELASTIC_LN, FULL].into_iter().filter(|&c| count[c] > 0) {
+            if count[FULL] > 0 {
                 let mut n = 0;
                 for (k, &c) in classes[..nz].iter().enumerate() {
-                    layers[class][n] = k as u8;
-                    n += usize::from(c as usize == class);
+                    layers[FULL][n] = k as u8;
+                    n += usize::from(c as usize == FULL);
                 }
             }
-            let kappa = soil.line().kappa;
-            for &k in &layers[ELASTIC_LN][..count[ELASTIC_LN]] {
-                terms[k as usize] = rebound_term_of_ratio(kappa, ratios[k as usize]);
-            }
-            let law = Elastic::of(soil);
             elastic_column(
-                law,
+                Elastic::of(soil),
                 &classes[..nz],
                 &sigmas[..nz],
-                &terms[..nz],
+                &mut terms[..nz],
                 mass,
                 ctx.area_m2,
                 rho,
@@ -478,8 +449,8 @@ fn step_row_with<const N: usize>(
                 &mut steps[..nz],
             );
         } else {
-            // Layers of several soils: each element's path through `path`, then the
-            // logarithms and the elastic steps of the elastic layers listed.
+            // Layers of several soils: each element's path through `path`, then the elastic
+            // steps of the elastic layers listed.
             for (k, &sigma) in sigmas[..nz].iter().enumerate() {
                 let soil = &ctx.soils[soil_of[k] as usize];
                 let class = match path(soil, &state!(k), sigma) {
@@ -488,7 +459,6 @@ fn step_row_with<const N: usize>(
                         QUIET
                     }
                     Path::Unloaded => UNLOADED,
-                    Path::Elastic if sigma > soil.line().sigma_ref_pa => ELASTIC_LN,
                     Path::Elastic => ELASTIC,
                     Path::Full => FULL,
                 };
@@ -496,23 +466,13 @@ fn step_row_with<const N: usize>(
                 count[class] += 1;
             }
             steps[..nz].fill(0.0);
-            // The elastic logarithms back to back (they overlap in the pipeline rather than
-            // each waiting behind the last one's divisions).
-            for &k in &layers[ELASTIC_LN][..count[ELASTIC_LN]] {
-                let k = k as usize;
-                terms[k] = rebound_term(&ctx.soils[soil_of[k] as usize], sigmas[k]);
-            }
             for &k in &layers[ELASTIC][..count[ELASTIC]] {
-                terms[k as usize] = 0.0;
-            }
-            let elastic = layers[ELASTIC_LN][..count[ELASTIC_LN]].iter().chain(&layers[ELASTIC][..count[ELASTIC]]);
-            for &k in elastic {
-                let k = k as usize;
-                let st = elastic_with(&ctx.soils[soil_of[k] as usize], state!(k), mass[k], sigmas[k], terms[k], ctx.area_m2);
+                let (k, soil) = (k as usize, &ctx.soils[soil_of[k as usize] as usize]);
+                let st = elastic_with(soil, state!(k), mass[k], sigmas[k], rebound_term(soil, sigmas[k]), ctx.area_m2);
                 store!(k, st);
             }
         }
-        let (quiet, moved) = (count[QUIET], count[ELASTIC_LN] + count[ELASTIC] + count[FULL]);
+        let (quiet, moved) = (count[QUIET], count[ELASTIC] + count[FULL]);
         if let [first, .., last] | [first @ last] = &layers[FULL][..count[FULL]] {
             // The whole tensors (from the direct sum where the source gave only the driver
             // components), of the full path's layers in one sum over the cells.

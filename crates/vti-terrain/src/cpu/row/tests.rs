@@ -68,7 +68,8 @@ fn a_columns_classes_and_elastic_steps_are_the_laws_element_by_element() {
             }
         }
         let sref = soil.line().sigma_ref_pa;
-        let mut seen = [0usize; 5];
+        // The classes seen, and the elastic elements above σ_ref (with a logarithm) and at or below.
+        let (mut seen, mut elastic_above, mut elastic_below) = ([0usize; CLASSES], 0, 0);
         for col in all.chunks(20) {
             let n = col.len();
             let sig: Vec<f64> = col.iter().map(|c| c.0).collect();
@@ -78,22 +79,23 @@ fn a_columns_classes_and_elastic_steps_are_the_laws_element_by_element() {
             let mut h: Vec<f32> = col.iter().map(|c| c.1.thickness_m).collect();
             let mut energy: Vec<f32> = col.iter().map(|c| c.1.energy_j).collect();
             let mass: Vec<f32> = col.iter().map(|c| c.2).collect();
-            let (mut classes, mut ratios, mut terms) = (vec![9u8; n], vec![-1.0; n], vec![-1.0; n]);
-            classify(&soil, &sig, &last, &rho_p, &mut classes, &mut ratios, &mut terms);
+            let mut classes = vec![9u8; n];
+            classify(&soil, &sig, &last, &rho_p, &mut classes);
             for k in 0..n {
                 let want = match path(&soil, &col[k].1, sig[k]) {
                     Path::Unloaded => UNLOADED,
                     Path::Quiet => QUIET,
-                    Path::Elastic if sig[k] > sref => ELASTIC_LN,
                     Path::Elastic => ELASTIC,
                     Path::Full => FULL,
                 };
                 assert_eq!(classes[k] as usize, want, "σ {} memory {} ρ_p {}", sig[k], last[k], rho_p[k]);
-                assert_eq!(ratios[k].to_bits(), (sig[k] / sref).to_bits());
                 seen[want] += 1;
-                if want == ELASTIC_LN {
-                    terms[k] = rebound_term_of_ratio(soil.line().kappa, ratios[k]);
-                    assert_eq!(terms[k].to_bits(), rebound_term(&soil, sig[k]).to_bits());
+                if want == ELASTIC {
+                    if sig[k] > sref {
+                        elastic_above += 1;
+                    } else {
+                        elastic_below += 1;
+                    }
                 }
             }
             let mut steps = vec![-1.0; n];
@@ -101,7 +103,7 @@ fn a_columns_classes_and_elastic_steps_are_the_laws_element_by_element() {
                 Elastic::of(&soil),
                 &classes,
                 &sig,
-                &terms,
+                &mut vec![-1.0; n],
                 &mass,
                 0.0025,
                 &mut rho,
@@ -114,8 +116,8 @@ fn a_columns_classes_and_elastic_steps_are_the_laws_element_by_element() {
             for k in 0..n {
                 let (s0, c) = (col[k].1, classes[k] as usize);
                 let (want, step) = match c {
-                    ELASTIC_LN | ELASTIC => {
-                        let st = elastic_with(&soil, s0, mass[k], sig[k], terms[k], 0.0025);
+                    ELASTIC => {
+                        let st = elastic_with(&soil, s0, mass[k], sig[k], rebound_term(&soil, sig[k]), 0.0025);
                         (st.state, st.energy_j)
                     }
                     QUIET => (ElementState { sigma_last_pa: sig[k] as f32, ..s0 }, 0.0),
@@ -136,10 +138,10 @@ fn a_columns_classes_and_elastic_steps_are_the_laws_element_by_element() {
             }
         }
         // Every class comes up (the virgin-line soil has no elastic path).
-        let elastic = seen[ELASTIC_LN] > 0 && seen[ELASTIC] > 0;
+        let elastic = elastic_above > 0 && elastic_below > 0;
         assert!(
             seen[UNLOADED] > 0 && seen[QUIET] > 0 && seen[FULL] > 0 && (elastic || soil.quiet().sigma_elastic_pa <= 0.0),
-            "{seen:?}"
+            "{seen:?}, elastic above σ_ref {elastic_above}, at or below {elastic_below}"
         );
     }
 }
