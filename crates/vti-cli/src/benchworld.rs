@@ -59,7 +59,6 @@ fn rss_mib() -> f64 {
 }
 
 fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
-    let cfg = TerrainConfig { heading_harmonics: args.heading_harmonics, ..w4_terrain(1.0) };
     let dt = 1e-3;
     let speed = 10.0; // m/s: 1 cm per tick
     writeln!(
@@ -85,13 +84,24 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     anyhow::ensure!(!methods.is_empty(), "--methods: name at least one of point, direct, fft, auto");
     anyhow::ensure!(args.headings.iter().all(|h| h.is_finite()), "--headings: finite degrees, e.g. 0,30");
     anyhow::ensure!(!args.far_field.is_empty(), "--far-field: name at least one rate, e.g. 1 (every step) or 1,10");
+    anyhow::ensure!(
+        !args.influence_radius_m.is_empty() && args.influence_radius_m.iter().all(|r| r.is_finite() && *r > 0.0),
+        "--influence-radius-m: positive radii in metres, e.g. 1 or 1,0.75"
+    );
     let mut backends = Vec::new();
-    for &heading in &args.headings {
-        for &every in &args.far_field {
-            for &m in &methods {
-                let cfg = TerrainConfig { far_field_every_steps: every, near_field_m: args.near_field_m, ..cfg.clone() };
-                let terrain = vti_ground::terrain(cfg).context("W4 terrain (--far-field, --near-field-m)")?;
-                backends.push((heading, CpuBackend::new(terrain, Some(args.threads))?.with_method(m)));
+    for &radius in &args.influence_radius_m {
+        for &heading in &args.headings {
+            for &every in &args.far_field {
+                for &m in &methods {
+                    let cfg = TerrainConfig {
+                        heading_harmonics: args.heading_harmonics,
+                        far_field_every_steps: every,
+                        near_field_m: args.near_field_m,
+                        ..w4_terrain(radius)
+                    };
+                    let terrain = vti_ground::terrain(cfg).context("W4 terrain (--far-field, --near-field-m, --influence-radius-m)")?;
+                    backends.push((heading, CpuBackend::new(terrain, Some(args.threads))?.with_method(m)));
+                }
             }
         }
     }
@@ -116,6 +126,9 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     let label = |heading: f64, b: &CpuBackend| {
         let mut name = b.name();
         let grid = b.terrain().grid();
+        if args.influence_radius_m.len() > 1 || grid.influence_radius_m != 1.0 {
+            name += &format!(", influence radius {} m", grid.influence_radius_m);
+        }
         if grid.far_field_every_steps > 1 {
             name += &format!(", far field every {} steps beyond {} m", grid.far_field_every_steps, grid.near_field_m);
         }

@@ -434,6 +434,10 @@ pub struct BenchWorldArgs {
     /// W4: the terrain's `near_field_m` for `--far-field` N > 1.
     #[arg(long, default_value_t = 0.35)]
     pub near_field_m: f64,
+    /// W4: influence radii to time side by side, m (1: W4 as defined; a shorter one is an
+    /// approximation, measured by `--workload reach`).
+    #[arg(long, value_delimiter = ',', default_value = "1")]
+    pub influence_radius_m: Vec<f64>,
     /// WL: distance to drive, m.
     #[arg(long, default_value_t = 1000.0)]
     pub distance_m: f64,
