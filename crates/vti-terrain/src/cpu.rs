@@ -307,15 +307,29 @@ impl CpuBackend {
 }
 
 /// Columns updated last time (`previous`) and not now (outside `now`) had their last
-/// (recovery) power: clears it.
+/// (recovery) power: clears it, a run of columns at a time (row by row, from one region of
+/// `now` to the next: no test per column).
 fn clear_power(terrain: &mut Terrain, previous: &[Region], now: &[Region]) {
     let nx = terrain.size()[0];
+    clear_power_in(&mut terrain.columns.power_w, nx, previous, now);
+}
+
+/// [`clear_power`] on a grid `nx` columns wide.
+fn clear_power_in(power: &mut [f64], nx: usize, previous: &[Region], now: &[Region]) {
     for prev in previous {
         for j in prev.j0..=prev.j1 {
-            for i in prev.i0..=prev.i1 {
-                if !now.iter().any(|r| r.contains(i, j)) {
-                    terrain.columns.power_w[j * nx + i] = 0.0;
+            let row = now.iter().filter(|r| (r.j0..=r.j1).contains(&j));
+            let mut i = prev.i0;
+            while i <= prev.i1 {
+                if let Some(r) = row.clone().find(|r| (r.i0..=r.i1).contains(&i)) {
+                    // Inside a region of now: skip to its end.
+                    i = r.i1 + 1;
+                    continue;
                 }
+                // Outside every one: clear up to the next one's start in this row.
+                let next = row.clone().map(|r| r.i0).filter(|&i0| i0 > i).min().unwrap_or(usize::MAX).min(prev.i1 + 1);
+                power[j * nx + i..j * nx + next].fill(0.0);
+                i = next;
             }
         }
     }
@@ -393,5 +407,45 @@ impl SoilBackend for CpuBackend {
 
     fn set_step_memory(&mut self, memory: crate::StepMemory) {
         self.active = crate::ActiveRegions::from_memory(memory);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{clear_power_in, Region};
+
+    /// The runs cleared are the columns of `previous` outside every region of `now`, column
+    /// by column: random overlapping and disjoint regions, touching, nested and off to the
+    /// side, against the definition.
+    #[test]
+    fn clear_power_clears_exactly_the_columns_left() {
+        let (nx, ny) = (40, 30);
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut draw = |n: usize| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed % n as u64) as usize
+        };
+        let region = |draw: &mut dyn FnMut(usize) -> usize| {
+            let (i0, j0) = (draw(nx), draw(ny));
+            Region { i0, j0, i1: (i0 + draw(15)).min(nx - 1), j1: (j0 + draw(12)).min(ny - 1) }
+        };
+        let mut cleared_some = false;
+        for _ in 0..500 {
+            let previous: Vec<Region> = (0..1 + draw(3)).map(|_| region(&mut draw)).collect();
+            let now: Vec<Region> = (0..draw(4)).map(|_| region(&mut draw)).collect();
+            let mut power: Vec<f64> = (0..nx * ny).map(|k| 1.0 + k as f64).collect();
+            clear_power_in(&mut power, nx, &previous, &now);
+            for j in 0..ny {
+                for i in 0..nx {
+                    let left = previous.iter().any(|r| r.contains(i, j)) && !now.iter().any(|r| r.contains(i, j));
+                    let want = if left { 0.0 } else { 1.0 + (j * nx + i) as f64 };
+                    assert_eq!(power[j * nx + i], want, "column ({i}, {j}), previous {previous:?}, now {now:?}");
+                    cleared_some |= left;
+                }
+            }
+        }
+        assert!(cleared_some);
     }
 }
