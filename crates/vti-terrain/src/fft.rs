@@ -106,14 +106,23 @@ impl Fft2 {
         }
     }
 
-    /// Forward transform of `input` (px·py, row-major) into `spec` (h·py, column-major).
+    /// Forward transform of `input` (px·py, row-major) into `spec` (h·py, column-major). A
+    /// row of zeros (most rows of a load field: the loads cover a few rows of their region)
+    /// has a spectrum of zeros, written without its transform.
     #[allow(
         clippy::expect_used,
         reason = "the buffers are made with the plan's own sizes; realfft fails only on a size mismatch"
     )]
     fn forward(&self, input: &[f32], spec: &mut [C32], s: &mut Scratch) {
         for y in 0..self.py {
-            s.row.copy_from_slice(&input[y * self.px..(y + 1) * self.px]);
+            let row = &input[y * self.px..(y + 1) * self.px];
+            if row.iter().all(|&v| v == 0.0) {
+                for x in 0..self.h {
+                    spec[x * self.py + y] = C32::default();
+                }
+                continue;
+            }
+            s.row.copy_from_slice(row);
             self.r2c.process_with_scratch(&mut s.row, &mut s.row_spec, &mut s.real).expect("sizes match the plan");
             for (x, v) in s.row_spec.iter().enumerate() {
                 spec[x * self.py + y] = *v;
@@ -617,15 +626,22 @@ mod tests {
             let fft = Fft2::new(px, py);
             let mut s = fft.scratch();
             let mut seed = 0x2545_f491_4f6c_dd1du64;
+            // Every third row zero (as most rows of a load field are: their spectra are
+            // written without a transform), the rest random.
             let input: Vec<f32> = (0..px * py)
-                .map(|_| {
+                .map(|at| {
                     seed ^= seed << 13;
                     seed ^= seed >> 7;
                     seed ^= seed << 17;
-                    (seed % 2001) as f32 / 1000.0 - 1.0
+                    if (at / px) % 3 == 1 {
+                        0.0
+                    } else {
+                        (seed % 2001) as f32 / 1000.0 - 1.0
+                    }
                 })
                 .collect();
-            let mut spec = vec![C32::default(); fft.h * py];
+            // (NaN where the forward transform would leave a value unwritten.)
+            let mut spec = vec![C32::new(f32::NAN, f32::NAN); fft.h * py];
             fft.forward(&input, &mut spec, &mut s);
             s.spec.copy_from_slice(&spec);
             let mut out = vec![f32::NAN; px * py];
