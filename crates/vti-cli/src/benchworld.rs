@@ -99,7 +99,8 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
                         near_field_m: args.near_field_m,
                         ..w4_terrain(radius)
                     };
-                    let terrain = vti_ground::terrain(cfg).context("W4 terrain (--far-field, --near-field-m, --influence-radius-m)")?;
+                    let terrain =
+                        vti_ground::terrain(cfg).context("W4 terrain (--far-field, --near-field-m, --influence-radius-m)")?;
                     backends.push((heading, CpuBackend::new(terrain, Some(args.threads))?.with_method(m)));
                 }
             }

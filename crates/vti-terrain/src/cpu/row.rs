@@ -198,7 +198,8 @@ fn classify(soil: &SoilModel, sigmas: &[f64], sigma_last: &[f32], rho_p: &[f32],
             & (((sigma < q.sigma_quiet_pa) & (rp >= q.rho_plastic_min)) | (elastic & (sigma <= sref)));
         // Unloaded before quiet before elastic before full, as `path` tests them: the largest
         // of the classes that apply (a max, not a chain of ifs, which the vectoriser left).
-        classes[k] = (UNLOADED as u8 * u8::from(unloaded)).max(QUIET as u8 * u8::from(quiet)).max(FULL as u8 * u8::from(!elastic));
+        classes[k] =
+            (UNLOADED as u8 * u8::from(unloaded)).max(QUIET as u8 * u8::from(quiet)).max(FULL as u8 * u8::from(!elastic));
     }
 }
 
