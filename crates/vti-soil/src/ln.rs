@@ -5,7 +5,7 @@
 //! Microsystems, 1993; the same in FreeBSD's msun and musl): x = 2^k (1 + f) with
 //! √2/2 ≤ 1 + f < √2, s = f/(2 + f), ln(1 + f) = f − (f²/2 − s (f²/2 + R(s²))) with R a degree-7
 //! polynomial in s², and k ln 2 in two parts, the high one exact for any k. fdlibm bounds its
-//! error below 1 ulp; [`tests`] checks it within 1 ulp of the standard library's `f64::ln`
+//! error below 1 ulp; its tests check it within 1 ulp of the standard library's `f64::ln`
 //! over the whole positive range. fdlibm's special cases become selects: a subnormal input
 //! is scaled by 2^54 first; 0 gives −∞, a negative number or NaN gives NaN, +∞ gives +∞.
 //!
