@@ -1,7 +1,8 @@
 //! `vti bench-rt` (WR): a real-time daemon (`vti serve`) on the W4 terrain and one
 //! `vti drive --real-time` process per wheel, each pacing itself by the wall clock at 1 kHz,
 //! driving straight along +x as the wheels of 4-wheel vehicles (track 1.8 m, wheelbase 3.3 m).
-//! Reports, per wheel count: ticks late, patch latency p50/p99/p99.9 (the worst client's),
+//! Reports, per wheel count: ticks late (and of them, those a client sent after their deadline
+//! already: held up itself, not by the daemon), patch latency p50/p99/p99.9 (the worst client's),
 //! soil steps per second the daemon achieved, and the surface's lag behind the vehicle.
 
 use crate::cli::BenchRtArgs;
@@ -304,17 +305,18 @@ pub fn run(a: &BenchRtArgs) -> Result<()> {
             a.far_field
         )?;
     }
-    writeln!(report, "| wheels | ticks per wheel | ticks late | patches missing | patch p50 µs | p99 µs | p99.9 µs | soil Hz | soil periods missed | soil step p50 / p99 ms | surface lag p50 / p99 ms | states that waited | first patches ms | machine wake-up late p99 / p99.9 µs | machine wake-ups over a period |")?;
-    writeln!(report, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")?;
+    writeln!(report, "| wheels | ticks per wheel | ticks late | of them sent late | patches missing | patch p50 µs | p99 µs | p99.9 µs | soil Hz | soil periods missed | soil step p50 / p99 ms | surface lag p50 / p99 ms | states that waited | first patches ms | machine wake-up late p99 / p99.9 µs | machine wake-ups over a period |")?;
+    writeln!(report, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")?;
     for &w in &a.wheels {
         eprintln!("bench-rt: {w} wheels for {} s …", a.seconds);
         let r = run_one(a, w)?;
         let worst = |f: fn(&RealTimeSummary) -> f64| r.clients.iter().map(f).fold(0.0, f64::max);
         let sum = |f: fn(&RealTimeSummary) -> u64| r.clients.iter().map(f).sum::<u64>();
         let line = format!(
-            "| {w} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.2} / {:.2} | {:.1} / {:.1} | {:.0} | {:.1} | {:.0} / {:.0} | {} of {} |",
+            "| {w} | {} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.2} / {:.2} | {:.1} / {:.1} | {:.0} | {:.1} | {:.0} / {:.0} | {} of {} |",
             r.clients.iter().map(|c| c.ticks).min().unwrap_or(0),
             sum(|c| c.late),
+            sum(|c| c.late_sent_late),
             sum(|c| c.missing),
             worst(|c| c.latency_p50_us),
             worst(|c| c.latency_p99_us),

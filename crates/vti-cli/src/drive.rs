@@ -129,6 +129,12 @@ pub struct RealTimeSummary {
     pub ticks: u64,
     /// Ticks whose patches had not all arrived by the next tick's start (or never came).
     pub late: u64,
+    /// Of the late ticks, those whose states this client sent after that deadline already:
+    /// the client itself was held up (its sleep overran, or it was catching up after a
+    /// stall), so no answer could have been in time. The rest were sent in time and their
+    /// patches came back too late.
+    #[serde(default)]
+    pub late_sent_late: u64,
     /// Patches that never came (within 0.1 s).
     pub missing: u64,
     /// Patches received and expected ((ticks + 1) × wheels: tick 0's too).
@@ -205,7 +211,7 @@ fn real_time(a: &DriveArgs) -> Result<()> {
         [a.x0 + o[0] + a.speed_m_s * k as f64 / a.rate_hz, a.y0 + o[1]]
     };
     let (mut latency, mut lag) = (Vec::with_capacity((ticks as usize) * ids.len()), Vec::with_capacity(ticks as usize));
-    let (mut late, mut missing) = (0u64, 0u64);
+    let (mut late, mut late_sent_late, mut missing) = (0u64, 0u64, 0u64);
     let mut soil = (u64::MAX, 0u64);
     let wait = Duration::from_millis(a.patch_timeout_ms);
     // The vehicle stands on the ground before it drives: a wheel's first state is answered
@@ -253,6 +259,7 @@ fn real_time(a: &DriveArgs) -> Result<()> {
         }
         if !on_time || Instant::now() > due + period {
             late += 1;
+            late_sent_late += u64::from(sent > due + period);
         }
         for (i, &id) in ids.iter().enumerate() {
             let [x, y] = place(i, k);
@@ -272,6 +279,7 @@ fn real_time(a: &DriveArgs) -> Result<()> {
         seconds,
         ticks,
         late,
+        late_sent_late,
         missing,
         patches: received.patches,
         expected: (ticks + 1) * ids.len() as u64,
@@ -286,8 +294,8 @@ fn real_time(a: &DriveArgs) -> Result<()> {
         first_patches_ms,
     };
     println!(
-        "{} wheel(s) at {} Hz for {:.1} s: {} ticks, {} late, {} patches missing; patch latency p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs; soil {:.0} Hz; surface lag p50 {:.1} ms, p99 {:.1} ms; energy {:.1} J; first patches after {:.1} ms",
-        s.wheels, s.rate_hz, s.seconds, s.ticks, s.late, s.missing, s.latency_p50_us, s.latency_p99_us, s.latency_p999_us, s.soil_hz, s.lag_p50_ms, s.lag_p99_ms, s.energy_total_j, s.first_patches_ms
+        "{} wheel(s) at {} Hz for {:.1} s: {} ticks, {} late ({} of them sent late), {} patches missing; patch latency p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs; soil {:.0} Hz; surface lag p50 {:.1} ms, p99 {:.1} ms; energy {:.1} J; first patches after {:.1} ms",
+        s.wheels, s.rate_hz, s.seconds, s.ticks, s.late, s.late_sent_late, s.missing, s.latency_p50_us, s.latency_p99_us, s.latency_p999_us, s.soil_hz, s.lag_p50_ms, s.lag_p99_ms, s.energy_total_j, s.first_patches_ms
     );
     if let Some(path) = &a.summary {
         std::fs::write(path, toml::to_string(&s)?)?;

@@ -1,7 +1,8 @@
 //! The real-time benchmark's short version (CI): `vti bench-rt` on a small terrain, two wheel
 //! clients pacing themselves at 1 kHz for 2 s. Only counts and invariants, never a time: every
 //! state was answered (no patch missing, none lost), the soil stepped at its own rate and
-//! absorbed energy, every patch named the surface it came from; with `--priority`, the daemon
+//! absorbed energy, every patch named the surface it came from, the late ticks (and those a
+//! client sent late) add up over the wheels and the report; with `--priority`, the daemon
 //! and the clients took the real-time class exactly where this machine grants it, and the
 //! report says so where not. The 60 s W4 runs are in BENCHMARKS.md.
 
@@ -11,6 +12,8 @@ use std::time::{Duration, Instant};
 #[derive(Debug, serde::Deserialize)]
 struct Summary {
     ticks: u64,
+    late: u64,
+    late_sent_late: u64,
     missing: u64,
     patches: u64,
     expected: u64,
@@ -72,9 +75,15 @@ fn a_short_real_time_run_answers_every_state_and_steps_the_soil_on_its_own() {
     let granted = std::thread::spawn(|| vti_server::priority::realtime_current_thread(1).is_ok()).join().unwrap();
     assert!(report.contains("SCHED_FIFO (daemon 2, clients 1)"), "{report}");
     assert_eq!(report.contains("real-time scheduling refused"), !granted, "{report}");
+    // The late ticks and those of them sent late, summed over the wheels (checked below).
+    let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+    let (late, sent_late): (u64, u64) = (cells[3].parse().unwrap(), cells[4].parse().unwrap());
+    let (mut late_sum, mut sent_late_sum) = (0, 0);
     for w in 0..2 {
         let s: Summary = toml::from_str(&std::fs::read_to_string(out.join(format!("2-wheels/wheel-{w}.toml"))).unwrap()).unwrap();
         assert_eq!(s.ticks, 2000);
+        assert!(s.late_sent_late <= s.late && s.late <= s.ticks, "wheel {w}: {s:?}");
+        (late_sum, sent_late_sum) = (late_sum + s.late, sent_late_sum + s.late_sent_late);
         assert_eq!((s.missing, s.patches), (0, s.expected), "wheel {w}: every state answered, none lost");
         assert!(s.soil_hz > 0.0, "the soil stepped on its own");
         assert!(s.energy_total_j > 0.0, "the loads reached the soil");
@@ -82,5 +91,6 @@ fn a_short_real_time_run_answers_every_state_and_steps_the_soil_on_its_own() {
         assert!(s.lag_p50_ms >= 0.0 && s.lag_p50_ms <= s.lag_p99_ms && s.lag_p99_ms.is_finite(), "{s:?}");
         assert!(s.first_patches_ms > 0.0 && s.first_patches_ms.is_finite(), "the standing start is measured: {s:?}");
     }
+    assert_eq!((late, sent_late), (late_sum, sent_late_sum), "{row}");
     let _ = std::fs::remove_dir_all(&out);
 }
