@@ -196,6 +196,16 @@ pub fn w4_wheel_state(id: u32, k: u64, x: f64, y: f64, speed: f64) -> vti_client
 /// `vti drive --real-time`: each wheel drives straight along +x from (x0 + offset, y0),
 /// ticks paced by the wall clock; each tick sends the states, waits for the patches (up to
 /// `--patch-timeout-ms`, 0.1 s by default), then sends the contacts.
+/// Whether the vehicle tick due at `due`, whose answer is due one `period` later, was late —
+/// a patch missing (`answered` false) or the last one back after that deadline (`back`) — and,
+/// of a late tick, whether the client itself sent the tick's states after the deadline (its
+/// sleep overran, or it was catching up after a stall): no daemon could have answered in time.
+fn lateness(due: Instant, period: Duration, sent: Instant, back: Instant, answered: bool) -> (bool, bool) {
+    let deadline = due + period;
+    let late = !answered || back > deadline;
+    (late, late && sent > deadline)
+}
+
 fn real_time(a: &DriveArgs) -> Result<()> {
     let t = Duration::from_secs_f64(a.step_timeout_s);
     let mut c = connect(a)?;
@@ -257,10 +267,9 @@ fn real_time(a: &DriveArgs) -> Result<()> {
                 Err(e) => return Err(e.into()),
             }
         }
-        if !on_time || Instant::now() > due + period {
-            late += 1;
-            late_sent_late += u64::from(sent > due + period);
-        }
+        let (was_late, sent_late) = lateness(due, period, sent, Instant::now(), on_time);
+        late += u64::from(was_late);
+        late_sent_late += u64::from(sent_late);
         for (i, &id) in ids.iter().enumerate() {
             let [x, y] = place(i, k);
             c.send_contacts(id, k, &w4_wheel_contacts(x, y))?;
@@ -301,4 +310,37 @@ fn real_time(a: &DriveArgs) -> Result<()> {
         std::fs::write(path, toml::to_string(&s)?)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::lateness;
+    use std::time::{Duration, Instant};
+
+    /// A tick is late when a patch is missing or the last one came back after the deadline,
+    /// and "sent late" only when the states left after it; a patch back exactly at the deadline
+    /// is on time.
+    #[test]
+    fn a_tick_is_late_by_its_answer_and_sent_late_by_its_states() {
+        let (due, period) = (Instant::now(), Duration::from_millis(1));
+        let at = |us: u64| due + Duration::from_micros(us);
+        // (sent, back, every patch answered) → (late, sent late)
+        let cases = [
+            ((10, 300, true), (false, false)),
+            ((10, 1000, true), (false, false)),
+            ((10, 1001, true), (true, false)),
+            ((10, 300, false), (true, false)),
+            ((999, 1200, true), (true, false)),
+            ((1000, 1200, true), (true, false)),
+            ((1001, 1200, true), (true, true)),
+            ((1500, 1600, false), (true, true)),
+        ];
+        for ((sent, back, answered), want) in cases {
+            assert_eq!(
+                lateness(due, period, at(sent), at(back), answered),
+                want,
+                "sent {sent} µs, back {back} µs, answered {answered}"
+            );
+        }
+    }
 }
