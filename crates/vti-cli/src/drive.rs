@@ -193,9 +193,6 @@ pub fn w4_wheel_state(id: u32, k: u64, x: f64, y: f64, speed: f64) -> vti_client
     s
 }
 
-/// `vti drive --real-time`: each wheel drives straight along +x from (x0 + offset, y0),
-/// ticks paced by the wall clock; each tick sends the states, waits for the patches (up to
-/// `--patch-timeout-ms`, 0.1 s by default), then sends the contacts.
 /// Whether the vehicle tick due at `due`, whose answer is due one `period` later, was late —
 /// a patch missing (`answered` false) or the last one back after that deadline (`back`) — and,
 /// of a late tick, whether the client itself sent the tick's states after the deadline (its
@@ -206,6 +203,9 @@ fn lateness(due: Instant, period: Duration, sent: Instant, back: Instant, answer
     (late, late && sent > deadline)
 }
 
+/// `vti drive --real-time`: each wheel drives straight along +x from (x0 + offset, y0),
+/// ticks paced by the wall clock; each tick sends the states, waits for the patches (up to
+/// `--patch-timeout-ms`, 0.1 s by default), then sends the contacts.
 fn real_time(a: &DriveArgs) -> Result<()> {
     let t = Duration::from_secs_f64(a.step_timeout_s);
     let mut c = connect(a)?;
