@@ -4,6 +4,10 @@
 The allowed edges live in the table of docs/ARCHITECTURE.md (columns: crate | may depend on
 (workspace) | must never pull in). This reads `cargo metadata`, walks each crate's full
 normal-dependency closure, and reports every edge that breaks the table.
+
+It also checks each crate's `rust-version` (the oldest Rust it claims to build with): no lower
+than the highest `rust-version` any locked dependency of it declares, over its normal and build
+dependencies, so the claim stays true as dependencies move.
 """
 import json
 import re
@@ -62,7 +66,25 @@ for crate, (allowed, forbidden) in sorted(rules.items()):
     for bad in sorted(forbidden & pulled):
         errors.append(f"{crate} pulls in {bad}, which docs/ARCHITECTURE.md forbids for it")
 
+version = lambda v: tuple((int(x) for x in v.split(".")) if v else ()) + (0,) * (3 - len(v.split(".") if v else ()))
+for crate in sorted(workspace):
+    start = next(pid for pid in nodes if name_of(pid) == crate)
+    seen, stack = set(), [start]
+    while stack:
+        pid = stack.pop()
+        for dep in nodes[pid]["deps"]:
+            if any(k["kind"] in (None, "build") for k in dep["dep_kinds"]) and dep["pkg"] not in seen:
+                seen.add(dep["pkg"])
+                stack.append(dep["pkg"])
+    claimed = packages[start].get("rust_version")
+    need = max(seen, key=lambda p: version(packages[p].get("rust_version")), default=None)
+    if need is not None and version(packages[need].get("rust_version")) > version(claimed):
+        dep = packages[need]
+        errors.append(
+            f"{crate}: rust-version {claimed or 'unset'}, but {dep['name']} {dep['version']} needs Rust {dep['rust_version']}"
+        )
+
 if errors:
     print("dependency check FAILED:", *errors, sep="\n  ")
     sys.exit(1)
-print(f"dependency check: {len(rules)} crates follow docs/ARCHITECTURE.md")
+print(f"dependency check: {len(rules)} crates follow docs/ARCHITECTURE.md, and their rust-versions cover their dependencies'")

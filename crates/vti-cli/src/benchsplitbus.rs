@@ -29,7 +29,7 @@ const T: Duration = Duration::from_secs(120);
 /// centres cross the edge at x = 25.6 m on tick 180), track 1.8 m about y = 25.6 m.
 fn place(w: u32, k: u64) -> [f64; 2] {
     let x = 23.8 + 0.01 * k as f64 + if w >= 2 { 3.3 } else { 0.0 };
-    let y = 25.6 + if w % 2 == 0 { -0.9 } else { 0.9 };
+    let y = 25.6 + if w.is_multiple_of(2) { -0.9 } else { 0.9 };
     [x, y]
 }
 

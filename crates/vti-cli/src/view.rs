@@ -207,7 +207,7 @@ mod rr {
 
         /// Whether tick `tick` (or the last tick, `last`) gets a frame.
         pub fn due(&self, tick: u64, last: bool) -> bool {
-            last || tick % self.every_ticks == 0
+            last || tick.is_multiple_of(self.every_ticks)
         }
 
         /// Hands a frame over without waiting: dropped (and counted) when the queue is full.

@@ -423,7 +423,7 @@ mod tests {
             let mut b = good.clone();
             for _ in 0..1 + next() % 4 {
                 let i = (next() as usize) % b.len();
-                if next() % 5 == 0 {
+                if next().is_multiple_of(5) {
                     b.truncate(i.max(1));
                 } else {
                     b[i] = next() as u8;

@@ -51,7 +51,7 @@ pub fn write_slice<H: Pod, T: Pod>(header: &H, items: &[T], out: &mut Vec<u8>) {
 /// own count agrees is for the reader to check, as with a shared-memory sample.
 pub fn read_slice<H: Pod, T: Pod>(what: &'static str, b: &[u8], items: &mut Vec<T>) -> Result<H, FrameError> {
     let (h, t) = (size_of::<H>(), size_of::<T>());
-    if b.len() < h || (b.len() - h) % t != 0 {
+    if b.len() < h || !(b.len() - h).is_multiple_of(t) {
         return Err(FrameError { what, len: b.len(), expected: format!("{h} + a multiple of {t} bytes") });
     }
     items.clear();

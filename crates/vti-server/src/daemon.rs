@@ -523,7 +523,7 @@ impl State {
         let started = Instant::now();
         let tick = self.seq.tick();
         let n = self.cfg.soil_every_ticks.max(1);
-        let report = if (tick + 1) % n as u64 == 0 {
+        let report = if (tick + 1).is_multiple_of(n as u64) {
             for i in 0..MAX_WHEELS as u32 {
                 self.rt.job_ticks[i as usize] = self.seq.had_contacts(i).then_some(tick);
             }
@@ -641,7 +641,7 @@ impl State {
             return;
         }
         // Lock-step: only between soil steps' intervals, so no combined load is half taken.
-        if self.cfg.mode == Mode::LockStep && self.seq.tick() % self.cfg.soil_every_ticks.max(1) as u64 != 0 {
+        if self.cfg.mode == Mode::LockStep && !self.seq.tick().is_multiple_of(self.cfg.soil_every_ticks.max(1) as u64) {
             return;
         }
         self.last_checkpoint = Instant::now();

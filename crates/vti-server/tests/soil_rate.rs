@@ -88,7 +88,7 @@ fn the_soil_every_n_ticks_is_the_same_over_the_bus_in_process_and_for_any_thread
         // Energy every tick; step energy only on the ticks that end a soil interval.
         assert_eq!(energy.len(), TICKS as usize);
         for (k, &(e, step)) in energy.iter().enumerate() {
-            let ends = (k as u64 + 1) % N as u64 == 0;
+            let ends = (k as u64 + 1).is_multiple_of(N as u64);
             assert_eq!(step, (k as u64 + 1) / N as u64, "tick {k}: soil steps done");
             assert_eq!(e != 0.0, ends, "tick {k}: energy {e}");
         }

@@ -33,7 +33,7 @@ pub fn good_size(m: usize) -> usize {
         let mut r = n;
         let mut powers = [0u32; 3];
         for (p, e) in [2, 3, 5].into_iter().zip(&mut powers) {
-            while r % p == 0 {
+            while r.is_multiple_of(p) {
                 r /= p;
                 *e += 1;
             }

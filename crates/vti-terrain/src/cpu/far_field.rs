@@ -36,7 +36,7 @@ impl CpuBackend {
         let near_reach = self.terrain.grid().near_columns();
         let mut near = std::mem::take(&mut self.two_rate.near);
         near_fields(&self.loads.cells, near_reach, self.terrain.tables().reach(), size, &mut near);
-        let out = if self.terrain.tick % every as u64 == 0 {
+        let out = if self.terrain.tick.is_multiple_of(every as u64) {
             let mut regions = std::mem::take(&mut self.regions);
             let previous = self.active.far_step(&self.current, &near, &mut regions);
             clear_power(&mut self.terrain, previous, &regions);
