@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use std::fmt::Write as _;
 use std::time::{Duration, Instant};
 use vti_ground::TerrainConfig;
-use vti_terrain::{ContactForce, CpuBackend, SoilBackend, StressMethod, Terrain};
+use vti_terrain::{ContactForce, CpuBackend, Patch, PatchRequest, SoilBackend, StressMethod, Terrain};
 use vti_tiles::{TileConfig, TiledTerrain};
 
 /// HMMWV-like layout (BENCHMARKS.md W4): wheel radius 0.47 m, width 0.32 m, track 1.8 m,
@@ -141,6 +141,7 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
     for (heading, b) in &backends {
         eprintln!("W4 {}: state checksum {:016x}", label(*heading, b), state_checksum(b.terrain()));
     }
+    surface_cuts(&mut backends[0].1, 5.0 + speed * dt * (args.ticks + 19) as f64, report)?;
     let base = percentile(&mut times[0], 0.5);
     for ((heading, b), t) in backends.iter().zip(times.iter_mut()) {
         let (p10, med, p99) = (percentile(t, 0.1), percentile(t, 0.5), percentile(t, 0.99));
@@ -149,6 +150,45 @@ fn w4(args: &BenchWorldArgs, report: &mut String) -> Result<()> {
         eprintln!("W4 {name}: median {med:.2} ms, p10 {p10:.2} ms, p99 {p99:.2} ms over {} ticks", t.len());
         writeln!(report, "| {name} | {med:.2} | {p99:.2} | {:.1}× |", base / med)?;
     }
+    Ok(())
+}
+
+/// The four wheels' surfaces (what the real-time daemon cuts after each soil step: 1.2 × 1.2 m
+/// around each contact, a contact stiffness through every node's column) cut side by side from
+/// the driven terrain, 200 times: the median time of a cut of all four, and a hash of the
+/// patches' bits (equal hashes, the same patches).
+fn surface_cuts(b: &mut CpuBackend, rear_x: f64, report: &mut String) -> Result<()> {
+    use std::hash::{Hash, Hasher};
+    let requests: Vec<PatchRequest> = [(0.0, -0.5), (0.0, 0.5), (WHEELBASE_M, -0.5), (WHEELBASE_M, 0.5)]
+        .iter()
+        .map(|(ax, ay)| PatchRequest {
+            center_m: [rear_x + ax, 25.0 + ay * TRACK_M],
+            half_extent_m: [0.6, 0.6],
+            footprint_half_size_m: 0.5 * WIDTH_M,
+        })
+        .collect();
+    let mut patches: Vec<Patch> = (0..requests.len()).map(|_| vti_server::soil::empty_patch()).collect();
+    let mut times = Vec::new();
+    for _ in 0..200 {
+        let t0 = Instant::now();
+        let cuts = b.patches_into(&requests, &mut patches);
+        times.push(t0.elapsed());
+        for c in cuts {
+            c.context("W4 surface cut")?;
+        }
+    }
+    let mut h = std::hash::DefaultHasher::new();
+    let mut nodes = 0;
+    for n in patches.iter().flat_map(|p| &p.nodes) {
+        nodes += 1;
+        for v in [n.height_m, n.normal[0], n.normal[1], n.normal[2], n.stiffness_pa_m, n.damping_pa_s_m, n.surface_stress_pa] {
+            v.to_bits().hash(&mut h);
+        }
+    }
+    let med = percentile(&mut times, 0.5) * 1e3;
+    let p10 = percentile(&mut times, 0.1) * 1e3;
+    eprintln!("W4 surfaces: 4 × {} nodes cut in {med:.0} µs (median; p10 {p10:.0} µs), checksum {:016x}", nodes / 4, h.finish());
+    writeln!(report, "\nW4's four wheel surfaces ({nodes} nodes) cut side by side: median {med:.0} µs, p10 {p10:.0} µs.")?;
     Ok(())
 }
 

@@ -466,8 +466,15 @@ pub fn preconsolidation_pa(model: &SoilModel, s: &ElementState) -> f64 {
 /// of a patch (all but those under a wheel's highest stresses) take this test only.
 #[inline]
 fn below_preconsolidation(model: &SoilModel, s: &ElementState) -> bool {
+    known_below_preconsolidation(model, s.sigma_last_pa, s.rho_plastic_kg_m3)
+}
+
+/// [`below_preconsolidation`] of an element's stress memory and plastic density: both tests
+/// taken, without a branch (a column's layers side by side vectorise).
+#[inline(always)]
+pub fn known_below_preconsolidation(model: &SoilModel, sigma_last_pa: f32, rho_plastic_kg_m3: f32) -> bool {
     let q = model.quiet();
-    (s.sigma_last_pa as f64) < q.sigma_elastic_pa * (1.0 - 1e-3) && s.rho_plastic_kg_m3 as f64 >= q.rho_plastic_elastic
+    ((sigma_last_pa as f64) < q.sigma_elastic_pa * (1.0 - 1e-3)) & (rho_plastic_kg_m3 as f64 >= q.rho_plastic_elastic)
 }
 
 /// Constrained tangent modulus M = dσ/dε of an element for the next load increment, Pa
@@ -501,7 +508,21 @@ fn tangent(model: &SoilModel, s: &ElementState) -> (f64, f64) {
 #[inline]
 pub fn tangent_compliance_m_pa(model: &SoilModel, s: &ElementState, mass_kg_m2: f32) -> f64 {
     let (sigma, slope) = tangent(model, s);
-    mass_kg_m2 as f64 * slope / (model.params().particle_density_kg_m3 * sigma)
+    compliance_m_pa(mass_kg_m2, slope, model.params().particle_density_kg_m3, sigma)
+}
+
+/// [`tangent_compliance_m_pa`] of an element [`known_below_preconsolidation`]: on the elastic
+/// branch, slope κ at its stress memory floored at σ_ref (the same bits).
+#[inline(always)]
+pub fn elastic_compliance_m_pa(model: &SoilModel, sigma_last_pa: f32, mass_kg_m2: f32) -> f64 {
+    let line = model.line();
+    compliance_m_pa(mass_kg_m2, line.kappa, model.params().particle_density_kg_m3, (sigma_last_pa as f64).max(line.sigma_ref_pa))
+}
+
+/// m·slope/(ρ_s σ), m/Pa.
+#[inline(always)]
+fn compliance_m_pa(mass_kg_m2: f32, slope: f64, rho_s: f64, sigma: f64) -> f64 {
+    mass_kg_m2 as f64 * slope / (rho_s * sigma)
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 
 use crate::grid::{GridError, GroundModel, TerrainGrid};
 use crate::tables::InfluenceTables;
-use vti_soil::compaction::{preconsolidation_pa, tangent_compliance_m_pa};
+use vti_soil::compaction::{elastic_compliance_m_pa, known_below_preconsolidation, preconsolidation_pa, tangent_compliance_m_pa};
 use vti_soil::{ElementState, SoilModel};
 
 /// Standard gravity, m/s², for the optional overburden.
@@ -370,12 +370,46 @@ impl Terrain {
     /// [`Terrain::contact_stiffness`] with the layers' factors computed once (a patch's nodes
     /// share them); the same bits. Each layer's h_k/M_k is its
     /// [`tangent_compliance_m_pa`] (without the void ratio).
+    ///
+    /// A column of one soil whose every element is [`known_below_preconsolidation`] (all but
+    /// those under a wheel's highest stresses) takes the elastic branch's compliance
+    /// ([`elastic_compliance_m_pa`]) eight layers at a time, the divisions side by side, summed
+    /// in layer order as the element-by-element sum: the same bits.
     pub fn contact_stiffness_for(&self, i: usize, j: usize, footprint: &Footprint) -> f64 {
+        let nz = self.layers();
+        let c = self.column_index(i, j) * nz;
+        let e = &self.elements;
+        let (mass, last, rho_p, soil) =
+            (&e.mass_kg_m2[c..c + nz], &e.sigma_last_pa[c..c + nz], &e.rho_plastic_kg_m3[c..c + nz], &e.soil[c..c + nz]);
+        let factors = &footprint.factors[..nz];
+        let model = &self.soils[soil[0] as usize];
+        let elastic = soil
+            .iter()
+            .zip(last)
+            .zip(rho_p)
+            .map(|((&s, &l), &r)| u32::from((s == soil[0]) & known_below_preconsolidation(model, l, r)))
+            .sum::<u32>();
         let mut compliance = 0.0;
-        let c = self.column_index(i, j) * self.layers();
-        for (k, &mass) in self.elements.mass_kg_m2[c..c + self.layers()].iter().enumerate() {
-            let e = self.element(i, j, k);
-            compliance += footprint.factors[k] * tangent_compliance_m_pa(self.soil_of(i, j, k), &e, mass);
+        if elastic as usize == nz {
+            const LANES: usize = 8;
+            let mut terms = [0.0f64; LANES];
+            for ((f, m), l) in factors.chunks(LANES).zip(mass.chunks(LANES)).zip(last.chunks(LANES)) {
+                for (t, ((&f, &m), &l)) in terms.iter_mut().zip(f.iter().zip(m).zip(l)) {
+                    *t = f * elastic_compliance_m_pa(model, l, m);
+                }
+                compliance = terms[..f.len()].iter().fold(compliance, |a, &t| a + t);
+            }
+        } else {
+            // Element by element, the exponential only where the elastic branch is not known.
+            for k in 0..nz {
+                let model = &self.soils[soil[k] as usize];
+                compliance += factors[k]
+                    * if known_below_preconsolidation(model, last[k], rho_p[k]) {
+                        elastic_compliance_m_pa(model, last[k], mass[k])
+                    } else {
+                        tangent_compliance_m_pa(model, &self.element(i, j, k), mass[k])
+                    };
+            }
         }
         1.0 / compliance
     }
@@ -479,6 +513,67 @@ mod tests {
             t.elements.sigma_last_pa[e + k] = 50e3;
         }
         assert!(t.contact_stiffness(2, 2, 0.05) > 10.0 * soft);
+    }
+
+    /// The contact stiffness is 1/Σ I_k·h_k/M_k over the column's elements, element by element
+    /// ([`tangent_compliance_m_pa`]), to the bit, whichever way it is summed: columns all on the
+    /// elastic branch (the eight-at-a-time sum), and columns with one element on the virgin line,
+    /// one of another soil, or one looser than the undisturbed state; 3, 20 and 61 layers (fewer
+    /// than eight, and not a multiple of eight).
+    #[test]
+    fn the_contact_stiffness_is_the_element_by_element_sum_to_the_bit() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut uniform = move || {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for nz in [3, 20, 61] {
+            let mut t = on(TerrainGrid { columns: [6, 5], layers: nz, ..Default::default() }, |_, _| 0.0).unwrap();
+            let ml = SoilModel::new(&vti_soil::SoilParams::preset(vti_soil::Uscs::ML).unwrap()).unwrap();
+            t.soils.push(ml);
+            let footprint = Footprint::new(t.grid(), 0.16);
+            let (mut fast, mut slow) = (0, 0);
+            for c in 0..30 {
+                let (i, j) = (c % 6, c / 6);
+                let e0 = t.column_index(i, j) * nz;
+                let q = *t.soils[0].quiet();
+                for k in 0..nz {
+                    // Denser than undisturbed and below σ_e: the elastic branch without its exponential.
+                    t.elements.sigma_last_pa[e0 + k] = (uniform() * 0.99 * q.sigma_elastic_pa) as f32;
+                    t.elements.rho_plastic_kg_m3[e0 + k] = (q.rho_plastic_elastic * (1.0 + 0.2 * uniform())) as f32;
+                }
+                let k = (uniform() * nz as f64) as usize;
+                match c % 4 {
+                    0 => {}
+                    1 => {
+                        let st = t.element(i, j, k);
+                        t.elements.sigma_last_pa[e0 + k] = preconsolidation_pa(&t.soils[0], &st) as f32;
+                    }
+                    2 => t.elements.soil[e0 + k] = 1,
+                    _ => t.elements.rho_plastic_kg_m3[e0 + k] = (0.97 * q.rho_plastic_elastic) as f32,
+                }
+                let all_elastic = (0..nz).all(|k| {
+                    let st = t.element(i, j, k);
+                    t.elements.soil[e0 + k] == t.elements.soil[e0]
+                        && known_below_preconsolidation(t.soil_of(i, j, k), st.sigma_last_pa, st.rho_plastic_kg_m3)
+                });
+                fast += usize::from(all_elastic);
+                slow += usize::from(!all_elastic);
+                let mut compliance = 0.0;
+                for k in 0..nz {
+                    let mass = t.elements.mass_kg_m2[e0 + k];
+                    compliance += footprint.factors[k] * tangent_compliance_m_pa(t.soil_of(i, j, k), &t.element(i, j, k), mass);
+                }
+                let got = t.contact_stiffness_for(i, j, &footprint);
+                assert_eq!(
+                    got.to_bits(),
+                    (1.0 / compliance).to_bits(),
+                    "{nz} layers, column ({i}, {j}): {got} vs {}",
+                    1.0 / compliance
+                );
+            }
+            assert!(fast >= 7 && slow >= 15, "{nz} layers: {fast} columns all elastic, {slow} not");
+        }
     }
 
     #[test]
