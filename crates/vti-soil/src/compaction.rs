@@ -459,18 +459,19 @@ pub fn preconsolidation_pa(model: &SoilModel, s: &ElementState) -> f64 {
     model.line().preconsolidation_pa(model.void_ratio(s.rho_plastic_kg_m3 as f64))
 }
 
-/// Whether, without its exponential, the element's last stress is known to be below its
-/// preconsolidation stress by more than [`tangent_modulus_pa`]'s 1e-3: a plastic state at least
-/// as dense as the undisturbed one has σ_pc at least the undisturbed σ_pc, which σ_e lies below
-/// (by the largest shear and 1e-6, [`crate::params::Quiet::sigma_elastic_pa`]). Most elements
-/// of a patch (all but those under a wheel's highest stresses) take this test only.
+/// [`known_below_preconsolidation`] of an element.
 #[inline]
 fn below_preconsolidation(model: &SoilModel, s: &ElementState) -> bool {
     known_below_preconsolidation(model, s.sigma_last_pa, s.rho_plastic_kg_m3)
 }
 
-/// [`below_preconsolidation`] of an element's stress memory and plastic density: both tests
-/// taken, without a branch (a column's layers side by side vectorise).
+/// Whether, without its exponential, an element of stress memory `sigma_last_pa` and plastic
+/// density `rho_plastic_kg_m3` is known to be below its preconsolidation stress by more than
+/// [`tangent_modulus_pa`]'s 1e-3: a plastic state at least as dense as the undisturbed one has
+/// σ_pc at least the undisturbed σ_pc, which σ_e lies below (by the largest shear and 1e-6,
+/// [`crate::params::Quiet::sigma_elastic_pa`]). Most elements of a patch (all but those under a
+/// wheel's highest stresses) take this test only. Both tests are taken, without a branch (a
+/// column's layers side by side vectorise).
 #[inline(always)]
 pub fn known_below_preconsolidation(model: &SoilModel, sigma_last_pa: f32, rho_plastic_kg_m3: f32) -> bool {
     let q = model.quiet();
