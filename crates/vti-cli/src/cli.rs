@@ -35,7 +35,8 @@ pub enum Command {
     /// paper's direct sum and errors against the exact sum. Writes bench.csv and ws.png.
     Bench(BenchArgs),
     /// Vehicle-scale benchmarks W4 (4 wheels on 50 × 50 m) and WL (4 wheels drive 1 km over a
-    /// tiled 1 × 1 km world): per-tick times, and WL's memory over distance. Writes world.csv.
+    /// tiled 1 × 1 km world): per-tick times, W4's wheel-surface cut, and WL's memory over
+    /// distance. Writes world.csv.
     BenchWorld(BenchWorldArgs),
     /// Run a scenario: the rigid lugged tire on the terrain (daemon + tire client over the bus,
     /// or --in-process). Writes CSV, VTK and PNG figures.
