@@ -37,6 +37,20 @@ workspace = {packages[i]["name"] for i in meta["workspace_members"]}
 nodes = {n["id"]: n for n in meta["resolve"]["nodes"]}
 name_of = lambda pid: packages[pid]["name"]
 
+
+
+def closure(start, kinds):
+    """Every package `start` reaches over dependencies of `kinds` (None: normal, "build")."""
+    seen, stack = set(), [start]
+    while stack:
+        pid = stack.pop()
+        for dep in nodes[pid]["deps"]:
+            if any(k["kind"] in kinds for k in dep["dep_kinds"]) and dep["pkg"] not in seen:
+                seen.add(dep["pkg"])
+                stack.append(dep["pkg"])
+    return seen
+
+
 errors = []
 for crate in sorted(workspace):
     if crate not in rules:
@@ -53,29 +67,20 @@ for crate, (allowed, forbidden) in sorted(rules.items()):
         if any(k["kind"] is None for k in dep["dep_kinds"]) and dname in workspace and dname not in allowed:
             errors.append(f"{crate} -> {dname}: not an allowed edge (allowed: {', '.join(sorted(allowed)) or 'none'})")
     # Transitive closure for forbidden crates.
-    seen, stack = set(), [start]
-    while stack:
-        pid = stack.pop()
-        for dep in nodes[pid]["deps"]:
-            if not any(k["kind"] is None for k in dep["dep_kinds"]):
-                continue
-            if dep["pkg"] not in seen:
-                seen.add(dep["pkg"])
-                stack.append(dep["pkg"])
-    pulled = {name_of(p) for p in seen}
+    pulled = {name_of(p) for p in closure(start, (None,))}
     for bad in sorted(forbidden & pulled):
         errors.append(f"{crate} pulls in {bad}, which docs/ARCHITECTURE.md forbids for it")
 
-version = lambda v: tuple((int(x) for x in v.split(".")) if v else ()) + (0,) * (3 - len(v.split(".") if v else ()))
+
+def version(v):
+    """A rust-version as (major, minor, patch); unset is the oldest."""
+    parts = [int(x) for x in v.split(".")] if v else []
+    return tuple(parts + [0] * (3 - len(parts)))
+
+
 for crate in sorted(workspace):
     start = next(pid for pid in nodes if name_of(pid) == crate)
-    seen, stack = set(), [start]
-    while stack:
-        pid = stack.pop()
-        for dep in nodes[pid]["deps"]:
-            if any(k["kind"] in (None, "build") for k in dep["dep_kinds"]) and dep["pkg"] not in seen:
-                seen.add(dep["pkg"])
-                stack.append(dep["pkg"])
+    seen = closure(start, (None, "build"))
     claimed = packages[start].get("rust_version")
     need = max(seen, key=lambda p: version(packages[p].get("rust_version")), default=None)
     if need is not None and version(packages[need].get("rust_version")) > version(claimed):
